@@ -1,0 +1,188 @@
+"""Thrust allocation: hover (equilibrium) thrusts and the actuator → rotor-command kernel.
+
+Hover thrusts solve S2 eq. (4.1), ``M_layout f = [m g, 0, 0, 0]``.
+
+* N = 4: the unique solution ``M_layout⁻¹ [m g, 0, 0, 0]``.
+* N ≥ 5: a continuum of solutions. Following S2 §4.3.1 point 2 we do **not** use the
+  pseudo-inverse (it can put rotors at 0 N, where a negative adjustment cannot be
+  delivered). We solve the linear programme "maximise s subject to M f = u_eq,
+  f_i − f_min,i ≥ s, f_max,i − f_i ≥ s", then, among the maximisers, take the thrusts closest
+  to the middle of each rotor's range (a tie-break that makes symmetric vehicles hover with
+  symmetric thrusts).
+
+Allocation of a demand u = [f_total, τx, τy, τz] (S2 Fig. 4.2 "thrust conversion")::
+
+    f_cmd = f_eq + P (u − u_eq),     P = M_layout⁻¹ (N = 4) or M_layout⁺ (N ≥ 5)
+
+i.e. the minimum-norm adjustment about the hover thrusts, then per-rotor clipping to the
+thrust limits. The kernel returns how many rotors were clipped so the engine can log the
+time spent saturated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog, minimize
+
+from rotorlab._jit import helper
+from rotorlab.vehicles.model import Vehicle
+
+FloatArray = NDArray[np.float64]
+
+
+class TrimError(ValueError):
+    """No hover thrusts exist within the limits; the message says which constraint fails."""
+
+
+@dataclass(frozen=True)
+class HoverThrusts:
+    """Equilibrium thrusts of S2 eq. (4.1)."""
+
+    thrusts_N: FloatArray
+    """f_i at hover [N], (N,)."""
+    min_margin_N: float
+    """Smallest distance of any f_i to its limits [N]."""
+    residual_N: float
+    """‖M_layout f − [m g, 0, 0, 0]‖∞ [N or N m] (round-off)."""
+
+
+def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
+    """Hover thrusts of ``vehicle`` (see module docstring); raises :class:`TrimError`."""
+    M = vehicle.M_layout
+    n = vehicle.n_rotors
+    u_eq = np.array([vehicle.weight_N, 0.0, 0.0, 0.0])
+    fmin = np.asarray(vehicle.thrust_min_N, dtype=float)
+    fmax = np.asarray(vehicle.thrust_max_N, dtype=float)
+    if n == 4:
+        f = np.linalg.solve(M, u_eq)
+    else:
+        # variables [f (n), s]; maximise s
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        A_eq = np.hstack([M, np.zeros((4, 1))])
+        A_ub = np.vstack(
+            [
+                np.hstack([-np.eye(n), np.ones((n, 1))]),  # s - f_i <= -fmin_i
+                np.hstack([np.eye(n), np.ones((n, 1))]),  # f_i + s <= fmax_i
+            ]
+        )
+        b_ub = np.concatenate([-fmin, fmax])
+        lp = linprog(
+            c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=u_eq,
+            bounds=[(None, None)] * (n + 1), method="highs",
+        )  # fmt: skip
+        if lp.status != 0:
+            raise TrimError(_explain_infeasible(vehicle))
+        s_star = float(lp.x[-1])
+        mid = 0.5 * (fmin + fmax)
+        lo, hi = fmin + s_star, fmax - s_star
+        qp = minimize(
+            lambda f: 0.5 * float(np.sum((f - mid) ** 2)),
+            np.clip(lp.x[:n], lo, hi),
+            jac=lambda f: f - mid,
+            constraints=[{"type": "eq", "fun": lambda f: M @ f - u_eq, "jac": lambda f: M}],
+            bounds=list(zip(lo - 1e-12, hi + 1e-12)),
+            method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 200},
+        )
+        f = qp.x if qp.success else lp.x[:n]
+        # polish onto the equality constraint (least-squares correction)
+        f = f + np.linalg.pinv(M) @ (u_eq - M @ f)
+    margins = np.minimum(f - fmin, fmax - f)
+    worst = int(np.argmin(margins))
+    if margins[worst] < 0.0:
+        raise TrimError(
+            f"hover needs thrust_N[{worst}] = {f[worst]:.6g} N, outside "
+            f"[{fmin[worst]:.6g}, {fmax[worst]:.6g}] N by {-margins[worst]:.6g} N"
+            + (f"; total thrust available {fmax.sum():.6g} N vs weight {vehicle.weight_N:.6g} N"
+               if fmax.sum() < vehicle.weight_N else "")
+        )  # fmt: skip
+    return HoverThrusts(
+        thrusts_N=f,
+        min_margin_N=float(margins[worst]),
+        residual_N=float(np.max(np.abs(M @ f - u_eq))),
+    )
+
+
+def _explain_infeasible(vehicle: Vehicle) -> str:
+    fmax = np.asarray(vehicle.thrust_max_N, dtype=float)
+    fmin = np.asarray(vehicle.thrust_min_N, dtype=float)
+    if fmax.sum() < vehicle.weight_N:
+        return (
+            f"hover infeasible: total thrust available {fmax.sum():.6g} N is below the "
+            f"weight m g = {vehicle.weight_N:.6g} N by {vehicle.weight_N - fmax.sum():.6g} N"
+        )
+    if fmin.sum() > vehicle.weight_N:
+        return (
+            f"hover infeasible: the minimum thrusts sum to {fmin.sum():.6g} N, above the "
+            f"weight m g = {vehicle.weight_N:.6g} N"
+        )
+    return (
+        "hover infeasible: no thrusts within the limits give zero torque with "
+        f"sum f = m g = {vehicle.weight_N:.6g} N (the layout cannot balance its torques)"
+    )
+
+
+def allocation_matrix(vehicle: Vehicle) -> FloatArray:
+    """P (N, 4): M_layout⁻¹ for N = 4, the pseudo-inverse M_layout⁺ for N ≥ 5."""
+    M = vehicle.M_layout
+    if vehicle.n_rotors == 4:
+        return np.linalg.inv(M)
+    return np.linalg.pinv(M)
+
+
+def pack_allocation(vehicle: Vehicle) -> FloatArray:
+    """The allocation record kernels read: ``[N, f_eq (N), P (N×4 row-major), f_min, f_max]``.
+
+    ``vehicle`` is the controller's model of the vehicle (its hover thrusts and limits).
+    """
+    n = vehicle.n_rotors
+    return np.concatenate(
+        [
+            [float(n)],
+            hover_thrusts(vehicle).thrusts_N,
+            allocation_matrix(vehicle).ravel(),
+            np.asarray(vehicle.thrust_min_N, dtype=float),
+            np.asarray(vehicle.thrust_max_N, dtype=float),
+        ]
+    )
+
+
+def allocation_size(n_rotors: int) -> int:
+    """Length of the allocation record of an N-rotor vehicle."""
+    return 1 + 7 * n_rotors
+
+
+@helper
+def allocate(
+    u0: float, u1: float, u2: float, u3: float, pk: FloatArray, base: int, cmd: FloatArray
+) -> int:
+    """f_cmd = clip(f_eq + P (u − u_eq)); returns the number of clipped rotors.
+
+    ``u = [f_total, τx, τy, τz]``; ``pk[base:]`` is the record of :func:`pack_allocation`;
+    u_eq = [Σ f_eq, 0, 0, 0]. A NaN demand gives NaN commands (the engine stops the run).
+    """
+    n = int(pk[base])
+    o_feq = base + 1
+    o_p = o_feq + n
+    o_min = o_p + 4 * n
+    o_max = o_min + n
+    ft_eq = 0.0
+    for i in range(n):
+        ft_eq += pk[o_feq + i]
+    du0 = u0 - ft_eq
+    nclip = 0
+    for i in range(n):
+        r = o_p + 4 * i
+        fi = pk[o_feq + i] + pk[r] * du0 + pk[r + 1] * u1 + pk[r + 2] * u2 + pk[r + 3] * u3
+        if fi < pk[o_min + i]:
+            fi = pk[o_min + i]
+            nclip += 1
+        elif fi > pk[o_max + i]:
+            fi = pk[o_max + i]
+            nclip += 1
+        cmd[i] = fi
+    return nclip

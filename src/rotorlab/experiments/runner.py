@@ -1,0 +1,484 @@
+"""Turn a :class:`Scenario` into kernel arrays, run it, and wrap the logs in a result.
+
+Two drivers run the same blocks:
+
+* ``engine="compiled"`` (default): :func:`rotorlab.sim.engine.run_batch`, one compiled loop,
+  ``prange`` over the batch; large batches run in chunks so a progress bar can move.
+* ``engine="python"``: a Python loop with the same tick order that calls the same plant,
+  integrator and reference kernels, and a controller given as a Python object
+  (:class:`rotorlab.control.AbstractController`). On the built-in blocks it reproduces the
+  compiled driver's numbers exactly (tested).
+
+Randomness: every run b draws its perturbations from
+``SeedSequence(seed, spawn_key=(b, PERTURB_KEY))`` and its in-loop random stream from
+``spawn_key=(b, STREAM_KEY)``, so run b is the same whatever the batch size, its position in
+the batch, the thread count or the driver.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import xarray as xr
+from numba.core.errors import NumbaExperimentalFeatureWarning
+from numpy.typing import NDArray
+
+from rotorlab.actuators import motors
+from rotorlab.actuators.allocation import hover_thrusts
+from rotorlab.control import cascaded_pid
+from rotorlab.control.base import AbstractController, KernelController
+from rotorlab.environment import constant_disturbance
+from rotorlab.experiments.metrics import compute_metrics
+from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
+from rotorlab.plants import PlantModel, get_plant
+from rotorlab.references import KINDS, REF_COLS, evaluate, reference
+from rotorlab.sim.engine import run_batch
+from rotorlab.sim.integrators import get_integrator
+from rotorlab.sim.result import SimulationResult, versions
+from rotorlab.status import NAN_COMMAND, NAN_STATE, Status
+from rotorlab.vehicles.kernel import pack_vehicle
+from rotorlab.vehicles.model import Vehicle
+
+FloatArray = NDArray[np.float64]
+
+PERTURB_KEY = 0
+STREAM_KEY = 1
+RNG_WORDS = 4
+CHUNK = 2000
+"""Runs per compiled call in a large batch (for the progress bar; numbers do not depend on it)."""
+MAX_LOG_BYTES = 4 * 1024**3
+"""Refuse a run whose logs would exceed this many bytes in memory."""
+
+
+@dataclass
+class Setup:
+    """Everything the drivers need, built once from a scenario."""
+
+    scenario: Scenario
+    vehicle: Vehicle
+    gains: cascaded_pid.CascadedPIDGains
+    plant: PlantModel
+    integrator: Any
+    vp: FloatArray
+    cp: FloatArray
+    rp: FloatArray
+    dp: FloatArray
+    xf0: FloatArray
+    cs0: FloatArray
+    ds0: FloatArray
+    rng0: NDArray[np.uint64]
+    nx: int
+    h: float
+    n_steps: int
+    r_inner: int
+    r_outer: int
+    r_log: int
+    max_distance: float
+    max_rate: float
+
+    @property
+    def batch(self) -> int:
+        return int(self.xf0.shape[0])
+
+    @property
+    def n_rotors(self) -> int:
+        return self.vehicle.n_rotors
+
+    @property
+    def n_log(self) -> int:
+        return self.n_steps // self.r_log + 1
+
+
+def reference_rows(scn: Scenario) -> FloatArray:
+    """The reference components as kernel rows (n, REF_COLS); a zero constant if none."""
+    rows = [
+        [KINDS[c.kind], c.period_s, c.delay_s, *c.xyz_m, math.radians(c.yaw_deg)]
+        for c in scn.reference
+    ]
+    if not rows:
+        rows = [[KINDS["constant"], 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    rp = np.array(rows, dtype=float)
+    assert rp.shape[1] == REF_COLS
+    return rp
+
+
+def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> Vehicle:
+    pert = scn.batch.perturb
+    if pert.mass_rel == 0.0 and pert.inertia_rel == 0.0:
+        return v
+    m = v.mass_kg * (1.0 + pert.mass_rel * rng.standard_normal())
+    J = v.J * (1.0 + pert.inertia_rel * rng.standard_normal())
+    return v.replace(mass_kg=max(m, 1e-6 * v.mass_kg), inertia_kg_m2=J.tolist())
+
+
+def build(scn: Scenario, *, batch: int | None = None) -> Setup:
+    """Validate the combination and build the kernel arrays for ``batch`` runs."""
+    vehicle = scn.vehicle.resolve()
+    plant = get_plant(scn.plant.model)
+    rates = scn.rates
+    size = scn.batch.size if batch is None else batch
+    if size < 1:
+        raise ScenarioError(f"batch.size: must be ≥ 1, got {size}")
+    try:
+        hover = hover_thrusts(vehicle)
+    except ValueError as exc:
+        raise ScenarioError(f"vehicle: {exc}") from None
+    gains = cascaded_pid.resolve_gains(scn.controller.gains, vehicle, rates.inner_hz)
+    cp1 = cascaded_pid.pack_cascaded_pid(
+        gains, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz
+    )
+    log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
+    r_log = round(rates.physics_hz / log_hz)
+    n_steps = scn.n_steps
+    n_log = n_steps // r_log + 1
+    nxf = plant.n_states + vehicle.n_rotors
+    log_bytes = size * n_log * (nxf + 12 + 2 * vehicle.n_rotors + 1) * 8
+    if log_bytes > MAX_LOG_BYTES:
+        raise ScenarioError(
+            f"batch.log_hz: the logs would take {log_bytes / 1024**3:.1f} GiB "
+            f"(bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); lower batch.log_hz or batch.size"
+        )
+    init = scn.initial
+    pert = scn.batch.perturb
+    vp = np.empty((size, len(pack_vehicle(vehicle))))
+    xf0 = np.empty((size, nxf))
+    rng0 = np.empty((size, RNG_WORDS), dtype=np.uint64)
+    for b in range(size):
+        rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(b, PERTURB_KEY)))
+        p = np.array(init.p_W_m) + np.array(pert.p_W_m) * rng.standard_normal(3)
+        v = np.array(init.v_W_m_s) + np.array(pert.v_W_m_s) * rng.standard_normal(3)
+        rpy = np.radians(np.array(init.rpy_deg) + np.array(pert.rpy_deg) * rng.standard_normal(3))
+        w = np.radians(
+            np.array(init.w_B_deg_s) + np.array(pert.w_B_deg_s) * rng.standard_normal(3)
+        )
+        vb = _perturbed_vehicle(vehicle, rng, scn)
+        vp[b] = pack_vehicle(vb)
+        xf0[b, : plant.n_states] = plant.make_state(p, v, rpy, w)
+        xf0[b, plant.n_states :] = hover.thrusts_N
+        rng0[b] = np.random.SeedSequence(scn.seed, spawn_key=(b, STREAM_KEY)).generate_state(
+            RNG_WORDS, np.uint64
+        )
+    dist = scn.disturbance
+    dp1 = np.concatenate([dist.wind_W_m_s, dist.force_W_N, dist.torque_B_N_m])
+    return Setup(
+        scenario=scn,
+        vehicle=vehicle,
+        gains=gains,
+        plant=plant,
+        integrator=get_integrator(scn.plant.integrator),
+        vp=vp,
+        cp=np.tile(cp1, (size, 1)),
+        rp=reference_rows(scn),
+        dp=np.tile(dp1, (size, 1)),
+        xf0=xf0,
+        cs0=np.tile(cascaded_pid.initial_state(vehicle), (size, 1)),
+        ds0=np.zeros((size, 1)),
+        rng0=rng0,
+        nx=plant.n_states,
+        h=1.0 / rates.physics_hz,
+        n_steps=n_steps,
+        r_inner=rates.ratio("inner_hz"),
+        r_outer=rates.ratio("outer_hz"),
+        r_log=r_log,
+        max_distance=scn.limits.max_distance_m,
+        max_rate=math.radians(scn.limits.max_body_rate_deg_s),
+    )
+
+
+@dataclass
+class Logs:
+    """Raw log arrays of a batch (the drivers fill them)."""
+
+    x: FloatArray
+    y: FloatArray
+    cmd: FloatArray
+    f: FloatArray
+    sat: FloatArray
+    stats: FloatArray
+    status: NDArray[np.int64]
+    xf_final: FloatArray
+
+    @classmethod
+    def empty(cls, s: Setup, size: int) -> Logs:
+        nxf = s.xf0.shape[1]
+        n = s.n_rotors
+        nl = s.n_log
+        return cls(
+            x=np.full((size, nl, nxf), np.nan),
+            y=np.full((size, nl, 12), np.nan),
+            cmd=np.full((size, nl, n), np.nan),
+            f=np.full((size, nl, n), np.nan),
+            sat=np.full((size, nl), np.nan),
+            stats=np.zeros((size, 3)),
+            status=np.zeros(size, dtype=np.int64),
+            xf_final=np.zeros((size, nxf)),
+        )
+
+
+def _dist_kernel() -> Any:
+    return constant_disturbance
+
+
+def run_compiled(
+    s: Setup, *, progress: Callable[[int], None] | None = None, chunk: int = CHUNK
+) -> Logs:
+    """Run every vehicle of the setup through the compiled engine."""
+    logs = Logs.empty(s, s.batch)
+    p = s.plant
+    with warnings.catch_warnings():
+        # numba flags dispatcher arguments ("first-class functions") as experimental; the
+        # engine relies on them deliberately and the tests cover the numbers they give.
+        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        for lo in range(0, s.batch, chunk):
+            hi = min(lo + chunk, s.batch)
+            xf = s.xf0[lo:hi].copy()
+            run_batch(
+                p.deriv, p.project, p.check, p.output, motors.thrust, motors.deriv,
+                s.integrator, cascaded_pid.outer, cascaded_pid.inner, reference, _dist_kernel(),
+                s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], xf, s.cs0[lo:hi].copy(),
+                s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
+                s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
+                s.max_distance, s.max_rate,
+                logs.x[lo:hi], logs.y[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi], logs.sat[lo:hi],
+                logs.stats[lo:hi], logs.status[lo:hi],
+            )  # fmt: skip
+            logs.xf_final[lo:hi] = xf
+            if progress is not None:
+                progress(hi - lo)
+    return logs
+
+
+def run_python(
+    s: Setup,
+    controller: AbstractController | None = None,
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> Logs:
+    """The Python loop driver: same tick order as the compiled engine, any controller object."""
+    logs = Logs.empty(s, s.batch)
+    p = s.plant
+    n = s.n_rotors
+    dist = _dist_kernel()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        for b in range(s.batch):
+            ctrl = controller or KernelController(
+                cascaded_pid.outer, cascaded_pid.inner, s.cp[b], s.cs0[b]
+            )
+            ctrl.reset()
+            xf = s.xf0[b].copy()
+            vp, dp = s.vp[b], s.dp[b]
+            ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
+            y, r, d = np.zeros(12), np.zeros(12), np.zeros(9)
+            cmd, fbuf = np.zeros(n), np.zeros(n)
+            ws = np.zeros((6, max(xf.shape[0], n)))
+            sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
+            dt_inner = s.h * s.r_inner
+            for k in range(s.n_steps + 1):  # noqa: B007 - k is read after the loop
+                t = k * s.h
+                outer_tick = k % s.r_outer == 0
+                inner_tick = k % s.r_inner == 0
+                log_tick = k % s.r_log == 0
+                if outer_tick or inner_tick or log_tick:
+                    p.output(xf, y)
+                    if (
+                        y[0] ** 2 + y[1] ** 2 + y[2] ** 2 > s.max_distance**2
+                        or y[9] ** 2 + y[10] ** 2 + y[11] ** 2 > s.max_rate**2
+                    ):
+                        status = int(Status.DIVERGED)
+                        break
+                if outer_tick:
+                    reference(t, s.rp, r)
+                    st = ctrl.outer(t, y, r)
+                    if st != 0:
+                        status = st
+                        break
+                if inner_tick:
+                    nclip = ctrl.inner(t, y, cmd)
+                    if not np.all(np.isfinite(cmd)):
+                        status = NAN_COMMAND
+                        break
+                    last_clip = float(nclip)
+                    if nclip > 0:
+                        sat_time += dt_inner
+                if log_tick:
+                    j = k // s.r_log
+                    logs.x[b, j] = xf
+                    logs.y[b, j] = y
+                    motors.thrust(xf, s.nx, cmd, vp, fbuf)
+                    logs.cmd[b, j] = cmd
+                    logs.f[b, j] = fbuf
+                    logs.sat[b, j] = last_clip
+                if k == s.n_steps:
+                    break
+                dist(t, xf, ds, dp, rng, d)
+                s.integrator(
+                    p.deriv, motors.thrust, motors.deriv, t, s.h, xf, cmd, d, vp, s.nx, ws
+                )
+                p.project(xf)
+                if not np.all(np.isfinite(xf)):
+                    status, k = NAN_STATE, k + 1
+                    break
+                st = p.check(xf, vp)
+                if st != 0:
+                    status, k = st, k + 1
+                    break
+            logs.stats[b] = (k * s.h, sat_time, k)
+            logs.status[b] = status
+            logs.xf_final[b] = xf
+            if progress is not None:
+                progress(1)
+    return logs
+
+
+def _unit_of(key: str) -> str:
+    for suffix, unit in (("_rad", "rad"), ("_m", "m"), ("_s", "s")):
+        if key.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _message(code: int, stop_time: float, duration: float) -> str:
+    st = Status(code)
+    if st == Status.COMPLETE:
+        return f"complete: reached t = {duration:g} s"
+    return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s)"
+
+
+def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> SimulationResult:
+    """Wrap the raw logs into a :class:`SimulationResult` with a labelled Dataset.
+
+    ``keep_runs`` limits how many runs keep their full time histories (batches); the per-run
+    summary variables (status, stop time, saturation time, final state) are kept for all.
+    """
+    size = logs.status.shape[0]
+    keep = size if keep_runs is None else min(size, keep_runs)
+    t = np.arange(s.n_log) * s.h * s.r_log
+    ref = evaluate(s.rp, t)
+    runs = np.arange(size)
+    sl = slice(0, keep)
+    mets = compute_metrics(
+        t, logs.y[:, :, 0:3], logs.y[:, :, 8], ref[:, 0:3], ref[:, 9],
+        logs.stats[:, 0], logs.stats[:, 1],
+    )  # fmt: skip
+    metric_vars = {
+        f"metric_{k}": (("run",), v, {"units": _unit_of(k)}) for k, v in mets.items()
+    }
+    ds = xr.Dataset(
+        data_vars={
+            "p_W": (("run_logged", "time", "axis"), logs.y[sl, :, 0:3], {"units": "m"}),
+            "v_W": (("run_logged", "time", "axis"), logs.y[sl, :, 3:6], {"units": "m/s"}),
+            "rpy": (("run_logged", "time", "angle"), logs.y[sl, :, 6:9], {"units": "rad"}),
+            "w_B": (("run_logged", "time", "axis"), logs.y[sl, :, 9:12], {"units": "rad/s"}),
+            "x": (
+                ("run_logged", "time", "state"),
+                logs.x[sl],
+                {"units": "SI (see state names; rotor states in N)"},
+            ),
+            "thrust_cmd": (("run_logged", "time", "rotor"), logs.cmd[sl], {"units": "N"}),
+            "thrust": (("run_logged", "time", "rotor"), logs.f[sl], {"units": "N"}),
+            "clipped_rotors": (("run_logged", "time"), logs.sat[sl], {"units": "count"}),
+            "p_ref_W": (("time", "axis"), ref[:, 0:3], {"units": "m"}),
+            "v_ref_W": (("time", "axis"), ref[:, 3:6], {"units": "m/s"}),
+            "yaw_ref": (("time",), ref[:, 9], {"units": "rad"}),
+            "status": (("run",), logs.status, {"units": "code (rotorlab.status.Status)"}),
+            "stop_time": (("run",), logs.stats[:, 0], {"units": "s"}),
+            "saturation_time": (("run",), logs.stats[:, 1], {"units": "s"}),
+            "x_final": (("run", "state"), logs.xf_final, {"units": "SI"}),
+            **metric_vars,
+        },
+        coords={
+            "time": ("time", t, {"units": "s"}),
+            "run": ("run", runs),
+            "run_logged": ("run_logged", runs[sl]),
+            "axis": ["x", "y", "z"],
+            "angle": ["roll", "pitch", "yaw"],
+            "rotor": np.arange(s.n_rotors),
+            "state": [*s.plant.state_names, *(f"thrust_{i}" for i in range(s.n_rotors))],
+        },
+        attrs={
+            "plant": s.plant.name,
+            "integrator": s.scenario.plant.integrator,
+            "physics_hz": 1.0 / s.h,
+            "log_hz": 1.0 / (s.h * s.r_log),
+            "vehicle": s.vehicle.name,
+        },
+    )
+    statuses = tuple(Status(int(c)) for c in logs.status)
+    messages = tuple(
+        _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s)
+        for i, c in enumerate(logs.status)
+    )
+    scenario = resolved_dict(s.scenario, s.vehicle, s.gains)
+    return SimulationResult(
+        dataset=ds,
+        scenario=scenario,
+        seed=s.scenario.seed,
+        versions=versions(),
+        statuses=statuses,
+        messages=messages,
+    )
+
+
+def simulate(
+    scenario: Scenario,
+    *,
+    seed: int | None = None,
+    batch: int | None = None,
+    engine: Literal["compiled", "python"] = "compiled",
+    controller: AbstractController | None = None,
+    keep_runs: int | None = None,
+    progress: bool = False,
+) -> SimulationResult:
+    """Run a scenario and return its :class:`SimulationResult`.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario (:func:`rotorlab.load_scenario`).
+    seed, batch : int, optional
+        Override the scenario's seed and batch size.
+    engine : {"compiled", "python"}
+        The compiled engine, or the Python loop driver (needed for ``controller``).
+    controller : AbstractController, optional
+        A controller written as a Python object (Python driver only).
+    keep_runs : int, optional
+        Runs whose full time histories are kept (default: all for a single run, the
+        scenario's ``batch.save_runs`` for a batch).
+    progress : bool
+        Show a progress bar (tqdm) over the runs.
+    """
+    if seed is not None:
+        scenario = scenario.with_changes(seed=seed)
+    if batch is not None:
+        scenario = scenario.with_changes(**{"batch.size": batch})
+    if controller is not None and engine != "python":
+        raise ValueError("controller objects run through the Python driver: pass engine='python'")
+    s = build(scenario)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=s.batch, unit="run", desc=scenario.name, leave=False)
+    step = bar.update if bar is not None else None
+    try:
+        if engine == "compiled":
+            logs = run_compiled(s, progress=step)
+        elif engine == "python":
+            logs = run_python(s, controller, progress=step)
+        else:
+            raise ValueError(f"engine must be 'compiled' or 'python', got {engine!r}")
+    finally:
+        if bar is not None:
+            bar.close()
+    if keep_runs is None:
+        keep_runs = s.batch if s.batch == 1 else scenario.batch.save_runs
+    return to_result(s, logs, keep_runs=keep_runs)
+
+
+__all__ = ["Setup", "build", "simulate"]

@@ -1,0 +1,306 @@
+"""Scenario files (TOML), validated at load.
+
+A scenario names the vehicle, plant, integrator, rates, initial state, reference, controller
+and its gains, disturbances, limits, duration, seed and batch. Every table refuses unknown
+keys, NaN and infinities; every physical value has its bound; rates must be integer divisors
+of the physics rate. Errors are :class:`ScenarioError` with one readable line naming the
+field, e.g. ``rates.inner_hz: physics_hz / inner_hz = 2.5 is not an integer``.
+
+See ``docs/scenarios.md`` for every key, with units and defaults.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Self
+
+import tomli_w
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from rotorlab.control.cascaded_pid import CascadedPIDGains
+from rotorlab.vehicles.model import (
+    StrictModel,
+    Vehicle,
+    VehicleError,
+    format_validation_error,
+    load_vehicle,
+)
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vec3 = tuple[Finite, Finite, Finite]
+NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
+
+RATE_TOL = 1e-9
+"""Relative tolerance when checking that a rate ratio is an integer (decimal round-off)."""
+
+
+class ScenarioError(ValueError):
+    """A scenario was refused; the message names the field and the bound."""
+
+
+class VehicleSpec(StrictModel):
+    """``[vehicle]``: a preset or a file, plus overrides of any vehicle field."""
+
+    preset: str | None = None
+    file: str | None = None
+    overrides: dict[str, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _split(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        known = {"preset", "file"}
+        fields = set(Vehicle.model_fields)
+        out: dict[str, Any] = {k: v for k, v in data.items() if k in known}
+        over = dict(data.get("overrides", {}))
+        for k, v in data.items():
+            if k in known or k == "overrides":
+                continue
+            if k not in fields:
+                raise ValueError(f"unknown key {k!r} (vehicle fields: {', '.join(sorted(fields))})")
+            over[k] = v
+        out["overrides"] = over
+        return out
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Self:
+        if self.preset is not None and self.file is not None:
+            raise ValueError("give either preset or file, not both")
+        return self
+
+    def resolve(self, base_dir: Path | None = None) -> Vehicle:
+        """The validated vehicle this table describes."""
+        try:
+            if self.preset is not None:
+                base = load_vehicle(self.preset).model_dump()
+            elif self.file is not None:
+                path = Path(self.file)
+                if base_dir is not None and not path.is_absolute():
+                    path = base_dir / path
+                base = load_vehicle(path).model_dump()
+            else:
+                base = {}
+        except VehicleError as exc:
+            raise ScenarioError(f"vehicle: {exc}") from None
+        base.update(self.overrides)
+        try:
+            return Vehicle.model_validate(base)
+        except ValidationError as exc:
+            raise ScenarioError(format_validation_error(exc, "vehicle")) from None
+
+
+class PlantSpec(StrictModel):
+    """``[plant]``: which equations of motion and which integrator."""
+
+    model: Literal["rigid-body", "euler"] = "rigid-body"
+    integrator: Literal["rk4", "euler"] = "rk4"
+
+
+class Rates(StrictModel):
+    """``[rates]`` [Hz]. inner, outer and log rates must divide the physics rate."""
+
+    physics_hz: Pos = 1000.0
+    inner_hz: Pos = 500.0
+    outer_hz: Pos = 200.0
+    log_hz: Pos = 100.0
+
+    @model_validator(mode="after")
+    def _integer_ratios(self) -> Self:
+        for name in ("inner_hz", "outer_hz", "log_hz"):
+            rate = getattr(self, name)
+            ratio = self.physics_hz / rate
+            if ratio < 1.0 - RATE_TOL:
+                raise ValueError(
+                    f"{name} = {rate:g} Hz is faster than physics_hz = {self.physics_hz:g} Hz"
+                )
+            if abs(ratio - round(ratio)) > RATE_TOL * ratio:
+                raise ValueError(
+                    f"{name}: physics_hz / {name} = {self.physics_hz:g} / {rate:g} = {ratio:.6g} "
+                    "is not an integer; every rate must divide the physics rate"
+                )
+        return self
+
+    def ratio(self, name: str) -> int:
+        return round(self.physics_hz / getattr(self, name))
+
+
+class InitialState(StrictModel):
+    """``[initial]``: the state at t = 0."""
+
+    p_W_m: Vec3 = (0.0, 0.0, 0.0)
+    v_W_m_s: Vec3 = (0.0, 0.0, 0.0)
+    rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    w_B_deg_s: Vec3 = (0.0, 0.0, 0.0)
+
+
+class ReferenceComponent(StrictModel):
+    """One ``[[reference]]`` component (summed with the others)."""
+
+    kind: Literal["constant", "step", "sine", "sawtooth"]
+    period_s: Pos = 1.0
+    delay_s: NonNeg = 0.0
+    xyz_m: Vec3 = (0.0, 0.0, 0.0)
+    yaw_deg: Finite = 0.0
+
+
+class ControllerSpec(StrictModel):
+    """``[controller]``: kind and gains (omitted gains follow the documented tuning rule)."""
+
+    kind: Literal["cascaded-pid"] = "cascaded-pid"
+    gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
+
+
+class DisturbanceSpec(StrictModel):
+    """``[disturbance]``: constant wind, external force and torque (plant inputs)."""
+
+    wind_W_m_s: Vec3 = (0.0, 0.0, 0.0)
+    force_W_N: Vec3 = (0.0, 0.0, 0.0)
+    torque_B_N_m: Vec3 = (0.0, 0.0, 0.0)
+
+
+class Limits(StrictModel):
+    """``[limits]``: when a run counts as diverged (fly-away)."""
+
+    max_distance_m: Pos = 1000.0
+    max_body_rate_deg_s: Pos = 36000.0
+
+
+class Perturbation(StrictModel):
+    """``[batch.perturb]``: standard deviations of Gaussian perturbations per run."""
+
+    p_W_m: NonNegVec3 = (0.0, 0.0, 0.0)
+    v_W_m_s: NonNegVec3 = (0.0, 0.0, 0.0)
+    rpy_deg: NonNegVec3 = (0.0, 0.0, 0.0)
+    w_B_deg_s: NonNegVec3 = (0.0, 0.0, 0.0)
+    mass_rel: Annotated[float, Field(ge=0, le=0.3, allow_inf_nan=False)] = 0.0
+    inertia_rel: Annotated[float, Field(ge=0, le=0.3, allow_inf_nan=False)] = 0.0
+
+
+class BatchSpec(StrictModel):
+    """``[batch]``: how many perturbed copies, how densely to log them, how many to save."""
+
+    size: Annotated[int, Field(ge=1, le=1_000_000)] = 1
+    log_hz: Pos = 10.0
+    save_runs: Annotated[int, Field(ge=0)] = 10
+    perturb: Perturbation = Field(default_factory=Perturbation)
+
+
+class Scenario(StrictModel):
+    """A complete, validated scenario (see ``docs/scenarios.md``)."""
+
+    name: str = "custom"
+    description: str = ""
+    duration_s: Pos
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    vehicle: VehicleSpec
+    plant: PlantSpec = Field(default_factory=PlantSpec)
+    rates: Rates = Field(default_factory=Rates)
+    initial: InitialState = Field(default_factory=InitialState)
+    reference: tuple[ReferenceComponent, ...] = ()
+    controller: ControllerSpec = Field(default_factory=ControllerSpec)
+    disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
+    limits: Limits = Field(default_factory=Limits)
+    batch: BatchSpec = Field(default_factory=BatchSpec)
+
+    @field_validator("duration_s")
+    @classmethod
+    def _duration(cls, v: float) -> float:
+        if v > 1e6:
+            raise ValueError(f"duration_s = {v:g} s exceeds the bound 1e6 s")
+        return v
+
+    @model_validator(mode="after")
+    def _steps_integer(self) -> Self:
+        steps = self.duration_s * self.rates.physics_hz
+        if abs(steps - round(steps)) > 1e-6 * max(steps, 1.0):
+            raise ValueError(
+                f"duration_s = {self.duration_s:g} s is not a whole number of physics steps "
+                f"at physics_hz = {self.rates.physics_hz:g} Hz"
+            )
+        if self.batch.size > 1:
+            ratio = self.rates.physics_hz / self.batch.log_hz
+            if abs(ratio - round(ratio)) > RATE_TOL * ratio or ratio < 1.0 - RATE_TOL:
+                raise ValueError(
+                    f"batch.log_hz: physics_hz / log_hz = {ratio:.6g} is not an integer ≥ 1"
+                )
+        return self
+
+    @property
+    def n_steps(self) -> int:
+        return round(self.duration_s * self.rates.physics_hz)
+
+    def with_changes(self, **changes: Any) -> Scenario:
+        """A validated copy with top-level or dotted changes, e.g. ``{"batch.size": 100}``."""
+        data = self.model_dump(mode="python")
+        for key, value in changes.items():
+            target = data
+            parts = key.split(".")
+            for p in parts[:-1]:
+                target = target.setdefault(p, {})
+            target[parts[-1]] = value
+        return scenario_from_dict(data, origin=self.name)
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, tuple | list):
+        return [_jsonable(v) for v in obj]
+    return obj
+
+
+def scenario_from_dict(data: dict[str, Any], origin: str = "scenario") -> Scenario:
+    """Validate a mapping as a :class:`Scenario`; errors name the field."""
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise ScenarioError(f"{origin}: {format_validation_error(exc)}") from None
+
+
+def list_builtin() -> list[str]:
+    """Names of the built-in scenarios."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario by name or a user's TOML file."""
+    path = Path(name_or_path)
+    if path.suffix != ".toml" and not path.exists():
+        builtin = SCENARIO_DIR / f"{name_or_path}.toml"
+        if not builtin.exists():
+            raise ScenarioError(
+                f"no scenario file or built-in scenario named {str(name_or_path)!r}; "
+                f"built-in: {', '.join(list_builtin())}"
+            )
+        path = builtin
+    if not path.exists():
+        raise ScenarioError(f"scenario file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    scn = scenario_from_dict(data, origin=str(path))
+    if scn.vehicle.file is not None and not Path(scn.vehicle.file).is_absolute():
+        spec = scn.vehicle.model_copy(update={"file": str(path.parent / scn.vehicle.file)})
+        scn = scn.model_copy(update={"vehicle": spec})
+    return scn
+
+
+def resolved_dict(scn: Scenario, vehicle: Vehicle, gains: CascadedPIDGains) -> dict[str, Any]:
+    """The scenario with the vehicle inline and every gain explicit (re-runnable as is)."""
+    data = _jsonable(scn.model_dump(mode="python"))
+    data["vehicle"] = _jsonable(vehicle.model_dump(mode="python"))
+    data["controller"]["gains"] = _jsonable(gains.model_dump(mode="python"))
+    data["reference"] = [_jsonable(r.model_dump(mode="python")) for r in scn.reference]
+    return data
+
+
+def dumps_toml(data: dict[str, Any]) -> str:
+    """TOML text of a scenario mapping (floats written with full precision)."""
+    return tomli_w.dumps(data)

@@ -1,0 +1,101 @@
+"""Plants: equations of motion as kernels, ``xdot = f(t, x, u, d, p)``.
+
+Each plant is a :class:`PlantModel` bundle of four kernels with fixed signatures:
+
+* ``deriv(t, x, f, d, vp, xdot)`` — state derivative; ``f`` per-rotor thrusts [N], ``d`` the
+  disturbance vector (9), ``vp`` the packed vehicle (:mod:`rotorlab.vehicles.kernel`).
+* ``project(x)`` — in-place projection after an integrator step (quaternion renormalisation).
+* ``check(x, vp) -> int`` — 0, or a :mod:`rotorlab.status` code that stops the run.
+* ``output(x, y)`` — the 12-entry measurement vector every controller reads.
+
+Built in: ``rigid-body`` (quaternion, the truth plant) and ``euler`` (Beuchat S2 eq. 2.15).
+To add your own, copy ``docs/templates/plant_template.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab import conventions
+from rotorlab.math.rotations import quat_from_euler, t_inv_matrix
+from rotorlab.plants import euler_model, rigid_body
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """A plant: its kernels, state names and how to build a state from physical values."""
+
+    name: str
+    state_names: tuple[str, ...]
+    deriv: Any
+    project: Any
+    check: Any
+    output: Any
+    make_state: Callable[..., NDArray[np.float64]]
+    description: str = ""
+
+    @property
+    def n_states(self) -> int:
+        return len(self.state_names)
+
+
+def _rigid_state(
+    p_W: Any, v_W: Any, rpy: Any, w_B: Any
+) -> NDArray[np.float64]:
+    x = np.zeros(rigid_body.N_STATES)
+    x[0:3] = p_W
+    x[3:6] = v_W
+    x[6:10] = quat_from_euler(np.asarray(rpy, dtype=float))
+    x[10:13] = w_B
+    return x
+
+
+def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+    x = np.zeros(euler_model.N_STATES)
+    x[0:3] = p_W
+    x[3:6] = v_W
+    x[6:9] = rpy
+    x[9:12] = t_inv_matrix(np.asarray(rpy, dtype=float)) @ np.asarray(w_B, dtype=float)
+    return x
+
+
+RIGID_BODY = PlantModel(
+    name="rigid-body",
+    state_names=conventions.RIGID_BODY_STATES,
+    deriv=rigid_body.deriv,
+    project=rigid_body.project,
+    check=rigid_body.check,
+    output=rigid_body.output,
+    make_state=_rigid_state,
+    description="quaternion rigid body with full inertia (the truth plant)",
+)
+EULER = PlantModel(
+    name="euler",
+    state_names=conventions.EULER_STATES,
+    deriv=euler_model.deriv,
+    project=euler_model.project,
+    check=euler_model.check,
+    output=euler_model.output,
+    make_state=_euler_state,
+    description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
+)
+
+PLANTS: dict[str, PlantModel] = {p.name: p for p in (RIGID_BODY, EULER)}
+
+
+def get_plant(name: str) -> PlantModel:
+    """The plant registered under ``name``."""
+    try:
+        return PLANTS[name]
+    except KeyError:
+        raise ValueError(
+            f"unknown plant model {name!r}; choose one of {', '.join(PLANTS)}"
+        ) from None
+
+
+__all__ = ["EULER", "PLANTS", "RIGID_BODY", "PlantModel", "get_plant"]

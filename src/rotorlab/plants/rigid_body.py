@@ -1,0 +1,185 @@
+"""The truth plant: a rigid body with a quaternion attitude.
+
+State (13): ``x = [p_W(3), v_W(3), q_WB(4) = (w, x, y, z), w_B(3)]``.
+Input: per-rotor thrusts ``f`` (N) along +z_B; disturbance ``d`` (9): wind_W, F_ext_W,
+tau_ext_B (see :mod:`rotorlab.conventions`).
+
+Equations (Beuchat S2 §2.4, written without Euler angles):
+
+* ṗ_W = v_W
+* m v̇_W = R_WB (f_thrust_B + f_drag_B) + F_ext_W − m g e_z   — S2 eq. (2.5)
+* q̇_WB = ½ q_WB ⊗ [0, w_B]                                   — quaternion kinematics
+* J ẇ_B = τ_B − w_B × (J w_B) + tau_ext_B                     — S2 eq. (2.8), full J
+* τ_B = [Σ f_i y_i, −Σ f_i x_i, Σ c_i f_i]                    — S2 eq. (2.16b–d)
+
+Body drag, S2 eq. (2.4): ``f_drag_B = −c_d ⊙ v_B |v_B|`` with ``v_B = R_WBᵀ (v_W − wind_W)``.
+*Deviation:* S2 prints ``−c_d ṗ_B²``, which loses the sign of the velocity; we use
+``v|v|`` so drag always opposes the motion through the air.
+
+Quaternion renormalisation policy: the plant's :func:`project` normalises q after every
+integrator step (not inside the stages). RK4 keeps ‖q‖ within O(h⁵) of 1 per step, so the
+projection is a round-off-level correction that does not change the order of accuracy
+(tested in ``tests/test_integrators.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab._jit import helper, kernel
+from rotorlab.math.rotations import euler_from_quat_scalars
+from rotorlab.vehicles.kernel import VP_DRAG, VP_G, VP_J, VP_JINV, VP_MASS, VP_ROTORS
+
+FloatArray = NDArray[np.float64]
+
+N_STATES = 13
+
+
+@helper
+def body_wrench(f: FloatArray, vp: FloatArray) -> tuple[float, float, float, float]:
+    """(Σf, τx, τy, τz) with τ_B = M_layout[1:] f — S2 eq. (2.16)."""
+    n = f.shape[0]
+    ft = 0.0
+    tx = 0.0
+    ty = 0.0
+    tz = 0.0
+    for i in range(n):
+        fi = f[i]
+        ft += fi
+        tx += fi * vp[VP_ROTORS + n + i]  # y_i
+        ty -= fi * vp[VP_ROTORS + i]  # -x_i
+        tz += fi * vp[VP_ROTORS + 2 * n + i]  # c_i
+    return ft, tx, ty, tz
+
+
+@helper
+def rigid_body_accel(
+    R: tuple[float, float, float, float, float, float, float, float, float],
+    vx: float,
+    vy: float,
+    vz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    f: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
+) -> tuple[float, float, float, float, float, float]:
+    """Translational (S2 eq. 2.5) and rotational (S2 eq. 2.8) accelerations.
+
+    ``R`` is R_WB as a row-major 9-tuple, (vx, vy, vz) = v_W, (wx, wy, wz) = w_B. Returns
+    (a_W, ẇ_B) as a 6-tuple. Shared by the quaternion plant and the Euler-angle plant.
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    m = vp[VP_MASS]
+    g = vp[VP_G]
+    ft, tx, ty, tz = body_wrench(f, vp)
+    # air-relative velocity in the body frame, drag of S2 eq. (2.4) (sign-preserving, see doc)
+    vrx = vx - d[0]
+    vry = vy - d[1]
+    vrz = vz - d[2]
+    vbx = r00 * vrx + r10 * vry + r20 * vrz
+    vby = r01 * vrx + r11 * vry + r21 * vrz
+    vbz = r02 * vrx + r12 * vry + r22 * vrz
+    fbx = -vp[VP_DRAG] * vbx * abs(vbx)
+    fby = -vp[VP_DRAG + 1] * vby * abs(vby)
+    fbz = ft - vp[VP_DRAG + 2] * vbz * abs(vbz)
+    ax = (r00 * fbx + r01 * fby + r02 * fbz + d[3]) / m
+    ay = (r10 * fbx + r11 * fby + r12 * fbz + d[4]) / m
+    az = (r20 * fbx + r21 * fby + r22 * fbz + d[5]) / m - g
+    # Euler's equation with the full J: J ẇ = τ − w × (J w) (S2 eq. 2.8)
+    j = VP_J
+    hx = vp[j] * wx + vp[j + 1] * wy + vp[j + 2] * wz
+    hy = vp[j + 3] * wx + vp[j + 4] * wy + vp[j + 5] * wz
+    hz = vp[j + 6] * wx + vp[j + 7] * wy + vp[j + 8] * wz
+    rx = tx + d[6] - (wy * hz - wz * hy)
+    ry = ty + d[7] - (wz * hx - wx * hz)
+    rz = tz + d[8] - (wx * hy - wy * hx)
+    ji = VP_JINV
+    return (
+        ax,
+        ay,
+        az,
+        vp[ji] * rx + vp[ji + 1] * ry + vp[ji + 2] * rz,
+        vp[ji + 3] * rx + vp[ji + 4] * ry + vp[ji + 5] * rz,
+        vp[ji + 6] * rx + vp[ji + 7] * ry + vp[ji + 8] * rz,
+    )
+
+
+@helper
+def quat_rotmat_tuple(
+    qw: float, qx: float, qy: float, qz: float
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """R_WB of a unit quaternion as a row-major 9-tuple."""
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz),
+        2.0 * (qx * qy - qw * qz),
+        2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz),
+        1.0 - 2.0 * (qx * qx + qz * qz),
+        2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy),
+        2.0 * (qy * qz + qw * qx),
+        1.0 - 2.0 * (qx * qx + qy * qy),
+    )
+
+
+@kernel
+def deriv(
+    t: float, x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray
+) -> None:
+    """ẋ = f(t, x, u, d, p) of the quaternion rigid body (see module docstring).
+
+    Reads x[0:13] and writes xdot[0:13]; entries beyond belong to other blocks.
+    """
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    wx, wy, wz = x[10], x[11], x[12]
+    R = quat_rotmat_tuple(qw, qx, qy, qz)
+    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(R, x[3], x[4], x[5], wx, wy, wz, f, d, vp)
+    xdot[0] = x[3]
+    xdot[1] = x[4]
+    xdot[2] = x[5]
+    xdot[3] = ax
+    xdot[4] = ay
+    xdot[5] = az
+    # q̇ = ½ q ⊗ [0, w]
+    xdot[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    xdot[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    xdot[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
+    xdot[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    xdot[10] = wdx
+    xdot[11] = wdy
+    xdot[12] = wdz
+
+
+@kernel
+def project(x: FloatArray) -> None:
+    """Renormalise q_WB after an integrator step (the documented policy)."""
+    n = math.sqrt(x[6] * x[6] + x[7] * x[7] + x[8] * x[8] + x[9] * x[9])
+    x[6] /= n
+    x[7] /= n
+    x[8] /= n
+    x[9] /= n
+
+
+@kernel
+def check(x: FloatArray, vp: FloatArray) -> int:
+    """The quaternion plant has no singular attitude: always 0 (ok)."""
+    return 0
+
+
+@kernel
+def output(x: FloatArray, y: FloatArray) -> None:
+    """Measurement y = [p_W, v_W, (roll, pitch, yaw), w_B] from the state."""
+    for i in range(6):
+        y[i] = x[i]
+    roll, pitch, yaw, _ = euler_from_quat_scalars(x[6], x[7], x[8], x[9])
+    y[6] = roll
+    y[7] = pitch
+    y[8] = yaw
+    y[9] = x[10]
+    y[10] = x[11]
+    y[11] = x[12]

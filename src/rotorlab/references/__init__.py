@@ -1,0 +1,88 @@
+"""Reference signals: constant, step, sine, saw-tooth, and sums of them (S2 §3, the reference
+generator of the Simulink template; defaults from the course exercise files, SEED-NOTES).
+
+Each component acts on [x, y, z, yaw] with its own amplitudes and gives the position and yaw
+with their first and second time derivatives. The kernel :func:`reference` evaluates the sum
+into the 12-entry reference vector ``r = [p_W(3), v_W(3), a_W(3), yaw, yaw_rate, yaw_acc]``.
+
+Component row layout (float64, ``REF_COLS`` columns)::
+
+    [kind, period_s, delay_s, A_x, A_y, A_z, A_yaw]
+
+* ``constant``: value A (period and delay unused).
+* ``step``: A during [delay + 2kP, delay + (2k+1)P), 0 otherwise and before ``delay`` —
+  S2's step toggling between 0 and a set-point every period P. Its derivatives are 0 (the
+  jumps are not differentiated).
+* ``sine``: A sin(2π (t − delay)/P), derivatives analytic.
+* ``sawtooth``: A · frac((t − delay)/P) for t ≥ delay (ramp 0 → A over each period, then
+  drop), derivative A/P on the ramp, 0 before ``delay``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab._jit import kernel
+
+FloatArray = NDArray[np.float64]
+
+KIND_CONSTANT = 0
+KIND_STEP = 1
+KIND_SINE = 2
+KIND_SAWTOOTH = 3
+KINDS = {"constant": KIND_CONSTANT, "step": KIND_STEP, "sine": KIND_SINE, "sawtooth": KIND_SAWTOOTH}
+REF_COLS = 7
+
+
+@kernel
+def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
+    """Sum of the components in ``rp`` (n, 7) at time ``t`` into ``r`` (12)."""
+    for j in range(12):
+        r[j] = 0.0
+    for k in range(rp.shape[0]):
+        kind = int(rp[k, 0])
+        period = rp[k, 1]
+        tau = t - rp[k, 2]
+        val = 0.0
+        der = 0.0
+        acc = 0.0
+        if kind == KIND_CONSTANT:
+            val = 1.0
+        elif kind == KIND_STEP:
+            if tau >= 0.0:
+                phase = math.floor(tau / period)
+                if phase % 2.0 == 0.0:
+                    val = 1.0
+        elif kind == KIND_SINE:
+            w = 2.0 * math.pi / period
+            val = math.sin(w * tau)
+            der = w * math.cos(w * tau)
+            acc = -w * w * val
+        elif kind == KIND_SAWTOOTH:
+            if tau >= 0.0:
+                s = tau / period
+                val = s - math.floor(s)
+                der = 1.0 / period
+        for axis in range(3):
+            amp = rp[k, 3 + axis]
+            r[axis] += amp * val
+            r[3 + axis] += amp * der
+            r[6 + axis] += amp * acc
+        amp = rp[k, 6]
+        r[9] += amp * val
+        r[10] += amp * der
+        r[11] += amp * acc
+
+
+def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
+    """Reference vectors at times ``t`` (T,) → (T, 12), with the same kernel."""
+    out = np.empty((len(t), 12))
+    for i, ti in enumerate(np.asarray(t, dtype=float)):
+        reference(float(ti), rp, out[i])
+    return out
+
+
+__all__ = ["KINDS", "REF_COLS", "evaluate", "reference"]

@@ -1,0 +1,48 @@
+"""Exit status of a run: why it stopped. Kernels return the integer codes; the result object
+turns them into :class:`Status` members with a message."""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+
+class Status(IntEnum):
+    """Why a run stopped."""
+
+    COMPLETE = 0
+    """Reached the final time."""
+    NAN_STATE = 1
+    """The plant state became NaN or infinite."""
+    NAN_COMMAND = 2
+    """The controller produced a NaN or infinite command."""
+    DIVERGED = 3
+    """Fly-away: position or body rate beyond the scenario's limits."""
+    EULER_SINGULAR = 4
+    """The Euler-angle plant reached its singularity (cos β → 0, gimbal lock)."""
+    CONTROLLER_SINGULAR = 5
+    """A controller reported a singular operating point (e.g. a feedback-linearisation guard)."""
+
+    @property
+    def describe(self) -> str:
+        return _DESCRIPTIONS[self]
+
+
+_DESCRIPTIONS = {
+    Status.COMPLETE: "reached the final time",
+    Status.NAN_STATE: "the plant state became NaN or infinite",
+    Status.NAN_COMMAND: "the controller produced a NaN or infinite command",
+    Status.DIVERGED: "diverged (fly-away): position or body rate beyond the scenario limits",
+    Status.EULER_SINGULAR: (
+        "the Euler-angle plant (S2 eq. 2.15) reached pitch ±90°, where T(ψ) is singular "
+        "(det T = cos β); use the quaternion rigid-body plant for such manoeuvres"
+    ),
+    Status.CONTROLLER_SINGULAR: "the controller reported a singular operating point",
+}
+
+# integer codes for kernels (numba reads module-level ints as compile-time constants)
+COMPLETE = int(Status.COMPLETE)
+NAN_STATE = int(Status.NAN_STATE)
+NAN_COMMAND = int(Status.NAN_COMMAND)
+DIVERGED = int(Status.DIVERGED)
+EULER_SINGULAR = int(Status.EULER_SINGULAR)
+CONTROLLER_SINGULAR = int(Status.CONTROLLER_SINGULAR)

@@ -1,0 +1,77 @@
+"""The vehicle as a flat float64 parameter vector for kernels.
+
+Kernels receive one row ``vp`` per vehicle (a batch stacks rows, so every vehicle can carry its
+own parameters). The layout is fixed here and nowhere else:
+
+=========  ======  ===================================================
+offset     length  content
+=========  ======  ===================================================
+VP_MASS    1       m [kg]
+VP_G       1       g [m/s²]
+VP_J       9       J row-major [kg m²]
+VP_JINV    9       J⁻¹ row-major
+VP_DRAG    3       body drag c_d,(x,y,z) of S2 eq. (2.4) [N s²/m²]
+VP_N       1       N (number of rotors, as float)
+VP_ROTORS  6N      x_i (N), y_i (N), c_i (N), f_min (N), f_max (N), τ_motor (N)
+=========  ======  ===================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab.vehicles.model import Vehicle
+
+VP_MASS = 0
+VP_G = 1
+VP_J = 2
+VP_JINV = 11
+VP_DRAG = 20
+VP_N = 23
+VP_ROTORS = 24
+N_ROTOR_FIELDS = 6
+R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU = range(N_ROTOR_FIELDS)
+
+
+def vp_size(n_rotors: int) -> int:
+    """Length of the parameter vector of an N-rotor vehicle."""
+    return VP_ROTORS + N_ROTOR_FIELDS * n_rotors
+
+
+def rotor_field(field: int, n_rotors: int) -> slice:
+    """Slice of one rotor field (``R_X`` … ``R_TAU``) in the parameter vector."""
+    start = VP_ROTORS + field * n_rotors
+    return slice(start, start + n_rotors)
+
+
+@dataclass(frozen=True)
+class VehicleLayout:
+    """Shape facts of a packed vehicle the engine needs (all vehicles of a batch share them)."""
+
+    n_rotors: int
+
+    @property
+    def size(self) -> int:
+        return vp_size(self.n_rotors)
+
+
+def pack_vehicle(vehicle: Vehicle) -> NDArray[np.float64]:
+    """Pack a validated :class:`Vehicle` into its kernel parameter vector."""
+    n = vehicle.n_rotors
+    vp = np.zeros(vp_size(n))
+    vp[VP_MASS] = vehicle.mass_kg
+    vp[VP_G] = vehicle.gravity_m_s2
+    vp[VP_J : VP_J + 9] = vehicle.J.ravel()
+    vp[VP_JINV : VP_JINV + 9] = vehicle.J_inv.ravel()
+    vp[VP_DRAG : VP_DRAG + 3] = vehicle.body_drag_N_s2_m2
+    vp[VP_N] = n
+    vp[rotor_field(R_X, n)] = vehicle.rotor_x_m
+    vp[rotor_field(R_Y, n)] = vehicle.rotor_y_m
+    vp[rotor_field(R_C, n)] = vehicle.rotor_c_m
+    vp[rotor_field(R_FMIN, n)] = vehicle.thrust_min_N
+    vp[rotor_field(R_FMAX, n)] = vehicle.thrust_max_N
+    vp[rotor_field(R_TAU, n)] = vehicle.motor_tau_s
+    return vp

@@ -1,0 +1,298 @@
+"""Validated, frozen N-rotor vehicle parameters.
+
+A :class:`Vehicle` holds what the documents call the vehicle: mass, full 3×3 inertia, and N
+rotors as columns (body position, torque-to-thrust ratio with the spin sign, thrust limits),
+plus optional rotor-speed constants (thrust coefficient b, drag-torque coefficient d, rotor
+inertia) and the motor time constant used by later blocks. Derived quantities (``M_layout``,
+the inverse inertia, the hover thrust) are computed, never stored.
+
+Rotor layout → ``M_layout = [1 … 1; y_i; −x_i; c_i]`` (Beuchat S2 eq. 2.17).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Self
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from rotorlab.conventions import GRAVITY_M_S2
+
+FloatArray = NDArray[np.float64]
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+_INERTIA_SYM_RTOL = 1e-9
+"""Relative tolerance of the symmetry check of J (round-off of hand-typed tables)."""
+_TRIANGLE_RTOL = 1e-9
+"""Principal moments must satisfy I_a + I_b ≥ I_c up to this relative round-off."""
+
+
+class StrictModel(BaseModel):
+    """Frozen pydantic base: unknown keys are refused, floats must be finite."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=False)
+
+
+def _broadcast(name: str, value: Any, n: int) -> tuple[float, ...]:
+    if isinstance(value, int | float):
+        return tuple(float(value) for _ in range(n))
+    vals = tuple(float(v) for v in value)
+    if len(vals) != n:
+        raise ValueError(f"{name} has {len(vals)} entries, expected {n} (one per rotor)")
+    return vals
+
+
+class Vehicle(StrictModel):
+    """An N-rotor vehicle (N ≥ 4), all values SI.
+
+    Parameters
+    ----------
+    name : str
+        Identifier (preset name or the user's own).
+    mass_kg : float
+        Total mass m [kg], > 0.
+    inertia_kg_m2 : 3×3 nested sequence
+        Full inertia J about the centre of gravity in body axes [kg m²]; symmetric positive
+        definite, principal moments satisfying the triangle inequality.
+    rotor_x_m, rotor_y_m : sequence of float, length N
+        Rotor positions (x_i, y_i) in the body frame [m].
+    rotor_c_m : sequence of float, length N
+        Torque-to-thrust ratios c_i [m]; the sign is the spin (S2 §2.2, τ_i = c_i f_i).
+    thrust_min_N, thrust_max_N : float or sequence, length N
+        Per-rotor thrust limits [N], 0 ≤ min < max.
+    motor_tau_s : float or sequence
+        First-order motor (thrust) time constant [s]; 0 means the thrust follows the command
+        instantly (S2's model, which has no motor dynamics).
+    rotor_b_N_s2, rotor_d_N_m_s2 : float, optional
+        Rotor-speed constants f = bΩ², τ = dΩ² (S0 eq. 2, S3 eq. 8); later issues use them.
+    rotor_inertia_kg_m2 : float, optional
+        Rotor inertia J_r (S0) / I_p (S3) for gyroscopic terms (later issues).
+    gravity_m_s2 : float
+        Gravity g [m/s²] (S2, S3 use 9.81).
+    body_drag_N_s2_m2 : 3 floats
+        Body drag coefficients c_d,(x,y,z) of S2 eq. (2.4) [N s²/m²], ≥ 0; 0 = no drag.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    source: str = ""
+    mass_kg: PositiveFloat
+    inertia_kg_m2: tuple[
+        tuple[FiniteFloat, FiniteFloat, FiniteFloat],
+        tuple[FiniteFloat, FiniteFloat, FiniteFloat],
+        tuple[FiniteFloat, FiniteFloat, FiniteFloat],
+    ]
+    rotor_x_m: tuple[FiniteFloat, ...]
+    rotor_y_m: tuple[FiniteFloat, ...]
+    rotor_c_m: tuple[FiniteFloat, ...]
+    thrust_min_N: tuple[NonNegFloat, ...]
+    thrust_max_N: tuple[PositiveFloat, ...]
+    motor_tau_s: tuple[NonNegFloat, ...]
+    rotor_b_N_s2: PositiveFloat | None = None
+    rotor_d_N_m_s2: PositiveFloat | None = None
+    rotor_inertia_kg_m2: PositiveFloat | None = None
+    gravity_m_s2: PositiveFloat = GRAVITY_M_S2
+    body_drag_N_s2_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _broadcast_scalars(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or "rotor_x_m" not in data:
+            return data
+        xs = data["rotor_x_m"]
+        if isinstance(xs, int | float):
+            raise ValueError("rotor_x_m must be a list with one entry per rotor")
+        n = len(xs)
+        out = dict(data)
+        for key, default in (("thrust_min_N", 0.0), ("motor_tau_s", 0.0)):
+            out[key] = _broadcast(key, out.get(key, default), n)
+        if "thrust_max_N" in out:
+            out["thrust_max_N"] = _broadcast("thrust_max_N", out["thrust_max_N"], n)
+        return out
+
+    @field_validator("rotor_x_m")
+    @classmethod
+    def _at_least_four(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if len(v) < 4:
+            raise ValueError(
+                f"a vehicle needs at least 4 rotors to control thrust and three torques "
+                f"independently; got {len(v)}"
+            )
+        return v
+
+    @model_validator(mode="after")
+    def _check_physics(self) -> Self:
+        n = len(self.rotor_x_m)
+        for key in ("rotor_y_m", "rotor_c_m", "thrust_min_N", "thrust_max_N", "motor_tau_s"):
+            if len(getattr(self, key)) != n:
+                raise ValueError(
+                    f"{key} has {len(getattr(self, key))} entries, expected {n} (one per rotor)"
+                )
+        for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
+            if not lo < hi:
+                raise ValueError(
+                    f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}"
+                )
+        J = np.array(self.inertia_kg_m2, dtype=float)
+        scale = float(np.max(np.abs(J)))
+        if not np.allclose(J, J.T, rtol=0.0, atol=_INERTIA_SYM_RTOL * scale):
+            raise ValueError("inertia_kg_m2 must be symmetric (J = Jᵀ)")
+        eig = np.linalg.eigvalsh(J)
+        if eig[0] <= 0.0:
+            raise ValueError(
+                f"inertia_kg_m2 must be positive definite; smallest eigenvalue {eig[0]:.3g}"
+            )
+        i1, i2, i3 = eig
+        if i1 + i2 < i3 * (1.0 - _TRIANGLE_RTOL):
+            raise ValueError(
+                "inertia_kg_m2 violates the triangle inequality of principal moments: "
+                f"{i1:.4g} + {i2:.4g} < {i3:.4g}"
+            )
+        rank = int(np.linalg.matrix_rank(self.M_layout))
+        if rank < 4:
+            raise ValueError(
+                f"rotor layout gives an allocation matrix M_layout of rank {rank} < 4: "
+                "thrust and the three torques cannot be set independently"
+            )
+        return self
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def n_rotors(self) -> int:
+        """Number of rotors N."""
+        return len(self.rotor_x_m)
+
+    @property
+    def J(self) -> FloatArray:
+        """Inertia matrix J [kg m²], (3, 3)."""
+        return np.array(self.inertia_kg_m2, dtype=float)
+
+    @property
+    def J_inv(self) -> FloatArray:
+        """J⁻¹ [1/(kg m²)], (3, 3)."""
+        return np.linalg.inv(self.J)
+
+    @property
+    def M_layout(self) -> FloatArray:
+        """Actuator map (4, N): rows [1…1; y_i; −x_i; c_i] — S2 eq. (2.17)."""
+        n = len(self.rotor_x_m)
+        return np.vstack(
+            [
+                np.ones(n),
+                np.asarray(self.rotor_y_m, dtype=float),
+                -np.asarray(self.rotor_x_m, dtype=float),
+                np.asarray(self.rotor_c_m, dtype=float),
+            ]
+        )
+
+    @property
+    def weight_N(self) -> float:
+        """m g [N]."""
+        return self.mass_kg * self.gravity_m_s2
+
+    @property
+    def has_motor_lag(self) -> bool:
+        """True when any rotor has a motor time constant > 0."""
+        return any(t > 0.0 for t in self.motor_tau_s)
+
+    def replace(self, **changes: Any) -> Vehicle:
+        """A validated copy with ``changes`` applied (the original stays untouched)."""
+        data = self.model_dump()
+        data.update(changes)
+        return Vehicle.model_validate(data)
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        """Plain mapping for TOML output (None values dropped)."""
+        d = self.model_dump()
+        return {k: _listify(v) for k, v in d.items() if v is not None}
+
+
+def _listify(v: Any) -> Any:
+    if isinstance(v, tuple | list):
+        return [_listify(x) for x in v]
+    return v
+
+
+PRESET_DIR = Path(__file__).parent / "presets"
+
+
+def list_presets() -> list[str]:
+    """Names of the vehicle presets shipped as data files."""
+    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+
+
+def _from_mapping(data: dict[str, Any], origin: str) -> Vehicle:
+    try:
+        return Vehicle.model_validate(data)
+    except ValidationError as exc:
+        raise VehicleError(f"{origin}: {format_validation_error(exc)}") from None
+
+
+class VehicleError(ValueError):
+    """A vehicle definition was refused; the message names the field and the bound."""
+
+
+def format_validation_error(exc: ValidationError, prefix: str = "") -> str:
+    """One readable line per problem: ``field.path: message``."""
+    parts = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"] if p != "__root__")
+        loc = f"{prefix}.{loc}" if prefix and loc else (prefix or loc)
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        parts.append(f"{loc}: {msg}" if loc else msg)
+    return "; ".join(parts)
+
+
+def load_vehicle(name_or_path: str | Path) -> Vehicle:
+    """Load a preset by name (``rotorlab list``) or a user's vehicle TOML file."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.exists():
+            raise VehicleError(f"vehicle file not found: {path}")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise VehicleError(f"{path}: not valid TOML ({exc})") from None
+        return _from_mapping(data, str(path))
+    preset = PRESET_DIR / f"{name_or_path}.toml"
+    if not preset.exists():
+        raise VehicleError(
+            f"unknown vehicle preset {str(name_or_path)!r}; presets: {', '.join(list_presets())}"
+        )
+    return _from_mapping(tomllib.loads(preset.read_text()), f"preset {name_or_path}")
+
+
+def vehicle_from_dict(data: dict[str, Any], origin: str = "vehicle") -> Vehicle:
+    """Validate a mapping (e.g. an inline ``[vehicle]`` table) as a :class:`Vehicle`."""
+    return _from_mapping(data, origin)
+
+
+def regular_layout(
+    n: int, arm_m: float, c_m: float, *, first_angle_rad: float = math.pi / 4
+) -> tuple[list[float], list[float], list[float]]:
+    """Rotor positions on a circle with alternating spin, for X-configurations.
+
+    Rotor k sits at angle ``first_angle + 2πk/n`` (counter-clockwise from +x_B) and
+    c_k = (−1)^k · c_m. Returns (x, y, c) lists.
+    """
+    angles = [first_angle_rad + 2.0 * math.pi * k / n for k in range(n)]
+    x = [arm_m * math.cos(a) for a in angles]
+    y = [arm_m * math.sin(a) for a in angles]
+    c = [c_m * (-1.0) ** k for k in range(n)]
+    return x, y, c

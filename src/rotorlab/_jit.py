@@ -16,8 +16,13 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def kernel(fn: F) -> F:
-    """Compile ``fn`` as a cached single-vehicle kernel (``numba.njit(cache=True)``)."""
-    return numba.njit(cache=True)(fn)  # type: ignore[no-any-return]
+    """Compile ``fn`` as a cached single-vehicle block kernel.
+
+    Kernels are inlined into the compiled loop at numba's IR level (``inline="always"``):
+    calls between compiled functions pass arrays as structures with reference counting, and
+    for the physics step that overhead was measured at several times the arithmetic.
+    """
+    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[no-any-return]
 
 
 def helper(fn: F) -> F:
@@ -27,9 +32,14 @@ def helper(fn: F) -> F:
     the small helpers of the physics step that overhead is several times the arithmetic, so
     they are inlined at numba's IR level (``inline="always"``).
     """
-    return numba.njit(cache=True, inline="always")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[no-any-return]
+
+
+def loop(fn: F) -> F:
+    """Compile a loop driver (called once per run, so not inlined)."""
+    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[no-any-return]
 
 
 def parallel_kernel(fn: F) -> F:
     """Compile ``fn`` as a cached kernel that may use ``numba.prange``."""
-    return numba.njit(cache=True, parallel=True)(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, parallel=True, error_model="numpy")(fn)  # type: ignore[no-any-return]

@@ -56,6 +56,8 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
     u_eq = np.array([vehicle.weight_N, 0.0, 0.0, 0.0])
     fmin = np.asarray(vehicle.thrust_min_N, dtype=float)
     fmax = np.asarray(vehicle.thrust_max_N, dtype=float)
+    if fmax.sum() < vehicle.weight_N or fmin.sum() > vehicle.weight_N:
+        raise TrimError(_explain_infeasible(vehicle))
     if n == 4:
         f = np.linalg.solve(M, u_eq)
     else:
@@ -77,6 +79,14 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
         if lp.status != 0:
             raise TrimError(_explain_infeasible(vehicle))
         s_star = float(lp.x[-1])
+        if s_star < 0.0:
+            f = lp.x[:n]
+            worst = int(np.argmin(np.minimum(f - fmin, fmax - f)))
+            raise TrimError(
+                f"hover infeasible: the best thrusts leave rotor {worst} outside its limits by "
+                f"{-s_star:.6g} N (thrust_N[{worst}] = {f[worst]:.6g} N, limits "
+                f"[{fmin[worst]:.6g}, {fmax[worst]:.6g}] N)"
+            )
         mid = 0.5 * (fmin + fmax)
         lo, hi = fmin + s_star, fmax - s_star
         qp = minimize(
@@ -97,9 +107,7 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
         raise TrimError(
             f"hover needs thrust_N[{worst}] = {f[worst]:.6g} N, outside "
             f"[{fmin[worst]:.6g}, {fmax[worst]:.6g}] N by {-margins[worst]:.6g} N"
-            + (f"; total thrust available {fmax.sum():.6g} N vs weight {vehicle.weight_N:.6g} N"
-               if fmax.sum() < vehicle.weight_N else "")
-        )  # fmt: skip
+        )
     return HoverThrusts(
         thrusts_N=f,
         min_margin_N=float(margins[worst]),

@@ -41,9 +41,11 @@ class AbstractController(abc.ABC):
 
 
 class KernelController(AbstractController):
-    """A compiled controller (kernel pair + parameters) as a Python object.
+    """A compiled controller: kernel pair, parameter vector ``cp`` and initial state ``cs0``.
 
-    The Python driver uses it to run the built-in controllers with exactly the kernels the
+    Given to ``rl.simulate(..., controller=KernelController(...))`` the compiled engine binds
+    the kernels into its loop (they must be top-level ``@kernel`` functions of an importable
+    module). The Python driver uses it to run the built-in controllers with exactly the kernels the
     compiled driver uses, so the two drivers can be compared number for number.
     """
 
@@ -53,6 +55,22 @@ class KernelController(AbstractController):
         self._cp = np.array(cp, dtype=float)
         self._cs0 = np.array(cs0, dtype=float)
         self.cs = self._cs0.copy()
+
+    @property
+    def outer_kernel(self) -> object:
+        return self._outer
+
+    @property
+    def inner_kernel(self) -> object:
+        return self._inner
+
+    @property
+    def params(self) -> FloatArray:
+        return self._cp.copy()
+
+    @property
+    def initial_state(self) -> FloatArray:
+        return self._cs0.copy()
 
     def reset(self) -> None:
         self.cs = self._cs0.copy()

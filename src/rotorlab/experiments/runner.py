@@ -9,6 +9,7 @@ Two drivers run the same blocks:
   (:class:`rotorlab.control.AbstractController`). On the built-in blocks it reproduces the
   compiled driver's numbers exactly (tested).
 
+Batches: run 0 is the nominal scenario, runs b ≥ 1 are perturbed copies (``batch.perturb``).
 Randomness: every run b draws its perturbations from
 ``SeedSequence(seed, spawn_key=(b, PERTURB_KEY))`` and its in-loop random stream from
 ``spawn_key=(b, STREAM_KEY)``, so run b is the same whatever the batch size, its position in
@@ -18,27 +19,24 @@ the batch, the thread count or the driver.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
-from numba.core.errors import NumbaExperimentalFeatureWarning
 from numpy.typing import NDArray
 
 from rotorlab.actuators import motors
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.control import cascaded_pid
 from rotorlab.control.base import AbstractController, KernelController
-from rotorlab.environment import constant_disturbance
 from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
-from rotorlab.references import KINDS, REF_COLS, evaluate, reference
-from rotorlab.sim.engine import run_batch
-from rotorlab.sim.integrators import get_integrator
+from rotorlab.references import KINDS, REF_COLS, evaluate
+from rotorlab.sim.engine import EngineBlocks, compile_engine
+from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.result import SimulationResult, versions
 from rotorlab.status import NAN_COMMAND, NAN_STATE, Status
 from rotorlab.vehicles.kernel import pack_vehicle
@@ -63,7 +61,7 @@ class Setup:
     vehicle: Vehicle
     gains: cascaded_pid.CascadedPIDGains
     plant: PlantModel
-    integrator: Any
+    blocks: EngineBlocks
     vp: FloatArray
     cp: FloatArray
     rp: FloatArray
@@ -149,14 +147,18 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     xf0 = np.empty((size, nxf))
     rng0 = np.empty((size, RNG_WORDS), dtype=np.uint64)
     for b in range(size):
+        # run 0 is the nominal scenario; runs b >= 1 are perturbed copies (batch.perturb)
         rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(b, PERTURB_KEY)))
-        p = np.array(init.p_W_m) + np.array(pert.p_W_m) * rng.standard_normal(3)
-        v = np.array(init.v_W_m_s) + np.array(pert.v_W_m_s) * rng.standard_normal(3)
-        rpy = np.radians(np.array(init.rpy_deg) + np.array(pert.rpy_deg) * rng.standard_normal(3))
-        w = np.radians(
-            np.array(init.w_B_deg_s) + np.array(pert.w_B_deg_s) * rng.standard_normal(3)
+        gain = 0.0 if b == 0 else 1.0
+        p = np.array(init.p_W_m) + gain * np.array(pert.p_W_m) * rng.standard_normal(3)
+        v = np.array(init.v_W_m_s) + gain * np.array(pert.v_W_m_s) * rng.standard_normal(3)
+        rpy = np.radians(
+            np.array(init.rpy_deg) + gain * np.array(pert.rpy_deg) * rng.standard_normal(3)
         )
-        vb = _perturbed_vehicle(vehicle, rng, scn)
+        w = np.radians(
+            np.array(init.w_B_deg_s) + gain * np.array(pert.w_B_deg_s) * rng.standard_normal(3)
+        )
+        vb = vehicle if b == 0 else _perturbed_vehicle(vehicle, rng, scn)
         vp[b] = pack_vehicle(vb)
         xf0[b, : plant.n_states] = plant.make_state(p, v, rpy, w)
         xf0[b, plant.n_states :] = hover.thrusts_N
@@ -170,7 +172,9 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         vehicle=vehicle,
         gains=gains,
         plant=plant,
-        integrator=get_integrator(scn.plant.integrator),
+        blocks=EngineBlocks.default(
+            plant, integrator="rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
+        ),
         vp=vp,
         cp=np.tile(cp1, (size, 1)),
         rp=reference_rows(scn),
@@ -220,36 +224,42 @@ class Logs:
         )
 
 
-def _dist_kernel() -> Any:
-    return constant_disturbance
-
-
 def run_compiled(
     s: Setup, *, progress: Callable[[int], None] | None = None, chunk: int = CHUNK
 ) -> Logs:
     """Run every vehicle of the setup through the compiled engine."""
+    if s.scenario.plant.integrator == "dop853":
+        raise ScenarioError(
+            "plant.integrator: dop853 is the adaptive reference path of the Python driver; "
+            "use engine='python' (CLI --engine python) or rk4/euler"
+        )
     logs = Logs.empty(s, s.batch)
-    p = s.plant
-    with warnings.catch_warnings():
-        # numba flags dispatcher arguments ("first-class functions") as experimental; the
-        # engine relies on them deliberately and the tests cover the numbers they give.
-        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
-        for lo in range(0, s.batch, chunk):
-            hi = min(lo + chunk, s.batch)
-            xf = s.xf0[lo:hi].copy()
-            run_batch(
-                p.deriv, p.project, p.check, p.output, motors.thrust, motors.deriv,
-                s.integrator, cascaded_pid.outer, cascaded_pid.inner, reference, _dist_kernel(),
-                s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], xf, s.cs0[lo:hi].copy(),
-                s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
-                s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
+    engine = compile_engine(s.blocks)
+    for lo in range(0, s.batch, chunk):
+        hi = min(lo + chunk, s.batch)
+        xf = s.xf0[lo:hi].copy()
+        if s.batch == 1:  # no thread pool for a single vehicle
+            logs.status[0] = engine.run_vehicle(
+                s.vp[0], s.cp[0], s.rp, s.dp[0], xf[0], s.cs0[0].copy(), s.ds0[0].copy(),
+                s.rng0[0].copy(), s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
                 s.max_distance, s.max_rate,
-                logs.x[lo:hi], logs.y[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi], logs.sat[lo:hi],
-                logs.stats[lo:hi], logs.status[lo:hi],
+                logs.x[0], logs.y[0], logs.cmd[0], logs.f[0], logs.sat[0], logs.stats[0],
             )  # fmt: skip
-            logs.xf_final[lo:hi] = xf
+            logs.xf_final[0] = xf[0]
             if progress is not None:
-                progress(hi - lo)
+                progress(1)
+            break
+        engine.run_batch(
+            s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], xf, s.cs0[lo:hi].copy(),
+            s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
+            s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
+            s.max_distance, s.max_rate,
+            logs.x[lo:hi], logs.y[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi], logs.sat[lo:hi],
+            logs.stats[lo:hi], logs.status[lo:hi],
+        )  # fmt: skip
+        logs.xf_final[lo:hi] = xf
+        if progress is not None:
+            progress(hi - lo)
     return logs
 
 
@@ -263,9 +273,11 @@ def run_python(
     logs = Logs.empty(s, s.batch)
     p = s.plant
     n = s.n_rotors
-    dist = _dist_kernel()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+    engine = compile_engine(s.blocks)
+    dist = s.blocks.dist_fn
+    ref_fn = s.blocks.ref_fn
+    adaptive = s.scenario.plant.integrator == "dop853"
+    if True:
         for b in range(s.batch):
             ctrl = controller or KernelController(
                 cascaded_pid.outer, cascaded_pid.inner, s.cp[b], s.cs0[b]
@@ -276,7 +288,8 @@ def run_python(
             ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
             y, r, d = np.zeros(12), np.zeros(12), np.zeros(9)
             cmd, fbuf = np.zeros(n), np.zeros(n)
-            ws = np.zeros((6, max(xf.shape[0], n)))
+            ws = [np.zeros(xf.shape[0]) for _ in range(5)]
+            fstage = np.zeros(n)
             sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
             dt_inner = s.h * s.r_inner
             for k in range(s.n_steps + 1):  # noqa: B007 - k is read after the loop
@@ -293,7 +306,7 @@ def run_python(
                         status = int(Status.DIVERGED)
                         break
                 if outer_tick:
-                    reference(t, s.rp, r)
+                    ref_fn(t, s.rp, r)
                     st = ctrl.outer(t, y, r)
                     if st != 0:
                         status = st
@@ -317,9 +330,10 @@ def run_python(
                 if k == s.n_steps:
                     break
                 dist(t, xf, ds, dp, rng, d)
-                s.integrator(
-                    p.deriv, motors.thrust, motors.deriv, t, s.h, xf, cmd, d, vp, s.nx, ws
-                )
+                if adaptive:
+                    xf[:] = solve_reference(engine, t, t + s.h, xf, cmd, d, vp, s.nx)
+                else:
+                    engine.step(t, s.h, xf, cmd, d, vp, s.nx, *ws, fstage)
                 p.project(xf)
                 if not np.all(np.isfinite(xf)):
                     status, k = NAN_STATE, k + 1
@@ -334,6 +348,17 @@ def run_python(
             if progress is not None:
                 progress(1)
     return logs
+
+
+def with_kernel_controller(s: Setup, controller: KernelController) -> Setup:
+    """The setup with a compiled controller of the user's bound into the loop."""
+    blocks = replace(s.blocks, ctrl_outer=controller.outer_kernel, ctrl_inner=controller.inner_kernel)
+    return replace(
+        s,
+        blocks=blocks,
+        cp=np.tile(controller.params, (s.batch, 1)),
+        cs0=np.tile(controller.initial_state, (s.batch, 1)),
+    )
 
 
 def _unit_of(key: str) -> str:
@@ -446,7 +471,9 @@ def simulate(
     engine : {"compiled", "python"}
         The compiled engine, or the Python loop driver (needed for ``controller``).
     controller : AbstractController, optional
-        A controller written as a Python object (Python driver only).
+        A controller written as a Python object (Python driver only), or a
+        :class:`~rotorlab.control.KernelController` of the user's own compiled kernels, which
+        both drivers run (the compiled engine binds them into the loop).
     keep_runs : int, optional
         Runs whose full time histories are kept (default: all for a single run, the
         scenario's ``batch.save_runs`` for a batch).
@@ -457,9 +484,16 @@ def simulate(
         scenario = scenario.with_changes(seed=seed)
     if batch is not None:
         scenario = scenario.with_changes(**{"batch.size": batch})
-    if controller is not None and engine != "python":
-        raise ValueError("controller objects run through the Python driver: pass engine='python'")
     s = build(scenario)
+    if isinstance(controller, KernelController):
+        s = with_kernel_controller(s, controller)
+        if engine == "compiled":
+            controller = None
+    elif controller is not None and engine != "python":
+        raise ValueError(
+            "controller objects run through the Python driver: pass engine='python' "
+            "(or give a KernelController of compiled kernels to use the compiled engine)"
+        )
     bar = None
     if progress:
         from tqdm import tqdm

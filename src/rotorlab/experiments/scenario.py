@@ -99,7 +99,9 @@ class PlantSpec(StrictModel):
     """``[plant]``: which equations of motion and which integrator."""
 
     model: Literal["rigid-body", "euler"] = "rigid-body"
-    integrator: Literal["rk4", "euler"] = "rk4"
+    integrator: Literal["rk4", "euler", "dop853"] = "rk4"
+    """rk4 (default) or euler: fixed-step kernels; dop853: the adaptive reference path
+    (``scipy.integrate.solve_ivp``, rtol = atol = 1e-12 per physics step), Python driver only."""
 
 
 class Rates(StrictModel):

@@ -1,7 +1,9 @@
 """The closed-loop engine: one compiled loop for one vehicle, mapped over a batch.
 
-Blocks are single-vehicle kernels passed in as compiled functions (numba specialises the
-loop on them, so a user's own kernel compiles into the loop like a built-in one):
+Blocks are single-vehicle kernels. :func:`compile_engine` binds a chosen set of them into a
+copy of :mod:`rotorlab.sim._loop_template` (as module globals, so numba calls them directly
+and inlines what it can), caches the copy on disk and returns the module; a user's own kernel,
+defined in an importable module, compiles into the loop like a built-in one:
 
 ==================  ===========================================================
 block               kernel signature
@@ -9,7 +11,7 @@ block               kernel signature
 plant               ``deriv(t, x, f, d, vp, xdot)``, ``project(x)``,
                     ``check(x, vp) -> int``, ``output(x, y)``
 actuators (motors)  ``thrust(a, cmd, vp, f)``, ``deriv(a, cmd, vp, adot)``
-integrator          ``step(plant_deriv, thrust, act_deriv, t, h, xf, cmd, d, vp, nx, ws)``
+integrator          ``"rk4"`` or ``"euler"`` (the template's ``rk4_step``/``euler_step``)
 controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
                     ``inner(t, y, cs, cp, cmd) -> int`` (number of clipped rotors)
 reference           ``ref(t, rp, r)``
@@ -33,180 +35,177 @@ batch size, batch position or thread count.
 
 from __future__ import annotations
 
-import math
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
-import numba
-import numpy as np
-from numpy.typing import NDArray
+from rotorlab.actuators import motors
+from rotorlab.control import cascaded_pid
+from rotorlab.environment import constant_disturbance
+from rotorlab.plants import RIGID_BODY, PlantModel
+from rotorlab.references import reference
 
-from rotorlab._jit import kernel, parallel_kernel
-from rotorlab.status import DIVERGED, NAN_COMMAND, NAN_STATE
+TEMPLATE = Path(__file__).with_name("_loop_template.py")
+_BEGIN = "# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---"
+_END = "# --- END BINDINGS ---"
+INTEGRATOR_CODES = {"rk4": 0, "euler": 1}
+_LOCK = threading.Lock()
+_LOADED: dict[str, ModuleType] = {}
+_BY_BLOCKS: dict[EngineBlocks, ModuleType] = {}
 
-FloatArray = NDArray[np.float64]
+
+class EngineError(ValueError):
+    """A block cannot be bound into the compiled loop (the message says which and why)."""
 
 
-@kernel
-def run_vehicle(
-    plant_deriv: Any,
-    plant_project: Any,
-    plant_check: Any,
-    plant_output: Any,
-    act_thrust: Any,
-    act_deriv: Any,
-    integrator: Any,
-    ctrl_outer: Any,
-    ctrl_inner: Any,
-    ref_fn: Any,
-    dist_fn: Any,
-    vp: FloatArray,
-    cp: FloatArray,
-    rp: FloatArray,
-    dp: FloatArray,
-    xf: FloatArray,
-    cs: FloatArray,
-    ds: FloatArray,
-    rng: NDArray[np.uint64],
-    nx: int,
-    h: float,
-    n_steps: int,
-    r_inner: int,
-    r_outer: int,
-    r_log: int,
-    max_distance: float,
-    max_rate: float,
-    log_x: FloatArray,
-    log_y: FloatArray,
-    log_cmd: FloatArray,
-    log_f: FloatArray,
-    log_sat: FloatArray,
-    out_stats: FloatArray,
-) -> int:
-    """Run one vehicle in place; returns the status code.
+@dataclass(frozen=True)
+class EngineBlocks:
+    """The kernels one compiled loop is made of."""
 
-    ``out_stats`` (3) receives [time of stop or end [s], saturation time [s], steps done].
+    plant_deriv: Any
+    plant_project: Any
+    plant_check: Any
+    plant_output: Any
+    act_thrust: Any
+    act_deriv: Any
+    ctrl_outer: Any
+    ctrl_inner: Any
+    ref_fn: Any
+    dist_fn: Any
+    integrator: str = "rk4"
+
+    @classmethod
+    def default(
+        cls,
+        plant: PlantModel = RIGID_BODY,
+        *,
+        integrator: str = "rk4",
+        ctrl_outer: Any = cascaded_pid.outer,
+        ctrl_inner: Any = cascaded_pid.inner,
+        dist_fn: Any = constant_disturbance,
+        ref_fn: Any = reference,
+    ) -> EngineBlocks:
+        return cls(
+            plant_deriv=plant.deriv,
+            plant_project=plant.project,
+            plant_check=plant.check,
+            plant_output=plant.output,
+            act_thrust=motors.thrust,
+            act_deriv=motors.deriv,
+            ctrl_outer=ctrl_outer,
+            ctrl_inner=ctrl_inner,
+            ref_fn=ref_fn,
+            dist_fn=dist_fn,
+            integrator=integrator,
+        )
+
+
+def _import_path(name: str, fn: Any) -> tuple[str, str]:
+    py = getattr(fn, "py_func", fn)
+    module = getattr(py, "__module__", None)
+    qual = getattr(py, "__qualname__", "")
+    if not module or module == "__main__" or "<" in qual or "." in qual:
+        raise EngineError(
+            f"{name}: kernel {qual or fn!r} must be a top-level function of an importable "
+            "module (not __main__, a notebook cell or a closure) to compile into the loop; "
+            "use engine='python' for such blocks"
+        )
+    mod = sys.modules.get(module)
+    if mod is None or getattr(mod, qual, None) is not fn:
+        raise EngineError(f"{name}: {module}.{qual} does not resolve to the kernel given")
+    if not hasattr(fn, "py_func"):
+        raise EngineError(f"{name}: {module}.{qual} is not a compiled kernel (use @kernel)")
+    return module, qual
+
+
+def _bindings(blocks: EngineBlocks) -> str:
+    if blocks.integrator not in INTEGRATOR_CODES:
+        raise EngineError(
+            f"integrator: unknown {blocks.integrator!r}; choose one of "
+            f"{', '.join(INTEGRATOR_CODES)}"
+        )
+    lines = []
+    for name in (
+        "act_deriv", "act_thrust", "ctrl_inner", "ctrl_outer", "dist_fn",
+        "plant_check", "plant_deriv", "plant_output", "plant_project", "ref_fn",
+    ):  # fmt: skip
+        module, qual = _import_path(name, getattr(blocks, name))
+        lines.append(f"from {module} import {qual} as {name}")
+    lines.append("")
+    lines.append(f"INTEGRATOR = {INTEGRATOR_CODES[blocks.integrator]}")
+    return "\n".join(lines)
+
+
+def _digest(source: str, blocks: EngineBlocks) -> str:
+    """Hash of the loop source and of every file its kernels come from.
+
+    numba's cache does not notice a change in a *callee's* file, so the generated loop's name
+    changes whenever rotorlab's sources, a user's kernel module or numba changes.
     """
-    n_rotor = log_cmd.shape[1]
-    nxf = xf.shape[0]
-    y = np.zeros(12)
-    r = np.zeros(12)
-    d = np.zeros(9)
-    cmd = np.zeros(n_rotor)
-    fbuf = np.zeros(n_rotor)
-    ws = np.zeros((6, max(nxf, n_rotor)))
-    dt_inner = h * r_inner
-    sat_time = 0.0
-    last_clip = 0.0
-    status = 0
-    k = 0
-    for k in range(n_steps + 1):
-        t = k * h
-        outer_tick = k % r_outer == 0
-        inner_tick = k % r_inner == 0
-        log_tick = k % r_log == 0
-        if outer_tick or inner_tick or log_tick:
-            plant_output(xf, y)
-            dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
-            rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
-            if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
-                status = DIVERGED
-                break
-        if outer_tick:
-            ref_fn(t, rp, r)
-            st = ctrl_outer(t, y, r, cs, cp)
-            if st != 0:
-                status = st
-                break
-        if inner_tick:
-            nclip = ctrl_inner(t, y, cs, cp, cmd)
-            bad = False
-            for i in range(n_rotor):
-                if not math.isfinite(cmd[i]):
-                    bad = True
-            if bad:
-                status = NAN_COMMAND
-                break
-            last_clip = float(nclip)
-            if nclip > 0:
-                sat_time += dt_inner
-        if log_tick:
-            j = k // r_log
-            for i in range(nxf):
-                log_x[j, i] = xf[i]
-            for i in range(12):
-                log_y[j, i] = y[i]
-            act_thrust(xf, nx, cmd, vp, fbuf)
-            for i in range(n_rotor):
-                log_cmd[j, i] = cmd[i]
-                log_f[j, i] = fbuf[i]
-            log_sat[j] = last_clip
-        if k == n_steps:
-            break
-        dist_fn(t, xf, ds, dp, rng, d)
-        integrator(plant_deriv, act_thrust, act_deriv, t, h, xf, cmd, d, vp, nx, ws)
-        plant_project(xf)
-        finite = True
-        for i in range(nxf):
-            if not math.isfinite(xf[i]):
-                finite = False
-        if not finite:
-            status = NAN_STATE
-            k += 1
-            break
-        st = plant_check(xf, vp)
-        if st != 0:
-            status = st
-            k += 1
-            break
-    out_stats[0] = k * h
-    out_stats[1] = sat_time
-    out_stats[2] = k
-    return status
+    import numba
+
+    h = hashlib.sha256(source.encode())
+    h.update(numba.__version__.encode())
+    files = set(Path(__file__).parents[1].rglob("*.py"))
+    for name in EngineBlocks.__dataclass_fields__:
+        fn = getattr(blocks, name)
+        mod = sys.modules.get(getattr(getattr(fn, "py_func", fn), "__module__", "") or "")
+        f = getattr(mod, "__file__", None)
+        if f:
+            files.add(Path(f))
+    for f in sorted(files):
+        h.update(str(f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
-@parallel_kernel
-def run_batch(
-    plant_deriv: Any,
-    plant_project: Any,
-    plant_check: Any,
-    plant_output: Any,
-    act_thrust: Any,
-    act_deriv: Any,
-    integrator: Any,
-    ctrl_outer: Any,
-    ctrl_inner: Any,
-    ref_fn: Any,
-    dist_fn: Any,
-    vp: FloatArray,
-    cp: FloatArray,
-    rp: FloatArray,
-    dp: FloatArray,
-    xf: FloatArray,
-    cs: FloatArray,
-    ds: FloatArray,
-    rng: NDArray[np.uint64],
-    nx: int,
-    h: float,
-    n_steps: int,
-    r_inner: int,
-    r_outer: int,
-    r_log: int,
-    max_distance: float,
-    max_rate: float,
-    log_x: FloatArray,
-    log_y: FloatArray,
-    log_cmd: FloatArray,
-    log_f: FloatArray,
-    log_sat: FloatArray,
-    out_stats: FloatArray,
-    status: NDArray[np.int64],
-) -> None:
-    """``run_vehicle`` for every row b of the batch arrays, in parallel (``prange``)."""
-    for b in numba.prange(xf.shape[0]):
-        status[b] = run_vehicle(
-            plant_deriv, plant_project, plant_check, plant_output, act_thrust, act_deriv,
-            integrator, ctrl_outer, ctrl_inner, ref_fn, dist_fn,
-            vp[b], cp[b], rp, dp[b], xf[b], cs[b], ds[b], rng[b],
-            nx, h, n_steps, r_inner, r_outer, r_log, max_distance, max_rate,
-            log_x[b], log_y[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
-        )  # fmt: skip
+def cache_dir() -> Path:
+    """Where generated loops live: ``$ROTORLAB_CACHE_DIR`` or ``~/.cache/rotorlab``."""
+    base = os.environ.get("ROTORLAB_CACHE_DIR")
+    root = Path(base) if base else Path.home() / ".cache" / "rotorlab"
+    return root / "engines"
+
+
+def compile_engine(blocks: EngineBlocks) -> ModuleType:
+    """The loop module for ``blocks`` (generated once, then loaded from the disk cache).
+
+    The module has ``run_vehicle``, ``run_batch``, ``step`` (one integrator step) and
+    ``derivative``; numba compiles them on first call and caches the machine code next to
+    the generated file.
+    """
+    with _LOCK:
+        if blocks in _BY_BLOCKS:
+            return _BY_BLOCKS[blocks]
+    template = TEMPLATE.read_text()
+    head, rest = template.split(_BEGIN, 1)
+    _, tail = rest.split(_END, 1)
+    source = head + _BEGIN + "\n" + _bindings(blocks) + "\n" + _END + tail
+    digest = _digest(source, blocks)
+    name = f"rotorlab_loop_{digest}"
+    with _LOCK:
+        if name in _LOADED:
+            _BY_BLOCKS[blocks] = _LOADED[name]
+            return _LOADED[name]
+        folder = cache_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{name}.py"
+        if not path.exists() or path.read_text() != source:
+            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(source)
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(name, path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        _LOADED[name] = module
+        _BY_BLOCKS[blocks] = module
+        return module

@@ -89,7 +89,11 @@ class SimulationResult:
         ds.attrs["versions_json"] = json.dumps(self.versions)
         ds["status_message"] = ("run", np.array(self.messages, dtype=object))
         tmp = path.with_suffix(path.suffix + ".partial")
-        ds.to_netcdf(tmp, engine="h5netcdf")
+        try:
+            ds.to_netcdf(tmp, engine="h5netcdf")
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         tmp.replace(path)  # never leave a half-written result under the real name
         return path
 

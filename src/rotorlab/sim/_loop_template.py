@@ -1,0 +1,266 @@
+"""Template of the compiled closed loop (do not import blocks here by hand).
+
+:func:`rotorlab.sim.engine.compile_engine` copies this file, replaces the BINDINGS section
+with imports of the chosen block kernels, writes the copy into the engine cache folder and
+imports it. The blocks are then module globals, so numba calls them directly and can inline
+them (passing kernels as arguments was measured 3× slower: the calls became indirect).
+As it stands the file is valid Python bound to the default blocks, so it can be read, run
+and stepped through (``NUMBA_DISABLE_JIT=1``) like any module.
+
+See :mod:`rotorlab.sim.engine` for the block interfaces and the tick order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab._jit import helper, kernel, loop, parallel_kernel
+from rotorlab.status import DIVERGED, NAN_COMMAND, NAN_STATE
+
+# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
+from rotorlab.actuators.motors import deriv as act_deriv
+from rotorlab.actuators.motors import thrust as act_thrust
+from rotorlab.control.cascaded_pid import inner as ctrl_inner
+from rotorlab.control.cascaded_pid import outer as ctrl_outer
+from rotorlab.environment import constant_disturbance as dist_fn
+from rotorlab.plants.rigid_body import check as plant_check
+from rotorlab.plants.rigid_body import deriv as plant_deriv
+from rotorlab.plants.rigid_body import output as plant_output
+from rotorlab.plants.rigid_body import project as plant_project
+from rotorlab.references import reference as ref_fn
+
+INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
+# --- END BINDINGS ---
+
+FloatArray = NDArray[np.float64]
+
+
+@helper
+def rhs(
+    t: float,
+    xf: FloatArray,
+    cmd: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
+    nx: int,
+    fbuf: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Derivative of the engine state: the plant driven by the delivered thrust, plus motors."""
+    act_thrust(xf, nx, cmd, vp, fbuf)
+    plant_deriv(t, xf, fbuf, d, vp, out)
+    act_deriv(xf, nx, cmd, vp, out)
+
+
+@kernel
+def rk4_step(
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
+    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    xt: FloatArray, fbuf: FloatArray,
+) -> None:  # fmt: skip
+    """Classical RK4 step in place; k1…k4, xt (len(xf)) and fbuf (N) are workspaces.
+
+    Workspaces are separate arrays, not rows of one: slicing in the hot loop costs two atomic
+    reference-count operations per slice (measured ~2× on the whole loop).
+    """
+    n = xf.shape[0]
+    rhs(t, xf, cmd, d, vp, nx, fbuf, k1)
+    for i in range(n):
+        xt[i] = xf[i] + 0.5 * h * k1[i]
+    rhs(t + 0.5 * h, xt, cmd, d, vp, nx, fbuf, k2)
+    for i in range(n):
+        xt[i] = xf[i] + 0.5 * h * k2[i]
+    rhs(t + 0.5 * h, xt, cmd, d, vp, nx, fbuf, k3)
+    for i in range(n):
+        xt[i] = xf[i] + h * k3[i]
+    rhs(t + h, xt, cmd, d, vp, nx, fbuf, k4)
+    h6 = h / 6.0
+    for i in range(n):
+        xf[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@kernel
+def euler_step(
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
+    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    xt: FloatArray, fbuf: FloatArray,
+) -> None:  # fmt: skip
+    """Explicit Euler step in place (uses k1 and fbuf only)."""
+    rhs(t, xf, cmd, d, vp, nx, fbuf, k1)
+    for i in range(xf.shape[0]):
+        xf[i] += h * k1[i]
+
+
+@kernel
+def step(
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
+    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    xt: FloatArray, fbuf: FloatArray,
+) -> None:  # fmt: skip
+    """One step of the bound integrator (the Python driver calls this)."""
+    if INTEGRATOR == 0:
+        rk4_step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
+    else:
+        euler_step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
+
+
+@kernel
+def derivative(
+    t: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray, nx: int
+) -> FloatArray:
+    """The engine-state derivative (for the adaptive reference path and tests)."""
+    out = np.zeros(xf.shape[0])
+    fbuf = np.zeros(cmd.shape[0])
+    rhs(t, xf, cmd, d, vp, nx, fbuf, out)
+    return out
+
+
+@loop
+def run_vehicle(
+    vp: FloatArray,
+    cp: FloatArray,
+    rp: FloatArray,
+    dp: FloatArray,
+    xf: FloatArray,
+    cs: FloatArray,
+    ds: FloatArray,
+    rng: NDArray[np.uint64],
+    nx: int,
+    h: float,
+    n_steps: int,
+    r_inner: int,
+    r_outer: int,
+    r_log: int,
+    max_distance: float,
+    max_rate: float,
+    log_x: FloatArray,
+    log_y: FloatArray,
+    log_cmd: FloatArray,
+    log_f: FloatArray,
+    log_sat: FloatArray,
+    out_stats: FloatArray,
+) -> int:
+    """Run one vehicle in place; returns the status code.
+
+    ``out_stats`` (3) receives [time of stop or end [s], saturation time [s], steps done].
+    """
+    n_rotor = log_cmd.shape[1]
+    nxf = xf.shape[0]
+    y = np.zeros(12)
+    r = np.zeros(12)
+    d = np.zeros(9)
+    cmd = np.zeros(n_rotor)
+    fbuf = np.zeros(n_rotor)
+    k1 = np.zeros(nxf)
+    k2 = np.zeros(nxf)
+    k3 = np.zeros(nxf)
+    k4 = np.zeros(nxf)
+    xt = np.zeros(nxf)
+    fstage = np.zeros(n_rotor)
+    dt_inner = h * r_inner
+    sat_time = 0.0
+    last_clip = 0.0
+    status = 0
+    k = 0
+    for k in range(n_steps + 1):
+        t = k * h
+        outer_tick = k % r_outer == 0
+        inner_tick = k % r_inner == 0
+        log_tick = k % r_log == 0
+        if outer_tick or inner_tick or log_tick:
+            plant_output(xf, y)
+            dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
+            rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
+            if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
+                status = DIVERGED
+                break
+        if outer_tick:
+            ref_fn(t, rp, r)
+            st = ctrl_outer(t, y, r, cs, cp)
+            if st != 0:
+                status = st
+                break
+        if inner_tick:
+            nclip = ctrl_inner(t, y, cs, cp, cmd)
+            bad = False
+            for i in range(n_rotor):
+                if not math.isfinite(cmd[i]):
+                    bad = True
+            if bad:
+                status = NAN_COMMAND
+                break
+            last_clip = float(nclip)
+            if nclip > 0:
+                sat_time += dt_inner
+        if log_tick:
+            j = k // r_log
+            for i in range(nxf):
+                log_x[j, i] = xf[i]
+            for i in range(12):
+                log_y[j, i] = y[i]
+            act_thrust(xf, nx, cmd, vp, fbuf)
+            for i in range(n_rotor):
+                log_cmd[j, i] = cmd[i]
+                log_f[j, i] = fbuf[i]
+            log_sat[j] = last_clip
+        if k == n_steps:
+            break
+        dist_fn(t, xf, ds, dp, rng, d)
+        step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fstage)
+        plant_project(xf)
+        finite = True
+        for i in range(nxf):
+            if not math.isfinite(xf[i]):
+                finite = False
+        if not finite:
+            status = NAN_STATE
+            k += 1
+            break
+        st = plant_check(xf, vp)
+        if st != 0:
+            status = st
+            k += 1
+            break
+    out_stats[0] = k * h
+    out_stats[1] = sat_time
+    out_stats[2] = k
+    return status
+
+
+@parallel_kernel
+def run_batch(
+    vp: FloatArray,
+    cp: FloatArray,
+    rp: FloatArray,
+    dp: FloatArray,
+    xf: FloatArray,
+    cs: FloatArray,
+    ds: FloatArray,
+    rng: NDArray[np.uint64],
+    nx: int,
+    h: float,
+    n_steps: int,
+    r_inner: int,
+    r_outer: int,
+    r_log: int,
+    max_distance: float,
+    max_rate: float,
+    log_x: FloatArray,
+    log_y: FloatArray,
+    log_cmd: FloatArray,
+    log_f: FloatArray,
+    log_sat: FloatArray,
+    out_stats: FloatArray,
+    status: NDArray[np.int64],
+) -> None:
+    """``run_vehicle`` for every row b of the batch arrays, in parallel (``prange``)."""
+    for b in numba.prange(xf.shape[0]):
+        status[b] = run_vehicle(
+            vp[b], cp[b], rp, dp[b], xf[b], cs[b], ds[b], rng[b],
+            nx, h, n_steps, r_inner, r_outer, r_log, max_distance, max_rate,
+            log_x[b], log_y[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
+        )  # fmt: skip

@@ -1,0 +1,29 @@
+"""Open-loop integration helpers for physics tests (use the engine's own step kernel)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rotorlab.plants import PlantModel
+from rotorlab.sim.engine import EngineBlocks, compile_engine
+
+
+def engine_for(plant: PlantModel, integrator: str = "rk4"):
+    return compile_engine(EngineBlocks.default(plant, integrator=integrator))
+
+
+def integrate(plant, x0, thrust, vp, t_end, h, *, integrator="rk4", d=None, project=True):
+    """Integrate plant + (instant) motors with constant rotor thrusts; returns the state."""
+    eng = engine_for(plant, integrator)
+    n = len(thrust)
+    xf = np.concatenate([np.asarray(x0, dtype=float), np.asarray(thrust, dtype=float)])
+    cmd = np.asarray(thrust, dtype=float)
+    d = np.zeros(9) if d is None else np.asarray(d, dtype=float)
+    ws = [np.zeros(xf.shape[0]) for _ in range(5)]
+    fb = np.zeros(n)
+    steps = round(t_end / h)
+    for k in range(steps):
+        eng.step(k * h, h, xf, cmd, d, vp, plant.n_states, *ws, fb)
+        if project:
+            plant.project(xf)
+    return xf

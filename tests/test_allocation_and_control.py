@@ -59,7 +59,9 @@ def test_infeasible_trim_says_which_constraint():
     with pytest.raises(TrimError, match=r"total thrust available 0.6388 N is below the weight"):
         hover_thrusts(v)
     weak = load_vehicle("crazyflie").replace(thrust_max_N=[0.1597, 0.1597, 0.1597, 0.05])
-    with pytest.raises(TrimError, match=r"thrust_N\[3\] = 0.07848 N, outside \[0, 0.05\] N by 0.02848"):
+    with pytest.raises(
+        TrimError, match=r"thrust_N\[3\] = 0.07848 N, outside \[0, 0.05\] N by 0.02848"
+    ):
         hover_thrusts(weak)
     hexa = load_vehicle("hexa-x").replace(mass_kg=10.0)
     with pytest.raises(TrimError, match=r"total thrust available 48 N is below the weight"):

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import engine_for, integrate
 
 import rotorlab as rl
+from helpers import engine_for, integrate
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.plants import RIGID_BODY
 from rotorlab.sim.integrators import solve_reference

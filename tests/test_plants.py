@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import engine_for, integrate
 
+from helpers import engine_for, integrate
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.math import euler_from_quat, quat_to_rotmat
 from rotorlab.plants import EULER, RIGID_BODY
@@ -37,7 +37,9 @@ def test_hover_trim_residual_is_round_off(plant, cf, yaw):
     vp = pack_vehicle(cf)
     f = hover_thrusts(cf).thrusts_N
     x0 = plant.make_state([0.3, 0.1, 1.0], [0, 0, 0], [0, 0, yaw], [0, 0, 0])
-    xdot = engine_for(plant).derivative(0.0, np.concatenate([x0, f]), f, np.zeros(9), vp, plant.n_states)
+    xdot = engine_for(plant).derivative(
+        0.0, np.concatenate([x0, f]), f, np.zeros(9), vp, plant.n_states
+    )
     # ẍ of order g·ε ≈ 1e-15; angular from |τ|/J ≈ 1e-18/1.6e-5
     np.testing.assert_allclose(xdot, 0.0, atol=1e-12)
     assert f.sum() == pytest.approx(cf.weight_N, rel=1e-14)
@@ -96,7 +98,9 @@ def test_quaternion_plant_matches_euler_model_away_from_gimbal_lock(cf):
     vp = pack_vehicle(cf)
     f = hover_thrusts(cf).thrusts_N * np.array([1.02, 0.99, 1.01, 0.985])
     rpy0, w0 = [0.2, -0.15, 0.7], [0.5, -0.3, 0.8]
-    xq = integrate(RIGID_BODY, RIGID_BODY.make_state([0, 0, 1], [0.1, 0, 0], rpy0, w0), f, vp, 1.0, 1e-4)
+    xq = integrate(
+        RIGID_BODY, RIGID_BODY.make_state([0, 0, 1], [0.1, 0, 0], rpy0, w0), f, vp, 1.0, 1e-4
+    )
     xe = integrate(EULER, EULER.make_state([0, 0, 1], [0.1, 0, 0], rpy0, w0), f, vp, 1.0, 1e-4)
     rpy_q = euler_from_quat(xq[6:10])
     assert abs(rpy_q[1]) < np.radians(80), "test must stay away from gimbal lock"

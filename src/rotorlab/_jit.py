@@ -22,7 +22,7 @@ def kernel(fn: F) -> F:
     calls between compiled functions pass arrays as structures with reference counting, and
     for the physics step that overhead was measured at several times the arithmetic.
     """
-    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[return-value]
 
 
 def helper(fn: F) -> F:
@@ -32,14 +32,14 @@ def helper(fn: F) -> F:
     the small helpers of the physics step that overhead is several times the arithmetic, so
     they are inlined at numba's IR level (``inline="always"``).
     """
-    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[return-value]
 
 
 def loop(fn: F) -> F:
     """Compile a loop driver (called once per run, so not inlined)."""
-    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
 
 
 def parallel_kernel(fn: F) -> F:
     """Compile ``fn`` as a cached kernel that may use ``numba.prange``."""
-    return numba.njit(cache=True, parallel=True, error_model="numpy")(fn)  # type: ignore[no-any-return]
+    return numba.njit(cache=True, parallel=True, error_model="numpy")(fn)  # type: ignore[return-value]

@@ -64,15 +64,26 @@ def list_cmd() -> None:
 
 @main.command("run")
 @click.argument("scenario")
-@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Output folder (created; existing files of a previous run are replaced).")
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Output folder (created; existing files of a previous run are replaced).",
+)
 @click.option("--seed", type=int, default=None, help="Override the scenario seed.")
 @click.option("--batch", type=int, default=None, help="Run N perturbed copies (batch.perturb).")
-@click.option("--engine", type=click.Choice(["compiled", "python"]), default="compiled",
-              show_default=True, help="Compiled engine or the Python loop driver.")
+@click.option(
+    "--engine",
+    type=click.Choice(["compiled", "python"]),
+    default="compiled",
+    show_default=True,
+    help="Compiled engine or the Python loop driver.",
+)
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
-def run_cmd(scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str,
-            no_plots: bool) -> None:
+def run_cmd(
+    scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool
+) -> None:
     """Run SCENARIO (a TOML file or a built-in name) and write its folder."""
     from rotorlab.experiments.metrics import per_run_table, summary
     from rotorlab.experiments.runner import simulate
@@ -84,8 +95,13 @@ def run_cmd(scenario: str, out_dir: str, seed: int | None, batch: int | None, en
             raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
         if batch is not None and batch < 1:
             raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
-        result = simulate(scn, seed=seed, batch=batch, engine=engine,  # type: ignore[arg-type]
-                          progress=sys.stderr.isatty())
+        result = simulate(
+            scn,
+            seed=seed,
+            batch=batch,
+            engine=engine,  # type: ignore[arg-type]
+            progress=sys.stderr.isatty(),
+        )
     except USER_ERRORS as exc:
         _fail(str(exc))
         return
@@ -108,12 +124,16 @@ def run_cmd(scenario: str, out_dir: str, seed: int | None, batch: int | None, en
     click.echo(f"{result.scenario['name']}: {result.message}")
     click.echo(
         "  rmse x/y/z = {:.4g}/{:.4g}/{:.4g} m, rmse yaw = {:.4g} rad, saturated {:.4g} s".format(
-            *(m[k] if m[k] is not None else float("nan") for k in
-              ("rmse_x_m", "rmse_y_m", "rmse_z_m", "rmse_yaw_rad", "saturation_time_s"))
+            *(
+                m[k] if m[k] is not None else float("nan")
+                for k in ("rmse_x_m", "rmse_y_m", "rmse_z_m", "rmse_yaw_rad", "saturation_time_s")
+            )
         )
     )
-    click.echo(f"  wrote {out}/: scenario.toml log.nc metrics.json metrics.csv"
-               + ("" if no_plots else " position.png attitude.png thrust.png"))
+    click.echo(
+        f"  wrote {out}/: scenario.toml log.nc metrics.json metrics.csv"
+        + ("" if no_plots else " position.png attitude.png thrust.png")
+    )
     if not result.ok:
         sys.exit(1)
 
@@ -136,8 +156,10 @@ def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None
         click.echo(json.dumps(_clean(res), indent=2))
         return
     click.echo(f"{'what':38s} {'median':>14s} {'min':>14s} {'max':>14s}")
-    for key, label in (("single", "P1 single vehicle [steps/s]"),
-                       ("batch", f"P2 batch of {res['batch_size']} [vehicle-steps/s]")):
+    for key, label in (
+        ("single", "P1 single vehicle [steps/s]"),
+        ("batch", f"P2 batch of {res['batch_size']} [vehicle-steps/s]"),
+    ):
         st = res[f"{key}_stats"]
         click.echo(f"{label:38s} {st['median']:14,.0f} {st['min']:14,.0f} {st['max']:14,.0f}")
     click.echo(f"{'P3 first compile (fresh process) [s]':38s} {res['compile_s']:14.2f}")

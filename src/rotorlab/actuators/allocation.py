@@ -137,9 +137,8 @@ def _explain_infeasible(vehicle: Vehicle) -> str:
 def allocation_matrix(vehicle: Vehicle) -> FloatArray:
     """P (N, 4): M_layout⁻¹ for N = 4, the pseudo-inverse M_layout⁺ for N ≥ 5."""
     M = vehicle.M_layout
-    if vehicle.n_rotors == 4:
-        return np.linalg.inv(M)
-    return np.linalg.pinv(M)
+    P = np.linalg.inv(M) if vehicle.n_rotors == 4 else np.linalg.pinv(M)
+    return np.asarray(P, dtype=np.float64)
 
 
 def pack_allocation(vehicle: Vehicle) -> FloatArray:

@@ -1,7 +1,8 @@
 """First-order motor (thrust) lag with the vehicle's thrust limits.
 
 State: the delivered thrust of each rotor, ``a = xf[nx:nx+N]`` [N] (the engine state after
-the plant's ``nx`` states; kernels index it in place instead of slicing, see ``_jit.helper``). For rotor i with τ_i > 0::
+the plant's ``nx`` states; kernels index it in place instead of slicing, see
+``rotorlab._jit.kernel``). For rotor i with τ_i > 0::
 
     ȧ_i = (cmd_i − a_i) / τ_i,      f_i = a_i
 
@@ -44,5 +45,3 @@ def deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: FloatA
             xdot[nx + i] = (cmd[i] - xf[nx + i]) / tau
         else:
             xdot[nx + i] = 0.0
-
-

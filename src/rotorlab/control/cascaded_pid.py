@@ -135,9 +135,7 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
         cs[CS_EPREV + a] = e
         cs[CS_U + 1 + a] = cp[base] * e + cp[base + 1] * integ + cp[base + 2] * de
     cs[CS_INIT] = 1.0
-    return allocate(
-        cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, CP_ALLOC, cmd
-    )
+    return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, CP_ALLOC, cmd)
 
 
 # ----------------------------------------------------------------------- Python settings
@@ -293,4 +291,8 @@ def crazyflie_firmware_rate_gains() -> dict[str, dict[str, float]]:
         }
 
     rp = conv(250.0, 500.0, 0.25, 33.3, tau_xy)
-    return {"roll_rate": rp, "pitch_rate": dict(rp), "yaw_rate": conv(120.0, 16.7, 0.0, 166.7, tau_z)}
+    return {
+        "roll_rate": rp,
+        "pitch_rate": dict(rp),
+        "yaw_rate": conv(120.0, 16.7, 0.0, 166.7, tau_z),
+    }

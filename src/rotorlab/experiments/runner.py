@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import xarray as xr
@@ -292,7 +292,7 @@ def run_python(
             fstage = np.zeros(n)
             sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
             dt_inner = s.h * s.r_inner
-            for k in range(s.n_steps + 1):  # noqa: B007 - k is read after the loop
+            for k in range(s.n_steps + 1):
                 t = k * s.h
                 outer_tick = k % s.r_outer == 0
                 inner_tick = k % s.r_inner == 0
@@ -352,7 +352,9 @@ def run_python(
 
 def with_kernel_controller(s: Setup, controller: KernelController) -> Setup:
     """The setup with a compiled controller of the user's bound into the loop."""
-    blocks = replace(s.blocks, ctrl_outer=controller.outer_kernel, ctrl_inner=controller.inner_kernel)
+    blocks = replace(
+        s.blocks, ctrl_outer=controller.outer_kernel, ctrl_inner=controller.inner_kernel
+    )
     return replace(
         s,
         blocks=blocks,
@@ -383,7 +385,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
     """
     size = logs.status.shape[0]
     keep = size if keep_runs is None else min(size, keep_runs)
-    t = np.arange(s.n_log) * s.h * s.r_log
+    t = np.arange(s.n_log, dtype=np.float64) * (s.h * s.r_log)
     ref = evaluate(s.rp, t)
     runs = np.arange(size)
     sl = slice(0, keep)
@@ -391,9 +393,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
         t, logs.y[:, :, 0:3], logs.y[:, :, 8], ref[:, 0:3], ref[:, 9],
         logs.stats[:, 0], logs.stats[:, 1],
     )  # fmt: skip
-    metric_vars = {
-        f"metric_{k}": (("run",), v, {"units": _unit_of(k)}) for k, v in mets.items()
-    }
+    metric_vars = {f"metric_{k}": (("run",), v, {"units": _unit_of(k)}) for k, v in mets.items()}
     ds = xr.Dataset(
         data_vars={
             "p_W": (("run_logged", "time", "axis"), logs.y[sl, :, 0:3], {"units": "m"}),

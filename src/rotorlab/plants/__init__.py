@@ -44,9 +44,7 @@ class PlantModel:
         return len(self.state_names)
 
 
-def _rigid_state(
-    p_W: Any, v_W: Any, rpy: Any, w_B: Any
-) -> NDArray[np.float64]:
+def _rigid_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
     x = np.zeros(rigid_body.N_STATES)
     x[0:3] = p_W
     x[3:6] = v_W

@@ -10,6 +10,7 @@ and stepped through (``NUMBA_DISABLE_JIT=1``) like any module.
 See :mod:`rotorlab.sim.engine` for the block interfaces and the tick order.
 """
 
+# ruff: noqa: I001  (import sorting would move lines across the BINDINGS markers)
 from __future__ import annotations
 
 import math

@@ -6,12 +6,12 @@ module exposes the chosen one as ``step(t, h, xf, cmd, d, vp, nx, ws)`` (one veh
 step of size h, in place).
 
 ``xf`` is the engine state (plant states then actuator states), ``cmd`` the per-rotor command
-held over the step (zero-order hold), ``d`` the disturbance held over the step, ``ws`` a (6,
-max(len(xf), N)) workspace (rows taken once per step; no slicing inside the stages). The plant's ``project`` (quaternion renormalisation) is applied by the
+held over the step (zero-order hold), ``d`` the disturbance held over the step; k1…k4, xt and
+fbuf are workspaces. The plant's ``project`` (quaternion renormalisation) is applied by the
 engine after the step, not inside the stages.
 
-* :func:`rk4_step` — classical 4th-order Runge–Kutta (the default).
-* :func:`euler_step` — explicit Euler (1st order), for teaching and convergence tests.
+* ``rk4_step`` — classical 4th-order Runge–Kutta (the default).
+* ``euler_step`` — explicit Euler (1st order), for teaching and convergence tests.
 * :func:`solve_reference` — ``scipy.integrate.solve_ivp`` (DOP853, tight tolerances) over one
   held interval, the accuracy reference of the tests and of PERFORMANCE.md P4.
 """
@@ -23,7 +23,6 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
-
 
 FloatArray = NDArray[np.float64]
 

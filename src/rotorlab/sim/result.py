@@ -66,10 +66,7 @@ class SimulationResult:
         if not bad:
             return f"complete: {n} run(s) reached the final time"
         first = bad[0]
-        return (
-            f"{len(bad)} of {n} run(s) stopped early; first: run {first}: "
-            f"{self.messages[first]}"
-        )
+        return f"{len(bad)} of {n} run(s) stopped early; first: run {first}: {self.messages[first]}"
 
     @property
     def ok(self) -> bool:

@@ -144,9 +144,7 @@ class Vehicle(StrictModel):
                 )
         for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
             if not lo < hi:
-                raise ValueError(
-                    f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}"
-                )
+                raise ValueError(f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}")
         J = np.array(self.inertia_kg_m2, dtype=float)
         scale = float(np.max(np.abs(J)))
         if not np.allclose(J, J.T, rtol=0.0, atol=_INERTIA_SYM_RTOL * scale):
@@ -184,7 +182,7 @@ class Vehicle(StrictModel):
     @property
     def J_inv(self) -> FloatArray:
         """J⁻¹ [1/(kg m²)], (3, 3)."""
-        return np.linalg.inv(self.J)
+        return np.asarray(np.linalg.inv(self.J), dtype=np.float64)
 
     @property
     def M_layout(self) -> FloatArray:

@@ -14,10 +14,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from rotorlab.sim.result import SimulationResult  # noqa: E402
+from rotorlab.sim.result import SimulationResult
 
 
 def _runs(result: SimulationResult, max_runs: int) -> list[int]:
@@ -33,22 +33,35 @@ def plot_position(result: SimulationResult, path: Path, *, max_runs: int = 20) -
         ax = axes[i]
         for r in runs:
             alpha = 1.0 if r == runs[0] else 0.25
-            ax.plot(t, ds["p_W"].sel(run_logged=r).values[:, i], color="C0", alpha=alpha,
-                    lw=1.2 if alpha == 1.0 else 0.7, label="vehicle" if r == runs[0] else None)
+            ax.plot(
+                t,
+                ds["p_W"].sel(run_logged=r).values[:, i],
+                color="C0",
+                alpha=alpha,
+                lw=1.2 if alpha == 1.0 else 0.7,
+                label="vehicle" if r == runs[0] else None,
+            )
         ax.plot(t, ds["p_ref_W"].values[:, i], "k--", lw=1.0, label="reference")
         ax.set_ylabel(f"{ax_name} [m]")
         ax.grid(alpha=0.3)
     for r in runs:
         alpha = 1.0 if r == runs[0] else 0.25
-        axes[3].plot(t, np.degrees(ds["rpy"].sel(run_logged=r).values[:, 2]), color="C0",
-                     alpha=alpha, lw=1.2 if alpha == 1.0 else 0.7)
+        axes[3].plot(
+            t,
+            np.degrees(ds["rpy"].sel(run_logged=r).values[:, 2]),
+            color="C0",
+            alpha=alpha,
+            lw=1.2 if alpha == 1.0 else 0.7,
+        )
     axes[3].plot(t, np.degrees(ds["yaw_ref"].values), "k--", lw=1.0)
     axes[3].set_ylabel("yaw [deg]")
     axes[3].set_xlabel("time [s]")
     axes[3].grid(alpha=0.3)
     axes[0].legend(loc="upper right")
-    axes[0].set_title(f"{result.scenario.get('name', '')}: position and yaw vs reference "
-                      f"({result.status.name.lower()})")
+    axes[0].set_title(
+        f"{result.scenario.get('name', '')}: position and yaw vs reference "
+        f"({result.status.name.lower()})"
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -63,8 +76,13 @@ def plot_attitude(result: SimulationResult, path: Path, *, max_runs: int = 20) -
     for i, name in enumerate(("roll", "pitch", "yaw")):
         for r in runs:
             alpha = 1.0 if r == runs[0] else 0.25
-            axes[i].plot(t, np.degrees(ds["rpy"].sel(run_logged=r).values[:, i]), color="C1",
-                         alpha=alpha, lw=1.2 if alpha == 1.0 else 0.7)
+            axes[i].plot(
+                t,
+                np.degrees(ds["rpy"].sel(run_logged=r).values[:, i]),
+                color="C1",
+                alpha=alpha,
+                lw=1.2 if alpha == 1.0 else 0.7,
+            )
         axes[i].set_ylabel(f"{name} [deg]")
         axes[i].grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
@@ -89,8 +107,7 @@ def plot_thrust(result: SimulationResult, path: Path) -> Path:
     for key in ("thrust_min_N", "thrust_max_N"):
         vals = veh.get(key)
         if vals:
-            ax.axhline(max(vals) if key.endswith("max_N") else min(vals), color="k", lw=0.8,
-                       ls=":")
+            ax.axhline(max(vals) if key.endswith("max_N") else min(vals), color="k", lw=0.8, ls=":")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("thrust [N]")
     ax.set_title("per-rotor thrust (solid: delivered, dashed: command, dotted: limits)")

@@ -1,0 +1,140 @@
+"""Benchmarks of PERFORMANCE.md, run by ``rotorlab bench`` and ``benchmarks/run.py``.
+
+* **P1** — one vehicle, closed loop: the built-in ``beuchat-step`` (Crazyflie preset,
+  quaternion plant, motor lag, cascaded PID at 500/200 Hz, RK4 at 1 kHz, logging at 100 Hz),
+  physics steps per second of wall time, excluding compilation (one warm-up run first).
+* **P2** — the same loop for a batch of ``batch_size`` vehicles with per-vehicle parameters
+  (``batch.perturb`` of the scenario: position, attitude, mass, inertia), vehicle-steps/s.
+* **P3** — compilation: a fresh Python process with empty caches runs the scenario once
+  (``compile_s``, wall time of that first ``simulate`` call); a second fresh process with the
+  caches kept does the same (``cached_compile_s``).
+* **Peer** — when ``rotorpy`` is installed, RotorPy's ``Environment.run`` flies its Crazyflie
+  with its SE3 controller on a circle in the same process; ``ratio_vs_rotorpy`` is P1 over it.
+
+Every figure is the median of ``repeats`` timed runs, with min and max; the machines are
+noisy, so compare ratios measured in one run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any
+
+_FRESH = """
+import json, time
+t0 = time.perf_counter()
+import rotorlab as rl
+scn = rl.load_scenario("beuchat-step")
+t1 = time.perf_counter()
+rl.simulate(scn)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "first_simulate_s": t2 - t1}))
+"""
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def _fresh_process(env: dict[str, str]) -> dict[str, float]:
+    out = subprocess.run(
+        [sys.executable, "-c", _FRESH], capture_output=True, text=True, env=env, check=True
+    )
+    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def measure_compile() -> tuple[float, float]:
+    """(first run with empty caches, first run with warm caches) in fresh processes [s]."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, ROTORLAB_CACHE_DIR=tmp, NUMBA_CACHE_DIR=tmp)
+        cold = _fresh_process(env)["first_simulate_s"]
+        warm = _fresh_process(env)["first_simulate_s"]
+    return cold, warm
+
+
+def measure_rotorpy(repeats: int, t_final: float) -> list[float] | None:
+    """RotorPy steps/s (Crazyflie, SE3 control, circle, Environment.run at 100 Hz)."""
+    try:
+        import numpy as np
+        from rotorpy.controllers.quadrotor_control import SE3Control
+        from rotorpy.environments import Environment
+        from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
+        from rotorpy.vehicles.crazyflie_params import quad_params
+        from rotorpy.vehicles.multirotor import Multirotor
+    except ImportError:
+        return None
+    rate = 100
+    out = []
+    for _ in range(repeats):
+        env = Environment(
+            vehicle=Multirotor(quad_params),
+            controller=SE3Control(quad_params),
+            trajectory=ThreeDCircularTraj(radius=np.array([0.5, 0.5, 0.0])),
+            sim_rate=rate,
+        )
+        t = time.perf_counter()
+        env.run(t_final=t_final, plot=False, animate_bool=False, verbose=False)
+        out.append(t_final * rate / (time.perf_counter() - t))
+    return out
+
+
+def run_benchmarks(
+    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False
+) -> dict[str, Any]:
+    """Measure P1, P2, P3 (and the RotorPy ratio when available); see module docstring."""
+    import rotorlab as rl
+    from rotorlab.experiments import runner
+
+    if repeats < 1 or batch_size < 1:
+        raise ValueError("repeats and batch-size must be ≥ 1")
+    scn = rl.load_scenario("beuchat-step")
+    if quick:
+        scn = scn.with_changes(duration_s=5.0)
+    single = runner.build(scn)
+    runner.run_compiled(single)  # warm-up: compile or load from cache
+    p1 = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        runner.run_compiled(single)
+        p1.append(single.n_steps / (time.perf_counter() - t))
+    batch_scn = scn.with_changes(duration_s=0.5 if quick else 2.0)
+    batch = runner.build(batch_scn, batch=batch_size)
+    runner.run_compiled(runner.build(batch_scn, batch=2))  # warm-up of the batch loop
+    p2 = []
+    for _ in range(max(1, min(repeats, 3))):
+        t = time.perf_counter()
+        runner.run_compiled(batch, chunk=batch_size)
+        p2.append(batch.batch * batch.n_steps / (time.perf_counter() - t))
+    cold, warm = measure_compile()
+    peer = measure_rotorpy(max(1, min(repeats, 3)), 1.0 if quick else 2.0)
+    p1s, p2s = _stats(p1), _stats(p2)
+    res: dict[str, Any] = {
+        "single_steps_per_s": p1s["median"],
+        "single_stats": p1s,
+        "batch_vehicle_steps_per_s": p2s["median"],
+        "batch_stats": p2s,
+        "batch_size": batch_size,
+        "compile_s": cold,
+        "cached_compile_s": warm,
+        "repeats": repeats,
+        "scenario": scn.name,
+        "targets": {
+            "P1_steps_per_s": 1e6,
+            "P2_vehicle_steps_per_s": 1e7,
+            "P3_first_s": 15.0,
+            "P3_cached_s": 2.0,
+        },
+        "rotorpy_steps_per_s": None,
+        "ratio_vs_rotorpy": None,
+    }
+    if peer is not None:
+        res["rotorpy_steps_per_s"] = statistics.median(peer)
+        res["rotorpy_stats"] = _stats(peer)
+        res["ratio_vs_rotorpy"] = p1s["median"] / statistics.median(peer)
+    return res

@@ -1,0 +1,260 @@
+"""The closed-loop engine: drivers agree, determinism, exit statuses, user kernels, the flip."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rotorlab as rl
+from _blocks import idle_outer, nan_inner, pitch_torque_inner
+from rotorlab.actuators.allocation import pack_allocation
+from rotorlab.control import KernelController
+from rotorlab.experiments.scenario import ScenarioError
+from rotorlab.sim.engine import EngineBlocks, EngineError, compile_engine
+
+
+@pytest.fixture(scope="module")
+def short(step_scenario):
+    return step_scenario.with_changes(duration_s=6.0)
+
+
+def _digest(res) -> str:
+    h = hashlib.sha256()
+    for name in ("x", "thrust_cmd", "thrust"):
+        h.update(np.ascontiguousarray(res.dataset[name].values).tobytes())
+    return h.hexdigest()
+
+
+def test_compiled_and_python_drivers_agree_bit_for_bit(short):
+    a = rl.simulate(short)
+    b = rl.simulate(short, engine="python")
+    np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values)
+    np.testing.assert_array_equal(a.dataset["thrust_cmd"].values, b.dataset["thrust_cmd"].values)
+    assert a.dataset["saturation_time"].item() == b.dataset["saturation_time"].item()
+
+
+def test_same_seed_same_numbers_in_one_process(short):
+    assert _digest(rl.simulate(short, batch=3)) == _digest(rl.simulate(short, batch=3))
+
+
+def test_batch_run_independent_of_batch_size_and_position(short):
+    small = rl.simulate(short, batch=3, keep_runs=3)
+    large = rl.simulate(short, batch=6, keep_runs=6)
+    single = rl.simulate(short)
+    for run in range(3):
+        np.testing.assert_array_equal(
+            small.dataset["x_final"].sel(run=run).values,
+            large.dataset["x_final"].sel(run=run).values,
+        )
+    # run 0 of a batch is the nominal scenario = the single run (logged at the batch rate)
+    np.testing.assert_array_equal(
+        single.dataset["x_final"].sel(run=0).values, small.dataset["x_final"].sel(run=0).values
+    )
+
+
+def test_different_seeds_differ_and_perturbations_apply(short):
+    a = rl.simulate(short, batch=3, seed=1)
+    b = rl.simulate(short, batch=3, seed=2)
+    fa, fb = a.dataset["x_final"].values, b.dataset["x_final"].values
+    np.testing.assert_array_equal(fa[0], fb[0])  # run 0 is nominal for every seed
+    assert not np.array_equal(fa[1], fb[1])
+    assert not np.array_equal(fa[1], fa[2])
+
+
+SCRIPT = textwrap.dedent(
+    """
+    import hashlib, json, numpy as np, rotorlab as rl
+    scn = rl.load_scenario("beuchat-step").with_changes(duration_s=3.0)
+    res = rl.simulate(scn, batch=4, keep_runs=4)
+    h = hashlib.sha256(np.ascontiguousarray(res.dataset["x"].values).tobytes()).hexdigest()
+    print(json.dumps({"digest": h}))
+    """
+)
+
+
+def _fresh_process(threads: int) -> str:
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    out = subprocess.run(
+        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=env, check=True
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])["digest"]
+
+
+def test_two_fresh_processes_and_thread_counts_agree():
+    assert _fresh_process(1) == _fresh_process(2) == _fresh_process(2)
+
+
+def _user_controller(vehicle, tau_y: float) -> KernelController:
+    cp = np.concatenate([[vehicle.weight_N, tau_y], pack_allocation(vehicle)])
+    return KernelController(idle_outer, pitch_torque_inner, cp, np.zeros(1))
+
+
+def test_flip_through_90_deg_pitch(step_scenario):
+    """The quaternion plant flips through pitch 90° and stays finite; the Euler model (S2
+    eq. 2.15) stops with EULER_SINGULAR instead of producing garbage."""
+    # diagonal J: a pure pitch torque gives a pure pitch rotation, straight through β = 90°
+    # (with the full Crazyflie J the coupling carries the Euler model around the pole)
+    scn = step_scenario.with_changes(
+        duration_s=1.5,
+        reference=[],
+        **{"vehicle.inertia_kg_m2": [[16.57e-6, 0, 0], [0, 16.66e-6, 0], [0, 0, 29.26e-6]]},
+    )
+    vehicle = scn.vehicle.resolve()
+    ctrl = _user_controller(vehicle, 5e-5)  # ẇ_y ≈ 3 rad/s²: pitch passes 90° near t = 1 s
+    quat = rl.simulate(scn, controller=ctrl)
+    assert quat.status == rl.Status.COMPLETE
+    x = quat.dataset["x"].values[0]
+    assert np.all(np.isfinite(x))
+    w_y = quat.dataset["w_B"].values[0, :, 1]
+    pitch_angle = np.cumsum(w_y) / 100.0  # integrated body pitch rate (no roll/yaw here)
+    assert pitch_angle.max() > np.pi / 2 + 0.2
+    euler = rl.simulate(scn.with_changes(**{"plant.model": "euler"}), controller=ctrl)
+    assert euler.status == rl.Status.EULER_SINGULAR
+    assert "pitch ±90°" in euler.messages[0]
+    stop = float(euler.dataset["stop_time"].item())
+    assert 0.3 < stop < 1.5
+    # up to the stop both models agree
+    t = euler.dataset["time"].values
+    ok = t < stop - 0.05
+    np.testing.assert_allclose(
+        euler.dataset["rpy"].values[0, ok, 1], quat.dataset["rpy"].values[0, ok, 1], atol=1e-8
+    )
+
+
+def test_compiled_and_python_agree_on_user_kernels(step_scenario):
+    scn = step_scenario.with_changes(duration_s=0.5, reference=[])
+    ctrl = _user_controller(scn.vehicle.resolve(), 1e-5)
+    a = rl.simulate(scn, controller=ctrl)
+    b = rl.simulate(scn, controller=ctrl, engine="python")
+    np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values)
+
+
+def test_nan_command_stops_with_status(step_scenario):
+    scn = step_scenario.with_changes(duration_s=1.0)
+    v = scn.vehicle.resolve()
+    ctrl = KernelController(idle_outer, nan_inner, np.array([v.weight_N]), np.zeros(1))
+    for engine in ("compiled", "python"):
+        res = rl.simulate(scn, controller=ctrl, engine=engine)
+        assert res.status == rl.Status.NAN_COMMAND
+        assert res.dataset["stop_time"].item() == pytest.approx(0.1, abs=2e-3)
+        assert "NaN" in res.messages[0]
+
+
+def test_python_object_controller_nan_is_a_status_not_a_traceback(step_scenario):
+    class Broken(rl.control.AbstractController if hasattr(rl, "control") else object):
+        pass
+
+    from rotorlab.control import AbstractController
+
+    class NanController(AbstractController):
+        def reset(self):
+            pass
+
+        def outer(self, t, y, r):
+            return 0
+
+        def inner(self, t, y, cmd):
+            cmd[:] = np.nan
+            return 0
+
+    res = rl.simulate(
+        step_scenario.with_changes(duration_s=0.2), engine="python", controller=NanController()
+    )
+    assert res.status == rl.Status.NAN_COMMAND
+    assert res.dataset["stop_time"].item() == 0.0
+
+
+def test_fly_away_stops_as_diverged(step_scenario):
+    scn = step_scenario.with_changes(
+        duration_s=5.0,
+        reference=[{"kind": "constant", "xyz_m": [0.0, 0.0, 10.0]}],
+        **{"limits.max_distance_m": 2.0},
+    )
+    res = rl.simulate(scn)
+    assert res.status == rl.Status.DIVERGED
+    p = res.dataset["p_W"].values[0]
+    last = p[np.isfinite(p[:, 2])][-1]
+    assert np.linalg.norm(last) <= 2.0 + 1e-9
+
+
+def test_saturation_is_clipped_and_timed(step_scenario):
+    """A 5 m climb demand saturates the Crazyflie's rotors; thrust never exceeds its limit."""
+    scn = step_scenario.with_changes(
+        duration_s=3.0, reference=[{"kind": "constant", "xyz_m": [0.0, 0.0, 5.0]}]
+    )
+    res = rl.simulate(scn)
+    f = res.dataset["thrust"].values
+    assert np.nanmax(f) <= 0.1597 + 1e-12
+    sat = res.dataset["saturation_time"].item()
+    assert 0.05 < sat < 3.0
+    clipped = res.dataset["clipped_rotors"].values[0]
+    assert np.nanmax(clipped) >= 1
+
+
+def test_step_response_settles(step_scenario):
+    """Beuchat's step: within 1 cm of the set-point before each toggle, yaw within 0.5°."""
+    res = rl.simulate(step_scenario)
+    ds = res.dataset
+    for t_check, target in ((4.95, 0.5), (9.95, 0.0), (14.95, 0.5)):
+        p = ds["p_W"].sel(time=t_check, method="nearest").values[0]
+        np.testing.assert_allclose(p, target, atol=0.01)
+        yaw = ds["rpy"].sel(time=t_check, method="nearest").values[0, 2]
+        assert abs(np.degrees(yaw) - (10.0 if target else 0.0)) < 0.5
+
+
+def test_rotating_start_and_reference_about_z_rotates_trajectory(step_scenario):
+    """World-z rotation symmetry (the controller rotates errors into the body-yaw frame)."""
+    base = step_scenario.with_changes(
+        duration_s=3.0,
+        reference=[{"kind": "constant", "xyz_m": [0.5, 0.2, 0.3], "yaw_deg": 20.0}],
+        **{"vehicle.inertia_kg_m2": [[16.6e-6, 0, 0], [0, 16.6e-6, 0], [0, 0, 29.26e-6]]},
+    )
+    rot = base.with_changes(
+        reference=[{"kind": "constant", "xyz_m": [-0.2, 0.5, 0.3], "yaw_deg": 110.0}],
+        **{"initial.rpy_deg": [0.0, 0.0, 90.0]},
+    )
+    a, b = rl.simulate(base), rl.simulate(rot)
+    pa, pb = a.dataset["p_W"].values[0], b.dataset["p_W"].values[0]
+    Rz = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])
+    # round-off differs between the two runs (sin/cos of 90°), nothing else
+    np.testing.assert_allclose(pb, pa @ Rz.T, atol=1e-9)
+
+
+def test_rates_must_divide_physics_rate(step_scenario):
+    with pytest.raises(
+        ScenarioError,
+        match=r"rates.*inner_hz: physics_hz / inner_hz = 1000 / 400 = 2.5 is not an integer",
+    ):
+        step_scenario.with_changes(**{"rates.inner_hz": 400.0})
+
+
+def test_engine_refuses_unimportable_kernel(tmp_path):
+    from rotorlab._jit import kernel
+
+    @kernel
+    def local_outer(t, y, r, cs, cp):
+        return 0
+
+    blocks = EngineBlocks.default()
+    bad = blocks.__class__(**{**blocks.__dict__, "ctrl_outer": local_outer})
+    with pytest.raises(EngineError, match="must be a top-level function of an importable module"):
+        compile_engine(bad)
+
+
+def test_result_round_trip(tmp_path, short):
+    res = rl.simulate(short)
+    path = res.to_netcdf(tmp_path / "log.nc")
+    back = rl.load_result(path)
+    assert back.status == res.status and back.seed == res.seed
+    assert back.scenario == res.scenario
+    np.testing.assert_array_equal(back.dataset["x"].values, res.dataset["x"].values)
+    assert back.dataset["p_W"].attrs["units"] == "m"
+    assert not Path(str(path) + ".partial").exists()

@@ -251,3 +251,13 @@ def test_valid_variations_simulate_briefly(mass_scale, outer_hz):
     res = rl.simulate(scn)
     assert res.status in (rl.Status.COMPLETE, rl.Status.DIVERGED)
     assert res.dataset["stop_time"].item() > 0.0
+
+
+def test_docs_scenarios_is_current():
+    """Every scenario key is documented (the page is generated from the models)."""
+    from pathlib import Path
+
+    from rotorlab.experiments.schema_doc import render
+
+    doc = Path(__file__).parents[1] / "docs" / "scenarios.md"
+    assert doc.read_text() == render(), "regenerate: python -m rotorlab.experiments.schema_doc"

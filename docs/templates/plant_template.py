@@ -1,0 +1,41 @@
+"""Template: your own plant as kernels (copy into an importable module and edit).
+
+A plant is four kernels with fixed signatures (``rotorlab.plants``). It reads its states from
+the start of ``x`` (the engine appends the motor states after them) and writes the same
+entries of ``xdot``. Bundle them as a ``rotorlab.plants.PlantModel`` and bind them with
+``rotorlab.sim.engine.EngineBlocks`` / ``compile_engine``.
+"""
+
+from __future__ import annotations
+
+from rotorlab._jit import kernel
+from rotorlab.plants.rigid_body import body_wrench
+from rotorlab.vehicles.kernel import VP_G, VP_MASS
+
+N_STATES = 2  # a vertical point mass: [z, ż]
+
+
+@kernel
+def deriv(t, x, f, d, vp, xdot):
+    """m z̈ = Σ f_i + F_ext,z − m g (ignores attitude)."""
+    ft, _, _, _ = body_wrench(f, vp)
+    xdot[0] = x[1]
+    xdot[1] = (ft + d[5]) / vp[VP_MASS] - vp[VP_G]
+
+
+@kernel
+def project(x):
+    return
+
+
+@kernel
+def check(x, vp):
+    return 0
+
+
+@kernel
+def output(x, y):
+    for i in range(12):
+        y[i] = 0.0
+    y[2] = x[0]
+    y[5] = x[1]

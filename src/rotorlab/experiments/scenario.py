@@ -11,13 +11,13 @@ See ``docs/scenarios.md`` for every key, with units and defaults.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self
 
 import tomli_w
 from pydantic import Field, ValidationError, field_validator, model_validator
 
+from rotorlab._io import read_toml
 from rotorlab.control.cascaded_pid import CascadedPIDGains
 from rotorlab.vehicles.model import (
     StrictModel,
@@ -281,13 +281,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                 f"built-in: {', '.join(list_builtin())}"
             )
         path = builtin
-    if not path.exists():
-        raise ScenarioError(f"scenario file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
-    scn = scenario_from_dict(data, origin=str(path))
+    scn = scenario_from_dict(read_toml(path, ScenarioError), origin=str(path))
     if scn.vehicle.file is not None and not Path(scn.vehicle.file).is_absolute():
         spec = scn.vehicle.model_copy(update={"file": str(path.parent / scn.vehicle.file)})
         scn = scn.model_copy(update={"vehicle": spec})

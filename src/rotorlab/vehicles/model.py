@@ -12,7 +12,6 @@ Rotor layout → ``M_layout = [1 … 1; y_i; −x_i; c_i]`` (Beuchat S2 eq. 2.17
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Self
 
@@ -27,6 +26,7 @@ from pydantic import (
     model_validator,
 )
 
+from rotorlab._io import read_toml
 from rotorlab.conventions import GRAVITY_M_S2
 
 FloatArray = NDArray[np.float64]
@@ -261,19 +261,13 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
     """Load a preset by name (``rotorlab list``) or a user's vehicle TOML file."""
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.exists():
-        if not path.exists():
-            raise VehicleError(f"vehicle file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text())
-        except tomllib.TOMLDecodeError as exc:
-            raise VehicleError(f"{path}: not valid TOML ({exc})") from None
-        return _from_mapping(data, str(path))
+        return _from_mapping(read_toml(path, VehicleError), str(path))
     preset = PRESET_DIR / f"{name_or_path}.toml"
     if not preset.exists():
         raise VehicleError(
             f"unknown vehicle preset {str(name_or_path)!r}; presets: {', '.join(list_presets())}"
         )
-    return _from_mapping(tomllib.loads(preset.read_text()), f"preset {name_or_path}")
+    return _from_mapping(read_toml(preset, VehicleError), f"preset {name_or_path}")
 
 
 def vehicle_from_dict(data: dict[str, Any], origin: str = "vehicle") -> Vehicle:

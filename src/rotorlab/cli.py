@@ -138,6 +138,234 @@ def run_cmd(
         sys.exit(1)
 
 
+def _vehicle(name: str) -> Any:
+    from rotorlab.vehicles.model import load_vehicle
+
+    return load_vehicle(name)
+
+
+def _floats(text: str, option: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(
+            f"{text!r} is not a comma-separated list of numbers", param_hint=option
+        ) from None
+    if not vals or not all(math.isfinite(v) for v in vals):
+        raise click.BadParameter("needs finite numbers", param_hint=option)
+    return vals
+
+
+def _matrix(name: str, M: Any, rows: list[str], cols: list[str]) -> str:
+    width = max(10, *(len(c) for c in cols)) + 1
+    lines = [f"{name}:", " " * 12 + "".join(f"{c:>{width}s}" for c in cols)]
+    for rname, row in zip(rows, M):
+        lines.append(f"{rname:>12s}" + "".join(f"{v:{width}.4g}" for v in row))
+    return "\n".join(lines)
+
+
+@main.command("trim")
+@click.option("--vehicle", "vehicle_name", required=True, help="Preset name or vehicle TOML.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def trim_cmd(vehicle_name: str, as_json: bool) -> None:
+    """Hover trim: thrusts (S2 eq. 4.1), smallest margin, rotor speeds."""
+    from rotorlab.analysis.trim import trim
+
+    try:
+        res = trim(_vehicle(vehicle_name))
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
+    if as_json:
+        click.echo(json.dumps(_clean(res.to_dict()), indent=2))
+        return
+    click.echo(f"hover trim of {res.vehicle} (smallest margin to a limit {res.min_margin_N:.6g} N)")
+    click.echo(f"{'rotor':>6s} {'thrust [N]':>14s} {'speed [rad/s]':>14s}")
+    for i, f in enumerate(res.thrusts_N):
+        sp = "-" if res.rotor_speeds_rad_s is None else f"{res.rotor_speeds_rad_s[i]:.6g}"
+        click.echo(f"{i + 1:6d} {f:14.6g} {sp:>14s}")
+
+
+@main.command("linearize")
+@click.option("--vehicle", "vehicle_name", required=True, help="Preset name or vehicle TOML.")
+@click.option(
+    "--inputs", type=click.Choice(["rotors", "actuators"]), default="rotors", show_default=True
+)
+@click.option("--yaw-deg", type=float, default=0.0, show_default=True, help="Hover yaw.")
+@click.option(
+    "--model",
+    type=click.Choice(["full", "outer", "inner"]),
+    default="full",
+    show_default=True,
+    help="Full 12-state (S2 4.8), outer (4.10) or inner (4.11).",
+)
+@click.option(
+    "--plant",
+    type=click.Choice(["euler", "rigid-body"]),
+    default="euler",
+    show_default=True,
+    help="Plant linearised numerically for --model full.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def linearize_cmd(
+    vehicle_name: str, inputs: str, yaw_deg: float, model: str, plant: str, as_json: bool
+) -> None:
+    """Linear model about hover: A, B, eigenvalues, controllability."""
+    from rotorlab.analysis import linearize as L
+    from rotorlab.plants import get_plant
+
+    try:
+        if not math.isfinite(yaw_deg):
+            raise ValueError("--yaw-deg: must be finite")
+        v = _vehicle(vehicle_name)
+        yaw = math.radians(yaw_deg)
+        if model == "full":
+            lin = L.linearize(v, plant=get_plant(plant), yaw_rad=yaw, inputs=inputs)  # type: ignore[arg-type]
+        elif model == "outer":
+            lin = L.outer_model(v, yaw_rad=yaw)
+        else:
+            lin = L.inner_model(v)
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
+    d = lin.to_dict()
+    if as_json:
+        click.echo(json.dumps(_clean(d), indent=2))
+        return
+    click.echo(lin.name)
+    click.echo(_matrix("A", lin.A, list(lin.states), list(lin.states)))
+    click.echo(_matrix("B", lin.B, list(lin.states), list(lin.inputs)))
+    ev = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in lin.eigenvalues)
+    click.echo(f"eigenvalues: {ev}")
+    click.echo(
+        f"controllable: {lin.controllable} (rank {lin.controllability_rank} of {len(lin.states)})"
+    )
+
+
+@main.command("lqr")
+@click.option("--vehicle", "vehicle_name", default=None, help="Preset name or vehicle TOML.")
+@click.option(
+    "--model",
+    type=click.Choice(["full", "outer"]),
+    default=None,
+    help="full: 12 states on [f_total, tau]; outer: 9 states on [f_total, w_ref].",
+)
+@click.option("--q", "q_text", default=None, help="Diagonal of Q, in the model's state order.")
+@click.option("--r", "r_text", default=None, help="Diagonal of R, in the model's input order.")
+@click.option(
+    "--rate-hz",
+    type=float,
+    default=None,
+    help="Discrete design at this loop rate (ZOH, then DARE); omit for continuous.",
+)
+@click.option(
+    "--preset",
+    type=click.Choice(["template-full", "crazyflie-outer"]),
+    default=None,
+    help="A course design of SEED-NOTES (fills vehicle, model, q, r, rate).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def lqr_cmd(
+    vehicle_name: str | None,
+    model: str | None,
+    q_text: str | None,
+    r_text: str | None,
+    rate_hz: float | None,
+    preset: str | None,
+    as_json: bool,
+) -> None:
+    """LQR gain, closed-loop eigenvalues and Riccati residual."""
+    from rotorlab.analysis import linearize as L
+    from rotorlab.analysis.lqr import PRESETS, lqr
+
+    try:
+        if preset is not None:
+            p = PRESETS[preset]
+            vehicle_name = vehicle_name or p["vehicle"]
+            model = model or p["model"]
+            q = _floats(q_text, "--q") if q_text else p["q"]
+            r = _floats(r_text, "--r") if r_text else p["r"]
+            rate_hz = rate_hz if rate_hz is not None else p["rate_hz"]
+        else:
+            if vehicle_name is None or model is None or q_text is None or r_text is None:
+                raise ValueError("give --vehicle, --model, --q and --r (or --preset)")
+            q, r = _floats(q_text, "--q"), _floats(r_text, "--r")
+        assert vehicle_name is not None
+        v = _vehicle(vehicle_name)
+        lin = L.hover_model(v, inputs="actuators") if model == "full" else L.outer_model(v)
+        res = lqr(lin, q, r, rate_hz=rate_hz)
+        sep = None
+        if model == "outer":
+            from rotorlab.analysis.lqr import (
+                continuous_eigenvalues,
+                rate_loop_eigenvalues,
+                time_scale_separation,
+            )
+            from rotorlab.control.cascaded_pid import CascadedPIDGains, resolve_gains
+
+            gains = resolve_gains(CascadedPIDGains(), v, 500.0)
+            sep = time_scale_separation(
+                rate_loop_eigenvalues(v, gains), continuous_eigenvalues(res)
+            )
+    except (*USER_ERRORS, click.BadParameter) as exc:
+        _fail(exc.format_message() if isinstance(exc, click.BadParameter) else str(exc))
+        return
+    if as_json:
+        out = res.to_dict()
+        if sep is not None:
+            out["time_scale_separation"] = sep
+        click.echo(json.dumps(_clean(out), indent=2))
+        return
+    kind = "continuous" if rate_hz is None else f"discrete at {rate_hz:g} Hz (ZOH + DARE)"
+    click.echo(f"LQR on {lin.name}, {kind}; Riccati residual {res.riccati_residual:.2e}")
+    click.echo(_matrix("K", res.K, list(res.inputs), list(res.states)))
+    ev = ", ".join(f"{e.real:.4g}{e.imag:+.4g}j" for e in res.closed_loop_eigenvalues)
+    click.echo(f"closed-loop eigenvalues: {ev}")
+    if sep is not None:
+        click.echo(
+            "time-scale separation (S2 §4.3.2, inner rate PIDs of the default tuning rule at "
+            f"500 Hz): slowest inner {sep['slowest_inner_rad_s']:.4g} rad/s, fastest outer "
+            f"{sep['fastest_outer_rad_s']:.4g} rad/s, ratio {sep['ratio']:.3g} "
+            f"({'ok' if sep['ratio'] >= 5 else 'below the 5-10x S2 asks for'})"
+        )
+
+
+@main.command("validity")
+@click.option("--vehicle", "vehicle_name", required=True, help="Preset name.")
+@click.option(
+    "--kind",
+    type=click.Choice(["position", "attitude"]),
+    default="position",
+    show_default=True,
+    help="Offset the initial position [m] or attitude [deg].",
+)
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False))
+@click.option("--duration-s", type=float, default=5.0, show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print the table as JSON.")
+def validity_cmd(
+    vehicle_name: str, kind: str, out_dir: str, duration_s: float, as_json: bool
+) -> None:
+    """How far hover linearisation holds: nonlinear vs linear closed loop, growing offsets."""
+    from dataclasses import asdict
+
+    from rotorlab.analysis import validity
+
+    try:
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"--duration-s: must be > 0, got {duration_s}")
+        rows, traces = validity.run(vehicle_name, kind=kind, duration_s=duration_s)  # type: ignore[arg-type]
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
+    title = f"{vehicle_name}: nonlinear vs hover-linear closed loop ({kind} offsets, LQR)"
+    paths = validity.write_report(rows, traces, Path(out_dir), title=title)
+    if as_json:
+        click.echo(json.dumps(_clean([asdict(r) for r in rows]), indent=2))
+        return
+    click.echo((Path(out_dir) / "validity.md").read_text())
+    click.echo("wrote " + ", ".join(str(p) for p in paths))
+
+
 @main.command("bench")
 @click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed repeats.")

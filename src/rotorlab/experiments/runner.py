@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 
 from rotorlab.actuators import motors
 from rotorlab.actuators.allocation import hover_thrusts
-from rotorlab.control import cascaded_pid
 from rotorlab.control.base import AbstractController, KernelController
+from rotorlab.experiments.controllers import BuiltController, build_controller
 from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
@@ -59,7 +59,7 @@ class Setup:
 
     scenario: Scenario
     vehicle: Vehicle
-    gains: cascaded_pid.CascadedPIDGains
+    controller: BuiltController
     plant: PlantModel
     blocks: EngineBlocks
     vp: FloatArray
@@ -126,10 +126,7 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         hover = hover_thrusts(vehicle)
     except ValueError as exc:
         raise ScenarioError(f"vehicle: {exc}") from None
-    gains = cascaded_pid.resolve_gains(scn.controller.gains, vehicle, rates.inner_hz)
-    cp1 = cascaded_pid.pack_cascaded_pid(
-        gains, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz
-    )
+    ctrl = build_controller(scn, vehicle)
     log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
     r_log = round(rates.physics_hz / log_hz)
     n_steps = scn.n_steps
@@ -170,17 +167,20 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     return Setup(
         scenario=scn,
         vehicle=vehicle,
-        gains=gains,
+        controller=ctrl,
         plant=plant,
         blocks=EngineBlocks.default(
-            plant, integrator="rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
+            plant,
+            integrator="rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator,
+            ctrl_outer=ctrl.outer,
+            ctrl_inner=ctrl.inner,
         ),
         vp=vp,
-        cp=np.tile(cp1, (size, 1)),
+        cp=np.tile(ctrl.cp, (size, 1)),
         rp=reference_rows(scn),
         dp=np.tile(dp1, (size, 1)),
         xf0=xf0,
-        cs0=np.tile(cascaded_pid.initial_state(vehicle), (size, 1)),
+        cs0=np.tile(ctrl.cs0, (size, 1)),
         ds0=np.zeros((size, 1)),
         rng0=rng0,
         nx=plant.n_states,
@@ -280,7 +280,7 @@ def run_python(
     if True:
         for b in range(s.batch):
             ctrl = controller or KernelController(
-                cascaded_pid.outer, cascaded_pid.inner, s.cp[b], s.cs0[b]
+                s.blocks.ctrl_outer, s.blocks.ctrl_inner, s.cp[b], s.cs0[b]
             )
             ctrl.reset()
             xf = s.xf0[b].copy()
@@ -439,7 +439,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
         _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s)
         for i, c in enumerate(logs.status)
     )
-    scenario = resolved_dict(s.scenario, s.vehicle, s.gains)
+    scenario = resolved_dict(s.scenario, s.vehicle, s.controller.resolved)
     return SimulationResult(
         dataset=ds,
         scenario=scenario,

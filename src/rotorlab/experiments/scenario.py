@@ -151,11 +151,37 @@ class ReferenceComponent(StrictModel):
     yaw_deg: Finite = 0.0
 
 
-class ControllerSpec(StrictModel):
-    """``[controller]``: kind and gains (omitted gains follow the documented tuning rule)."""
+class LQRSpec(StrictModel):
+    """``[controller.lqr]``: LQR weights (diagonals, in the model's state/input order)."""
 
-    kind: Literal["cascaded-pid"] = "cascaded-pid"
+    preset: Literal["template-full", "crazyflie-outer"] | None = None
+    q: tuple[NonNeg, ...] | None = None
+    r: tuple[Pos, ...] | None = None
+    design: Literal["continuous", "discrete"] | None = None
+    """discrete: ZOH model at the loop rate (inner_hz for lqr-full, outer_hz for lqr-outer),
+    then discrete Riccati; continuous: CARE. Default: the preset's, else discrete."""
+
+    @model_validator(mode="after")
+    def _weights_given(self) -> Self:
+        if self.preset is None and (self.q is None or self.r is None):
+            raise ValueError("give q and r (diagonal weights) or a preset")
+        return self
+
+
+class ControllerSpec(StrictModel):
+    """``[controller]``: kind, gains (cascaded PID and the inner loop of lqr-outer), LQR."""
+
+    kind: Literal["cascaded-pid", "lqr-full", "lqr-outer"] = "cascaded-pid"
     gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
+    lqr: LQRSpec | None = None
+
+    @model_validator(mode="after")
+    def _lqr_needs_weights(self) -> Self:
+        if self.kind.startswith("lqr") and self.lqr is None:
+            raise ValueError(
+                f"kind = {self.kind!r} needs a [controller.lqr] table (q, r or preset)"
+            )
+        return self
 
 
 class DisturbanceSpec(StrictModel):
@@ -288,11 +314,11 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return scn
 
 
-def resolved_dict(scn: Scenario, vehicle: Vehicle, gains: CascadedPIDGains) -> dict[str, Any]:
+def resolved_dict(scn: Scenario, vehicle: Vehicle, controller: dict[str, Any]) -> dict[str, Any]:
     """The scenario with the vehicle inline and every gain explicit (re-runnable as is)."""
     data = _jsonable(scn.model_dump(mode="python"))
     data["vehicle"] = _jsonable(vehicle.model_dump(mode="python"))
-    data["controller"]["gains"] = _jsonable(gains.model_dump(mode="python"))
+    data["controller"] = _jsonable(controller)
     data["reference"] = [_jsonable(r.model_dump(mode="python")) for r in scn.reference]
     return data
 

@@ -42,6 +42,12 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ("[[reference]] (components, summed)", S.ReferenceComponent, "reference[]."),
     ("[controller]", S.ControllerSpec, "controller."),
     (
+        "[controller.lqr] (for kind = lqr-full / lqr-outer; q, r are diagonals in the model's "
+        "state and input order, see `rotorlab linearize --model full|outer`)",
+        S.LQRSpec,
+        "controller.lqr.",
+    ),
+    (
         "[controller.gains] (cascaded PID; an omitted gain follows the tuning rule of "
         "`rotorlab.control.cascaded_pid.default_gains`)",
         CascadedPIDGains,

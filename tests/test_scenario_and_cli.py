@@ -172,7 +172,7 @@ def test_cli_not_toml_and_missing(tmp_path):
     res = CliRunner().invoke(main, ["run", str(broken), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2 and "not valid TOML" in res.output
     res = CliRunner().invoke(main, ["run", "no-such-thing", "--out", str(tmp_path / "o")])
-    assert res.exit_code == 2 and "built-in: beuchat-step" in res.output
+    assert res.exit_code == 2 and "built-in: " in res.output and "beuchat-step" in res.output
     res = CliRunner().invoke(
         main, ["run", "beuchat-step", "--out", str(tmp_path / "o"), "--batch", "0"]
     )

@@ -7,12 +7,48 @@ debugger.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+_PACKAGE = Path(__file__).parent
+_STAMP = _PACKAGE / "__pycache__" / "rotorlab-kernels.sha256"
+
+
+def _invalidate_stale_caches() -> None:
+    """Drop numba's cached machine code of rotorlab when any rotorlab source has changed.
+
+    Kernels inline helpers from other modules, and numba's cache checks only the file a
+    function is defined in: after an edit of, say, ``rigid_body.py`` the cached Euler plant
+    (which inlines its helpers) would be stale. A hash of all sources, kept next to the
+    caches, detects that; the caches are then removed and rebuilt on first use. Installed,
+    read-only copies are left alone.
+    """
+    h = hashlib.sha256(numba.__version__.encode())
+    for f in sorted(_PACKAGE.rglob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    digest = h.hexdigest()
+    try:
+        if _STAMP.exists() and _STAMP.read_text() == digest:
+            return
+        for cached in _PACKAGE.rglob("__pycache__/*.nb[ic]"):
+            cached.unlink(missing_ok=True)
+        _STAMP.parent.mkdir(exist_ok=True)
+        tmp = _STAMP.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(digest)
+        tmp.replace(_STAMP)
+    except OSError:  # read-only install: nothing to invalidate there
+        return
+
+
+_invalidate_stale_caches()
 
 
 def kernel(fn: F) -> F:

@@ -366,6 +366,95 @@ def validity_cmd(
     click.echo("wrote " + ", ".join(str(p) for p in paths))
 
 
+@main.command("wind")
+@click.option("--model", type=click.Choice(["dryden"]), default="dryden", show_default=True)
+@click.option("--w20", "w20", type=float, required=True, help="Wind speed at 6 m (20 ft) [m/s].")
+@click.option("--altitude-m", type=float, required=True, help="Altitude [m].")
+@click.option("--airspeed-m-s", type=float, required=True, help="Airspeed V rel. to mean wind.")
+@click.option("--duration-s", type=float, default=600.0, show_default=True)
+@click.option("--rate-hz", type=float, default=100.0, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--form",
+    type=click.Choice(["standard", "paper"]),
+    default="standard",
+    show_default=True,
+    help="standard: MIL-F-8785C (h in ft); paper: S3 as printed.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write a PNG of the samples and their spectra.",
+)
+def wind_cmd(
+    model: str,
+    w20: float,
+    altitude_m: float,
+    airspeed_m_s: float,
+    duration_s: float,
+    rate_hz: float,
+    seed: int,
+    form: str,
+    as_json: bool,
+    plot_path: str | None,
+) -> None:
+    """Sample a wind model; print the realised and the nominal statistics."""
+    import numpy as np
+
+    from rotorlab.environment import wind as W
+
+    try:
+        if not (duration_s > 0 and rate_hz > 0 and math.isfinite(duration_s * rate_hz)):
+            raise ValueError("--duration-s and --rate-hz: must be > 0")
+        if seed < 0:
+            raise ValueError(f"--seed: must be ≥ 0, got {seed}")
+        p = W.dryden_parameters(w20, altitude_m, airspeed_m_s, form=form)
+        h = 1.0 / rate_hz
+        dp = W.pack_wind(dryden=p, h=h)
+        ds = W.stationary_start(
+            dp, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(0, 2)))
+        )
+        state = np.asarray(
+            np.random.SeedSequence(seed, spawn_key=(0, 1)).generate_state(4, np.uint64),
+            dtype=np.uint64,
+        )
+        n = round(duration_s * rate_hz)
+        samples = W.sample_wind(dp, ds, state, h, n)
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
+    res = {
+        "model": model,
+        "form": form,
+        "std_m_s": samples.std(axis=0).tolist(),
+        "sigma_m_s": list(p.sigma_m_s),
+        "scale_length_m": list(p.scale_length_m),
+        "mean_m_s": samples.mean(axis=0).tolist(),
+        "airspeed_m_s": airspeed_m_s,
+        "duration_s": duration_s,
+        "rate_hz": rate_hz,
+        "seed": seed,
+    }
+    if plot_path:
+        W.plot_samples(samples, h, p, plot_path)
+        res["plot"] = plot_path
+    if as_json:
+        click.echo(json.dumps(_clean(res), indent=2))
+        return
+    click.echo(
+        f"Dryden ({form} form), W20 = {w20:g} m/s, h = {altitude_m:g} m, "
+        f"V = {airspeed_m_s:g} m/s, {duration_s:g} s at {rate_hz:g} Hz, seed {seed}"
+    )
+    click.echo(f"{'axis':>5s} {'sigma [m/s]':>12s} {'std [m/s]':>12s} {'L [m]':>10s}")
+    for i, ax in enumerate("uvw"):
+        click.echo(
+            f"{ax:>5s} {p.sigma_m_s[i]:12.4g} {res['std_m_s'][i]:12.4g} {p.scale_length_m[i]:10.4g}"
+        )
+
+
 @main.command("bench")
 @click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed repeats.")

@@ -29,7 +29,14 @@ from numpy.typing import NDArray
 
 from rotorlab.actuators import motors
 from rotorlab.actuators.allocation import hover_thrusts
+from rotorlab.actuators.faults import pack_faults
 from rotorlab.control.base import AbstractController, KernelController
+from rotorlab.environment.wind import (
+    N_WIND_STATES,
+    dryden_parameters,
+    pack_wind,
+    stationary_start,
+)
 from rotorlab.experiments.controllers import BuiltController, build_controller
 from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
@@ -46,6 +53,7 @@ FloatArray = NDArray[np.float64]
 
 PERTURB_KEY = 0
 STREAM_KEY = 1
+WIND_START_KEY = 2
 RNG_WORDS = 4
 CHUNK = 2000
 """Runs per compiled call in a large batch (for the progress bar; numbers do not depend on it)."""
@@ -66,6 +74,7 @@ class Setup:
     cp: FloatArray
     rp: FloatArray
     dp: FloatArray
+    fp: FloatArray
     xf0: FloatArray
     cs0: FloatArray
     ds0: FloatArray
@@ -163,7 +172,31 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             RNG_WORDS, np.uint64
         )
     dist = scn.disturbance
-    dp1 = np.concatenate([dist.wind_W_m_s, dist.force_W_N, dist.torque_B_N_m])
+    dryden = None
+    if dist.dryden is not None:
+        dz = dist.dryden
+        dryden = dryden_parameters(dz.w20_m_s, dz.altitude_m, dz.airspeed_m_s, form=dz.form)
+    dp1 = pack_wind(
+        constant_W=dist.wind_W_m_s, force_W=dist.force_W_N, torque_B=dist.torque_B_N_m,
+        gusts=[(g.t1_s, g.t2_s, g.v1_m_s, g.v2_m_s) for g in dist.gusts],
+        dryden=dryden, h=1.0 / rates.physics_hz,
+    )  # fmt: skip
+    ds0 = np.zeros((size, N_WIND_STATES))
+    for b in range(size):
+        start = np.random.default_rng(
+            np.random.SeedSequence(scn.seed, spawn_key=(b, WIND_START_KEY))
+        )
+        ds0[b] = stationary_start(dp1, start)
+    for k, f in enumerate(scn.faults):
+        if f.rotor > vehicle.n_rotors:
+            raise ScenarioError(
+                f"faults.{k}.rotor: {f.rotor} but the vehicle has {vehicle.n_rotors} rotors"
+            )
+    fp1 = pack_faults(
+        [(f.t_s, f.rotor - 1, f.kind,
+          (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
+         for f in scn.faults]
+    )  # fmt: skip
     return Setup(
         scenario=scn,
         vehicle=vehicle,
@@ -179,9 +212,10 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         cp=np.tile(ctrl.cp, (size, 1)),
         rp=reference_rows(scn),
         dp=np.tile(dp1, (size, 1)),
+        fp=np.tile(fp1, (size, 1)),
         xf0=xf0,
         cs0=np.tile(ctrl.cs0, (size, 1)),
-        ds0=np.zeros((size, 1)),
+        ds0=ds0,
         rng0=rng0,
         nx=plant.n_states,
         h=1.0 / rates.physics_hz,
@@ -240,7 +274,7 @@ def run_compiled(
         xf = s.xf0[lo:hi].copy()
         if s.batch == 1:  # no thread pool for a single vehicle
             logs.status[0] = engine.run_vehicle(
-                s.vp[0], s.cp[0], s.rp, s.dp[0], xf[0], s.cs0[0].copy(), s.ds0[0].copy(),
+                s.vp[0], s.cp[0], s.rp, s.dp[0], s.fp[0], xf[0], s.cs0[0].copy(), s.ds0[0].copy(),
                 s.rng0[0].copy(), s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
                 s.max_distance, s.max_rate,
                 logs.x[0], logs.y[0], logs.cmd[0], logs.f[0], logs.sat[0], logs.stats[0],
@@ -250,7 +284,7 @@ def run_compiled(
                 progress(1)
             break
         engine.run_batch(
-            s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], xf, s.cs0[lo:hi].copy(),
+            s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], s.fp[lo:hi], xf, s.cs0[lo:hi].copy(),
             s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
             s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
             s.max_distance, s.max_rate,
@@ -284,10 +318,11 @@ def run_python(
             )
             ctrl.reset()
             xf = s.xf0[b].copy()
-            vp, dp = s.vp[b], s.dp[b]
+            vp, dp, fp = s.vp[b], s.dp[b], s.fp[b]
+            fault = s.blocks.fault_fn
             ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
             y, r, d = np.zeros(12), np.zeros(12), np.zeros(9)
-            cmd, fbuf = np.zeros(n), np.zeros(n)
+            cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n)
             ws = [np.zeros(xf.shape[0]) for _ in range(5)]
             fstage = np.zeros(n)
             sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
@@ -316,6 +351,7 @@ def run_python(
                     if not np.all(np.isfinite(cmd)):
                         status = NAN_COMMAND
                         break
+                    fault(t, cmd, fp, cmd_applied)
                     last_clip = float(nclip)
                     if nclip > 0:
                         sat_time += dt_inner
@@ -323,7 +359,7 @@ def run_python(
                     j = k // s.r_log
                     logs.x[b, j] = xf
                     logs.y[b, j] = y
-                    motors.thrust(xf, s.nx, cmd, vp, fbuf)
+                    motors.thrust(xf, s.nx, cmd_applied, vp, fbuf)
                     logs.cmd[b, j] = cmd
                     logs.f[b, j] = fbuf
                     logs.sat[b, j] = last_clip
@@ -331,9 +367,9 @@ def run_python(
                     break
                 dist(t, xf, ds, dp, rng, d)
                 if adaptive:
-                    xf[:] = solve_reference(engine, t, t + s.h, xf, cmd, d, vp, s.nx)
+                    xf[:] = solve_reference(engine, t, t + s.h, xf, cmd_applied, d, vp, s.nx)
                 else:
-                    engine.step(t, s.h, xf, cmd, d, vp, s.nx, *ws, fstage)
+                    engine.step(t, s.h, xf, cmd_applied, d, vp, s.nx, *ws, fstage)
                 p.project(xf)
                 if not np.all(np.isfinite(xf)):
                     status, k = NAN_STATE, k + 1

@@ -184,12 +184,71 @@ class ControllerSpec(StrictModel):
         return self
 
 
+class GustSpec(StrictModel):
+    """One ``[[disturbance.gusts]]``: 1−cos change of the mean wind from v1 to v2 (S3 eq. 13)."""
+
+    t1_s: NonNeg
+    t2_s: NonNeg
+    v1_m_s: Vec3
+    v2_m_s: Vec3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Self:
+        if not self.t2_s > self.t1_s:
+            raise ValueError(f"t2_s = {self.t2_s:g} must be > t1_s = {self.t1_s:g}")
+        return self
+
+
+class DrydenSpec(StrictModel):
+    """``[disturbance.dryden]``: MIL-F-8785C low-altitude turbulence (S3 eq. 14–16)."""
+
+    w20_m_s: NonNeg
+    """Wind speed at 20 ft (6 m) [m/s]."""
+    altitude_m: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)]
+    airspeed_m_s: Annotated[float, Field(ge=0.5, le=200, allow_inf_nan=False)] = 1.0
+    """V of S3 eq. (14): airspeed relative to the mean wind, held over the run (≥ 0.5 m/s)."""
+    form: Literal["standard", "paper"] = "standard"
+    """standard: h in feet inside the formulas (MIL-F-8785C); paper: S3's metres as printed."""
+
+
 class DisturbanceSpec(StrictModel):
-    """``[disturbance]``: constant wind, external force and torque (plant inputs)."""
+    """``[disturbance]``: wind (constant, gusts, Dryden), external force and torque."""
 
     wind_W_m_s: Vec3 = (0.0, 0.0, 0.0)
     force_W_N: Vec3 = (0.0, 0.0, 0.0)
     torque_B_N_m: Vec3 = (0.0, 0.0, 0.0)
+    gusts: tuple[GustSpec, ...] = ()
+    dryden: DrydenSpec | None = None
+
+    @model_validator(mode="after")
+    def _gusts_in_sequence(self) -> Self:
+        for k in range(1, len(self.gusts)):
+            if self.gusts[k].t1_s < self.gusts[k - 1].t2_s:
+                raise ValueError(
+                    f"gusts.{k}: starts at t1_s = {self.gusts[k].t1_s:g} s before gust {k - 1} "
+                    f"ends (t2_s = {self.gusts[k - 1].t2_s:g} s); gusts follow each other"
+                )
+        return self
+
+
+class FaultSpec(StrictModel):
+    """One ``[[faults]]`` event on a rotor (numbered from 1)."""
+
+    rotor: Annotated[int, Field(ge=1)]
+    t_s: NonNeg
+    kind: Literal["effectiveness", "stuck", "lost"]
+    effectiveness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
+    """λ of S3 eq. (17), for kind = effectiveness."""
+    thrust_N: NonNeg | None = None
+    """The thrust a stuck rotor keeps delivering, for kind = stuck."""
+
+    @model_validator(mode="after")
+    def _value_given(self) -> Self:
+        if self.kind == "effectiveness" and self.effectiveness is None:
+            raise ValueError("kind = 'effectiveness' needs effectiveness (λ in [0, 1])")
+        if self.kind == "stuck" and self.thrust_N is None:
+            raise ValueError("kind = 'stuck' needs thrust_N")
+        return self
 
 
 class Limits(StrictModel):
@@ -233,6 +292,7 @@ class Scenario(StrictModel):
     reference: tuple[ReferenceComponent, ...] = ()
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
+    faults: tuple[FaultSpec, ...] = ()
     limits: Limits = Field(default_factory=Limits)
     batch: BatchSpec = Field(default_factory=BatchSpec)
 
@@ -320,6 +380,7 @@ def resolved_dict(scn: Scenario, vehicle: Vehicle, controller: dict[str, Any]) -
     data["vehicle"] = _jsonable(vehicle.model_dump(mode="python"))
     data["controller"] = _jsonable(controller)
     data["reference"] = [_jsonable(r.model_dump(mode="python")) for r in scn.reference]
+    data["faults"] = [_jsonable(f.model_dump(mode="python")) for f in scn.faults]
     return data
 
 

@@ -59,6 +59,13 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
         "controller.gains.<axis>_rate.",
     ),
     ("[disturbance]", S.DisturbanceSpec, "disturbance."),
+    (
+        "[[disturbance.gusts]] (1−cos gusts, corrected S3 eq. 13, in sequence)",
+        S.GustSpec,
+        "disturbance.gusts[].",
+    ),
+    ("[disturbance.dryden] (MIL-F-8785C / S3 eq. 14–16)", S.DrydenSpec, "disturbance.dryden."),
+    ("[[faults]] (scheduled rotor faults, S3 eq. 17)", S.FaultSpec, "faults[]."),
     ("[limits]", S.Limits, "limits."),
     ("[batch]", S.BatchSpec, "batch."),
     ("[batch.perturb]", S.Perturbation, "batch.perturb."),

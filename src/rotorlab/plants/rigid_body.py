@@ -12,7 +12,8 @@ Equations (Beuchat S2 §2.4, written without Euler angles):
 * J ẇ_B = τ_B − w_B × (J w_B) + tau_ext_B                     — S2 eq. (2.8), full J
 * τ_B = [Σ f_i y_i, −Σ f_i x_i, Σ c_i f_i]                    — S2 eq. (2.16b–d)
 
-Body drag, S2 eq. (2.4): ``f_drag_B = −c_d ⊙ v_B |v_B|`` with ``v_B = R_WBᵀ (v_W − wind_W)``.
+Body drag, S2 eq. (2.4): ``f_drag_B = −c_d ⊙ v_B |v_B|`` with ``v_B = R_WBᵀ (v_W − wind_W)``;
+and the inertial-axis drag of S3 eq. (9)–(11) with projected areas (both optional, 0 = off).
 *Deviation:* S2 prints ``−c_d ṗ_B²``, which loses the sign of the velocity; we use
 ``v|v|`` so drag always opposes the motion through the air.
 
@@ -31,7 +32,17 @@ from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel
 from rotorlab.math.rotations import euler_from_quat_scalars
-from rotorlab.vehicles.kernel import VP_DRAG, VP_G, VP_J, VP_JINV, VP_MASS, VP_ROTORS
+from rotorlab.vehicles.kernel import (
+    VP_AREA,
+    VP_CD,
+    VP_DRAG,
+    VP_G,
+    VP_J,
+    VP_JINV,
+    VP_MASS,
+    VP_RHO,
+    VP_ROTORS,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -87,9 +98,21 @@ def rigid_body_accel(
     fbx = -vp[VP_DRAG] * vbx * abs(vbx)
     fby = -vp[VP_DRAG + 1] * vby * abs(vby)
     fbz = ft - vp[VP_DRAG + 2] * vbz * abs(vbz)
-    ax = (r00 * fbx + r01 * fby + r02 * fbz + d[3]) / m
-    ay = (r10 * fbx + r11 * fby + r12 * fbz + d[4]) / m
-    az = (r20 * fbx + r21 * fby + r22 * fbz + d[5]) / m - g
+    # inertial-axis drag of S3 eq. (9)–(11): d_j = −½ ρ C_dj A_j (v_j − v_wj)|v_j − v_wj| with
+    # A_j = Σ_k |R_WB[j, k]| A_k, the body faces projected onto the planes ⟂ inertial axes.
+    # Deviation: S3 prints R̄ as the element-wise |·| of the transpose (its mirrored
+    # conventions); the projection of body face k onto the plane ⟂ x_j is |x_j · b_k|.
+    au, av, aw = vp[VP_AREA], vp[VP_AREA + 1], vp[VP_AREA + 2]
+    half_rho = 0.5 * vp[VP_RHO]
+    ax_ = abs(r00) * au + abs(r01) * av + abs(r02) * aw
+    ay_ = abs(r10) * au + abs(r11) * av + abs(r12) * aw
+    az_ = abs(r20) * au + abs(r21) * av + abs(r22) * aw
+    dwx = -half_rho * vp[VP_CD] * ax_ * vrx * abs(vrx)
+    dwy = -half_rho * vp[VP_CD + 1] * ay_ * vry * abs(vry)
+    dwz = -half_rho * vp[VP_CD + 2] * az_ * vrz * abs(vrz)
+    ax = (r00 * fbx + r01 * fby + r02 * fbz + d[3] + dwx) / m
+    ay = (r10 * fbx + r11 * fby + r12 * fbz + d[4] + dwy) / m
+    az = (r20 * fbx + r21 * fby + r22 * fbz + d[5] + dwz) / m - g
     # Euler's equation with the full J: J ẇ = τ − w × (J w) (S2 eq. 2.8)
     j = VP_J
     hx = vp[j] * wx + vp[j + 1] * wy + vp[j + 2] * wz

@@ -23,11 +23,12 @@ from rotorlab._jit import helper, kernel, loop, parallel_kernel
 from rotorlab.status import DIVERGED, NAN_COMMAND, NAN_STATE
 
 # --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
+from rotorlab.actuators.faults import apply_faults as fault_fn
 from rotorlab.actuators.motors import deriv as act_deriv
 from rotorlab.actuators.motors import thrust as act_thrust
 from rotorlab.control.cascaded_pid import inner as ctrl_inner
 from rotorlab.control.cascaded_pid import outer as ctrl_outer
-from rotorlab.environment import constant_disturbance as dist_fn
+from rotorlab.environment.wind import wind_disturbance as dist_fn
 from rotorlab.plants.rigid_body import check as plant_check
 from rotorlab.plants.rigid_body import deriv as plant_deriv
 from rotorlab.plants.rigid_body import output as plant_output
@@ -126,6 +127,7 @@ def run_vehicle(
     cp: FloatArray,
     rp: FloatArray,
     dp: FloatArray,
+    fp: FloatArray,
     xf: FloatArray,
     cs: FloatArray,
     ds: FloatArray,
@@ -155,6 +157,7 @@ def run_vehicle(
     r = np.zeros(12)
     d = np.zeros(9)
     cmd = np.zeros(n_rotor)
+    cmd_applied = np.zeros(n_rotor)
     fbuf = np.zeros(n_rotor)
     k1 = np.zeros(nxf)
     k2 = np.zeros(nxf)
@@ -194,6 +197,7 @@ def run_vehicle(
             if bad:
                 status = NAN_COMMAND
                 break
+            fault_fn(t, cmd, fp, cmd_applied)
             last_clip = float(nclip)
             if nclip > 0:
                 sat_time += dt_inner
@@ -203,7 +207,7 @@ def run_vehicle(
                 log_x[j, i] = xf[i]
             for i in range(12):
                 log_y[j, i] = y[i]
-            act_thrust(xf, nx, cmd, vp, fbuf)
+            act_thrust(xf, nx, cmd_applied, vp, fbuf)
             for i in range(n_rotor):
                 log_cmd[j, i] = cmd[i]
                 log_f[j, i] = fbuf[i]
@@ -211,7 +215,7 @@ def run_vehicle(
         if k == n_steps:
             break
         dist_fn(t, xf, ds, dp, rng, d)
-        step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fstage)
+        step(t, h, xf, cmd_applied, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True
         for i in range(nxf):
@@ -238,6 +242,7 @@ def run_batch(
     cp: FloatArray,
     rp: FloatArray,
     dp: FloatArray,
+    fp: FloatArray,
     xf: FloatArray,
     cs: FloatArray,
     ds: FloatArray,
@@ -261,7 +266,7 @@ def run_batch(
     """``run_vehicle`` for every row b of the batch arrays, in parallel (``prange``)."""
     for b in numba.prange(xf.shape[0]):
         status[b] = run_vehicle(
-            vp[b], cp[b], rp, dp[b], xf[b], cs[b], ds[b], rng[b],
+            vp[b], cp[b], rp, dp[b], fp[b], xf[b], cs[b], ds[b], rng[b],
             nx, h, n_steps, r_inner, r_outer, r_log, max_distance, max_rate,
             log_x[b], log_y[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
         )  # fmt: skip

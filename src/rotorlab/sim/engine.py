@@ -15,7 +15,8 @@ integrator          ``"rk4"`` or ``"euler"`` (the template's ``rk4_step``/``eule
 controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
                     ``inner(t, y, cs, cp, cmd) -> int`` (number of clipped rotors)
 reference           ``ref(t, rp, r)``
-disturbance         ``dist(t, xf, ds, dp, rng, d)``
+disturbance         ``dist(t, xf, ds, dp, rng, d)`` (built in: wind, gusts, Dryden)
+faults              ``fault(t, cmd, fp, cmd_applied)`` (built in: scheduled rotor faults)
 ==================  ===========================================================
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
@@ -24,7 +25,8 @@ other choice): at physics step k (t = k h), in this order,
 1. if k is an outer or inner tick: y = output(x), fly-away check;
 2. outer tick: r = ref(t), outer(...) (its outputs are held until the next outer tick);
 3. inner tick: cmd = inner(...) (zero-order hold until the next inner tick); a NaN command
-   stops the run; clipped rotors add one inner period to the saturation time;
+   stops the run; clipped rotors add one inner period to the saturation time; the fault
+   block turns the demand into what the rotors are asked to deliver;
 4. log tick: the state, measurement, command and delivered thrust at t are stored;
 5. d = dist(t, ...) (held over the step), one integrator step, plant projection, NaN check,
    plant check (e.g. the Euler model's singularity).
@@ -47,8 +49,9 @@ from types import ModuleType
 from typing import Any
 
 from rotorlab.actuators import motors
+from rotorlab.actuators.faults import apply_faults
 from rotorlab.control import cascaded_pid
-from rotorlab.environment import constant_disturbance
+from rotorlab.environment.wind import wind_disturbance
 from rotorlab.plants import RIGID_BODY, PlantModel
 from rotorlab.references import reference
 
@@ -79,6 +82,7 @@ class EngineBlocks:
     ctrl_inner: Any
     ref_fn: Any
     dist_fn: Any
+    fault_fn: Any
     integrator: str = "rk4"
 
     @classmethod
@@ -89,8 +93,9 @@ class EngineBlocks:
         integrator: str = "rk4",
         ctrl_outer: Any = cascaded_pid.outer,
         ctrl_inner: Any = cascaded_pid.inner,
-        dist_fn: Any = constant_disturbance,
+        dist_fn: Any = wind_disturbance,
         ref_fn: Any = reference,
+        fault_fn: Any = apply_faults,
     ) -> EngineBlocks:
         return cls(
             plant_deriv=plant.deriv,
@@ -103,6 +108,7 @@ class EngineBlocks:
             ctrl_inner=ctrl_inner,
             ref_fn=ref_fn,
             dist_fn=dist_fn,
+            fault_fn=fault_fn,
             integrator=integrator,
         )
 
@@ -133,7 +139,7 @@ def _bindings(blocks: EngineBlocks) -> str:
         )
     lines = []
     for name in (
-        "act_deriv", "act_thrust", "ctrl_inner", "ctrl_outer", "dist_fn",
+        "act_deriv", "act_thrust", "ctrl_inner", "ctrl_outer", "dist_fn", "fault_fn",
         "plant_check", "plant_deriv", "plant_output", "plant_project", "ref_fn",
     ):  # fmt: skip
         module, qual = _import_path(name, getattr(blocks, name))

@@ -12,6 +12,9 @@ VP_J       9       J row-major [kg m²]
 VP_JINV    9       J⁻¹ row-major
 VP_DRAG    3       body drag c_d,(x,y,z) of S2 eq. (2.4) [N s²/m²]
 VP_N       1       N (number of rotors, as float)
+VP_AREA    3       projected areas A_u, A_v, A_w of S3 eq. (10) [m²]
+VP_CD      3       C_dx, C_dy, C_dz of S3 eq. (9)
+VP_RHO     1       air density ρ [kg/m³]
 VP_ROTORS  6N      x_i (N), y_i (N), c_i (N), f_min (N), f_max (N), τ_motor (N)
 =========  ======  ===================================================
 """
@@ -31,7 +34,10 @@ VP_J = 2
 VP_JINV = 11
 VP_DRAG = 20
 VP_N = 23
-VP_ROTORS = 24
+VP_AREA = 24
+VP_CD = 27
+VP_RHO = 30
+VP_ROTORS = 31
 N_ROTOR_FIELDS = 6
 R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU = range(N_ROTOR_FIELDS)
 
@@ -68,6 +74,9 @@ def pack_vehicle(vehicle: Vehicle) -> NDArray[np.float64]:
     vp[VP_JINV : VP_JINV + 9] = vehicle.J_inv.ravel()
     vp[VP_DRAG : VP_DRAG + 3] = vehicle.body_drag_N_s2_m2
     vp[VP_N] = n
+    vp[VP_AREA : VP_AREA + 3] = vehicle.drag_areas_m2
+    vp[VP_CD : VP_CD + 3] = vehicle.drag_coefficients
+    vp[VP_RHO] = vehicle.air_density_kg_m3
     vp[rotor_field(R_X, n)] = vehicle.rotor_x_m
     vp[rotor_field(R_Y, n)] = vehicle.rotor_y_m
     vp[rotor_field(R_C, n)] = vehicle.rotor_c_m

@@ -85,6 +85,13 @@ class Vehicle(StrictModel):
         Gravity g [m/s²] (S2, S3 use 9.81).
     body_drag_N_s2_m2 : 3 floats
         Body drag coefficients c_d,(x,y,z) of S2 eq. (2.4) [N s²/m²], ≥ 0; 0 = no drag.
+    drag_areas_m2 : 3 floats
+        Projected areas (A_u, A_v, A_w) on the planes perpendicular to the body axes [m²] for
+        the inertial-axis drag of S3 eq. (9)–(11); 0 = no such drag.
+    drag_coefficients : 3 floats
+        (C_dx, C_dy, C_dz) of S3 eq. (9) along the inertial axes (dimensionless).
+    air_density_kg_m3 : float
+        ρ of S3 eq. (9) [kg/m³].
     """
 
     name: str = "custom"
@@ -107,6 +114,9 @@ class Vehicle(StrictModel):
     rotor_inertia_kg_m2: PositiveFloat | None = None
     gravity_m_s2: PositiveFloat = GRAVITY_M_S2
     body_drag_N_s2_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
+    drag_areas_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
+    drag_coefficients: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
+    air_density_kg_m3: PositiveFloat = 1.2
 
     @model_validator(mode="before")
     @classmethod

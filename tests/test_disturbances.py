@@ -1,0 +1,243 @@
+"""Wind (constant, 1−cos gusts, Dryden), S3 drag, rotor faults (S3 eq. 9–20)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from scipy.signal import welch
+
+import rotorlab as rl
+from rotorlab.actuators.faults import apply_faults, effectiveness_map, pack_faults
+from rotorlab.cli import main
+from rotorlab.environment import wind as W
+from rotorlab.environment.random import normal
+from rotorlab.experiments.scenario import ScenarioError
+from rotorlab.plants import RIGID_BODY
+from rotorlab.plants import rigid_body as rb
+from rotorlab.vehicles import load_vehicle, pack_vehicle
+
+
+def _stream(seed=0):
+    return np.random.SeedSequence(seed).generate_state(4, np.uint64)
+
+
+def test_rng_is_reproducible_and_standard_normal():
+    a, b = _stream(5), _stream(5)
+    x = np.array([normal(a) for _ in range(20000)])
+    y = np.array([normal(b) for _ in range(20000)])
+    np.testing.assert_array_equal(x, y)
+    # mean and std of 20000 N(0,1) draws: standard errors 0.007 and 0.005; 5 σ bounds
+    assert abs(x.mean()) < 0.035 and abs(x.std() - 1.0) < 0.025
+
+
+def test_gust_has_exact_one_minus_cosine_shape():
+    dp = W.pack_wind(gusts=[(2.0, 6.0, (-10.0, -10.0, -5.0), (-12.0, -12.0, -8.0)),
+                            (8.0, 9.0, (-12.0, -12.0, -8.0), (-10.0, -10.0, -5.0))])  # fmt: skip
+    d = np.zeros(9)
+    for t in (0.0, 1.99, 2.0, 3.0, 4.0, 5.5, 6.0, 7.0, 8.5, 9.5):
+        W.wind_disturbance(t, np.zeros(1), np.zeros(6), dp, _stream(), d)
+        for axis, (v1, v2) in enumerate(((-10, -12), (-10, -12), (-5, -8))):
+            if t < 2.0:
+                exp = v1
+            elif t <= 6.0:
+                exp = (v1 + v2) / 2 - (v2 - v1) / 2 * np.cos(np.pi * (t - 2.0) / 4.0)
+            elif t < 8.0:
+                exp = v2
+            elif t <= 9.0:
+                exp = (v2 + v1) / 2 - (v1 - v2) / 2 * np.cos(np.pi * (t - 8.0) / 1.0)
+            else:
+                exp = v1
+            assert d[axis] == pytest.approx(exp, abs=1e-12), (t, axis)
+
+
+def test_dryden_parameters_standard_and_paper_forms():
+    std = W.dryden_parameters(15.0, 5.0, 10.0)
+    h_ft = 5.0 / 0.3048
+    den = 0.177 + 0.000823 * h_ft
+    assert std.sigma_m_s[2] == pytest.approx(1.5)
+    assert std.sigma_m_s[0] == pytest.approx(1.5 / den**0.4)
+    assert std.scale_length_m[2] == pytest.approx(5.0)
+    assert std.scale_length_m[0] == pytest.approx(h_ft / den**1.2 * 0.3048)
+    lit = W.dryden_parameters(15.0, 5.0, 10.0, form="paper")
+    den_m = 0.177 + 0.000823 * 5.0
+    assert lit.scale_length_m[0] == pytest.approx(5.0 / den_m**1.2)
+    assert lit.sigma_m_s[0] == pytest.approx(1.5 / den_m**0.4)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        ((15.0, 5.0, 0.1), r"airspeed_m_s: must be ≥ 0.5 m/s"),
+        ((-1.0, 5.0, 5.0), r"w20_m_s: must be finite and ≥ 0"),
+        ((15.0, 0.0, 5.0), r"altitude_m: must be > 0"),
+    ],
+)
+def test_dryden_bad_inputs(args, message):
+    with pytest.raises(ValueError, match=message):
+        W.dryden_parameters(*args)
+    with pytest.raises(ValueError, match="form must be 'standard' or 'paper'"):
+        W.dryden_parameters(15.0, 5.0, 5.0, form="metric")
+
+
+def _dryden_samples(seconds: float, rate: float = 100.0, seed: int = 0):
+    p = W.dryden_parameters(15.0, 5.0, 10.0)
+    dp = W.pack_wind(dryden=p, h=1 / rate)
+    ds = W.stationary_start(dp, np.random.default_rng(seed))
+    return p, W.sample_wind(dp, ds, _stream(seed), 1 / rate, round(seconds * rate))
+
+
+def test_dryden_realised_std_equals_sigma():
+    """Long seeded run: realised std within a statistical bound of σ (not σ/√π)."""
+    p, x = _dryden_samples(4000.0)
+    for axis in range(3):
+        T = p.scale_length_m[axis] / p.airspeed_m_s  # correlation time
+        n_eff = 4000.0 / (2.0 * T)
+        bound = 4.0 / np.sqrt(2.0 * n_eff)  # 4 standard errors of a std estimate
+        assert x[:, axis].std() / p.sigma_m_s[axis] == pytest.approx(1.0, abs=bound), axis
+        assert x[:, axis].std() > 1.5 * p.sigma_m_s[axis] / np.sqrt(np.pi)
+
+
+@pytest.mark.slow
+def test_dryden_spectrum_matches_forming_filters():
+    p, x = _dryden_samples(20000.0, rate=50.0, seed=3)
+    for axis in range(3):
+        f, pxx = welch(x[:, axis], fs=50.0, nperseg=4096)
+        w = 2 * np.pi * f
+        band = (w > 0.2) & (w < 5.0)  # well below Nyquist (aliasing) and above 1/record
+        model = W.dryden_psd(axis, p, w[band])
+        ratio = (pxx[band] / (2 * np.pi)) / model
+        assert np.median(ratio) == pytest.approx(1.0, abs=0.1), axis
+
+
+def test_s3_inertial_drag_hand_computed():
+    v = load_vehicle("aboudonia")
+    vp = pack_vehicle(v)
+    x = RIGID_BODY.make_state([0, 0, 5], [3.0, -2.0, 1.0], [0, 0, 0], [0, 0, 0])
+    a = np.zeros(13)
+    wind = np.zeros(9)
+    wind[0:3] = [1.0, 0.0, 0.0]
+    rb.deriv(0.0, x, np.zeros(4), wind, vp, a)
+    rel = np.array([2.0, -2.0, 1.0])
+    F = -0.5 * 1.2 * np.array([0.6 * 0.1, 0.6 * 0.1, 1.0 * 0.2]) * rel * np.abs(rel)
+    np.testing.assert_allclose(a[3:6], F / 2.25 + [0, 0, -9.81], rtol=1e-12)
+
+
+def test_s3_eq20_is_m_diag_lambda_m_inverse():
+    """S3 eq. (20): Ū = M diag(λ, 1, 1, 1) M⁻¹ U (printed matrix; atol: pinv round-off)."""
+    v = load_vehicle("aboudonia")
+    lam, la, b, d = 0.6, 0.2, 2.55e-5, 0.64e-6
+    printed = np.array([
+        [(3 + lam) / 4, 0, (1 - lam) / (2 * la), (b - b * lam) / (4 * d)],
+        [0, 1, 0, 0],
+        [(la - la * lam) / 4, 0, (1 + lam) / 2, b * la * (-1 + lam) / (4 * d)],
+        [(d - d * lam) / (4 * b), 0, d * (-1 + lam) / (2 * b * la), (3 + lam) / 4],
+    ])  # fmt: skip
+    np.testing.assert_allclose(effectiveness_map(v.M_layout, np.array([lam, 1, 1, 1])), printed,
+                               rtol=1e-12, atol=1e-12)  # fmt: skip
+
+
+def test_fault_kernel_applies_from_its_time():
+    fp = pack_faults([(1.0, 0, "effectiveness", 0.6), (2.0, 2, "stuck", 0.3), (3.0, 1, "lost", 0)])
+    cmd = np.array([1.0, 1.0, 1.0, 1.0])
+    out = np.zeros(4)
+    apply_faults(0.5, cmd, fp, out)
+    np.testing.assert_array_equal(out, cmd)
+    apply_faults(2.5, cmd, fp, out)
+    np.testing.assert_array_equal(out, [0.6, 1.0, 0.3, 1.0])
+    apply_faults(3.0, cmd, fp, out)
+    np.testing.assert_array_equal(out, [0.6, 0.0, 0.3, 1.0])
+
+
+def test_fault_in_flight_logs_demanded_and_delivered(step_scenario):
+    scn = step_scenario.with_changes(
+        duration_s=3.0, reference=[{"kind": "constant", "xyz_m": [0.0, 0.0, 0.5]}],
+        faults=[{"rotor": 2, "t_s": 1.0, "kind": "effectiveness", "effectiveness": 0.8}],
+        **{"vehicle.motor_tau_s": 0.0},
+    )  # fmt: skip
+    res = rl.simulate(scn)
+    ds = res.dataset
+    after = ds["time"].values > 1.01
+    np.testing.assert_allclose(ds["thrust"].values[0, after, 1],
+                               0.8 * ds["thrust_cmd"].values[0, after, 1], rtol=1e-12)  # fmt: skip
+    np.testing.assert_array_equal(ds["thrust"].values[0, ~after, 0],
+                                  ds["thrust_cmd"].values[0, ~after, 0])  # fmt: skip
+    assert res.ok  # a 20 % loss on a quad is survivable with the unaware cascaded PID
+
+
+def test_zero_wind_changes_nothing_bit_for_bit(step_scenario):
+    scn = step_scenario.with_changes(duration_s=2.0)
+    calm = rl.simulate(scn)
+    zero = rl.simulate(scn.with_changes(disturbance={
+        "wind_W_m_s": [0.0, 0.0, 0.0],
+        "gusts": [{"t1_s": 0.5, "t2_s": 1.0, "v1_m_s": [0, 0, 0], "v2_m_s": [0, 0, 0]}],
+        "dryden": {"w20_m_s": 0.0, "altitude_m": 1.0},
+    }))  # fmt: skip
+    np.testing.assert_array_equal(calm.dataset["x"].values, zero.dataset["x"].values)
+
+
+def test_gust_scenario_deterministic_batch_vs_single_and_drivers():
+    scn = rl.load_scenario("beuchat-gust").with_changes(duration_s=4.0)
+    a = rl.simulate(scn, batch=3, keep_runs=3)
+    b = rl.simulate(scn, batch=5, keep_runs=5)
+    np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values[:3])
+    c = rl.simulate(scn.with_changes(duration_s=1.0), engine="python")
+    d = rl.simulate(scn.with_changes(duration_s=1.0))
+    np.testing.assert_array_equal(c.dataset["x"].values, d.dataset["x"].values)
+    e = rl.simulate(scn.with_changes(duration_s=1.0), seed=9)
+    assert not np.array_equal(e.dataset["x"].values, d.dataset["x"].values)
+    assert a.ok
+
+
+def test_hexa_rotor_loss_without_reallocation_is_reported():
+    res = rl.simulate(rl.load_scenario("hexa-rotor-loss"))
+    assert res.status == rl.Status.DIVERGED
+    ds = res.dataset
+    # the lost rotor spins down with its motor time constant (0.03 s): ~0 after 10 τ
+    late = (ds["time"].values > 5.3) & np.isfinite(ds["thrust"].values[0, :, 0])
+    assert np.all(ds["thrust"].values[0, late, 0] < 1e-3)
+    assert np.nanmax(ds["thrust_cmd"].values[0, late, 0]) > 5.0  # the unaware PID keeps asking
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "effectiveness", "effectiveness": 1.5}]},
+         r"effectiveness: Input should be less than or equal to 1"),
+        ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "effectiveness"}]},
+         r"needs effectiveness"),
+        ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "broken"}]}, r"kind: Input should be"),
+        ({"vehicle.drag_areas_m2": [-0.1, 0.1, 0.2]},
+         r"drag_areas_m2.0: Input should be greater than or equal to 0"),
+        ({"disturbance": {"gusts": [{"t1_s": 3.0, "t2_s": 2.0, "v1_m_s": [0, 0, 0],
+                                     "v2_m_s": [1, 0, 0]}]}}, r"t2_s = 2 must be > t1_s = 3"),
+        ({"disturbance": {"dryden": {"w20_m_s": 5.0, "altitude_m": 2.0, "airspeed_m_s": 0.1}}},
+         r"airspeed_m_s: Input should be greater than or equal to 0.5"),
+        ({"disturbance": {"turbulence": {}}}, r"disturbance.turbulence: unknown key"),
+    ],
+)  # fmt: skip
+def test_bad_disturbance_and_fault_inputs(step_scenario, change, message):
+    with pytest.raises(ScenarioError, match=message):
+        scn = step_scenario.with_changes(**change)
+        rl.simulate(scn.with_changes(duration_s=0.1))
+
+
+def test_fault_on_missing_rotor(step_scenario):
+    scn = step_scenario.with_changes(faults=[{"rotor": 5, "t_s": 1.0, "kind": "lost"}])
+    with pytest.raises(ScenarioError, match=r"faults.0.rotor: 5 but the vehicle has 4 rotors"):
+        rl.simulate(scn)
+
+
+def test_cli_wind_json():
+    out = CliRunner().invoke(main, ["wind", "--model", "dryden", "--w20", "15", "--altitude-m",
+                                    "5", "--airspeed-m-s", "10", "--duration-s", "600",
+                                    "--seed", "2", "--json"])  # fmt: skip
+    assert out.exit_code == 0, out.output
+    import json
+
+    d = json.loads(out.output)
+    assert len(d["std_m_s"]) == 3 and d["sigma_m_s"][2] == pytest.approx(1.5)
+    assert d["scale_length_m"][2] == pytest.approx(5.0)
+    out = CliRunner().invoke(main, ["wind", "--model", "gale", "--w20", "1", "--altitude-m", "1",
+                                    "--airspeed-m-s", "1"])  # fmt: skip
+    assert out.exit_code == 2 and "gale" in out.output

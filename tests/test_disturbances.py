@@ -241,3 +241,77 @@ def test_cli_wind_json():
     out = CliRunner().invoke(main, ["wind", "--model", "gale", "--w20", "1", "--altitude-m", "1",
                                     "--airspeed-m-s", "1"])  # fmt: skip
     assert out.exit_code == 2 and "gale" in out.output
+
+
+# ------------------------------------------------------------- rotor-speed motors (S0, S3)
+def test_gyroscopic_torque_hand_derived_against_s0_eq6():
+    """S0 eq. (6)–(7): roll gets +θ̇ (J_r/I_x) Ω_r, pitch −φ̇ (J_r/I_y) Ω_r, Ω_r = Ω2+Ω4−Ω1−Ω3."""
+    from rotorlab.actuators import motors
+
+    v = load_vehicle("malkow").replace(motor_model="rotor-speed", motor_tau_s=0.02)
+    vp = pack_vehicle(v)
+    omega = np.array([1.0, 2.0, 3.0, 4.0])
+    x = RIGID_BODY.make_state([0, 0, 0], [0, 0, 0], [0, 0, 0], [0.3, -0.2, 0.5])
+    xf = np.concatenate([x, omega])
+    f = np.zeros(5)
+    motors.speed_thrust(xf, 13, np.zeros(4), vp, f)
+    np.testing.assert_allclose(f[:4], 1.0 * omega**2)  # b = 1 (S0 Table I)
+    omega_r = omega[1] + omega[3] - omega[0] - omega[2]
+    assert f[4] == pytest.approx(0.01 * omega_r)
+    a, a0 = np.zeros(13), np.zeros(13)
+    rb.deriv(0.0, x, f, np.zeros(9), vp, a)
+    rb.deriv(0.0, x, f[:4], np.zeros(9), vp, a0)  # same thrusts, no rotor momentum
+    p, q = 0.3, -0.2
+    np.testing.assert_allclose(a[10] - a0[10], q * 0.01 / 0.03 * omega_r, rtol=1e-12)
+    np.testing.assert_allclose(a[11] - a0[11], -p * 0.01 / 0.03 * omega_r, rtol=1e-12)
+    assert a[12] == pytest.approx(a0[12], abs=1e-15)
+
+
+def test_doubling_rotor_speeds_quadruples_thrust():
+    from rotorlab.actuators import motors
+
+    vp = pack_vehicle(load_vehicle("aboudonia").replace(motor_model="rotor-speed"))
+    f1, f2 = np.zeros(5), np.zeros(5)
+    xf = np.concatenate([np.zeros(13), [300.0, 310.0, 320.0, 330.0]])
+    motors.speed_thrust(xf, 13, np.zeros(4), vp, f1)
+    xf[13:] *= 2
+    motors.speed_thrust(xf, 13, np.zeros(4), vp, f2)
+    np.testing.assert_allclose(f2[:4], 4 * f1[:4], rtol=1e-14)
+
+
+def test_speed_commands_are_clipped_to_limits():
+    from rotorlab.actuators import motors
+
+    v = load_vehicle("aboudonia").replace(
+        motor_model="rotor-speed", motor_tau_s=0.0, omega_min_rad_s=100.0, omega_max_rad_s=600.0
+    )
+    vp = pack_vehicle(v)
+    f = np.zeros(5)
+    motors.speed_thrust(np.zeros(17), 13, np.array([100.0, 0.0, 5.518, -1.0]), vp, f)
+    b = 2.55e-5
+    np.testing.assert_allclose(f[:4], [b * 600**2, b * 100**2, 5.518, b * 100**2], rtol=1e-12)
+
+
+def test_rotor_speed_hover_and_flight():
+    res = rl.simulate(rl.load_scenario("malkow-hover"))
+    assert res.ok
+    omega = res.dataset["rotor_speed"].values[0]
+    # hover speed √(m g / (4 b)) = √(5·9.81/4) = 3.502 rad/s at the start (S0 eq. 2)
+    np.testing.assert_allclose(omega[0], np.sqrt(5 * 9.81 / 4), rtol=1e-9)
+    assert res.dataset["p_W"].values[0, -1, 2] == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"motor_model": "rotor-speed", "rotor_b_N_s2": None}, r"needs rotor_b_N_s2"),
+        ({"omega_min_rad_s": 700.0, "omega_max_rad_s": 600.0},
+         r"omega_min_rad_s\[0\] = 700 must be < omega_max_rad_s\[0\] = 600"),
+        ({"motor_model": "jet"}, r"motor_model\n  Input should be 'thrust' or 'rotor-speed'"),
+    ],
+)  # fmt: skip
+def test_bad_rotor_speed_inputs(changes, message):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match=message):
+        load_vehicle("aboudonia").replace(**changes)

@@ -83,7 +83,7 @@ def test_intermediate_axis_flips(axis, flips):
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
     w_axis = []
     for k in range(8000):  # 8 s at 1 kHz
-        eng.step(k * 1e-3, 1e-3, xf, np.zeros(4), np.zeros(9), vp, 13, *ws, np.zeros(4))
+        eng.step(k * 1e-3, 1e-3, xf, np.zeros(4), np.zeros(9), vp, 13, *ws, np.zeros(5))
         RIGID_BODY.project(xf)
         w_axis.append(xf[10 + axis])
     w_axis = np.array(w_axis)

@@ -1,4 +1,6 @@
-"""First-order motor (thrust) lag with the vehicle's thrust limits.
+"""Motor blocks: a first-order thrust lag (S2), or rotor-speed motors (S0, S3).
+
+Thrust lag (``thrust`` / ``deriv``):
 
 State: the delivered thrust of each rotor, ``a = xf[nx:nx+N]`` [N] (the engine state after
 the plant's ``nx`` states; kernels index it in place instead of slicing, see
@@ -9,15 +11,24 @@ the plant's ``nx`` states; kernels index it in place instead of slicing, see
 and with τ_i = 0 the thrust follows the command at once (f_i = cmd_i, ȧ_i = 0): S2's model,
 in which the thrusts are the inputs. Commands arrive already clipped to [f_min, f_max] by the
 allocation, so the lagged thrust stays within the limits too.
+
+Rotor-speed motors (``speed_thrust`` / ``speed_deriv``, vehicle ``motor_model = "rotor-speed"``):
+state Ω_i [rad/s]; the thrust command is converted to Ω_cmd = √(f_cmd/b) clipped to the
+speed limits (the "conversions" S0 leaves empty), Ω̇ = (Ω_cmd − Ω)/τ; f_i = bΩ_i², drag torque
+c_i f_i (= ±dΩ², c_i = ±d/b), and the rotors' angular momentum H = J_r Σ sign(c_i) Ω_i goes to
+the plant for the gyroscopic torque. The reaction torque of rotor acceleration (J_r Ω̇) is
+neglected, as in S0 and S3.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import kernel
-from rotorlab.vehicles.kernel import R_TAU, VP_ROTORS
+from rotorlab._jit import helper, kernel
+from rotorlab.vehicles.kernel import R_C, R_TAU, R_WMAX, R_WMIN, VP_B, VP_JR, VP_ROTORS
 
 FloatArray = NDArray[np.float64]
 
@@ -32,6 +43,8 @@ def thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArr
             f[i] = xf[nx + i]
         else:
             f[i] = cmd[i]
+    if f.shape[0] > n:
+        f[n] = 0.0  # no rotor-speed model: no gyroscopic momentum
 
 
 @kernel
@@ -43,5 +56,55 @@ def deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: FloatA
         tau = vp[base + i]
         if tau > 0.0:
             xdot[nx + i] = (cmd[i] - xf[nx + i]) / tau
+        else:
+            xdot[nx + i] = 0.0
+
+
+# ------------------------------------------------------------------ rotor-speed motors
+@helper
+def _speed_command(cmd_i: float, b: float, wmin: float, wmax: float) -> float:
+    """Ω_cmd = √(f_cmd / b) clipped to [Ω_min, Ω_max] (inverse of S0 eq. 2 per rotor)."""
+    w = math.sqrt(cmd_i / b) if cmd_i > 0.0 else 0.0
+    if w < wmin:
+        return wmin
+    if w > wmax:
+        return wmax
+    return w
+
+
+@kernel
+def speed_thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArray) -> None:
+    """f_i = b Ω_i² (S0 eq. 2, S3 eq. 8) and f[N] = J_r Σ sign(c_i) Ω_i (S0 eq. 7)."""
+    n = cmd.shape[0]
+    b = vp[VP_B]
+    tau0 = VP_ROTORS + R_TAU * n
+    c0 = VP_ROTORS + R_C * n
+    lo = VP_ROTORS + R_WMIN * n
+    hi = VP_ROTORS + R_WMAX * n
+    H = 0.0
+    for i in range(n):
+        if vp[tau0 + i] > 0.0:
+            w = xf[nx + i]
+        else:
+            w = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
+        f[i] = b * w * w
+        H += w if vp[c0 + i] > 0.0 else -w
+    if f.shape[0] > n:
+        f[n] = vp[VP_JR] * H
+
+
+@kernel
+def speed_deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: FloatArray) -> None:
+    """Ω̇_i = (Ω_cmd,i − Ω_i)/τ_i with Ω_cmd = clip(√(f_cmd/b)) (first-order motor lag)."""
+    n = cmd.shape[0]
+    b = vp[VP_B]
+    tau0 = VP_ROTORS + R_TAU * n
+    lo = VP_ROTORS + R_WMIN * n
+    hi = VP_ROTORS + R_WMAX * n
+    for i in range(n):
+        tau = vp[tau0 + i]
+        if tau > 0.0:
+            w_cmd = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
+            xdot[nx + i] = (w_cmd - xf[nx + i]) / tau
         else:
             xdot[nx + i] = 0.0

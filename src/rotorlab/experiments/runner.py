@@ -27,7 +27,6 @@ import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
 
-from rotorlab.actuators import motors
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.actuators.faults import pack_faults
 from rotorlab.control.base import AbstractController, KernelController
@@ -149,6 +148,11 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         )
     init = scn.initial
     pert = scn.batch.perturb
+    if vehicle.motor_model == "rotor-speed":
+        assert vehicle.rotor_b_N_s2 is not None
+        actuator_start = np.sqrt(hover.thrusts_N / vehicle.rotor_b_N_s2)  # hover speeds
+    else:
+        actuator_start = hover.thrusts_N
     vp = np.empty((size, len(pack_vehicle(vehicle))))
     xf0 = np.empty((size, nxf))
     rng0 = np.empty((size, RNG_WORDS), dtype=np.uint64)
@@ -167,7 +171,7 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         vb = vehicle if b == 0 else _perturbed_vehicle(vehicle, rng, scn)
         vp[b] = pack_vehicle(vb)
         xf0[b, : plant.n_states] = plant.make_state(p, v, rpy, w)
-        xf0[b, plant.n_states :] = hover.thrusts_N
+        xf0[b, plant.n_states :] = actuator_start
         rng0[b] = np.random.SeedSequence(scn.seed, spawn_key=(b, STREAM_KEY)).generate_state(
             RNG_WORDS, np.uint64
         )
@@ -207,6 +211,7 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             integrator="rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator,
             ctrl_outer=ctrl.outer,
             ctrl_inner=ctrl.inner,
+            motor_model=vehicle.motor_model,
         ),
         vp=vp,
         cp=np.tile(ctrl.cp, (size, 1)),
@@ -322,9 +327,9 @@ def run_python(
             fault = s.blocks.fault_fn
             ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
             y, r, d = np.zeros(12), np.zeros(12), np.zeros(9)
-            cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n)
+            cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n + 1)
             ws = [np.zeros(xf.shape[0]) for _ in range(5)]
-            fstage = np.zeros(n)
+            fstage = np.zeros(n + 1)
             sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
             dt_inner = s.h * s.r_inner
             for k in range(s.n_steps + 1):
@@ -359,9 +364,9 @@ def run_python(
                     j = k // s.r_log
                     logs.x[b, j] = xf
                     logs.y[b, j] = y
-                    motors.thrust(xf, s.nx, cmd_applied, vp, fbuf)
+                    s.blocks.act_thrust(xf, s.nx, cmd_applied, vp, fbuf)
                     logs.cmd[b, j] = cmd
-                    logs.f[b, j] = fbuf
+                    logs.f[b, j] = fbuf[:n]
                     logs.sat[b, j] = last_clip
                 if k == s.n_steps:
                     break
@@ -430,6 +435,15 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
         logs.stats[:, 0], logs.stats[:, 1],
     )  # fmt: skip
     metric_vars = {f"metric_{k}": (("run",), v, {"units": _unit_of(k)}) for k, v in mets.items()}
+    speed_model = s.vehicle.motor_model == "rotor-speed"
+    actuator_names = [f"{'omega' if speed_model else 'thrust'}_{i}" for i in range(s.n_rotors)]
+    extra_vars = {}
+    if speed_model:
+        extra_vars["rotor_speed"] = (
+            ("run_logged", "time", "rotor"),
+            logs.x[sl, :, s.nx :],
+            {"units": "rad/s"},
+        )
     ds = xr.Dataset(
         data_vars={
             "p_W": (("run_logged", "time", "axis"), logs.y[sl, :, 0:3], {"units": "m"}),
@@ -452,6 +466,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "saturation_time": (("run",), logs.stats[:, 1], {"units": "s"}),
             "x_final": (("run", "state"), logs.xf_final, {"units": "SI"}),
             **metric_vars,
+            **extra_vars,
         },
         coords={
             "time": ("time", t, {"units": "s"}),
@@ -460,7 +475,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "axis": ["x", "y", "z"],
             "angle": ["roll", "pitch", "yaw"],
             "rotor": np.arange(s.n_rotors),
-            "state": [*s.plant.state_names, *(f"thrust_{i}" for i in range(s.n_rotors))],
+            "state": [*s.plant.state_names, *actuator_names],
         },
         attrs={
             "plant": s.plant.name,

@@ -64,7 +64,7 @@ def rk4_step(
     nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
     xt: FloatArray, fbuf: FloatArray,
 ) -> None:  # fmt: skip
-    """Classical RK4 step in place; k1…k4, xt (len(xf)) and fbuf (N) are workspaces.
+    """Classical RK4 step in place; k1…k4, xt (len(xf)) and fbuf (N + 1) are workspaces.
 
     Workspaces are separate arrays, not rows of one: slicing in the hot loop costs two atomic
     reference-count operations per slice (measured ~2× on the whole loop).
@@ -116,7 +116,7 @@ def derivative(
 ) -> FloatArray:
     """The engine-state derivative (for the adaptive reference path and tests)."""
     out = np.zeros(xf.shape[0])
-    fbuf = np.zeros(cmd.shape[0])
+    fbuf = np.zeros(cmd.shape[0] + 1)
     rhs(t, xf, cmd, d, vp, nx, fbuf, out)
     return out
 
@@ -158,13 +158,13 @@ def run_vehicle(
     d = np.zeros(9)
     cmd = np.zeros(n_rotor)
     cmd_applied = np.zeros(n_rotor)
-    fbuf = np.zeros(n_rotor)
+    fbuf = np.zeros(n_rotor + 1)  # thrusts, then the rotors' angular momentum (motor block)
     k1 = np.zeros(nxf)
     k2 = np.zeros(nxf)
     k3 = np.zeros(nxf)
     k4 = np.zeros(nxf)
     xt = np.zeros(nxf)
-    fstage = np.zeros(n_rotor)
+    fstage = np.zeros(n_rotor + 1)
     dt_inner = h * r_inner
     sat_time = 0.0
     last_clip = 0.0

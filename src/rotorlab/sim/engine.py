@@ -96,14 +96,15 @@ class EngineBlocks:
         dist_fn: Any = wind_disturbance,
         ref_fn: Any = reference,
         fault_fn: Any = apply_faults,
+        motor_model: str = "thrust",
     ) -> EngineBlocks:
         return cls(
             plant_deriv=plant.deriv,
             plant_project=plant.project,
             plant_check=plant.check,
             plant_output=plant.output,
-            act_thrust=motors.thrust,
-            act_deriv=motors.deriv,
+            act_thrust=motors.speed_thrust if motor_model == "rotor-speed" else motors.thrust,
+            act_deriv=motors.speed_deriv if motor_model == "rotor-speed" else motors.deriv,
             ctrl_outer=ctrl_outer,
             ctrl_inner=ctrl_inner,
             ref_fn=ref_fn,

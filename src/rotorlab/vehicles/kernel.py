@@ -15,7 +15,9 @@ VP_N       1       N (number of rotors, as float)
 VP_AREA    3       projected areas A_u, A_v, A_w of S3 eq. (10) [m²]
 VP_CD      3       C_dx, C_dy, C_dz of S3 eq. (9)
 VP_RHO     1       air density ρ [kg/m³]
-VP_ROTORS  6N      x_i (N), y_i (N), c_i (N), f_min (N), f_max (N), τ_motor (N)
+VP_B       1       rotor thrust coefficient b [N s²] (0 without a rotor-speed model)
+VP_JR      1       rotor inertia J_r [kg m²] (0 without)
+VP_ROTORS  8N      x_i, y_i, c_i, f_min, f_max, τ_motor, Ω_min, Ω_max (N each)
 =========  ======  ===================================================
 """
 
@@ -37,9 +39,11 @@ VP_N = 23
 VP_AREA = 24
 VP_CD = 27
 VP_RHO = 30
-VP_ROTORS = 31
-N_ROTOR_FIELDS = 6
-R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU = range(N_ROTOR_FIELDS)
+VP_B = 31
+VP_JR = 32
+VP_ROTORS = 33
+N_ROTOR_FIELDS = 8
+R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU, R_WMIN, R_WMAX = range(N_ROTOR_FIELDS)
 
 
 def vp_size(n_rotors: int) -> int:
@@ -83,4 +87,9 @@ def pack_vehicle(vehicle: Vehicle) -> NDArray[np.float64]:
     vp[rotor_field(R_FMIN, n)] = vehicle.thrust_min_N
     vp[rotor_field(R_FMAX, n)] = vehicle.thrust_max_N
     vp[rotor_field(R_TAU, n)] = vehicle.motor_tau_s
+    vp[VP_B] = vehicle.rotor_b_N_s2 or 0.0
+    vp[VP_JR] = vehicle.rotor_inertia_kg_m2 or 0.0
+    wmin, wmax = vehicle.rotor_speed_limits_rad_s
+    vp[rotor_field(R_WMIN, n)] = wmin
+    vp[rotor_field(R_WMAX, n)] = wmax
     return vp

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Any, Self
+from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,7 +80,13 @@ class Vehicle(StrictModel):
     rotor_b_N_s2, rotor_d_N_m_s2 : float, optional
         Rotor-speed constants f = bΩ², τ = dΩ² (S0 eq. 2, S3 eq. 8); later issues use them.
     rotor_inertia_kg_m2 : float, optional
-        Rotor inertia J_r (S0) / I_p (S3) for gyroscopic terms (later issues).
+        Rotor inertia J_r (S0) / I_p (S3) for the gyroscopic terms.
+    motor_model : {"thrust", "rotor-speed"}
+        ``thrust``: first-order lag on thrust (S2, no rotor speeds); ``rotor-speed``: motors
+        with a first-order lag on the rotor speed Ω, f = bΩ², speed limits, and gyroscopic
+        torque from J_r (S0 eq. 2, 6–7; S3 eq. 6–8). Needs ``rotor_b_N_s2``.
+    omega_min_rad_s, omega_max_rad_s : float or sequence, optional
+        Rotor-speed limits [rad/s]; default √(f_min/b), √(f_max/b).
     gravity_m_s2 : float
         Gravity g [m/s²] (S2, S3 use 9.81).
     body_drag_N_s2_m2 : 3 floats
@@ -112,6 +118,9 @@ class Vehicle(StrictModel):
     rotor_b_N_s2: PositiveFloat | None = None
     rotor_d_N_m_s2: PositiveFloat | None = None
     rotor_inertia_kg_m2: PositiveFloat | None = None
+    motor_model: Literal["thrust", "rotor-speed"] = "thrust"
+    omega_min_rad_s: tuple[NonNegFloat, ...] | None = None
+    omega_max_rad_s: tuple[PositiveFloat, ...] | None = None
     gravity_m_s2: PositiveFloat = GRAVITY_M_S2
     body_drag_N_s2_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     drag_areas_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
@@ -132,6 +141,9 @@ class Vehicle(StrictModel):
             out[key] = _broadcast(key, out.get(key, default), n)
         if "thrust_max_N" in out:
             out["thrust_max_N"] = _broadcast("thrust_max_N", out["thrust_max_N"], n)
+        for key in ("omega_min_rad_s", "omega_max_rad_s"):
+            if out.get(key) is not None:
+                out[key] = _broadcast(key, out[key], n)
         return out
 
     @field_validator("rotor_x_m")
@@ -155,6 +167,15 @@ class Vehicle(StrictModel):
         for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
             if not lo < hi:
                 raise ValueError(f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}")
+        if self.motor_model == "rotor-speed" and self.rotor_b_N_s2 is None:
+            raise ValueError("motor_model = 'rotor-speed' needs rotor_b_N_s2 (f = b Ω²)")
+        wmin, wmax = self.rotor_speed_limits_rad_s
+        for i in range(n):
+            if not wmin[i] < wmax[i]:
+                raise ValueError(
+                    f"omega_min_rad_s[{i}] = {wmin[i]:g} must be < omega_max_rad_s[{i}] = "
+                    f"{wmax[i]:g}"
+                )
         J = np.array(self.inertia_kg_m2, dtype=float)
         scale = float(np.max(np.abs(J)))
         if not np.allclose(J, J.T, rtol=0.0, atol=_INERTIA_SYM_RTOL * scale):
@@ -206,6 +227,24 @@ class Vehicle(StrictModel):
                 np.asarray(self.rotor_c_m, dtype=float),
             ]
         )
+
+    @property
+    def rotor_speed_limits_rad_s(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(Ω_min, Ω_max) per rotor: given, else √(f_min/b), √(f_max/b) (0, 1 without b)."""
+        n = len(self.rotor_x_m)
+        b = self.rotor_b_N_s2
+        if self.omega_min_rad_s is not None:
+            wmin = self.omega_min_rad_s
+        else:
+            wmin = tuple(math.sqrt(f / b) if b else 0.0 for f in self.thrust_min_N)
+        if self.omega_max_rad_s is not None:
+            wmax = self.omega_max_rad_s
+        else:
+            wmax = tuple(math.sqrt(f / b) if b else 1.0 for f in self.thrust_max_N)
+        for name, vals in (("omega_min_rad_s", wmin), ("omega_max_rad_s", wmax)):
+            if len(vals) != n:
+                raise ValueError(f"{name} has {len(vals)} entries, expected {n} (one per rotor)")
+        return tuple(wmin), tuple(wmax)
 
     @property
     def weight_N(self) -> float:

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.actuators.faults import pack_faults
 from rotorlab.control.base import AbstractController, KernelController
+from rotorlab.conventions import MEASUREMENT
 from rotorlab.environment.wind import (
     N_WIND_STATES,
     dryden_parameters,
@@ -41,6 +42,7 @@ from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
 from rotorlab.references import KINDS, REF_COLS, evaluate
+from rotorlab.sensors import ES_SIZE, pack_sensing
 from rotorlab.sim.engine import EngineBlocks, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.result import SimulationResult, versions
@@ -53,6 +55,7 @@ FloatArray = NDArray[np.float64]
 PERTURB_KEY = 0
 STREAM_KEY = 1
 WIND_START_KEY = 2
+SENSOR_KEY = 3
 RNG_WORDS = 4
 CHUNK = 2000
 """Runs per compiled call in a large batch (for the progress bar; numbers do not depend on it)."""
@@ -78,6 +81,11 @@ class Setup:
     cs0: FloatArray
     ds0: FloatArray
     rng0: NDArray[np.uint64]
+    ep: FloatArray
+    es0: FloatArray
+    rng_s0: NDArray[np.uint64]
+    r_sa: int
+    r_sb: int
     nx: int
     h: float
     n_steps: int
@@ -201,6 +209,29 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
           (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
          for f in scn.faults]
     )  # fmt: skip
+    sen = scn.sensors
+    r_sa = rates.ratio("inner_hz")
+    r_sb = rates.ratio("inner_hz")
+    if sen.enabled:
+        r_sa = round(rates.physics_hz / sen.mocap_hz)
+        r_sb = round(rates.physics_hz / sen.gyro_hz)
+    try:
+        ep1 = pack_sensing(
+            enabled=sen.enabled, use_estimate=sen.use_estimate, r_mocap=r_sa, r_gyro=r_sb,
+            physics_hz=rates.physics_hz, position_std_m=sen.position_noise_m,
+            angle_std_rad=tuple(math.radians(a) for a in sen.angle_noise_deg),  # type: ignore[arg-type]
+            gyro_std_rad_s=tuple(math.radians(a) for a in sen.gyro_noise_deg_s),  # type: ignore[arg-type]
+            accel_std_m_s2=sen.kalman.accel_noise_m_s2,
+            angular_accel_std_rad_s2=sen.kalman.angular_accel_noise_rad_s2,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise ScenarioError(f"sensors: {exc}") from None
+    rng_s0 = np.stack([
+        np.random.SeedSequence(scn.seed, spawn_key=(b, SENSOR_KEY)).generate_state(
+            RNG_WORDS, np.uint64
+        )
+        for b in range(size)
+    ]).astype(np.uint64)  # fmt: skip
     return Setup(
         scenario=scn,
         vehicle=vehicle,
@@ -222,6 +253,11 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         cs0=np.tile(ctrl.cs0, (size, 1)),
         ds0=ds0,
         rng0=rng0,
+        ep=np.tile(ep1, (size, 1)),
+        es0=np.zeros((size, ES_SIZE)),
+        rng_s0=rng_s0,
+        r_sa=r_sa,
+        r_sb=r_sb,
         nx=plant.n_states,
         h=1.0 / rates.physics_hz,
         n_steps=n_steps,
@@ -239,6 +275,7 @@ class Logs:
 
     x: FloatArray
     y: FloatArray
+    yc: FloatArray
     cmd: FloatArray
     f: FloatArray
     sat: FloatArray
@@ -254,6 +291,7 @@ class Logs:
         return cls(
             x=np.full((size, nl, nxf), np.nan),
             y=np.full((size, nl, 12), np.nan),
+            yc=np.full((size, nl, 12), np.nan),
             cmd=np.full((size, nl, n), np.nan),
             f=np.full((size, nl, n), np.nan),
             sat=np.full((size, nl), np.nan),
@@ -280,9 +318,11 @@ def run_compiled(
         if s.batch == 1:  # no thread pool for a single vehicle
             logs.status[0] = engine.run_vehicle(
                 s.vp[0], s.cp[0], s.rp, s.dp[0], s.fp[0], xf[0], s.cs0[0].copy(), s.ds0[0].copy(),
-                s.rng0[0].copy(), s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
+                s.rng0[0].copy(), s.ep[0], s.es0[0].copy(), s.rng_s0[0].copy(),
+                s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
                 s.max_distance, s.max_rate,
-                logs.x[0], logs.y[0], logs.cmd[0], logs.f[0], logs.sat[0], logs.stats[0],
+                logs.x[0], logs.y[0], logs.yc[0], logs.cmd[0], logs.f[0], logs.sat[0],
+                logs.stats[0],
             )  # fmt: skip
             logs.xf_final[0] = xf[0]
             if progress is not None:
@@ -291,10 +331,11 @@ def run_compiled(
         engine.run_batch(
             s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], s.fp[lo:hi], xf, s.cs0[lo:hi].copy(),
             s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
-            s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log,
+            s.ep[lo:hi], s.es0[lo:hi].copy(), s.rng_s0[lo:hi].copy(),
+            s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
             s.max_distance, s.max_rate,
-            logs.x[lo:hi], logs.y[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi], logs.sat[lo:hi],
-            logs.stats[lo:hi], logs.status[lo:hi],
+            logs.x[lo:hi], logs.y[lo:hi], logs.yc[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi],
+            logs.sat[lo:hi], logs.stats[lo:hi], logs.status[lo:hi],
         )  # fmt: skip
         logs.xf_final[lo:hi] = xf
         if progress is not None:
@@ -326,7 +367,9 @@ def run_python(
             vp, dp, fp = s.vp[b], s.dp[b], s.fp[b]
             fault = s.blocks.fault_fn
             ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
-            y, r, d = np.zeros(12), np.zeros(12), np.zeros(9)
+            es, rng_s, ep = s.es0[b].copy(), s.rng_s0[b].copy(), s.ep[b]
+            sense = s.blocks.sense_fn
+            y, yc, r, d = np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(9)
             cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n + 1)
             ws = [np.zeros(xf.shape[0]) for _ in range(5)]
             fstage = np.zeros(n + 1)
@@ -337,7 +380,8 @@ def run_python(
                 outer_tick = k % s.r_outer == 0
                 inner_tick = k % s.r_inner == 0
                 log_tick = k % s.r_log == 0
-                if outer_tick or inner_tick or log_tick:
+                sense_tick = k % s.r_sa == 0 or k % s.r_sb == 0
+                if outer_tick or inner_tick or log_tick or sense_tick:
                     p.output(xf, y)
                     if (
                         y[0] ** 2 + y[1] ** 2 + y[2] ** 2 > s.max_distance**2
@@ -345,14 +389,15 @@ def run_python(
                     ):
                         status = int(Status.DIVERGED)
                         break
+                    sense(k, y, es, ep, rng_s, yc)
                 if outer_tick:
                     ref_fn(t, s.rp, r)
-                    st = ctrl.outer(t, y, r)
+                    st = ctrl.outer(t, yc, r)
                     if st != 0:
                         status = st
                         break
                 if inner_tick:
-                    nclip = ctrl.inner(t, y, cmd)
+                    nclip = ctrl.inner(t, yc, cmd)
                     if not np.all(np.isfinite(cmd)):
                         status = NAN_COMMAND
                         break
@@ -364,6 +409,7 @@ def run_python(
                     j = k // s.r_log
                     logs.x[b, j] = xf
                     logs.y[b, j] = y
+                    logs.yc[b, j] = yc
                     s.blocks.act_thrust(xf, s.nx, cmd_applied, vp, fbuf)
                     logs.cmd[b, j] = cmd
                     logs.f[b, j] = fbuf[:n]
@@ -465,6 +511,11 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "stop_time": (("run",), logs.stats[:, 0], {"units": "s"}),
             "saturation_time": (("run",), logs.stats[:, 1], {"units": "s"}),
             "x_final": (("run", "state"), logs.xf_final, {"units": "SI"}),
+            "y_ctrl": (
+                ("run_logged", "time", "measurement"),
+                logs.yc[sl],
+                {"units": "SI (measurement layout); what the controller read: truth or estimate"},
+            ),
             **metric_vars,
             **extra_vars,
         },
@@ -475,6 +526,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "axis": ["x", "y", "z"],
             "angle": ["roll", "pitch", "yaw"],
             "rotor": np.arange(s.n_rotors),
+            "measurement": list(MEASUREMENT),
             "state": [*s.plant.state_names, *actuator_names],
         },
         attrs={

@@ -251,6 +251,29 @@ class FaultSpec(StrictModel):
         return self
 
 
+class KalmanSpec(StrictModel):
+    """``[sensors.kalman]``: process noise of S2's per-axis point-mass filters."""
+
+    accel_noise_m_s2: Pos = 5.0
+    """White-acceleration standard deviation of the position filters [m/s²]."""
+    angular_accel_noise_rad_s2: Pos = 50.0
+    """White angular-acceleration standard deviation of the Euler-angle filters [rad/s²]."""
+
+
+class SensorSpec(StrictModel):
+    """``[sensors]``: motion capture + gyro with S2's noise levels, and the estimator."""
+
+    enabled: bool = False
+    mocap_hz: Pos = 200.0
+    gyro_hz: Pos = 500.0
+    position_noise_m: NonNegVec3 = (0.005, 0.005, 0.010)
+    angle_noise_deg: NonNegVec3 = (0.1, 0.1, 0.2)
+    gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
+    use_estimate: bool = True
+    """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
+    kalman: KalmanSpec = Field(default_factory=KalmanSpec)
+
+
 class Limits(StrictModel):
     """``[limits]``: when a run counts as diverged (fly-away)."""
 
@@ -293,6 +316,7 @@ class Scenario(StrictModel):
     controller: ControllerSpec = Field(default_factory=ControllerSpec)
     disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
     faults: tuple[FaultSpec, ...] = ()
+    sensors: SensorSpec = Field(default_factory=SensorSpec)
     limits: Limits = Field(default_factory=Limits)
     batch: BatchSpec = Field(default_factory=BatchSpec)
 
@@ -311,6 +335,14 @@ class Scenario(StrictModel):
                 f"duration_s = {self.duration_s:g} s is not a whole number of physics steps "
                 f"at physics_hz = {self.rates.physics_hz:g} Hz"
             )
+        for name in ("mocap_hz", "gyro_hz"):
+            rate = getattr(self.sensors, name)
+            ratio = self.rates.physics_hz / rate
+            if ratio < 1.0 - RATE_TOL or abs(ratio - round(ratio)) > RATE_TOL * ratio:
+                raise ValueError(
+                    f"sensors.{name}: physics_hz / {name} = {self.rates.physics_hz:g} / "
+                    f"{rate:g} = {ratio:.6g} is not an integer ≥ 1"
+                )
         if self.batch.size > 1:
             ratio = self.rates.physics_hz / self.batch.log_hz
             if abs(ratio - round(ratio)) > RATE_TOL * ratio or ratio < 1.0 - RATE_TOL:

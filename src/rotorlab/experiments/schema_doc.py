@@ -66,6 +66,12 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ),
     ("[disturbance.dryden] (MIL-F-8785C / S3 eq. 14–16)", S.DrydenSpec, "disturbance.dryden."),
     ("[[faults]] (scheduled rotor faults, S3 eq. 17)", S.FaultSpec, "faults[]."),
+    (
+        "[sensors] (S2 noise levels; the controller reads the Kalman estimate if use_estimate)",
+        S.SensorSpec,
+        "sensors.",
+    ),
+    ("[sensors.kalman] (S2's per-axis point-mass filter)", S.KalmanSpec, "sensors.kalman."),
     ("[limits]", S.Limits, "limits."),
     ("[batch]", S.BatchSpec, "batch."),
     ("[batch.perturb]", S.Perturbation, "batch.perturb."),

@@ -34,6 +34,7 @@ from rotorlab.plants.rigid_body import deriv as plant_deriv
 from rotorlab.plants.rigid_body import output as plant_output
 from rotorlab.plants.rigid_body import project as plant_project
 from rotorlab.references import reference as ref_fn
+from rotorlab.sensors import sense as sense_fn
 
 INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
 # --- END BINDINGS ---
@@ -132,16 +133,22 @@ def run_vehicle(
     cs: FloatArray,
     ds: FloatArray,
     rng: NDArray[np.uint64],
+    ep: FloatArray,
+    es: FloatArray,
+    rng_s: NDArray[np.uint64],
     nx: int,
     h: float,
     n_steps: int,
     r_inner: int,
     r_outer: int,
     r_log: int,
+    r_sa: int,
+    r_sb: int,
     max_distance: float,
     max_rate: float,
     log_x: FloatArray,
     log_y: FloatArray,
+    log_yc: FloatArray,
     log_cmd: FloatArray,
     log_f: FloatArray,
     log_sat: FloatArray,
@@ -154,6 +161,7 @@ def run_vehicle(
     n_rotor = log_cmd.shape[1]
     nxf = xf.shape[0]
     y = np.zeros(12)
+    yc = np.zeros(12)  # what the controller reads (truth or estimate, sensing block)
     r = np.zeros(12)
     d = np.zeros(9)
     cmd = np.zeros(n_rotor)
@@ -175,21 +183,23 @@ def run_vehicle(
         outer_tick = k % r_outer == 0
         inner_tick = k % r_inner == 0
         log_tick = k % r_log == 0
-        if outer_tick or inner_tick or log_tick:
+        sense_tick = k % r_sa == 0 or k % r_sb == 0
+        if outer_tick or inner_tick or log_tick or sense_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
             rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
             if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
                 status = DIVERGED
                 break
+            sense_fn(k, y, es, ep, rng_s, yc)
         if outer_tick:
             ref_fn(t, rp, r)
-            st = ctrl_outer(t, y, r, cs, cp)
+            st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
                 status = st
                 break
         if inner_tick:
-            nclip = ctrl_inner(t, y, cs, cp, cmd)
+            nclip = ctrl_inner(t, yc, cs, cp, cmd)
             bad = False
             for i in range(n_rotor):
                 if not math.isfinite(cmd[i]):
@@ -207,6 +217,7 @@ def run_vehicle(
                 log_x[j, i] = xf[i]
             for i in range(12):
                 log_y[j, i] = y[i]
+                log_yc[j, i] = yc[i]
             act_thrust(xf, nx, cmd_applied, vp, fbuf)
             for i in range(n_rotor):
                 log_cmd[j, i] = cmd[i]
@@ -247,16 +258,22 @@ def run_batch(
     cs: FloatArray,
     ds: FloatArray,
     rng: NDArray[np.uint64],
+    ep: FloatArray,
+    es: FloatArray,
+    rng_s: NDArray[np.uint64],
     nx: int,
     h: float,
     n_steps: int,
     r_inner: int,
     r_outer: int,
     r_log: int,
+    r_sa: int,
+    r_sb: int,
     max_distance: float,
     max_rate: float,
     log_x: FloatArray,
     log_y: FloatArray,
+    log_yc: FloatArray,
     log_cmd: FloatArray,
     log_f: FloatArray,
     log_sat: FloatArray,
@@ -266,7 +283,7 @@ def run_batch(
     """``run_vehicle`` for every row b of the batch arrays, in parallel (``prange``)."""
     for b in numba.prange(xf.shape[0]):
         status[b] = run_vehicle(
-            vp[b], cp[b], rp, dp[b], fp[b], xf[b], cs[b], ds[b], rng[b],
-            nx, h, n_steps, r_inner, r_outer, r_log, max_distance, max_rate,
-            log_x[b], log_y[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
+            vp[b], cp[b], rp, dp[b], fp[b], xf[b], cs[b], ds[b], rng[b], ep[b], es[b], rng_s[b],
+            nx, h, n_steps, r_inner, r_outer, r_log, r_sa, r_sb, max_distance, max_rate,
+            log_x[b], log_y[b], log_yc[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
         )  # fmt: skip

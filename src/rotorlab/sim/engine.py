@@ -17,12 +17,14 @@ controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
 reference           ``ref(t, rp, r)``
 disturbance         ``dist(t, xf, ds, dp, rng, d)`` (built in: wind, gusts, Dryden)
 faults              ``fault(t, cmd, fp, cmd_applied)`` (built in: scheduled rotor faults)
+sensing             ``sense(k, y, es, ep, rng, y_ctrl)`` (built in: mocap + gyro + KF)
 ==================  ===========================================================
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
 other choice): at physics step k (t = k h), in this order,
 
-1. if k is an outer or inner tick: y = output(x), fly-away check;
+1. if k is an outer, inner, log or sensing tick: y = output(x) (the truth), fly-away check,
+   then the sensing block turns y into what the controller reads (truth or estimate);
 2. outer tick: r = ref(t), outer(...) (its outputs are held until the next outer tick);
 3. inner tick: cmd = inner(...) (zero-order hold until the next inner tick); a NaN command
    stops the run; clipped rotors add one inner period to the saturation time; the fault
@@ -54,6 +56,7 @@ from rotorlab.control import cascaded_pid
 from rotorlab.environment.wind import wind_disturbance
 from rotorlab.plants import RIGID_BODY, PlantModel
 from rotorlab.references import reference
+from rotorlab.sensors import sense
 
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
 _BEGIN = "# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---"
@@ -83,6 +86,7 @@ class EngineBlocks:
     ref_fn: Any
     dist_fn: Any
     fault_fn: Any
+    sense_fn: Any
     integrator: str = "rk4"
 
     @classmethod
@@ -96,6 +100,7 @@ class EngineBlocks:
         dist_fn: Any = wind_disturbance,
         ref_fn: Any = reference,
         fault_fn: Any = apply_faults,
+        sense_fn: Any = sense,
         motor_model: str = "thrust",
     ) -> EngineBlocks:
         return cls(
@@ -110,6 +115,7 @@ class EngineBlocks:
             ref_fn=ref_fn,
             dist_fn=dist_fn,
             fault_fn=fault_fn,
+            sense_fn=sense_fn,
             integrator=integrator,
         )
 
@@ -141,7 +147,7 @@ def _bindings(blocks: EngineBlocks) -> str:
     lines = []
     for name in (
         "act_deriv", "act_thrust", "ctrl_inner", "ctrl_outer", "dist_fn", "fault_fn",
-        "plant_check", "plant_deriv", "plant_output", "plant_project", "ref_fn",
+        "plant_check", "plant_deriv", "plant_output", "plant_project", "ref_fn", "sense_fn",
     ):  # fmt: skip
         module, qual = _import_path(name, getattr(blocks, name))
         lines.append(f"from {module} import {qual} as {name}")

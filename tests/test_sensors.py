@@ -1,0 +1,96 @@
+"""Sensors (S2 noise levels, own rates) and S2's steady-state point-mass Kalman filter."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+import pytest
+
+import rotorlab as rl
+from rotorlab.estimation import point_mass_kf
+from rotorlab.experiments.scenario import ScenarioError
+
+
+def test_kalman_gain_is_the_discrete_riccati_solution():
+    kf = point_mass_kf(1 / 200, 5.0, 0.005)
+    # python-control's dlqe returns the one-step predictor gain L = F K, with K = P Hᵀ (H P Hᵀ
+    # + R)⁻¹ the update gain used here; both share the predicted covariance P
+    L, P, _ = control.dlqe(kf.F, np.eye(2), np.array([[1.0, 0.0]]), kf.Q, np.array([[kf.R]]))
+    np.testing.assert_allclose(kf.F @ kf.gain, np.ravel(L), rtol=1e-9)
+    np.testing.assert_allclose(kf.P_pred, P, rtol=1e-9)
+    # Riccati residual of the predicted covariance
+    H = np.array([[1.0, 0.0]])
+    F, Q, R, Pp = kf.F, kf.Q, kf.R, kf.P_pred
+    res = F @ (Pp - Pp @ H.T @ H @ Pp / (H @ Pp @ H.T + R)) @ F.T + Q - Pp
+    assert np.max(np.abs(res)) < 1e-12 * np.max(np.abs(Pp)) + 1e-18
+
+
+def test_kalman_bad_noise_refused():
+    with pytest.raises(ValueError, match="must all be > 0"):
+        point_mass_kf(0.005, 0.0, 0.005)
+
+
+@pytest.fixture(scope="module")
+def noisy(step_scenario):
+    scn = step_scenario.with_changes(duration_s=8.0, sensors={"enabled": True})
+    return scn, rl.simulate(scn)
+
+
+def _truth(ds):
+    return np.concatenate(
+        [ds["p_W"].values[0], ds["v_W"].values[0], ds["rpy"].values[0], ds["w_B"].values[0]],
+        axis=1,
+    )
+
+
+def test_estimate_better_than_raw_noise_and_gyro_noise_level(noisy):
+    _, res = noisy
+    ds = res.dataset
+    err = ds["y_ctrl"].values[0] - _truth(ds)
+    late = slice(100, None)  # after the filter's start-up
+    pos_std = np.std(err[late, 0:3], axis=0)
+    assert np.all(pos_std < np.array([0.005, 0.005, 0.010]))  # filtered below the mocap noise
+    gyro_std = np.std(err[late, 9:12], axis=0)
+    # 700 samples of N(0, (1°/s)²): the std estimate is within ±15 % at 4 standard errors
+    np.testing.assert_allclose(gyro_std, np.radians(1.0), rtol=0.15)
+    assert res.ok
+
+
+def test_truth_switch_and_seed_dependence(noisy):
+    scn, res = noisy
+    truth = rl.simulate(scn.with_changes(**{"sensors.use_estimate": False}))
+    ds = truth.dataset
+    np.testing.assert_array_equal(ds["y_ctrl"].values[0], _truth(ds))
+    other = rl.simulate(scn, seed=5)
+    assert not np.array_equal(other.dataset["y_ctrl"].values, res.dataset["y_ctrl"].values)
+    again = rl.simulate(scn)
+    np.testing.assert_array_equal(again.dataset["x"].values, res.dataset["x"].values)
+
+
+def test_sensor_noise_independent_of_wind_stream(step_scenario):
+    """Turning turbulence on does not change the sensor noise draws (separate streams)."""
+    base = step_scenario.with_changes(duration_s=0.5, sensors={"enabled": True})
+    windy = base.with_changes(
+        disturbance={"dryden": {"w20_m_s": 3.0, "altitude_m": 1.0, "airspeed_m_s": 1.0}}
+    )
+    a, b = rl.simulate(base), rl.simulate(windy)
+    ea = a.dataset["y_ctrl"].values[0, 0, 9:12] - a.dataset["w_B"].values[0, 0]
+    eb = b.dataset["y_ctrl"].values[0, 0, 9:12] - b.dataset["w_B"].values[0, 0]
+    np.testing.assert_array_equal(ea, eb)
+
+
+def test_batch_vs_single_and_drivers_with_noise(noisy):
+    scn, _ = noisy
+    short = scn.with_changes(duration_s=1.0)
+    b3 = rl.simulate(short, batch=3, keep_runs=3)
+    b5 = rl.simulate(short, batch=5, keep_runs=5)
+    np.testing.assert_array_equal(b3.dataset["x"].values, b5.dataset["x"].values[:3])
+    py = rl.simulate(short, engine="python")
+    np.testing.assert_array_equal(py.dataset["x"].values, rl.simulate(short).dataset["x"].values)
+
+
+def test_sensor_rate_must_divide_physics_rate(step_scenario):
+    with pytest.raises(
+        ScenarioError, match=r"sensors.mocap_hz: physics_hz / mocap_hz = 1000 / 300"
+    ):
+        step_scenario.with_changes(sensors={"enabled": True, "mocap_hz": 300.0})

@@ -98,7 +98,7 @@ class VehicleSpec(StrictModel):
 class PlantSpec(StrictModel):
     """``[plant]``: which equations of motion and which integrator."""
 
-    model: Literal["rigid-body", "euler"] = "rigid-body"
+    model: Literal["rigid-body", "euler", "malkow", "aboudonia"] = "rigid-body"
     integrator: Literal["rk4", "euler", "dop853"] = "rk4"
     """rk4 (default) or euler: fixed-step kernels; dop853: the adaptive reference path
     (``scipy.integrate.solve_ivp``, rtol = atol = 1e-12 per physics step), Python driver only."""

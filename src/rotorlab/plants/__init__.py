@@ -8,7 +8,8 @@ Each plant is a :class:`PlantModel` bundle of four kernels with fixed signatures
 * ``check(x, vp) -> int`` — 0, or a :mod:`rotorlab.status` code that stops the run.
 * ``output(x, y)`` — the 12-entry measurement vector every controller reads.
 
-Built in: ``rigid-body`` (quaternion, the truth plant) and ``euler`` (Beuchat S2 eq. 2.15).
+Built in: ``rigid-body`` (quaternion, the truth plant), ``euler`` (Beuchat S2 eq. 2.15), and
+the literal paper models ``malkow`` (S0 eq. 11) and ``aboudonia`` (S3 eq. 5, 7, 2).
 To add your own, copy ``docs/templates/plant_template.py``.
 """
 
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 
 from rotorlab import conventions
 from rotorlab.math.rotations import quat_from_euler, t_inv_matrix
-from rotorlab.plants import euler_model, rigid_body
+from rotorlab.plants import euler_model, paper_models, rigid_body
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,44 @@ EULER = PlantModel(
     description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
 )
 
-PLANTS: dict[str, PlantModel] = {p.name: p for p in (RIGID_BODY, EULER)}
+
+def _malkow_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+    x = np.zeros(12)
+    x[0::2][:3] = p_W
+    x[1::2][:3] = v_W
+    x[6:12:2] = rpy
+    x[7:12:2] = w_B  # S0: Euler rates identified with body rates
+    return x
+
+
+def _aboudonia_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+    x = np.zeros(12)
+    x[0:3], x[3:6], x[6:9], x[9:12] = p_W, v_W, rpy, w_B
+    return x
+
+
+MALKOW = PlantModel(
+    name="malkow",
+    state_names=paper_models.MALKOW_STATES,
+    deriv=paper_models.malkow_deriv,
+    project=paper_models.malkow_project,
+    check=paper_models.malkow_check,
+    output=paper_models.malkow_output,
+    make_state=_malkow_state,
+    description="Malkow S0 eq. (11), literal (Euler rates = body rates, diagonal J)",
+)
+ABOUDONIA = PlantModel(
+    name="aboudonia",
+    state_names=paper_models.ABOUDONIA_STATES,
+    deriv=paper_models.aboudonia_deriv,
+    project=paper_models.aboudonia_project,
+    check=paper_models.aboudonia_check,
+    output=paper_models.aboudonia_output,
+    make_state=_aboudonia_state,
+    description="Aboudonia S3 eq. (5), (7), (2), literal (its own XYZ/mirror conventions)",
+)
+
+PLANTS: dict[str, PlantModel] = {p.name: p for p in (RIGID_BODY, EULER, MALKOW, ABOUDONIA)}
 
 
 def get_plant(name: str) -> PlantModel:
@@ -96,4 +134,4 @@ def get_plant(name: str) -> PlantModel:
         ) from None
 
 
-__all__ = ["EULER", "PLANTS", "RIGID_BODY", "PlantModel", "get_plant"]
+__all__ = ["ABOUDONIA", "EULER", "MALKOW", "PLANTS", "RIGID_BODY", "PlantModel", "get_plant"]

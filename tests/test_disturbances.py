@@ -315,3 +315,48 @@ def test_bad_rotor_speed_inputs(changes, message):
 
     with pytest.raises(ValidationError, match=message):
         load_vehicle("aboudonia").replace(**changes)
+
+
+# ---------------------------------------------------------------- re-allocation (known faults)
+def test_reallocation_record_balances_the_faulty_model():
+    from rotorlab.actuators.allocation import pack_reallocation
+
+    v = load_vehicle("octo-x")
+    lam = np.array([0.0, 1, 1, 1, 0.5, 1, 1, 1])
+    tail = pack_reallocation(v, 3.0, lam)
+    assert tail[0] == 3.0
+    n = v.n_rotors
+    f_eq = tail[2 : 2 + n]
+    np.testing.assert_allclose((v.M_layout * lam) @ f_eq, [v.weight_N, 0, 0, 0], atol=1e-9)
+    assert f_eq[0] == 0.0
+    assert np.all(f_eq >= -1e-12) and np.all(f_eq <= 8.0 + 1e-12)
+
+
+def test_known_fault_switches_allocation_and_keeps_the_hexa_flying():
+    unknown = rl.simulate(rl.load_scenario("hexa-rotor-loss"))
+    known = rl.simulate(rl.load_scenario("hexa-rotor-loss-realloc"))
+    assert unknown.status == rl.Status.DIVERGED
+    assert known.ok
+    ds = known.dataset
+    after = ds["time"].values > 5.1
+    assert np.nanmax(np.abs(ds["thrust_cmd"].values[0, after, 0])) < 1e-12  # pinv round-off only
+    # zero thrust margin after the loss (PNPNPN hexa): clipped the whole time, degraded but
+    # bounded tracking of the 0.5 m step (measured: x overshoots to 0.73 m, z climbs 0.5 m)
+    assert ds["saturation_time"].item() > 9.5
+    err = ds["p_W"].values[0] - ds["p_ref_W"].values
+    assert np.nanmax(np.linalg.norm(err, axis=1)) < 1.0
+
+
+@pytest.mark.parametrize(
+    ("faults", "message"),
+    [
+        ([{"rotor": 1, "t_s": 1.0, "kind": "stuck", "thrust_N": 1.0, "known_to_controller": True}],
+         r"re-allocation around a stuck rotor is not supported"),
+        ([{"rotor": 1, "t_s": 1.0, "kind": "lost", "known_to_controller": True},
+          {"rotor": 2, "t_s": 2.0, "kind": "lost", "known_to_controller": True}],
+         r"must share one t_s \(got \[1.0, 2.0\]\)"),
+    ],
+)  # fmt: skip
+def test_known_fault_inputs(step_scenario, faults, message):
+    with pytest.raises(ScenarioError, match=message):
+        step_scenario.with_changes(faults=faults)

@@ -49,7 +49,7 @@ def with_(path: str, value):
         ("vehicle.mass_kg", -0.1, r"vehicle.mass_kg: Input should be greater than 0"),
         ("vehicle.wingspan_m", 1.0, r"vehicle: unknown key 'wingspan_m'"),
         ("vehicle.preset", "nope", r"unknown vehicle preset 'nope'"),
-        ("plant.model", "magic", r"plant.model: Input should be 'rigid-body' or 'euler'"),
+        ("plant.model", "magic", r"plant.model: Input should be 'rigid-body', 'euler', 'malkow'"),
         ("plant.integrator", "rk45", r"plant.integrator: Input should be 'rk4', 'euler'"),
         (
             "controller.gains.kp_xy_1_s2",

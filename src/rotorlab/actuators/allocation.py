@@ -141,26 +141,90 @@ def allocation_matrix(vehicle: Vehicle) -> FloatArray:
     return np.asarray(P, dtype=np.float64)
 
 
-def pack_allocation(vehicle: Vehicle) -> FloatArray:
+def pack_allocation(vehicle: Vehicle, effectiveness: FloatArray | None = None) -> FloatArray:
     """The allocation record kernels read: ``[N, f_eq (N), P (N×4 row-major), f_min, f_max]``.
 
-    ``vehicle`` is the controller's model of the vehicle (its hover thrusts and limits).
+    ``vehicle`` is the controller's model of the vehicle (its hover thrusts and limits). With
+    ``effectiveness`` λ (N,) the record allocates on the faulty model M diag(λ) (re-allocation
+    by a controller that knows the fault): hover thrusts by the same max-min-margin LP on that
+    model (a rotor with λ = 0 is held at 0 N), P = (M diag λ)⁺.
     """
     n = vehicle.n_rotors
+    if effectiveness is None:
+        f_eq = hover_thrusts(vehicle).thrusts_N
+        P = allocation_matrix(vehicle)
+    else:
+        lam = np.asarray(effectiveness, dtype=float)
+        Meff = vehicle.M_layout * lam[None, :]
+        fmax = np.where(lam > 0.0, np.asarray(vehicle.thrust_max_N, dtype=float), 0.0)
+        fmin = np.where(lam > 0.0, np.asarray(vehicle.thrust_min_N, dtype=float), 0.0)
+        f_eq = _max_margin_thrusts(Meff, fmin, fmax, vehicle.weight_N, live=lam > 0.0)
+        P = np.linalg.pinv(Meff)
     return np.concatenate(
         [
             [float(n)],
-            hover_thrusts(vehicle).thrusts_N,
-            allocation_matrix(vehicle).ravel(),
+            f_eq,
+            P.ravel(),
             np.asarray(vehicle.thrust_min_N, dtype=float),
             np.asarray(vehicle.thrust_max_N, dtype=float),
         ]
     )
 
 
+def _max_margin_thrusts(
+    M: FloatArray, fmin: FloatArray, fmax: FloatArray, weight: float, *, live: NDArray[np.bool_]
+) -> FloatArray:
+    """Thrusts with M f = [m g, 0, 0, 0] maximising the smallest margin of the live rotors."""
+    n = M.shape[1]
+    u_eq = np.array([weight, 0.0, 0.0, 0.0])
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    rows, b = [], []
+    for i in range(n):
+        if live[i]:
+            r1 = np.zeros(n + 1)
+            r1[i], r1[-1] = -1.0, 1.0
+            r2 = np.zeros(n + 1)
+            r2[i], r2[-1] = 1.0, 1.0
+            rows += [r1, r2]
+            b += [-fmin[i], fmax[i]]
+    bounds = [(float(fmin[i]), float(fmax[i])) if not live[i] else (None, None) for i in range(n)]
+    lp = linprog(
+        c, A_ub=np.array(rows), b_ub=np.array(b), A_eq=np.hstack([M, np.zeros((4, 1))]),
+        b_eq=u_eq, bounds=[*bounds, (None, None)], method="highs",
+    )  # fmt: skip
+    if lp.status != 0 or lp.x[-1] < 0.0:
+        raise TrimError(
+            "re-allocation after the known fault: no hover thrusts within the limits "
+            f"(best smallest margin {(lp.x[-1] if lp.status == 0 else float('nan')):.4g} N)"
+        )
+    return np.asarray(lp.x[:n], dtype=np.float64)
+
+
 def allocation_size(n_rotors: int) -> int:
     """Length of the allocation record of an N-rotor vehicle."""
     return 1 + 7 * n_rotors
+
+
+def pack_reallocation(vehicle: Vehicle, t_switch: float, effectiveness: FloatArray) -> FloatArray:
+    """``[t_switch, record on M diag(λ)]``: what a fault-aware controller switches to."""
+    return np.concatenate([[t_switch], pack_allocation(vehicle, effectiveness)])
+
+
+def no_reallocation(vehicle: Vehicle) -> FloatArray:
+    """``[∞, nominal record]`` for a controller that never re-allocates."""
+    return np.concatenate([[np.inf], pack_allocation(vehicle)])
+
+
+@helper
+def allocation_base(t: float, pk: FloatArray, base: int) -> int:
+    """Offset of the record in force at t: the nominal one at ``base`` or, from the switch
+    time stored after it, the re-allocation record (layout of :func:`pack_reallocation`)."""
+    n = int(pk[base])
+    tail = base + 1 + 7 * n
+    if t >= pk[tail]:
+        return tail + 1
+    return base
 
 
 @helper

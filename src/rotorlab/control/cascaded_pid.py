@@ -36,7 +36,13 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
-from rotorlab.actuators.allocation import allocate, allocation_size, pack_allocation
+from rotorlab.actuators.allocation import (
+    allocate,
+    allocation_base,
+    allocation_size,
+    no_reallocation,
+    pack_allocation,
+)
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
 FloatArray = NDArray[np.float64]
@@ -62,7 +68,8 @@ CS_SIZE = 18
 
 
 def cp_size(n_rotors: int) -> int:
-    return CP_ALLOC + allocation_size(n_rotors)
+    """Nominal allocation record, then [t_switch, re-allocation record]."""
+    return CP_ALLOC + 2 * allocation_size(n_rotors) + 1
 
 
 @helper
@@ -135,7 +142,9 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
         cs[CS_EPREV + a] = e
         cs[CS_U + 1 + a] = cp[base] * e + cp[base + 1] * integ + cp[base + 2] * de
     cs[CS_INIT] = 1.0
-    return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, CP_ALLOC, cmd)
+    # the nominal allocation, or from a known fault's time the re-allocation record
+    alloc = allocation_base(t, cp, CP_ALLOC)
+    return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, alloc, cmd)
 
 
 # ----------------------------------------------------------------------- Python settings
@@ -221,7 +230,12 @@ def resolve_gains(gains: CascadedPIDGains, vehicle: Vehicle, inner_hz: float) ->
 
 
 def pack_cascaded_pid(
-    gains: CascadedPIDGains, vehicle: Vehicle, *, outer_hz: float, inner_hz: float
+    gains: CascadedPIDGains,
+    vehicle: Vehicle,
+    *,
+    outer_hz: float,
+    inner_hz: float,
+    realloc: FloatArray | None = None,
 ) -> FloatArray:
     """The kernel parameter vector ``cp`` (gains must be resolved, see :func:`resolve_gains`).
 
@@ -250,7 +264,9 @@ def pack_cascaded_pid(
             axis.kd_N_m_s2_rad,
             axis.integral_limit_rad,
         )
-    cp[CP_ALLOC:] = pack_allocation(vehicle)
+    cp[CP_ALLOC:] = np.concatenate(
+        [pack_allocation(vehicle), realloc if realloc is not None else no_reallocation(vehicle)]
+    )
     return cp
 
 

@@ -12,7 +12,8 @@ body-yaw frame first (S2 §4.3.3: the coupling at other yaw angles "is essential
 matrix"), so they hold at any heading. ψ̇ is computed from the measured body rates by
 T⁻¹(ψ) (S2 eq. 2.13).
 
-Kernel parameter layouts: ``lqr-full``: ``[m, g, K (4×12), allocation record]``; ``lqr-outer``:
+Kernel parameter layouts: ``lqr-full``: ``[m, g, K (4×12), allocation record, t_switch,
+re-allocation record]``; ``lqr-outer``:
 the cascaded PID's ``cp`` followed by ``[K (4×9)]`` at offset ``cascaded_pid.cp_size(N)``.
 Both keep the cascaded PID's controller-state layout (``CS_*``), so logging and the inner loop
 are shared.
@@ -26,7 +27,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import kernel
-from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.actuators.allocation import (
+    allocate,
+    allocation_base,
+    no_reallocation,
+    pack_allocation,
+)
 from rotorlab.control.cascaded_pid import (
     CP_ALLOC,
     CP_G,
@@ -94,14 +100,15 @@ def full_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: Flo
         )  # fmt: skip
         cs[CS_U + i] = -acc
     cs[CS_U] += cp[LF_M] * cp[LF_G]
-    return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, LF_ALLOC, cmd)
+    base = allocation_base(t, cp, LF_ALLOC)
+    return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, base, cmd)
 
 
 @kernel
 def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
     """u = u0 − K Δx on the 9-state outer model: total thrust and body-rate references."""
     n = int(cp[CP_ALLOC])  # the allocation record of the cascaded PID's cp starts with N
-    base = CP_ALLOC + 1 + 7 * n  # = cascaded_pid.cp_size(N)
+    base = CP_ALLOC + 3 + 14 * n  # = cascaded_pid.cp_size(N): two records and the switch time
     yaw = y[8]
     c, s = math.cos(yaw), math.sin(yaw)
     ex = y[0] - r[0]
@@ -133,12 +140,13 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     return 0
 
 
-def pack_full(vehicle: Vehicle, K: FloatArray) -> FloatArray:
-    """``cp`` of ``lqr-full`` (K is 4×12)."""
+def pack_full(vehicle: Vehicle, K: FloatArray, realloc: FloatArray | None = None) -> FloatArray:
+    """``cp`` of ``lqr-full`` (K is 4×12), allocation record and re-allocation tail."""
     if K.shape != (4, 12):
         raise ValueError(f"lqr-full needs K of shape (4, 12), got {K.shape}")
+    tail = realloc if realloc is not None else no_reallocation(vehicle)
     return np.concatenate(
-        [[vehicle.mass_kg, vehicle.gravity_m_s2], K.ravel(), pack_allocation(vehicle)]
+        [[vehicle.mass_kg, vehicle.gravity_m_s2], K.ravel(), pack_allocation(vehicle), tail]
     )
 
 

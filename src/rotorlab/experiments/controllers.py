@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab.actuators.allocation import pack_reallocation
 from rotorlab.analysis.linearize import hover_model, outer_model
 from rotorlab.analysis.lqr import PRESETS, LQRResult, lqr
 from rotorlab.control import cascaded_pid, lqr_control
@@ -46,13 +47,32 @@ def lqr_weights(spec: Any, model_kind: str) -> tuple[list[float], list[float], s
     return [float(v) for v in q], [float(v) for v in r], design or "discrete"
 
 
+def reallocation_tail(scn: Scenario, vehicle: Vehicle) -> FloatArray | None:
+    """The re-allocation record for faults the controller knows, or None."""
+    known = [f for f in scn.faults if f.known_to_controller]
+    if not known:
+        return None
+    lam = np.ones(vehicle.n_rotors)
+    for f in known:
+        if f.rotor > vehicle.n_rotors:
+            raise ScenarioError(
+                f"faults: rotor {f.rotor} but the vehicle has {vehicle.n_rotors} rotors"
+            )
+        lam[f.rotor - 1] *= f.effectiveness if f.kind == "effectiveness" else 0.0
+    try:
+        return pack_reallocation(vehicle, known[0].t_s, lam)
+    except ValueError as exc:
+        raise ScenarioError(f"faults: {exc}") from None
+
+
 def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
     """The controller of ``scn`` designed on the (nominal) ``vehicle``."""
     rates = scn.rates
     spec = scn.controller
+    realloc = reallocation_tail(scn, vehicle)
     gains = cascaded_pid.resolve_gains(spec.gains, vehicle, rates.inner_hz)
     pid_cp = cascaded_pid.pack_cascaded_pid(
-        gains, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz
+        gains, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz, realloc=realloc
     )
     resolved: dict[str, Any] = {"kind": spec.kind, "gains": gains.model_dump(mode="python")}
     if spec.kind == "cascaded-pid":
@@ -68,7 +88,7 @@ def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
         if kind == "full":
             model = hover_model(vehicle, inputs="actuators")
             res = lqr(model, q, r, rate_hz=rates.inner_hz if design == "discrete" else None)
-            cp = lqr_control.pack_full(vehicle, res.K)
+            cp = lqr_control.pack_full(vehicle, res.K, realloc)
             cs0 = np.zeros(lqr_control.CS_SIZE)
             cs0[cascaded_pid.CS_FT] = vehicle.weight_N
             return BuiltController(

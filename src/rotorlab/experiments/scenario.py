@@ -241,9 +241,16 @@ class FaultSpec(StrictModel):
     """λ of S3 eq. (17), for kind = effectiveness."""
     thrust_N: NonNeg | None = None
     """The thrust a stuck rotor keeps delivering, for kind = stuck."""
+    known_to_controller: bool = False
+    """True: from t_s the controller allocates on the faulty model (re-allocation)."""
 
     @model_validator(mode="after")
     def _value_given(self) -> Self:
+        if self.known_to_controller and self.kind == "stuck":
+            raise ValueError(
+                "known_to_controller: re-allocation around a stuck rotor is not supported; "
+                "use kind = 'lost' or 'effectiveness', or leave the fault unknown"
+            )
         if self.kind == "effectiveness" and self.effectiveness is None:
             raise ValueError("kind = 'effectiveness' needs effectiveness (λ in [0, 1])")
         if self.kind == "stuck" and self.thrust_N is None:
@@ -326,6 +333,16 @@ class Scenario(StrictModel):
         if v > 1e6:
             raise ValueError(f"duration_s = {v:g} s exceeds the bound 1e6 s")
         return v
+
+    @model_validator(mode="after")
+    def _one_known_fault_time(self) -> Self:
+        times = {f.t_s for f in self.faults if f.known_to_controller}
+        if len(times) > 1:
+            raise ValueError(
+                "faults: the controller re-allocates once; every fault with "
+                f"known_to_controller = true must share one t_s (got {sorted(times)})"
+            )
+        return self
 
     @model_validator(mode="after")
     def _steps_integer(self) -> Self:

@@ -307,7 +307,7 @@ def test_rotor_speed_hover_and_flight():
         ({"motor_model": "rotor-speed", "rotor_b_N_s2": None}, r"needs rotor_b_N_s2"),
         ({"omega_min_rad_s": 700.0, "omega_max_rad_s": 600.0},
          r"omega_min_rad_s\[0\] = 700 must be < omega_max_rad_s\[0\] = 600"),
-        ({"motor_model": "jet"}, r"motor_model\n  Input should be 'thrust' or 'rotor-speed'"),
+        ({"motor_model": "jet"}, r"motor_model\n  Input should be 'thrust', 'rotor-speed'"),
     ],
 )  # fmt: skip
 def test_bad_rotor_speed_inputs(changes, message):
@@ -360,3 +360,21 @@ def test_known_fault_switches_allocation_and_keeps_the_hexa_flying():
 def test_known_fault_inputs(step_scenario, faults, message):
     with pytest.raises(ScenarioError, match=message):
         step_scenario.with_changes(faults=faults)
+
+
+def test_crazyflie_command_map_quantises_thrust():
+    """SEED-NOTES thrust map: delivered thrust is F(cmd) of an integer cmd in 0…65535."""
+    from rotorlab.actuators import motors
+
+    v = load_vehicle("crazyflie").replace(motor_model="thrust-command", motor_tau_s=0.0)
+    vp = pack_vehicle(v)
+    f = np.zeros(5)
+    motors.command_thrust(np.zeros(17), 13, np.array([0.0785, 0.05, 1.0, -1.0]), vp, f)
+    c0, c1, c2 = 5.484560e-4, 1.032633e-6, 2.130295e-11
+    cmd = (-c1 + np.sqrt(c1 * c1 + 4 * c2 * (f[:4] - c0))) / (2 * c2)
+    np.testing.assert_allclose(cmd, np.round(cmd), atol=1e-6)  # integer commands
+    assert abs(f[0] - 0.0785) < c1 + 2 * c2 * 65535  # within one command step
+    assert f[2] == pytest.approx(c0 + c1 * 65535 + c2 * 65535**2)  # clipped at cmd_max
+    assert f[3] == pytest.approx(c0)  # clipped at cmd 0
+    with pytest.raises(Exception, match="needs thrust_map_N"):
+        load_vehicle("dfall-template").replace(motor_model="thrust-command")

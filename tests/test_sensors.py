@@ -94,3 +94,58 @@ def test_sensor_rate_must_divide_physics_rate(step_scenario):
         ScenarioError, match=r"sensors.mocap_hz: physics_hz / mocap_hz = 1000 / 300"
     ):
         step_scenario.with_changes(sensors={"enabled": True, "mocap_hz": 300.0})
+
+
+def test_hover_kf_gain_is_the_discrete_riccati_solution(crazyflie):
+    from rotorlab.analysis.linearize import hover_model
+    from rotorlab.analysis.lqr import zoh
+    from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, steady_state_kf
+
+    lin = hover_model(crazyflie, inputs="actuators")
+    Ad, _ = zoh(lin.A, lin.B, 1 / 200)
+    Q = hover_kf_noise(1 / 200, 5.0, 50.0)
+    R = np.diag([0.005**2] * 2 + [0.01**2] + [np.radians(0.1) ** 2] * 3 + [np.radians(1) ** 2] * 3)
+    K, P = steady_state_kf(Ad, HOVER_KF_H, Q, R)
+    L, P2, _ = control.dlqe(Ad, np.eye(12), HOVER_KF_H, Q, R)
+    np.testing.assert_allclose(Ad @ K, L, rtol=1e-6, atol=1e-9)  # dlqe gives the predictor gain
+    np.testing.assert_allclose(P, P2, rtol=1e-6, atol=1e-14)
+
+
+def test_hover_kf_flies_and_estimates(step_scenario):
+    scn = step_scenario.with_changes(
+        duration_s=6.0, sensors={"enabled": True, "estimator": "hover-kf"}
+    )
+    res = rl.simulate(scn)
+    assert res.ok
+    err = res.dataset["y_ctrl"].values[0] - _truth(res.dataset)
+    assert np.all(np.std(err[100:, 0:3], axis=0) < np.array([0.005, 0.005, 0.010]))
+    assert np.all(np.std(err[100:, 6:8], axis=0) < np.radians(0.1))  # below the mocap noise
+    py = rl.simulate(scn.with_changes(duration_s=0.5), engine="python")
+    cc = rl.simulate(scn.with_changes(duration_s=0.5))
+    np.testing.assert_array_equal(py.dataset["x"].values, cc.dataset["x"].values)
+
+
+def test_mocap_delay_lags_the_measurement(step_scenario):
+    """Noise-free motion capture, 20 ms delay: the estimate follows the truth 20 ms late."""
+    scn = step_scenario.with_changes(
+        duration_s=2.0,
+        sensors={"enabled": True, "position_noise_m": [0, 0, 0], "angle_noise_deg": [0, 0, 0],
+                 "gyro_noise_deg_s": [0, 0, 0], "mocap_delay_s": 0.02},
+        **{"rates.log_hz": 200.0},
+    )  # fmt: skip
+    res = rl.simulate(scn)
+    x_true = res.dataset["p_W"].values[0, :, 0]
+    x_est = res.dataset["y_ctrl"].values[0, :, 0]
+    lag = 4  # 20 ms at the 200 Hz log
+    moving = slice(20, 200)
+    # near-unit gains without noise: the estimate is the 20 ms old sample, ±5 % of the motion
+    shifted = np.abs(x_est[moving] - x_true[moving.start - lag : moving.stop - lag]).max()
+    unshifted = np.abs(x_est[moving] - x_true[moving]).max()
+    assert shifted < 0.2 * unshifted
+
+
+def test_bad_sensor_delay(step_scenario):
+    with pytest.raises(ScenarioError, match=r"mocap_delay_s = 0.0123 s must be a whole number"):
+        step_scenario.with_changes(sensors={"enabled": True, "mocap_delay_s": 0.0123})
+    with pytest.raises(ScenarioError, match=r"sensors.estimator: Input should be 'per-axis'"):
+        step_scenario.with_changes(sensors={"enabled": True, "estimator": "ekf"})

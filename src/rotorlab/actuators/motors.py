@@ -28,7 +28,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel
-from rotorlab.vehicles.kernel import R_C, R_TAU, R_WMAX, R_WMIN, VP_B, VP_JR, VP_ROTORS
+from rotorlab.vehicles.kernel import (
+    R_C,
+    R_TAU,
+    R_WMAX,
+    R_WMIN,
+    VP_B,
+    VP_JR,
+    VP_ROTORS,
+    VP_TMAP,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -106,5 +115,53 @@ def speed_deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: 
         if tau > 0.0:
             w_cmd = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
             xdot[nx + i] = (w_cmd - xf[nx + i]) / tau
+        else:
+            xdot[nx + i] = 0.0
+
+
+# ---------------------------------------------------------- integer-command motors
+@helper
+def quantise_thrust(f_cmd: float, vp: FloatArray) -> float:
+    """Thrust of the nearest integer motor command of F = c0 + c1 cmd + c2 cmd² (clipped)."""
+    c0, c1, c2, cmax = vp[VP_TMAP], vp[VP_TMAP + 1], vp[VP_TMAP + 2], vp[VP_TMAP + 3]
+    rhs_ = f_cmd - c0
+    if c2 > 0.0:
+        disc = c1 * c1 + 4.0 * c2 * rhs_
+        cmd = (-c1 + math.sqrt(disc)) / (2.0 * c2) if disc > 0.0 else 0.0
+    else:
+        cmd = rhs_ / c1
+    cmd = math.floor(cmd + 0.5)
+    if cmd < 0.0:
+        cmd = 0.0
+    elif cmd > cmax:
+        cmd = cmax
+    return c0 + c1 * cmd + c2 * cmd * cmd
+
+
+@kernel
+def command_thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArray) -> None:
+    """Thrust lag on the quantised command (``motor_model = "thrust-command"``)."""
+    n = cmd.shape[0]
+    base = VP_ROTORS + R_TAU * n
+    for i in range(n):
+        if vp[base + i] > 0.0:
+            f[i] = xf[nx + i]
+        else:
+            f[i] = quantise_thrust(cmd[i], vp)
+    if f.shape[0] > n:
+        f[n] = 0.0
+
+
+@kernel
+def command_deriv(
+    xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: FloatArray
+) -> None:
+    """ȧ = (F(round(F⁻¹(cmd))) − a)/τ where τ > 0, else 0."""
+    n = cmd.shape[0]
+    base = VP_ROTORS + R_TAU * n
+    for i in range(n):
+        tau = vp[base + i]
+        if tau > 0.0:
+            xdot[nx + i] = (quantise_thrust(cmd[i], vp) - xf[nx + i]) / tau
         else:
             xdot[nx + i] = 0.0

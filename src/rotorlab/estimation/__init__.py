@@ -1,5 +1,6 @@
-"""Estimators: S2's steady-state per-axis point-mass Kalman filter (gains here; the filter
-runs inside the sensing kernel, :mod:`rotorlab.sensors`)."""
+"""Estimators: S2's steady-state per-axis point-mass Kalman filter and a full linear Kalman
+filter on the hover model (gains here; the filters run inside the sensing kernel,
+:mod:`rotorlab.sensors`)."""
 
 from __future__ import annotations
 
@@ -47,3 +48,32 @@ def point_mass_kf(period_s: float, accel_std: float, meas_std: float) -> PointMa
     P = sla.solve_discrete_are(F.T, H.T, Q, np.array([[R]]))
     K = (P @ H.T / (H @ P @ H.T + R)).ravel()
     return PointMassKF(gain=K, P_pred=P, F=F, Q=Q, R=R)
+
+
+def steady_state_kf(
+    A: FloatArray, H: FloatArray, Q: FloatArray, R: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Steady-state Kalman update gain K = P Hᵀ (H P Hᵀ + R)⁻¹ and predicted covariance P
+    of x⁺ = A x + w (cov Q), z = H x + v (cov R), from the discrete Riccati equation."""
+    P = sla.solve_discrete_are(A.T, H.T, Q, R)
+    K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+    return np.asarray(K, dtype=np.float64), np.asarray(P, dtype=np.float64)
+
+
+def hover_kf_noise(T: float, accel_std: float, angular_accel_std: float) -> FloatArray:
+    """Process noise of the 12-state hover model: white linear and angular accelerations
+    entering [p, ṗ, ψ, ψ̇] through G = [[T²/2 I, 0], [T I, 0], [0, T²/2 I], [0, T I]]."""
+    G = np.zeros((12, 6))
+    G[0:3, 0:3] = 0.5 * T * T * np.eye(3)
+    G[3:6, 0:3] = T * np.eye(3)
+    G[6:9, 3:6] = 0.5 * T * T * np.eye(3)
+    G[9:12, 3:6] = T * np.eye(3)
+    S = np.diag([accel_std**2] * 3 + [angular_accel_std**2] * 3)
+    return np.asarray(G @ S @ G.T, dtype=np.float64)
+
+
+HOVER_KF_H = np.zeros((9, 12))
+"""Measured: position (3), Euler angles (3), gyro as ψ̇ (3)."""
+HOVER_KF_H[0:3, 0:3] = np.eye(3)
+HOVER_KF_H[3:6, 6:9] = np.eye(3)
+HOVER_KF_H[6:9, 9:12] = np.eye(3)

@@ -29,6 +29,8 @@ from numpy.typing import NDArray
 
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.actuators.faults import pack_faults
+from rotorlab.analysis.linearize import hover_model
+from rotorlab.analysis.lqr import zoh
 from rotorlab.control.base import AbstractController, KernelController
 from rotorlab.conventions import MEASUREMENT
 from rotorlab.environment.wind import (
@@ -37,12 +39,13 @@ from rotorlab.environment.wind import (
     pack_wind,
     stationary_start,
 )
+from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, steady_state_kf
 from rotorlab.experiments.controllers import BuiltController, build_controller
 from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
 from rotorlab.references import KINDS, REF_COLS, evaluate
-from rotorlab.sensors import ES_SIZE, pack_sensing
+from rotorlab.sensors import ES_SIZE, MIN_NOISE_STD, pack_sensing
 from rotorlab.sim.engine import EngineBlocks, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.result import SimulationResult, versions
@@ -215,8 +218,26 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     if sen.enabled:
         r_sa = round(rates.physics_hz / sen.mocap_hz)
         r_sb = round(rates.physics_hz / sen.gyro_hz)
+    full_model = None
+    if sen.enabled and sen.estimator == "hover-kf":
+        T = r_sa / rates.physics_hz
+        lin = hover_model(vehicle, inputs="actuators")
+        Ad, Bd = zoh(lin.A, lin.B, T)
+        stds = [
+            *sen.position_noise_m,
+            *(math.radians(v) for v in sen.angle_noise_deg),
+            *(math.radians(v) for v in sen.gyro_noise_deg_s),
+        ]
+        R = np.diag([max(v, MIN_NOISE_STD) ** 2 for v in stds])
+        Q = hover_kf_noise(T, sen.kalman.accel_noise_m_s2, sen.kalman.angular_accel_noise_rad_s2)
+        K_kf, _ = steady_state_kf(Ad, HOVER_KF_H, Q, R)
+        full_model = (Ad, Bd, K_kf, vehicle.M_layout, np.array([vehicle.weight_N, 0, 0, 0.0]))
     try:
         ep1 = pack_sensing(
+            n_rotors=vehicle.n_rotors,
+            mocap_delay_samples=sen.delay_samples("mocap"),
+            gyro_delay_samples=sen.delay_samples("gyro"),
+            full_model=full_model,
             enabled=sen.enabled, use_estimate=sen.use_estimate, r_mocap=r_sa, r_gyro=r_sb,
             physics_hz=rates.physics_hz, position_std_m=sen.position_noise_m,
             angle_std_rad=tuple(math.radians(a) for a in sen.angle_noise_deg),  # type: ignore[arg-type]
@@ -389,7 +410,7 @@ def run_python(
                     ):
                         status = int(Status.DIVERGED)
                         break
-                    sense(k, y, es, ep, rng_s, yc)
+                    sense(k, y, cmd_applied, es, ep, rng_s, yc)
                 if outer_tick:
                     ref_fn(t, s.rp, r)
                     st = ctrl.outer(t, yc, r)

@@ -278,7 +278,30 @@ class SensorSpec(StrictModel):
     gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
     use_estimate: bool = True
     """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
+    estimator: Literal["per-axis", "hover-kf"] = "per-axis"
+    """per-axis: S2's point-mass filters; hover-kf: full linear KF on the hover model."""
+    mocap_delay_s: NonNeg = 0.0
+    """Motion-capture delay [s], a whole number of mocap periods (< 32 of them)."""
+    gyro_delay_s: NonNeg = 0.0
+    """Gyro delay [s], a whole number of gyro periods (< 32 of them)."""
     kalman: KalmanSpec = Field(default_factory=KalmanSpec)
+
+    def delay_samples(self, name: str) -> int:
+        rate = self.mocap_hz if name == "mocap" else self.gyro_hz
+        delay = self.mocap_delay_s if name == "mocap" else self.gyro_delay_s
+        return round(delay * rate)
+
+    @model_validator(mode="after")
+    def _whole_delays(self) -> Self:
+        for name, rate, delay in (("mocap", self.mocap_hz, self.mocap_delay_s),
+                                  ("gyro", self.gyro_hz, self.gyro_delay_s)):  # fmt: skip
+            samples = delay * rate
+            if abs(samples - round(samples)) > 1e-6 or round(samples) > 31:
+                raise ValueError(
+                    f"{name}_delay_s = {delay:g} s must be a whole number (0…31) of "
+                    f"{name} periods (1/{rate:g} s)"
+                )
+        return self
 
 
 class Limits(StrictModel):

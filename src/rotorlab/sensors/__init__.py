@@ -3,7 +3,9 @@ vehicle's seeded stream, and S2's per-axis Kalman filter.
 
 Sensing kernel (runs at every physics step the engine marks as a sensing step)::
 
-    sense(k, y_true, es, ep, rng, y_ctrl) -> None
+    sense(k, y_true, cmd, es, ep, rng, y_ctrl) -> None
+
+(``cmd``: the rotor thrust commands in force, for the model-based filter).
 
 * motion capture every ``r_mocap`` steps: position and Euler angles plus white noise
   (S2 defaults: position [5, 5, 10] mm, angles [0.1, 0.1, 0.2]°);
@@ -11,12 +13,20 @@ Sensing kernel (runs at every physics step the engine marks as a sensing step)::
 * at each motion-capture sample the steady-state point-mass Kalman filter
   (:func:`rotorlab.estimation.point_mass_kf`) predicts and updates each position axis
   ([p, ṗ]) and each Euler angle ([angle, angle rate]; yaw innovation wrapped);
+* or, with ``estimator = "hover-kf"``, a full linear Kalman filter on the 12-state hover model
+  (S2 eq. 4.8, actuator inputs from the commanded thrusts, ZOH at the motion-capture period;
+  measured: position, Euler angles, and the gyro as ψ̇ ≈ ω; steady-state gain from the DARE).
+  Its model is the hover linearisation at yaw 0: it is valid near zero yaw only (stated);
+* optional delays of whole sensor samples (delay lines of up to ``DMAX − 1`` samples; the
+  filters use the delayed samples as they are, no delay compensation);
 * ``y_ctrl`` — what the controller reads: the truth (``use_estimate = 0``) or
-  ``[p̂, v̂, angles from the filter, latest gyro sample]``.
+  ``[p̂, v̂, angles from the filter, latest (delayed) gyro sample]``.
 
 Parameter vector ``ep``: ``[enabled, use_estimate, r_mocap, r_gyro, σ_p (3), σ_angle (3),
-σ_gyro (3), K_pos (3×2), K_angle (3×2), T_mocap]``. State ``es``: ``[filter (12), gyro (3),
-initialised]``. With ``enabled = 0`` the block copies the truth and draws nothing.
+σ_gyro (3), K_pos (3×2), K_angle (3×2), –, –, –, T_mocap, estimator kind, mocap delay, gyro
+delay, A_d (12×12), B_d (12×4), K (12×9), M_layout (4×N), u_eq (4)]``. State ``es``:
+``[per-axis filters (12), gyro (3), initialised, hover-KF state (12), ring indices (2), delay
+lines]``. With ``enabled = 0`` the block copies the truth and draws nothing.
 """
 
 from __future__ import annotations
@@ -26,19 +36,41 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import kernel
+from rotorlab._jit import helper, kernel
 from rotorlab.environment.random import normal
 from rotorlab.estimation import point_mass_kf
 
 FloatArray = NDArray[np.float64]
 
-EP_SIZE = 29
-ES_SIZE = 16
+EP_SIZE_BASE = 32
+EP_AD, EP_BD, EP_KF, EP_M = 32, 176, 224, 332
+MIN_NOISE_STD = 1e-6
+"""Floor of a sensor's noise standard deviation inside the filter design (SI units)."""
+DMAX = 32
+"""Longest supported sensor delay, in samples of that sensor."""
+ES_RING = 30
+ES_SIZE = ES_RING + 9 * DMAX
+
+
+def ep_size(n_rotors: int) -> int:
+    """Length of the sensing parameter vector for an N-rotor vehicle."""
+    return EP_M + 4 * n_rotors + 4
+
+
+@helper
+def _wrap(a: float) -> float:
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
 @kernel
 def sense(
-    k: int, y: FloatArray, es: FloatArray, ep: FloatArray, rng: NDArray[np.uint64], yc: FloatArray
+    k: int,
+    y: FloatArray,
+    cmd: FloatArray,
+    es: FloatArray,
+    ep: FloatArray,
+    rng: NDArray[np.uint64],
+    yc: FloatArray,
 ) -> None:
     """One sensing step (see module docstring)."""
     if ep[0] == 0.0:
@@ -47,43 +79,98 @@ def sense(
         return
     r_m = int(ep[2])
     r_g = int(ep[3])
-    if es[15] == 0.0:  # initialise the filter at the first (noise-free) state
+    d_m = int(ep[30])
+    d_g = int(ep[31])
+    g_ring = ES_RING + 6 * DMAX
+    fresh = es[15] == 0.0
+    if fresh:  # initialise filters and delay lines at the first (noise-free) state
         for a in range(3):
             es[2 * a] = y[a]
             es[2 * a + 1] = y[3 + a]
             es[6 + 2 * a] = y[6 + a]
             es[6 + 2 * a + 1] = 0.0
             es[12 + a] = y[9 + a]
+            es[16 + a] = y[a]
+            es[19 + a] = y[3 + a]
+            es[22 + a] = y[6 + a]
+            es[25 + a] = 0.0
+        for j in range(DMAX):
+            for a in range(3):
+                es[ES_RING + 6 * j + a] = y[a]
+                es[ES_RING + 6 * j + 3 + a] = y[6 + a]
+                es[g_ring + 3 * j + a] = y[9 + a]
         es[15] = 1.0
     if k % r_g == 0:
+        # gyro sample into its delay line; the one d_g samples old is what the filter sees
+        i = int(es[29])
         for a in range(3):
-            es[12 + a] = y[9 + a] + ep[10 + a] * normal(rng)
-    if k % r_m == 0:
+            es[g_ring + 3 * i + a] = y[9 + a] + ep[10 + a] * normal(rng)
+        old = (i - d_g) % DMAX
+        for a in range(3):
+            es[12 + a] = es[g_ring + 3 * old + a]
+        es[29] = float((i + 1) % DMAX)
+    if k % r_m == 0 and not fresh:  # the first sample is the (noise-free) initial state
+        i = int(es[28])
+        for a in range(3):
+            es[ES_RING + 6 * i + a] = y[a] + ep[4 + a] * normal(rng)
+            es[ES_RING + 6 * i + 3 + a] = y[6 + a] + ep[7 + a] * normal(rng)
+        old = ES_RING + 6 * ((i - d_m) % DMAX)
+        es[28] = float((i + 1) % DMAX)
         T = ep[28]
-        for a in range(3):
-            # position axis a: predict, then update with the noisy motion-capture sample
-            p, v = es[2 * a], es[2 * a + 1]
-            p = p + T * v
-            z = y[a] + ep[4 + a] * normal(rng)
-            innov = z - p
-            es[2 * a] = p + ep[13 + 2 * a] * innov
-            es[2 * a + 1] = v + ep[14 + 2 * a] * innov
-            # Euler angle a
-            q, w = es[6 + 2 * a], es[6 + 2 * a + 1]
-            q = q + T * w
-            za = y[6 + a] + ep[7 + a] * normal(rng)
-            innov = za - q
-            if a == 2:
-                innov = innov - 2.0 * math.pi * math.floor((innov + math.pi) / (2.0 * math.pi))
-            es[6 + 2 * a] = q + ep[19 + 2 * a] * innov
-            es[6 + 2 * a + 1] = w + ep[20 + 2 * a] * innov
+        if ep[29] == 0.0:
+            for a in range(3):
+                # S2's per-axis point-mass filter: position axis a, then Euler angle a
+                p, v = es[2 * a], es[2 * a + 1]
+                p = p + T * v
+                innov = es[old + a] - p
+                es[2 * a] = p + ep[13 + 2 * a] * innov
+                es[2 * a + 1] = v + ep[14 + 2 * a] * innov
+                q, w = es[6 + 2 * a], es[6 + 2 * a + 1]
+                q = q + T * w
+                innov = es[old + 3 + a] - q
+                if a == 2:
+                    innov = _wrap(innov)
+                es[6 + 2 * a] = q + ep[19 + 2 * a] * innov
+                es[6 + 2 * a + 1] = w + ep[20 + 2 * a] * innov
+        else:
+            # full linear KF on the hover model (S2 eq. 4.8, actuator inputs), ZOH at T
+            n = cmd.shape[0]
+            u = np.empty(4)
+            for r in range(4):
+                acc = -ep[EP_M + 4 * n + r]
+                for i2 in range(n):
+                    acc += ep[EP_M + r * n + i2] * cmd[i2]
+                u[r] = acc
+            xp = np.empty(12)
+            for r in range(12):
+                acc = 0.0
+                for c in range(12):
+                    acc += ep[EP_AD + 12 * r + c] * es[16 + c]
+                for c in range(4):
+                    acc += ep[EP_BD + 4 * r + c] * u[c]
+                xp[r] = acc
+            innov = np.empty(9)
+            for a in range(3):
+                innov[a] = es[old + a] - xp[a]
+                innov[3 + a] = es[old + 3 + a] - xp[6 + a]
+                innov[6 + a] = es[12 + a] - xp[9 + a]
+            innov[5] = _wrap(innov[5])
+            for r in range(12):
+                acc = xp[r]
+                for c in range(9):
+                    acc += ep[EP_KF + 9 * r + c] * innov[c]
+                es[16 + r] = acc
+            for a in range(3):
+                es[2 * a] = es[16 + a]
+                es[2 * a + 1] = es[19 + a]
+                es[6 + 2 * a] = es[22 + a]
     if ep[1] != 0.0:
         for a in range(3):
             yc[a] = es[2 * a]
             yc[3 + a] = es[2 * a + 1]
             yc[6 + a] = es[6 + 2 * a]
             yc[9 + a] = es[12 + a]
-        yc[8] = yc[8] - 2.0 * math.pi * math.floor((yc[8] + math.pi) / (2.0 * math.pi))
+        yc[8] = _wrap(yc[8])
     else:
         for i in range(12):
             yc[i] = y[i]
@@ -91,6 +178,7 @@ def sense(
 
 def pack_sensing(
     *,
+    n_rotors: int,
     enabled: bool,
     use_estimate: bool,
     r_mocap: int,
@@ -101,23 +189,43 @@ def pack_sensing(
     gyro_std_rad_s: tuple[float, float, float],
     accel_std_m_s2: float,
     angular_accel_std_rad_s2: float,
+    mocap_delay_samples: int = 0,
+    gyro_delay_samples: int = 0,
+    full_model: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
-    """The sensing parameter vector (gains from :func:`rotorlab.estimation.point_mass_kf`)."""
-    ep = np.zeros(EP_SIZE)
+    """The sensing parameter vector (gains from :func:`rotorlab.estimation.point_mass_kf`).
+
+    ``full_model = (A_d, B_d, K, M_layout, u_eq)`` selects the full hover-model filter.
+    """
+    ep = np.zeros(ep_size(n_rotors))
     if not enabled:
         return ep
+    for name, dly in (("mocap", mocap_delay_samples), ("gyro", gyro_delay_samples)):
+        if not 0 <= dly < DMAX:
+            raise ValueError(f"{name} delay: {dly} samples outside [0, {DMAX - 1}]")
+    ep[30], ep[31] = mocap_delay_samples, gyro_delay_samples
+    if full_model is not None:
+        Ad, Bd, K, M, u_eq = full_model
+        ep[29] = 1.0
+        ep[EP_AD : EP_AD + 144] = Ad.ravel()
+        ep[EP_BD : EP_BD + 48] = Bd.ravel()
+        ep[EP_KF : EP_KF + 108] = K.ravel()
+        ep[EP_M : EP_M + 4 * n_rotors] = M.ravel()
+        ep[EP_M + 4 * n_rotors : EP_M + 4 * n_rotors + 4] = u_eq
     T = r_mocap / physics_hz
     ep[0], ep[1], ep[2], ep[3] = 1.0, float(use_estimate), r_mocap, r_gyro
     ep[4:7], ep[7:10], ep[10:13] = position_std_m, angle_std_rad, gyro_std_rad_s
     for a in range(3):
+        # a noise-free sensor still needs R > 0 for the Riccati equation; 1e-6 (µm, µrad) keeps
+        # it well conditioned and gives near-unit (deadbeat) gains
         ep[13 + 2 * a : 15 + 2 * a] = point_mass_kf(
-            T, accel_std_m_s2, max(position_std_m[a], 1e-9)
+            T, accel_std_m_s2, max(position_std_m[a], MIN_NOISE_STD)
         ).gain
         ep[19 + 2 * a : 21 + 2 * a] = point_mass_kf(
-            T, angular_accel_std_rad_s2, max(angle_std_rad[a], 1e-9)
+            T, angular_accel_std_rad_s2, max(angle_std_rad[a], MIN_NOISE_STD)
         ).gain
     ep[28] = T
     return ep
 
 
-__all__ = ["EP_SIZE", "ES_SIZE", "pack_sensing", "sense"]
+__all__ = ["DMAX", "ES_SIZE", "ep_size", "pack_sensing", "sense"]

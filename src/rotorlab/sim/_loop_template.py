@@ -191,7 +191,7 @@ def run_vehicle(
             if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
                 status = DIVERGED
                 break
-            sense_fn(k, y, es, ep, rng_s, yc)
+            sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         if outer_tick:
             ref_fn(t, rp, r)
             st = ctrl_outer(t, yc, r, cs, cp)

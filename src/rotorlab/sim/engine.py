@@ -17,7 +17,7 @@ controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
 reference           ``ref(t, rp, r)``
 disturbance         ``dist(t, xf, ds, dp, rng, d)`` (built in: wind, gusts, Dryden)
 faults              ``fault(t, cmd, fp, cmd_applied)`` (built in: scheduled rotor faults)
-sensing             ``sense(k, y, es, ep, rng, y_ctrl)`` (built in: mocap + gyro + KF)
+sensing             ``sense(k, y, cmd, es, ep, rng, y_ctrl)`` (built in: mocap + gyro + KF)
 ==================  ===========================================================
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
@@ -108,8 +108,14 @@ class EngineBlocks:
             plant_project=plant.project,
             plant_check=plant.check,
             plant_output=plant.output,
-            act_thrust=motors.speed_thrust if motor_model == "rotor-speed" else motors.thrust,
-            act_deriv=motors.speed_deriv if motor_model == "rotor-speed" else motors.deriv,
+            act_thrust={
+                "rotor-speed": motors.speed_thrust,
+                "thrust-command": motors.command_thrust,
+            }.get(motor_model, motors.thrust),
+            act_deriv={
+                "rotor-speed": motors.speed_deriv,
+                "thrust-command": motors.command_deriv,
+            }.get(motor_model, motors.deriv),
             ctrl_outer=ctrl_outer,
             ctrl_inner=ctrl_inner,
             ref_fn=ref_fn,

@@ -17,6 +17,7 @@ VP_CD      3       C_dx, C_dy, C_dz of S3 eq. (9)
 VP_RHO     1       air density ρ [kg/m³]
 VP_B       1       rotor thrust coefficient b [N s²] (0 without a rotor-speed model)
 VP_JR      1       rotor inertia J_r [kg m²] (0 without)
+VP_TMAP    4       command → thrust map F = c0 + c1 cmd + c2 cmd² [N], and cmd_max
 VP_ROTORS  8N      x_i, y_i, c_i, f_min, f_max, τ_motor, Ω_min, Ω_max (N each)
 =========  ======  ===================================================
 """
@@ -41,7 +42,8 @@ VP_CD = 27
 VP_RHO = 30
 VP_B = 31
 VP_JR = 32
-VP_ROTORS = 33
+VP_TMAP = 33
+VP_ROTORS = 37
 N_ROTOR_FIELDS = 8
 R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU, R_WMIN, R_WMAX = range(N_ROTOR_FIELDS)
 
@@ -89,6 +91,9 @@ def pack_vehicle(vehicle: Vehicle) -> NDArray[np.float64]:
     vp[rotor_field(R_TAU, n)] = vehicle.motor_tau_s
     vp[VP_B] = vehicle.rotor_b_N_s2 or 0.0
     vp[VP_JR] = vehicle.rotor_inertia_kg_m2 or 0.0
+    if vehicle.thrust_map_N is not None:
+        vp[VP_TMAP : VP_TMAP + 3] = vehicle.thrust_map_N
+        vp[VP_TMAP + 3] = vehicle.thrust_map_cmd_max
     wmin, wmax = vehicle.rotor_speed_limits_rad_s
     vp[rotor_field(R_WMIN, n)] = wmin
     vp[rotor_field(R_WMAX, n)] = wmax

@@ -81,10 +81,17 @@ class Vehicle(StrictModel):
         Rotor-speed constants f = bΩ², τ = dΩ² (S0 eq. 2, S3 eq. 8); later issues use them.
     rotor_inertia_kg_m2 : float, optional
         Rotor inertia J_r (S0) / I_p (S3) for the gyroscopic terms.
-    motor_model : {"thrust", "rotor-speed"}
+    thrust_map_N : 3 floats, optional
+        Command-to-thrust polynomial F = c0 + c1 cmd + c2 cmd² [N] of an integer motor
+        command 0…``thrust_map_cmd_max`` (the Crazyflie's, SEED-NOTES), for
+        ``motor_model = "thrust-command"``.
+    motor_model : {"thrust", "rotor-speed", "thrust-command"}
         ``thrust``: first-order lag on thrust (S2, no rotor speeds); ``rotor-speed``: motors
         with a first-order lag on the rotor speed Ω, f = bΩ², speed limits, and gyroscopic
         torque from J_r (S0 eq. 2, 6–7; S3 eq. 6–8). Needs ``rotor_b_N_s2``.
+        ``thrust-command``: the thrust lag, with each command first turned into the nearest
+        integer motor command of ``thrust_map_N`` (clipped to 0…cmd_max) and back — the
+        quantisation of the Crazyflie's motor interface.
     omega_min_rad_s, omega_max_rad_s : float or sequence, optional
         Rotor-speed limits [rad/s]; default √(f_min/b), √(f_max/b).
     gravity_m_s2 : float
@@ -118,7 +125,9 @@ class Vehicle(StrictModel):
     rotor_b_N_s2: PositiveFloat | None = None
     rotor_d_N_m_s2: PositiveFloat | None = None
     rotor_inertia_kg_m2: PositiveFloat | None = None
-    motor_model: Literal["thrust", "rotor-speed"] = "thrust"
+    motor_model: Literal["thrust", "rotor-speed", "thrust-command"] = "thrust"
+    thrust_map_N: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
+    thrust_map_cmd_max: PositiveFloat = 65535.0
     omega_min_rad_s: tuple[NonNegFloat, ...] | None = None
     omega_max_rad_s: tuple[PositiveFloat, ...] | None = None
     gravity_m_s2: PositiveFloat = GRAVITY_M_S2
@@ -167,6 +176,12 @@ class Vehicle(StrictModel):
         for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
             if not lo < hi:
                 raise ValueError(f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}")
+        if self.motor_model == "thrust-command":
+            if self.thrust_map_N is None:
+                raise ValueError("motor_model = 'thrust-command' needs thrust_map_N (c0, c1, c2)")
+            _c0, c1, c2 = self.thrust_map_N
+            if c1 <= 0.0 or c2 < 0.0:
+                raise ValueError("thrust_map_N: needs c1 > 0 and c2 ≥ 0 (a rising map)")
         if self.motor_model == "rotor-speed" and self.rotor_b_N_s2 is None:
             raise ValueError("motor_model = 'rotor-speed' needs rotor_b_N_s2 (f = b Ω²)")
         wmin, wmax = self.rotor_speed_limits_rad_s

@@ -71,6 +71,16 @@ def helper(fn: F) -> F:
     return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[return-value]
 
 
+def cold(fn: F) -> F:
+    """Compile a rarely taken path as a separate, *not* inlined function.
+
+    Measured: inlining the (never executed) Dryden update into the loop halved the loop's speed
+    (register pressure and lost optimisations in the hot path); behind a call it costs nothing
+    when the branch is not taken.
+    """
+    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+
+
 def loop(fn: F) -> F:
     """Compile a loop driver (called once per run, so not inlined)."""
     return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]

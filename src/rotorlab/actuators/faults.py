@@ -50,6 +50,13 @@ def apply_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray) -> 
                 out[i] = 0.0
 
 
+@kernel
+def no_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray) -> None:
+    """No faults scheduled: the rotors are asked for the demand."""
+    for i in range(cmd.shape[0]):
+        out[i] = cmd[i]
+
+
 def pack_faults(faults: list[tuple[float, int, str, float]]) -> FloatArray:
     """``fp`` from (t_s, rotor index from 0, kind, value) tuples."""
     fp = np.zeros(1 + FAULT_COLS * len(faults))

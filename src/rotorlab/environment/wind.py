@@ -41,7 +41,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from rotorlab._jit import helper, kernel
+from rotorlab._jit import cold, helper, kernel
 from rotorlab.environment.random import normal
 
 FloatArray = NDArray[np.float64]
@@ -190,18 +190,47 @@ def wind_disturbance(
     """d = [constant + gusts + Dryden, F_ext_W, tau_ext_B]; advances the Dryden filters."""
     for i in range(9):
         d[i] = dp[i]
-    for axis in range(3):
-        d[axis] += gust_mean(t, dp, axis)
-    if dp[10] != 0.0:
+    if dp[9] > 0.0:
         for axis in range(3):
-            b = 11 + 10 * axis
-            s0 = 2 * axis
-            x0, x1 = ds[s0], ds[s0 + 1]
-            d[axis] += dp[b + 8] * x0 + dp[b + 9] * x1
-            n0 = normal(rng)
-            n1 = normal(rng)
-            ds[s0] = dp[b] * x0 + dp[b + 1] * x1 + dp[b + 4] * n0 + dp[b + 5] * n1
-            ds[s0 + 1] = dp[b + 2] * x0 + dp[b + 3] * x1 + dp[b + 6] * n0 + dp[b + 7] * n1
+            d[axis] += gust_mean(t, dp, axis)
+    if dp[10] != 0.0:
+        dryden_step(ds, dp, rng, d)
+
+
+@kernel
+def wind_no_turbulence(
+    t: float,
+    xf: FloatArray,
+    ds: FloatArray,
+    dp: FloatArray,
+    rng: NDArray[np.uint64],
+    d: FloatArray,
+) -> None:
+    """:func:`wind_disturbance` without the Dryden branch, bound when turbulence is off.
+
+    Measured: the Dryden update (six normal draws with log/cos) in the loop — even untaken,
+    even behind a separate function, which LLVM inlines anyway — halved the loop's speed, so
+    scenarios without turbulence get a loop without it. Same numbers when σ = 0.
+    """
+    for i in range(9):
+        d[i] = dp[i]
+    if dp[9] > 0.0:
+        for axis in range(3):
+            d[axis] += gust_mean(t, dp, axis)
+
+
+@cold
+def dryden_step(ds: FloatArray, dp: FloatArray, rng: NDArray[np.uint64], d: FloatArray) -> None:
+    """Add the Dryden output to d[0:3] and advance the three forming filters one step."""
+    for axis in range(3):
+        b = 11 + 10 * axis
+        s0 = 2 * axis
+        x0, x1 = ds[s0], ds[s0 + 1]
+        d[axis] += dp[b + 8] * x0 + dp[b + 9] * x1
+        n0 = normal(rng)
+        n1 = normal(rng)
+        ds[s0] = dp[b] * x0 + dp[b + 1] * x1 + dp[b + 4] * n0 + dp[b + 5] * n1
+        ds[s0 + 1] = dp[b + 2] * x0 + dp[b + 3] * x1 + dp[b + 6] * n0 + dp[b + 7] * n1
 
 
 @kernel

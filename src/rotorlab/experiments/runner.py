@@ -28,7 +28,7 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from rotorlab.actuators.allocation import hover_thrusts
-from rotorlab.actuators.faults import pack_faults
+from rotorlab.actuators.faults import apply_faults, no_faults, pack_faults
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import zoh
 from rotorlab.control.base import AbstractController, KernelController
@@ -38,6 +38,8 @@ from rotorlab.environment.wind import (
     dryden_parameters,
     pack_wind,
     stationary_start,
+    wind_disturbance,
+    wind_no_turbulence,
 )
 from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, steady_state_kf
 from rotorlab.experiments.controllers import BuiltController, build_controller
@@ -45,7 +47,7 @@ from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
 from rotorlab.references import KINDS, REF_COLS, evaluate
-from rotorlab.sensors import ES_SIZE, MIN_NOISE_STD, pack_sensing
+from rotorlab.sensors import ES_SIZE, MIN_NOISE_STD, pack_sensing, sense, sense_off
 from rotorlab.sim.engine import EngineBlocks, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.result import SimulationResult, versions
@@ -264,6 +266,10 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             ctrl_outer=ctrl.outer,
             ctrl_inner=ctrl.inner,
             motor_model=vehicle.motor_model,
+            # the lean kernels where a feature is off (a loop without them is ~2x faster)
+            dist_fn=wind_disturbance if dp1[10] != 0.0 else wind_no_turbulence,
+            sense_fn=sense if sen.enabled else sense_off,
+            fault_fn=apply_faults if scn.faults else no_faults,
         ),
         vp=vp,
         cp=np.tile(ctrl.cp, (size, 1)),

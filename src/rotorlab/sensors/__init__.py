@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import helper, kernel
+from rotorlab._jit import cold, helper, kernel
 from rotorlab.environment.random import normal
 from rotorlab.estimation import point_mass_kf
 
@@ -63,6 +63,22 @@ def _wrap(a: float) -> float:
 
 
 @kernel
+def sense_off(
+    k: int,
+    y: FloatArray,
+    cmd: FloatArray,
+    es: FloatArray,
+    ep: FloatArray,
+    rng: NDArray[np.uint64],
+    yc: FloatArray,
+) -> None:
+    """No sensors: the controller reads the truth (bound when sensing is off, see
+    :func:`rotorlab.environment.wind.wind_no_turbulence` for why a separate kernel)."""
+    for i in range(12):
+        yc[i] = y[i]
+
+
+@kernel
 def sense(
     k: int,
     y: FloatArray,
@@ -77,6 +93,20 @@ def sense(
         for i in range(12):
             yc[i] = y[i]
         return
+    sense_update(k, y, cmd, es, ep, rng, yc)
+
+
+@cold
+def sense_update(
+    k: int,
+    y: FloatArray,
+    cmd: FloatArray,
+    es: FloatArray,
+    ep: FloatArray,
+    rng: NDArray[np.uint64],
+    yc: FloatArray,
+) -> None:
+    """The enabled sensing step, kept out of the inlined hot loop (see ``_jit.cold``)."""
     r_m = int(ep[2])
     r_g = int(ep[3])
     d_m = int(ep[30])
@@ -228,4 +258,4 @@ def pack_sensing(
     return ep
 
 
-__all__ = ["DMAX", "ES_SIZE", "ep_size", "pack_sensing", "sense"]
+__all__ = ["DMAX", "ES_SIZE", "ep_size", "pack_sensing", "sense", "sense_off"]

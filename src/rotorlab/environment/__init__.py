@@ -6,32 +6,11 @@ the block's own state ``ds`` (e.g. turbulence filter states), its parameters ``d
 vehicle's random stream state ``rng`` (uint64) and the output ``d``. It runs once per physics
 step and is held over the step.
 
-Built in: :func:`constant_disturbance` (``d = dp[:9]``; all zeros means no wind). Gusts and
-Dryden turbulence come with the disturbed-world issue and use the same interface.
+Built in (:mod:`rotorlab.environment.wind`): ``wind_disturbance`` — constant wind, external
+force and torque, 1−cos gusts and Dryden turbulence — and ``wind_no_turbulence``, the same
+without the Dryden branch, which the runner binds when turbulence is off.
 """
 
-from __future__ import annotations
+from rotorlab.environment.wind import wind_disturbance, wind_no_turbulence
 
-import numpy as np
-from numpy.typing import NDArray
-
-from rotorlab._jit import kernel
-
-FloatArray = NDArray[np.float64]
-
-
-@kernel
-def constant_disturbance(
-    t: float,
-    xf: FloatArray,
-    ds: FloatArray,
-    dp: FloatArray,
-    rng: NDArray[np.uint64],
-    d: FloatArray,
-) -> None:
-    """d = dp[0:9]: constant wind, external force and torque (zeros: calm air)."""
-    for i in range(9):
-        d[i] = dp[i]
-
-
-__all__ = ["constant_disturbance"]
+__all__ = ["wind_disturbance", "wind_no_turbulence"]

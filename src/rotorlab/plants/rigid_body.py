@@ -106,13 +106,17 @@ def rigid_body_accel(
     # Deviation: S3 prints R̄ as the element-wise |·| of the transpose (its mirrored
     # conventions); the projection of body face k onto the plane ⟂ x_j is |x_j · b_k|.
     au, av, aw = vp[VP_AREA], vp[VP_AREA + 1], vp[VP_AREA + 2]
-    half_rho = 0.5 * vp[VP_RHO]
-    ax_ = abs(r00) * au + abs(r01) * av + abs(r02) * aw
-    ay_ = abs(r10) * au + abs(r11) * av + abs(r12) * aw
-    az_ = abs(r20) * au + abs(r21) * av + abs(r22) * aw
-    dwx = -half_rho * vp[VP_CD] * ax_ * vrx * abs(vrx)
-    dwy = -half_rho * vp[VP_CD + 1] * ay_ * vry * abs(vry)
-    dwz = -half_rho * vp[VP_CD + 2] * az_ * vrz * abs(vrz)
+    dwx = 0.0
+    dwy = 0.0
+    dwz = 0.0
+    if au + av + aw > 0.0:  # skipped for vehicles without S3 drag (areas are ≥ 0)
+        half_rho = 0.5 * vp[VP_RHO]
+        ax_ = abs(r00) * au + abs(r01) * av + abs(r02) * aw
+        ay_ = abs(r10) * au + abs(r11) * av + abs(r12) * aw
+        az_ = abs(r20) * au + abs(r21) * av + abs(r22) * aw
+        dwx = -half_rho * vp[VP_CD] * ax_ * vrx * abs(vrx)
+        dwy = -half_rho * vp[VP_CD + 1] * ay_ * vry * abs(vry)
+        dwz = -half_rho * vp[VP_CD + 2] * az_ * vrz * abs(vrz)
     ax = (r00 * fbx + r01 * fby + r02 * fbz + d[3] + dwx) / m
     ay = (r10 * fbx + r11 * fby + r12 * fbz + d[4] + dwy) / m
     az = (r20 * fbx + r21 * fby + r22 * fbz + d[5] + dwz) / m - g

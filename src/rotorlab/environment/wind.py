@@ -179,6 +179,28 @@ def gust_mean(t: float, dp: FloatArray, axis: int) -> float:
 
 
 @kernel
+def wind_no_turbulence(
+    t: float,
+    xf: FloatArray,
+    ds: FloatArray,
+    dp: FloatArray,
+    rng: NDArray[np.uint64],
+    d: FloatArray,
+) -> None:
+    """d = [constant + gusts, F_ext_W, tau_ext_B]: :func:`wind_disturbance` without Dryden.
+
+    The runner binds this kernel when turbulence is off. Measured: the Dryden update (six
+    normal draws with log/cos) in the loop — even untaken, even behind a separate function,
+    which LLVM inlines anyway — halved the loop's speed. Same numbers when σ = 0.
+    """
+    for i in range(9):
+        d[i] = dp[i]
+    if dp[9] > 0.0:
+        for axis in range(3):
+            d[axis] += gust_mean(t, dp, axis)
+
+
+@kernel
 def wind_disturbance(
     t: float,
     xf: FloatArray,
@@ -188,35 +210,9 @@ def wind_disturbance(
     d: FloatArray,
 ) -> None:
     """d = [constant + gusts + Dryden, F_ext_W, tau_ext_B]; advances the Dryden filters."""
-    for i in range(9):
-        d[i] = dp[i]
-    if dp[9] > 0.0:
-        for axis in range(3):
-            d[axis] += gust_mean(t, dp, axis)
+    wind_no_turbulence(t, xf, ds, dp, rng, d)
     if dp[10] != 0.0:
         dryden_step(ds, dp, rng, d)
-
-
-@kernel
-def wind_no_turbulence(
-    t: float,
-    xf: FloatArray,
-    ds: FloatArray,
-    dp: FloatArray,
-    rng: NDArray[np.uint64],
-    d: FloatArray,
-) -> None:
-    """:func:`wind_disturbance` without the Dryden branch, bound when turbulence is off.
-
-    Measured: the Dryden update (six normal draws with log/cos) in the loop — even untaken,
-    even behind a separate function, which LLVM inlines anyway — halved the loop's speed, so
-    scenarios without turbulence get a loop without it. Same numbers when σ = 0.
-    """
-    for i in range(9):
-        d[i] = dp[i]
-    if dp[9] > 0.0:
-        for axis in range(3):
-            d[axis] += gust_mean(t, dp, axis)
 
 
 @cold

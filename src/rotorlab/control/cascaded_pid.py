@@ -43,6 +43,7 @@ from rotorlab.actuators.allocation import (
     no_reallocation,
     pack_allocation,
 )
+from rotorlab.math.rotations import to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
 FloatArray = NDArray[np.float64]
@@ -81,12 +82,6 @@ def _clip(v: float, lim: float) -> float:
     return v
 
 
-@helper
-def _wrap(a: float) -> float:
-    """Wrap an angle to (−π, π]."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
 @kernel
 def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
     """Outer loop: position/yaw errors → total thrust and body-rate references (Fig. 4.3)."""
@@ -101,10 +96,8 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     evy_w = r[4] - y[4]
     evz = r[5] - y[5]
     # rotate the inertial x/y error into the body-yaw frame (S2 §4.3.3, Fig. 4.3)
-    ex = c * ex_w + s * ey_w
-    ey = -s * ex_w + c * ey_w
-    evx = c * evx_w + s * evy_w
-    evy = -s * evx_w + c * evy_w
+    ex, ey = to_yaw_frame(c, s, ex_w, ey_w)
+    evx, evy = to_yaw_frame(c, s, evx_w, evy_w)
     ilim_xy = cp[CP_ILIM_XY]
     cs[CS_IPOS] = _clip(cs[CS_IPOS] + ex * dt, ilim_xy)
     cs[CS_IPOS + 1] = _clip(cs[CS_IPOS + 1] + ey * dt, ilim_xy)
@@ -117,7 +110,7 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     rmax = cp[CP_MAX_RATE_XY]
     cs[CS_WREF] = _clip(k_att * (roll_ref - y[6]), rmax)
     cs[CS_WREF + 1] = _clip(k_att * (pitch_ref - y[7]), rmax)
-    cs[CS_WREF + 2] = _clip(cp[CP_K_YAW] * _wrap(r[9] - yaw), cp[CP_MAX_RATE_Z])
+    cs[CS_WREF + 2] = _clip(cp[CP_K_YAW] * wrap_pi(r[9] - yaw), cp[CP_MAX_RATE_Z])
     m = cp[CP_MASS]
     az = cp[CP_KP_Z] * ez + cp[CP_KI_Z] * cs[CS_IPOS + 2] + cp[CP_KD_Z] * evz
     cs[CS_FT] = m * g + m * az

@@ -43,9 +43,9 @@ from rotorlab.control.cascaded_pid import (
     CS_U,
     CS_WREF,
     _clip,
-    _wrap,
     cp_size,
 )
+from rotorlab.math.rotations import to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import Vehicle
 
 FloatArray = NDArray[np.float64]
@@ -74,15 +74,13 @@ def full_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: Flo
     evx = y[3] - cs[CS_REF + 3]
     evy = y[4] - cs[CS_REF + 4]
     # body-yaw-frame errors (the design is at yaw 0)
-    dx0 = c * ex + s * ey
-    dx1 = -s * ex + c * ey
+    dx0, dx1 = to_yaw_frame(c, s, ex, ey)
     dx2 = y[2] - cs[CS_REF + 2]
-    dx3 = c * evx + s * evy
-    dx4 = -s * evx + c * evy
+    dx3, dx4 = to_yaw_frame(c, s, evx, evy)
     dx5 = y[5] - cs[CS_REF + 5]
     dx6 = y[6]
     dx7 = y[7]
-    dx8 = _wrap(yaw - cs[CS_REF + 9])
+    dx8 = wrap_pi(yaw - cs[CS_REF + 9])
     # ψ̇ = T⁻¹(ψ) w (S2 eq. 2.13)
     sg, cg = math.sin(y[6]), math.cos(y[6])
     tb = math.tan(y[7])
@@ -115,15 +113,13 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     ey = y[1] - r[1]
     evx = y[3] - r[3]
     evy = y[4] - r[4]
-    dx0 = c * ex + s * ey
-    dx1 = -s * ex + c * ey
+    dx0, dx1 = to_yaw_frame(c, s, ex, ey)
     dx2 = y[2] - r[2]
-    dx3 = c * evx + s * evy
-    dx4 = -s * evx + c * evy
+    dx3, dx4 = to_yaw_frame(c, s, evx, evy)
     dx5 = y[5] - r[5]
     dx6 = y[6]
     dx7 = y[7]
-    dx8 = _wrap(yaw - r[9])
+    dx8 = wrap_pi(yaw - r[9])
     out0 = 0.0
     for i in range(4):
         k = base + 9 * i

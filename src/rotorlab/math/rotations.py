@@ -31,6 +31,19 @@ class GimbalLockWarning(RuntimeWarning):
 
 
 # --------------------------------------------------------------------------------- kernels
+@helper
+def wrap_pi(a: float) -> float:
+    """Wrap an angle to [−π, π)."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@helper
+def to_yaw_frame(c: float, s: float, ax: float, ay: float) -> tuple[float, float]:
+    """Rotate a world x/y vector into the body-yaw frame (c, s = cos, sin of yaw):
+    the "rotate inertial error into body frame" block of S2 Fig. 4.3."""
+    return c * ax + s * ay, -s * ax + c * ay
+
+
 @kernel
 def quat_to_rotmat_k(q: FloatArray, R: FloatArray) -> None:
     """R_WB from a unit quaternion q_WB = [w, x, y, z] (Hamilton), written into R (3×3)."""

@@ -31,14 +31,13 @@ lines]``. With ``enabled = 0`` the block copies the truth and draws nothing.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import cold, helper, kernel
+from rotorlab._jit import cold, kernel
 from rotorlab.environment.random import normal
 from rotorlab.estimation import point_mass_kf
+from rotorlab.math.rotations import wrap_pi
 
 FloatArray = NDArray[np.float64]
 
@@ -55,11 +54,6 @@ ES_SIZE = ES_RING + 9 * DMAX
 def ep_size(n_rotors: int) -> int:
     """Length of the sensing parameter vector for an N-rotor vehicle."""
     return EP_M + 4 * n_rotors + 4
-
-
-@helper
-def _wrap(a: float) -> float:
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
 @kernel
@@ -159,7 +153,7 @@ def sense_update(
                 q = q + T * w
                 innov = es[old + 3 + a] - q
                 if a == 2:
-                    innov = _wrap(innov)
+                    innov = wrap_pi(innov)
                 es[6 + 2 * a] = q + ep[19 + 2 * a] * innov
                 es[6 + 2 * a + 1] = w + ep[20 + 2 * a] * innov
         else:
@@ -184,7 +178,7 @@ def sense_update(
                 innov[a] = es[old + a] - xp[a]
                 innov[3 + a] = es[old + 3 + a] - xp[6 + a]
                 innov[6 + a] = es[12 + a] - xp[9 + a]
-            innov[5] = _wrap(innov[5])
+            innov[5] = wrap_pi(innov[5])
             for r in range(12):
                 acc = xp[r]
                 for c in range(9):
@@ -200,7 +194,7 @@ def sense_update(
             yc[3 + a] = es[2 * a + 1]
             yc[6 + a] = es[6 + 2 * a]
             yc[9 + a] = es[12 + a]
-        yc[8] = _wrap(yc[8])
+        yc[8] = wrap_pi(yc[8])
     else:
         for i in range(12):
             yc[i] = y[i]

@@ -59,3 +59,23 @@ def test_sawtooth_ramp_and_drop():
     )
     np.testing.assert_allclose(r[:, 0], [0.0, 0.5, 0.9995, 0.0])
     np.testing.assert_allclose(r[:, 3], 0.5)
+
+
+def test_sine_jerk_and_snap_match_finite_differences():
+    """Entries 12–17 (jerk, snap) are the derivatives of the acceleration and the jerk."""
+    rp = rows([KINDS["sine"], 20.0, 15.0, 1.0, -0.5, 1.0, 0.0])
+    t = np.linspace(0.0, 20.0, 11)
+    h = 1e-4
+    r, rp_, rm = evaluate(rp, t), evaluate(rp, t + h), evaluate(rp, t - h)
+    fd = (rp_ - rm) / (2 * h)
+    # O(h² w⁵) truncation ≈ 1e-8 · 0.3 for w = π/10
+    np.testing.assert_allclose(r[:, 12:15], fd[:, 6:9], atol=1e-8)
+    np.testing.assert_allclose(r[:, 15:18], fd[:, 12:15], atol=1e-8)
+    # a sine delayed by 3/4 of its period is the cosine (S3's y_d = cos(πt/10))
+    np.testing.assert_allclose(r[:, 0], np.cos(np.pi * t / 10), atol=1e-12)
+
+
+def test_ramp_rises_then_holds():
+    r = evaluate(rows([KINDS["ramp"], 4.0, 1.0, 0.0, 0.0, 2.0, 0.0]), np.array([0.5, 1.0, 3.0, 5.0, 9.0]))
+    np.testing.assert_allclose(r[:, 2], [0.0, 0.0, 1.0, 2.0, 2.0])
+    np.testing.assert_allclose(r[:, 5], [0.0, 0.0, 0.5, 0.0, 0.0])

@@ -3,6 +3,7 @@ resolved settings written back into ``scenario.toml``."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,7 +13,7 @@ from numpy.typing import NDArray
 from rotorlab.actuators.allocation import pack_reallocation
 from rotorlab.analysis.linearize import hover_model, outer_model
 from rotorlab.analysis.lqr import PRESETS, LQRResult, lqr
-from rotorlab.control import cascaded_pid, lqr_control
+from rotorlab.control import cascaded_pid, feedback_linearization, lqr_control
 from rotorlab.experiments.scenario import Scenario, ScenarioError
 from rotorlab.vehicles.model import Vehicle
 
@@ -29,6 +30,9 @@ class BuiltController:
     cs0: FloatArray
     resolved: dict[str, Any]
     lqr: LQRResult | None = None
+    log_names: tuple[str, ...] = ()
+    """Names of the leading controller-state entries the engine logs (may be empty)."""
+    log_units: tuple[str, ...] = ()
 
 
 def lqr_weights(spec: Any, model_kind: str) -> tuple[list[float], list[float], str]:
@@ -75,6 +79,8 @@ def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
         gains, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz, realloc=realloc
     )
     resolved: dict[str, Any] = {"kind": spec.kind, "gains": gains.model_dump(mode="python")}
+    if spec.kind == "feedback-linearization":
+        return _feedback_linearization(scn, vehicle)
     if spec.kind == "cascaded-pid":
         return BuiltController(
             cascaded_pid.outer, cascaded_pid.inner, pid_cp,
@@ -102,4 +108,50 @@ def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
     return BuiltController(
         lqr_control.outer, cascaded_pid.inner, cp, cascaded_pid.initial_state(vehicle),
         resolved, res,
+    )  # fmt: skip
+
+
+def _feedback_linearization(scn: Scenario, vehicle: Vehicle) -> BuiltController:
+    """S3's controller; it inverts S3's own model, so it needs the literal S3 plant."""
+    from rotorlab.experiments.runner import reference_rows  # runner imports this module
+    from rotorlab.references import evaluate
+
+    fl = feedback_linearization
+    spec = scn.controller.fl
+    if scn.plant.model != "aboudonia":
+        raise ScenarioError(
+            "controller.kind: feedback-linearization inverts S3's model and reads S3's state; "
+            f"it needs plant.model = 'aboudonia' (got {scn.plant.model!r})"
+        )
+    if scn.faults and any(f.known_to_controller for f in scn.faults):
+        raise ScenarioError(
+            "faults.known_to_controller: feedback-linearization does not re-allocate; "
+            "its disturbance observer is what handles a fault"
+        )
+    if spec.psi_o_deg is not None:
+        psi_o = math.radians(spec.psi_o_deg)
+    else:
+        psi_o = float(evaluate(reference_rows(scn), np.array([0.0]))[0, 9])
+    try:
+        cp = fl.pack_feedback_linearization(
+            spec, vehicle, rate_hz=scn.rates.outer_hz, psi_o_rad=psi_o
+        )
+    except ValueError as exc:
+        raise ScenarioError(f"controller.fl: {exc}") from None
+    kx, kp = spec.chain_gains()
+    resolved: dict[str, Any] = {
+        "kind": "feedback-linearization",
+        "fl": {
+            **spec.model_dump(mode="python", exclude_none=True),
+            "psi_o_deg": math.degrees(psi_o),
+            "k_xyz": list(kx),
+            "k_psi": list(kp),
+            "observer_gain_1_s": list(spec.observer_gains()),
+        },
+    }
+    resolved["fl"].pop("poles_xyz_rad_s", None)
+    resolved["fl"].pop("poles_psi_rad_s", None)
+    return BuiltController(
+        fl.outer, fl.inner, cp, fl.initial_state(vehicle), resolved,
+        log_names=fl.LOG_NAMES, log_units=fl.LOG_UNITS,
     )  # fmt: skip

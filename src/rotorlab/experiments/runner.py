@@ -46,7 +46,7 @@ from rotorlab.experiments.controllers import BuiltController, build_controller
 from rotorlab.experiments.metrics import compute_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.plants import PlantModel, get_plant
-from rotorlab.references import KINDS, REF_COLS, evaluate
+from rotorlab.references import KINDS, REF_COLS, REF_SIZE, evaluate
 from rotorlab.sensors import ES_SIZE, MIN_NOISE_STD, pack_sensing, sense, sense_off
 from rotorlab.sim.engine import EngineBlocks, compile_engine
 from rotorlab.sim.integrators import solve_reference
@@ -309,6 +309,7 @@ class Logs:
     stats: FloatArray
     status: NDArray[np.int64]
     xf_final: FloatArray
+    cs: FloatArray
 
     @classmethod
     def empty(cls, s: Setup, size: int) -> Logs:
@@ -325,6 +326,7 @@ class Logs:
             stats=np.zeros((size, 3)),
             status=np.zeros(size, dtype=np.int64),
             xf_final=np.zeros((size, nxf)),
+            cs=np.full((size, nl, len(s.controller.log_names)), np.nan),
         )
 
 
@@ -349,7 +351,7 @@ def run_compiled(
                 s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
                 s.max_distance, s.max_rate,
                 logs.x[0], logs.y[0], logs.yc[0], logs.cmd[0], logs.f[0], logs.sat[0],
-                logs.stats[0],
+                logs.cs[0], logs.stats[0],
             )  # fmt: skip
             logs.xf_final[0] = xf[0]
             if progress is not None:
@@ -362,7 +364,7 @@ def run_compiled(
             s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
             s.max_distance, s.max_rate,
             logs.x[lo:hi], logs.y[lo:hi], logs.yc[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi],
-            logs.sat[lo:hi], logs.stats[lo:hi], logs.status[lo:hi],
+            logs.sat[lo:hi], logs.cs[lo:hi], logs.stats[lo:hi], logs.status[lo:hi],
         )  # fmt: skip
         logs.xf_final[lo:hi] = xf
         if progress is not None:
@@ -396,7 +398,8 @@ def run_python(
             ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
             es, rng_s, ep = s.es0[b].copy(), s.rng_s0[b].copy(), s.ep[b]
             sense = s.blocks.sense_fn
-            y, yc, r, d = np.zeros(12), np.zeros(12), np.zeros(12), np.zeros(9)
+            y, yc, r, d = np.zeros(12), np.zeros(12), np.zeros(REF_SIZE), np.zeros(9)
+            n_cs_log = logs.cs.shape[2]
             cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n + 1)
             ws = [np.zeros(xf.shape[0]) for _ in range(5)]
             fstage = np.zeros(n + 1)
@@ -441,6 +444,8 @@ def run_python(
                     logs.cmd[b, j] = cmd
                     logs.f[b, j] = fbuf[:n]
                     logs.sat[b, j] = last_clip
+                    if n_cs_log and hasattr(ctrl, "cs"):
+                        logs.cs[b, j] = ctrl.cs[:n_cs_log]
                 if k == s.n_steps:
                     break
                 dist(t, xf, ds, dp, rng, d)
@@ -511,10 +516,19 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
     speed_model = s.vehicle.motor_model == "rotor-speed"
     actuator_names = [f"{'omega' if speed_model else 'thrust'}_{i}" for i in range(s.n_rotors)]
     extra_vars = {}
+    names = s.controller.log_names
+    if names:
+        extra_vars["controller_state"] = (
+            ("run_logged", "time", "controller_state_name"),
+            logs.cs[sl],
+            {"units": "; ".join(f"{n} [{u}]" for n, u in zip(names, s.controller.log_units))},
+        )
     if speed_model:
+        # Ω = √(f/b): the motor state where τ > 0, and the commanded speed where τ = 0
+        b_rot = s.vehicle.rotor_b_N_s2 or 1.0
         extra_vars["rotor_speed"] = (
             ("run_logged", "time", "rotor"),
-            logs.x[sl, :, s.nx :],
+            np.sqrt(np.maximum(logs.f[sl], 0.0) / b_rot),
             {"units": "rad/s"},
         )
     ds = xr.Dataset(
@@ -555,6 +569,7 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "rotor": np.arange(s.n_rotors),
             "measurement": list(MEASUREMENT),
             "state": [*s.plant.state_names, *actuator_names],
+            **({"controller_state_name": list(names)} if names else {}),
         },
         attrs={
             "plant": s.plant.name,

@@ -19,6 +19,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from rotorlab._io import read_toml
 from rotorlab.control.cascaded_pid import CascadedPIDGains
+from rotorlab.control.feedback_linearization import FeedbackLinearizationSpec
 from rotorlab.vehicles.model import (
     StrictModel,
     Vehicle,
@@ -144,7 +145,7 @@ class InitialState(StrictModel):
 class ReferenceComponent(StrictModel):
     """One ``[[reference]]`` component (summed with the others)."""
 
-    kind: Literal["constant", "step", "sine", "sawtooth"]
+    kind: Literal["constant", "step", "sine", "sawtooth", "ramp"]
     period_s: Pos = 1.0
     delay_s: NonNeg = 0.0
     xyz_m: Vec3 = (0.0, 0.0, 0.0)
@@ -169,11 +170,16 @@ class LQRSpec(StrictModel):
 
 
 class ControllerSpec(StrictModel):
-    """``[controller]``: kind, gains (cascaded PID and the inner loop of lqr-outer), LQR."""
+    """``[controller]``: kind, gains (cascaded PID and the inner loop of lqr-outer), LQR,
+    feedback linearisation (S3)."""
 
-    kind: Literal["cascaded-pid", "lqr-full", "lqr-outer"] = "cascaded-pid"
+    kind: Literal["cascaded-pid", "lqr-full", "lqr-outer", "feedback-linearization"] = (
+        "cascaded-pid"
+    )
     gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
     lqr: LQRSpec | None = None
+    fl: FeedbackLinearizationSpec = Field(default_factory=FeedbackLinearizationSpec)
+    """``[controller.fl]``, for kind = feedback-linearization (S3 eq. 27–72)."""
 
     @model_validator(mode="after")
     def _lqr_needs_weights(self) -> Self:

@@ -2,8 +2,11 @@
 generator of the Simulink template; defaults from the course exercise files, SEED-NOTES).
 
 Each component acts on [x, y, z, yaw] with its own amplitudes and gives the position and yaw
-with their first and second time derivatives. The kernel :func:`reference` evaluates the sum
-into the 12-entry reference vector ``r = [p_W(3), v_W(3), a_W(3), yaw, yaw_rate, yaw_acc]``.
+with their time derivatives. The kernel :func:`reference` evaluates the sum into the
+``REF_SIZE`` = 18-entry reference vector
+``r = [p_W(3), v_W(3), a_W(3), yaw, yaw_rate, yaw_acc, jerk_W(3), snap_W(3)]``
+(the jerk and snap feed the derivative feed-forward of the feedback-linearising controller,
+S3 eq. 53 with full feed-forward; the other controllers read the first 12 entries).
 
 Component row layout (float64, ``REF_COLS`` columns)::
 
@@ -13,7 +16,9 @@ Component row layout (float64, ``REF_COLS`` columns)::
 * ``step``: A during [delay + 2kP, delay + (2k+1)P), 0 otherwise and before ``delay`` —
   S2's step toggling between 0 and a set-point every period P. Its derivatives are 0 (the
   jumps are not differentiated).
-* ``sine``: A sin(2π (t − delay)/P), derivatives analytic.
+* ``sine``: A sin(2π (t − delay)/P), derivatives analytic (a cosine is a sine delayed by ¾ P).
+* ``ramp``: A · clip((t − delay)/P, 0, 1): rises from 0 to A over P seconds from ``delay``,
+  then holds (climbs and descents); derivative A/P on the ramp.
 * ``sawtooth``: A · frac((t − delay)/P) for t ≥ delay (ramp 0 → A over each period, then
   drop), derivative A/P on the ramp, 0 before ``delay``.
 """
@@ -33,14 +38,22 @@ KIND_CONSTANT = 0
 KIND_STEP = 1
 KIND_SINE = 2
 KIND_SAWTOOTH = 3
-KINDS = {"constant": KIND_CONSTANT, "step": KIND_STEP, "sine": KIND_SINE, "sawtooth": KIND_SAWTOOTH}
+KIND_RAMP = 4
+KINDS = {
+    "constant": KIND_CONSTANT,
+    "step": KIND_STEP,
+    "sine": KIND_SINE,
+    "sawtooth": KIND_SAWTOOTH,
+    "ramp": KIND_RAMP,
+}
 REF_COLS = 7
+REF_SIZE = 18
 
 
 @kernel
 def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
-    """Sum of the components in ``rp`` (n, 7) at time ``t`` into ``r`` (12)."""
-    for j in range(12):
+    """Sum of the components in ``rp`` (n, 7) at time ``t`` into ``r`` (``REF_SIZE``)."""
+    for j in range(r.shape[0]):
         r[j] = 0.0
     for k in range(rp.shape[0]):
         kind = int(rp[k, 0])
@@ -49,6 +62,8 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
         val = 0.0
         der = 0.0
         acc = 0.0
+        jerk = 0.0
+        snap = 0.0
         if kind == KIND_CONSTANT:
             val = 1.0
         elif kind == KIND_STEP:
@@ -61,16 +76,27 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
             val = math.sin(w * tau)
             der = w * math.cos(w * tau)
             acc = -w * w * val
+            jerk = -w * w * der
+            snap = w * w * w * w * val
         elif kind == KIND_SAWTOOTH:
             if tau >= 0.0:
                 s = tau / period
                 val = s - math.floor(s)
+                der = 1.0 / period
+        elif kind == KIND_RAMP:
+            if tau >= period:
+                val = 1.0
+            elif tau > 0.0:
+                val = tau / period
                 der = 1.0 / period
         for axis in range(3):
             amp = rp[k, 3 + axis]
             r[axis] += amp * val
             r[3 + axis] += amp * der
             r[6 + axis] += amp * acc
+            if r.shape[0] >= REF_SIZE:
+                r[12 + axis] += amp * jerk
+                r[15 + axis] += amp * snap
         amp = rp[k, 6]
         r[9] += amp * val
         r[10] += amp * der
@@ -78,11 +104,11 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
 
 
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
-    """Reference vectors at times ``t`` (T,) → (T, 12), with the same kernel."""
-    out = np.empty((len(t), 12))
+    """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel."""
+    out = np.empty((len(t), REF_SIZE))
     for i, ti in enumerate(np.asarray(t, dtype=float)):
         reference(float(ti), rp, out[i])
     return out
 
 
-__all__ = ["KINDS", "REF_COLS", "evaluate", "reference"]
+__all__ = ["KINDS", "REF_COLS", "REF_SIZE", "evaluate", "reference"]

@@ -152,17 +152,19 @@ def run_vehicle(
     log_cmd: FloatArray,
     log_f: FloatArray,
     log_sat: FloatArray,
+    log_cs: FloatArray,
     out_stats: FloatArray,
 ) -> int:
     """Run one vehicle in place; returns the status code.
 
     ``out_stats`` (3) receives [time of stop or end [s], saturation time [s], steps done].
+    ``log_cs`` (n_log, k) receives the first k controller-state entries (k may be 0).
     """
     n_rotor = log_cmd.shape[1]
     nxf = xf.shape[0]
     y = np.zeros(12)
     yc = np.zeros(12)  # what the controller reads (truth or estimate, sensing block)
-    r = np.zeros(12)
+    r = np.zeros(18)  # rotorlab.references.REF_SIZE
     d = np.zeros(9)
     cmd = np.zeros(n_rotor)
     cmd_applied = np.zeros(n_rotor)
@@ -223,6 +225,8 @@ def run_vehicle(
                 log_cmd[j, i] = cmd[i]
                 log_f[j, i] = fbuf[i]
             log_sat[j] = last_clip
+            for i in range(log_cs.shape[1]):
+                log_cs[j, i] = cs[i]
         if k == n_steps:
             break
         dist_fn(t, xf, ds, dp, rng, d)
@@ -277,6 +281,7 @@ def run_batch(
     log_cmd: FloatArray,
     log_f: FloatArray,
     log_sat: FloatArray,
+    log_cs: FloatArray,
     out_stats: FloatArray,
     status: NDArray[np.int64],
 ) -> None:
@@ -285,5 +290,6 @@ def run_batch(
         status[b] = run_vehicle(
             vp[b], cp[b], rp, dp[b], fp[b], xf[b], cs[b], ds[b], rng[b], ep[b], es[b], rng_s[b],
             nx, h, n_steps, r_inner, r_outer, r_log, r_sa, r_sb, max_distance, max_rate,
-            log_x[b], log_y[b], log_yc[b], log_cmd[b], log_f[b], log_sat[b], out_stats[b],
+            log_x[b], log_y[b], log_yc[b], log_cmd[b], log_f[b], log_sat[b], log_cs[b],
+            out_stats[b],
         )  # fmt: skip

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 import rotorlab as rl
+import rotorlab.experiments.controllers
+import rotorlab.experiments.runner
 from rotorlab.control import feedback_linearization as fl
 from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.status import Status

@@ -95,6 +95,15 @@ def run_cmd(
             raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
         if batch is not None and batch < 1:
             raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
+        if scn.is_comparison:
+            if batch is not None or engine != "compiled":
+                raise ScenarioError(
+                    f"{scn.name} is a comparison (cases × variants): --batch and --engine "
+                    "apply to single scenarios; run one row's runs/<row>/scenario.toml instead"
+                )
+            _run_comparison(scn.with_changes(seed=seed) if seed is not None else scn,
+                            Path(out_dir), plots=not no_plots)  # fmt: skip
+            return
         result = simulate(
             scn,
             seed=seed,
@@ -136,6 +145,19 @@ def run_cmd(
     )
     if not result.ok:
         sys.exit(1)
+
+
+def _run_comparison(scn: Any, out: Path, *, plots: bool) -> None:
+    """Every case × variant; comparison.csv/.md, report.md and the figures."""
+    from rotorlab.experiments.comparison import comparison_rows, run_comparison, verdict
+    from rotorlab.experiments.comparison import write_comparison
+
+    records = run_comparison(scn, progress=sys.stderr.isatty())
+    written = write_comparison(scn, records, out, plots=plots)
+    click.echo(f"{scn.name}: {len(records)} runs")
+    for line in verdict(scn, comparison_rows(scn, records)):
+        click.echo("  " + line.lstrip("- ").replace("**", ""))
+    click.echo(f"  wrote {out}/: " + " ".join(p.name for p in written) + " runs/")
 
 
 def _vehicle(name: str) -> Any:

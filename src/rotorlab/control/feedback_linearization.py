@@ -369,3 +369,24 @@ def initial_state(vehicle: Vehicle) -> FloatArray:
     cs[CS_U1] = vehicle.weight_N
     cs[CS_U] = vehicle.weight_N
     return cs
+
+
+def true_disturbance(
+    t: FloatArray, y: FloatArray, cs_log: FloatArray, mass_kg: float, g: float, psi_o_rad: float
+) -> FloatArray:
+    """The disturbance vector d of S3 eq. (47) that the loop actually met, from the logs.
+
+    d = B_d⁺ (ẇ − A w − B v) (eq. 58) with w = h(x) from the logged state and U1, U̇1, the
+    logged v, and ẇ by central differences at the log rate (so it is exact up to O(Δt²) and
+    smooths what varies faster than the log). ``cs_log`` (T, ≥ 17) holds the logged
+    controller state (``LOG_NAMES``). Returns (T, 11) in the order of eq. (47).
+    """
+    A, B, _, _ = linear_model()
+    cpo, spo = math.cos(psi_o_rad), math.sin(psi_o_rad)
+    w = np.empty((len(t), 14))
+    for k in range(len(t)):
+        transformed_state(y[k], cs_log[k, CS_U1], cs_log[k, CS_U1D], mass_kg, g, cpo, spo, w[k])
+    wdot = np.gradient(w, t, axis=0)
+    v = cs_log[:, CS_V : CS_V + 4]
+    resid = wdot - w @ A.T - v @ B.T
+    return resid[:, list(W_SEL)]

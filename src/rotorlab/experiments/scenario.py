@@ -337,6 +337,50 @@ class BatchSpec(StrictModel):
     perturb: Perturbation = Field(default_factory=Perturbation)
 
 
+class ChangeSet(StrictModel):
+    """One ``[[cases]]`` or ``[[variants]]`` entry: a named set of changes to the scenario.
+
+    ``set`` maps dotted keys to values, e.g. ``"controller.fl.dob" = false`` or a whole
+    ``reference`` list; each case × variant is validated like a scenario of its own.
+    """
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=60)]
+    label: str = ""
+    """Legend text (default: the name)."""
+    description: str = ""
+    set: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def title(self) -> str:
+        return self.label or self.name
+
+
+class ReportSpec(StrictModel):
+    """``[report]``: how a comparison (cases × variants) is summarised."""
+
+    title: str = ""
+    windows_s: tuple[tuple[NonNeg, NonNeg], ...] = ()
+    """Time windows [t0, t1) [s] of the comparison table; none: the whole run."""
+    primary_metric: Literal["rmse_position_m", "iae_m_s", "ise_m2_s", "itae_m_s2"] = (
+        "rmse_position_m"
+    )
+    """The metric the verdict ranks the variants by (per case and window)."""
+    assumptions: tuple[str, ...] = ()
+    """Every assumption and erratum the reproduction relies on (copied into report.md)."""
+    disturbance_plot: bool = False
+    """Plot the disturbance observer's estimate next to the true terms (feedback-linearization)."""
+
+    @field_validator("windows_s")
+    @classmethod
+    def _ordered_windows(
+        cls, v: tuple[tuple[float, float], ...]
+    ) -> tuple[tuple[float, float], ...]:
+        for k, (t0, t1) in enumerate(v):
+            if not t1 > t0:
+                raise ValueError(f"window {k}: t1 = {t1:g} s must be > t0 = {t0:g} s")
+        return v
+
+
 class Scenario(StrictModel):
     """A complete, validated scenario (see ``docs/scenarios.md``)."""
 
@@ -355,6 +399,11 @@ class Scenario(StrictModel):
     sensors: SensorSpec = Field(default_factory=SensorSpec)
     limits: Limits = Field(default_factory=Limits)
     batch: BatchSpec = Field(default_factory=BatchSpec)
+    cases: tuple[ChangeSet, ...] = ()
+    """A comparison's cases (e.g. trajectories); each is run with every variant."""
+    variants: tuple[ChangeSet, ...] = ()
+    """A comparison's variants (e.g. controllers); ``rotorlab run`` then writes comparison.*."""
+    report: ReportSpec = Field(default_factory=ReportSpec)
 
     @field_validator("duration_s")
     @classmethod
@@ -396,6 +445,50 @@ class Scenario(StrictModel):
                     f"batch.log_hz: physics_hz / log_hz = {ratio:.6g} is not an integer ≥ 1"
                 )
         return self
+
+    @model_validator(mode="after")
+    def _comparison_runs_valid(self) -> Self:
+        for what, sets in (("cases", self.cases), ("variants", self.variants)):
+            names = [c.name for c in sets]
+            if len(set(names)) != len(names):
+                raise ValueError(f"{what}: names must be unique, got {names}")
+        for case, variant in self.comparison_runs() if self.is_comparison else []:
+            label = "/".join(c.name for c in (case, variant) if c is not None)
+            try:
+                self.run_of(case, variant)
+            except ScenarioError as exc:
+                raise ValueError(f"run {label}: {exc}") from None
+        for k, (t0, _t1) in enumerate(self.report.windows_s):
+            if t0 >= self.duration_s:
+                raise ValueError(
+                    f"report.windows_s.{k}: starts at {t0:g} s, after duration_s = "
+                    f"{self.duration_s:g} s"
+                )
+        return self
+
+    @property
+    def is_comparison(self) -> bool:
+        return bool(self.cases or self.variants)
+
+    def comparison_runs(self) -> list[tuple[ChangeSet | None, ChangeSet | None]]:
+        """Every (case, variant) pair, cases outer; None where a list is empty."""
+        cases: list[ChangeSet | None] = list(self.cases) or [None]
+        variants: list[ChangeSet | None] = list(self.variants) or [None]
+        return [(c, v) for c in cases for v in variants]
+
+    def run_of(self, case: ChangeSet | None, variant: ChangeSet | None) -> Scenario:
+        """The plain scenario of one comparison run (changes of the case, then the variant)."""
+        data = self.model_dump(mode="python")
+        for key in ("cases", "variants", "report"):
+            data.pop(key)
+        label = "/".join(c.name for c in (case, variant) if c is not None)
+        data["name"] = f"{self.name}/{label}" if label else self.name
+        base = scenario_from_dict(data, origin=data["name"])
+        changes: dict[str, Any] = {}
+        for c in (case, variant):
+            if c is not None:
+                changes.update(c.set)
+        return base.with_changes(**changes) if changes else base
 
     @property
     def n_steps(self) -> int:

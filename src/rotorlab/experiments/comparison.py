@@ -1,0 +1,320 @@
+"""Comparisons: a scenario's cases × variants, run, measured per window, reported.
+
+A scenario with ``[[cases]]`` and/or ``[[variants]]`` (see :class:`ChangeSet`) is a
+comparison: every case is run with every variant, and :func:`write_comparison` writes
+
+* ``runs/<case>--<variant>/``: ``scenario.toml`` (resolved, re-runnable) and ``log.nc``;
+* ``comparison.csv`` / ``comparison.md``: one row per case × variant × window with the
+  metrics of :func:`window_metrics`;
+* ``report.md``: the title and description, the verdict per case and window (variants ranked
+  by ``report.primary_metric``, with the margins), the table, the assumptions of
+  ``[report]`` and the resolved controller settings of every run;
+* figures per case: positions, attitude, actuators (one panel per variant, the layout of S3
+  Figs. 2–4 / 5–7), the 3-D path, and — for feedback-linearization with
+  ``report.disturbance_plot`` — the observer's estimates next to the true terms.
+
+Window metrics (samples at the log rate, from t0 up to t1 or the stop time):
+RMS and max |error| per axis [m] and of the heading [deg] (wrapped); of the position-error
+norm e = ‖p_ref − p‖: ISE = ∫e² dt [m² s], IAE = ∫e dt [m s], ITAE = ∫(t − t0) e dt [m s²]
+(rectangle rule at the log rate), RMSE [m]; control effort ∫Σ(f_i − f_i,hover)² dt [N² s] of the
+rotor thrust commands; peak commanded rotor speed √(f_cmd/b) [rad/s] (rotor-speed vehicles;
+S3 plots the commanded speed) or peak thrust command [N]; saturation time [s] (log samples
+with a clipped rotor × log period); status and stop time.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab.experiments.metrics import wrap_angle
+from rotorlab.experiments.scenario import ChangeSet, Scenario, dumps_toml
+from rotorlab.sim.result import SimulationResult
+from rotorlab.status import Status
+
+FloatArray = NDArray[np.float64]
+
+TABLE_KEYS = (
+    ("rmse_x_m", "RMS x [m]"),
+    ("rmse_y_m", "RMS y [m]"),
+    ("rmse_z_m", "RMS z [m]"),
+    ("rmse_heading_deg", "RMS ψ [°]"),
+    ("max_abs_error_m", "max ‖e‖ [m]"),
+    ("max_abs_error_heading_deg", "max |eψ| [°]"),
+    ("itae_m_s2", "ITAE [m s²]"),
+    ("effort_N2_s", "effort [N² s]"),
+    ("peak_actuator", "peak Ω [rad/s] / f [N]"),
+    ("saturation_s", "sat. [s]"),
+)
+
+
+@dataclass
+class RunRecord:
+    """One case × variant run and its result."""
+
+    case: ChangeSet | None
+    variant: ChangeSet | None
+    scenario: Scenario
+    result: SimulationResult
+
+    @property
+    def key(self) -> str:
+        return "--".join(c.name for c in (self.case, self.variant) if c is not None) or "run"
+
+    @property
+    def case_name(self) -> str:
+        return self.case.name if self.case is not None else "all"
+
+    @property
+    def variant_title(self) -> str:
+        return self.variant.title if self.variant is not None else "run"
+
+
+def run_comparison(scn: Scenario, *, progress: bool = False) -> list[RunRecord]:
+    """Simulate every case × variant of ``scn`` (single runs, compiled engine)."""
+    from rotorlab.experiments.runner import simulate
+
+    pairs = scn.comparison_runs()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(pairs), unit="run", desc=scn.name, leave=False)
+    records = []
+    try:
+        for case, variant in pairs:
+            sub = scn.run_of(case, variant)
+            records.append(RunRecord(case, variant, sub, simulate(sub)))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return records
+
+
+def window_metrics(result: SimulationResult, t0: float, t1: float) -> dict[str, Any]:
+    """The comparison metrics of run 0 over [t0, t1) (module docstring)."""
+    ds = result.dataset
+    t = ds.time.values
+    stop = float(ds.stop_time.values[0])
+    p = ds.p_W.values[0]
+    ok = (t >= t0) & (t < t1) & (t <= stop + 1e-12) & np.all(np.isfinite(p), axis=1)
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    out: dict[str, Any] = {
+        "window_s": f"{t0:g}-{t1:g}",
+        "status": result.statuses[0].name.lower(),
+        "stop_time_s": stop,
+    }
+    nan = float("nan")
+    if not ok.any():
+        for key, _ in TABLE_KEYS:
+            out[key] = nan
+        out.update({"ise_m2_s": nan, "iae_m_s": nan, "rmse_position_m": nan})
+        return out
+    e = ds.p_ref_W.values[ok] - p[ok]
+    eyaw = np.degrees(wrap_angle(ds.yaw_ref.values[ok] - ds.rpy.values[0, ok, 2]))
+    norm = np.linalg.norm(e, axis=1)
+    for i, ax in enumerate("xyz"):
+        out[f"rmse_{ax}_m"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
+        out[f"max_abs_error_{ax}_m"] = float(np.max(np.abs(e[:, i])))
+    out["rmse_heading_deg"] = float(np.sqrt(np.mean(eyaw**2)))
+    out["max_abs_error_heading_deg"] = float(np.max(np.abs(eyaw)))
+    out["max_abs_error_m"] = float(np.max(norm))
+    out["rmse_position_m"] = float(np.sqrt(np.mean(norm**2)))
+    out["ise_m2_s"] = float(np.sum(norm**2) * dt)
+    out["iae_m_s"] = float(np.sum(norm) * dt)
+    out["itae_m_s2"] = float(np.sum((t[ok] - t0) * norm) * dt)
+    cmd = ds.thrust_cmd.values[0, ok]
+    hover = _hover_thrusts(result)
+    out["effort_N2_s"] = float(np.sum((cmd - hover[None]) ** 2) * dt)
+    b = result.scenario["vehicle"].get("rotor_b_N_s2")
+    if result.scenario["vehicle"].get("motor_model") == "rotor-speed" and b:
+        out["peak_actuator"] = float(np.sqrt(np.max(cmd) / b))
+        out["peak_actuator_unit"] = "rad/s"
+    else:
+        out["peak_actuator"] = float(np.max(cmd))
+        out["peak_actuator_unit"] = "N"
+    out["saturation_s"] = float(np.sum(ds.clipped_rotors.values[0, ok] > 0) * dt)
+    return out
+
+
+def _hover_thrusts(result: SimulationResult) -> FloatArray:
+    from rotorlab.actuators.allocation import hover_thrusts
+    from rotorlab.vehicles.model import Vehicle
+
+    vehicle = Vehicle.model_validate(result.scenario["vehicle"])
+    return hover_thrusts(vehicle).thrusts_N
+
+
+def comparison_rows(scn: Scenario, records: list[RunRecord]) -> list[dict[str, Any]]:
+    """One row per run × window."""
+    windows = list(scn.report.windows_s) or [(0.0, scn.duration_s + 1e-9)]
+    rows = []
+    for rec in records:
+        for t0, t1 in windows:
+            row = {
+                "case": rec.case_name,
+                "variant": rec.variant.name if rec.variant is not None else "run",
+                **window_metrics(rec.result, t0, t1),
+            }
+            rows.append(row)
+    return rows
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "—"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    cols = [("case", "case"), ("variant", "variant"), ("window_s", "window [s]")]
+    cols += list(TABLE_KEYS) + [("status", "status")]
+    lines = ["| " + " | ".join(h for _, h in cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k, _ in cols) + " |")
+    return "\n".join(lines)
+
+
+def verdict(scn: Scenario, rows: list[dict[str, Any]]) -> list[str]:
+    """Per case and window: variants ranked by the primary metric, with the margins."""
+    key = scn.report.primary_metric
+    out = []
+    titles = {v.name: v.title for v in scn.variants}
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["case"], r["window_s"]), []).append(r)
+    for (case, window), group in groups.items():
+        done = [r for r in group if r["status"] == "complete" and np.isfinite(r[key])]
+        failed = [r for r in group if r not in done]
+        done.sort(key=lambda r: r[key])
+        if not done:
+            out.append(f"- **{case}**, {window} s: no variant completed.")
+            continue
+        best = done[0]
+        parts = []
+        for r in done[1:]:
+            ratio = r[key] / best[key] if best[key] > 0 else float("inf")
+            parts.append(f"{titles.get(r['variant'], r['variant'])} {_fmt(r[key])} ({ratio:.2f}×)")
+        text = (
+            f"- **{case}**, {window} s: best {titles.get(best['variant'], best['variant'])} "
+            f"with {key} = {_fmt(best[key])}"
+        )
+        if parts:
+            text += "; then " + ", ".join(parts)
+        if failed:
+            text += "; did not complete: " + ", ".join(
+                f"{titles.get(r['variant'], r['variant'])} ({r['status']} at "
+                f"{_fmt(r['stop_time_s'])} s)"
+                for r in failed
+            )
+        out.append(text + ".")
+    return out
+
+
+def write_comparison(
+    scn: Scenario, records: list[RunRecord], out: Path, *, plots: bool = True
+) -> list[Path]:
+    """Write the comparison folder (module docstring); returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for rec in records:
+        d = out / "runs" / rec.key
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "scenario.toml").write_text(dumps_toml(rec.result.scenario))
+        rec.result.to_netcdf(d / "log.nc")
+    rows = comparison_rows(scn, records)
+    fields: list[str] = []
+    for r in rows:
+        fields += [k for k in r if k not in fields]
+    path = out / "comparison.csv"
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields)
+        writer.writeheader()
+        writer.writerows(rows)
+    written.append(path)
+    table = markdown_table(rows)
+    path = out / "comparison.md"
+    path.write_text(f"# {scn.report.title or scn.name}: comparison\n\n{table}\n")
+    written.append(path)
+    figures: list[Path] = []
+    if plots:
+        from rotorlab.viz.comparison_plots import comparison_figures
+
+        figures = comparison_figures(scn, records, out)
+        written += figures
+    path = out / "report.md"
+    path.write_text(report_text(scn, records, rows, table, figures))
+    written.append(path)
+    return written
+
+
+def report_text(
+    scn: Scenario,
+    records: list[RunRecord],
+    rows: list[dict[str, Any]],
+    table: str,
+    figures: list[Path],
+) -> str:
+    lines = [f"# {scn.report.title or scn.name}", ""]
+    if scn.description:
+        lines += [scn.description.strip(), ""]
+    lines += [
+        f"Scenario `{scn.name}`, seed {scn.seed}, {scn.duration_s:g} s, "
+        f"plant `{scn.plant.model}`, physics {scn.rates.physics_hz:g} Hz, "
+        f"controller {scn.rates.outer_hz:g}/{scn.rates.inner_hz:g} Hz (outer/inner), "
+        f"log {scn.rates.log_hz:g} Hz. Re-run one row with "
+        "`rotorlab run <out>/runs/<row>/scenario.toml`.",
+        "",
+        f"## Verdict (ranked by `{scn.report.primary_metric}`, lower is better)",
+        "",
+        *verdict(scn, rows),
+        "",
+        "## Measured",
+        "",
+        table,
+        "",
+        "Metrics: see `rotorlab.experiments.comparison` (sampled at the log rate; windows "
+        "end early where a run stopped).",
+        "",
+    ]
+    if scn.report.assumptions:
+        lines += ["## Assumptions and errata this reproduction relies on", ""]
+        lines += [f"- {a}" for a in scn.report.assumptions] + [""]
+    lines += ["## Resolved settings of every run", ""]
+    for rec in records:
+        c = rec.result.scenario.get("controller", {})
+        settings = {k: v for k, v in c.items() if k != "gains" or c.get("kind") != "feedback-linearization"}
+        veh = rec.result.scenario["vehicle"]
+        lines.append(
+            f"- `{rec.key}`: vehicle `{veh.get('name')}` (motor model {veh.get('motor_model')}, "
+            f"τ = {veh.get('motor_tau_s')} s, thrust {veh.get('thrust_min_N')}…"
+            f"{veh.get('thrust_max_N')} N), plant `{rec.scenario.plant.model}`, "
+            f"status {rec.result.status.name.lower()} — {rec.result.message}; controller "
+            f"`{_short(settings)}`"
+        )
+    lines.append("")
+    if figures:
+        lines += ["## Figures", ""]
+        lines += [f"![{f.stem}]({f.name})" for f in figures] + [""]
+    return "\n".join(lines)
+
+
+def _short(obj: Any, limit: int = 900) -> str:
+    import json
+
+    text = json.dumps(obj, default=str, separators=(", ", ": "))
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def all_complete(records: list[RunRecord]) -> bool:
+    return all(rec.result.status == Status.COMPLETE for rec in records)

@@ -1,0 +1,144 @@
+"""Figures of a comparison (cases × variants); see :mod:`rotorlab.experiments.comparison`.
+
+Per case: ``<case>-position.png`` (x, y, z against the reference, every variant; S3 Figs. 2/5),
+``<case>-attitude.png`` (roll, pitch, yaw; S3 Figs. 3/6), ``<case>-actuators.png`` (one panel
+per variant: commanded rotor speeds or thrusts; S3 Figs. 4/7), ``<case>-path.png`` (3-D path),
+and with ``report.disturbance_plot`` ``<case>-disturbance.png`` (observer estimate vs the true
+terms of S3 eq. 58 for the feedback-linearising variants).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from rotorlab.experiments.comparison import RunRecord  # noqa: E402
+from rotorlab.experiments.scenario import Scenario  # noqa: E402
+
+DIST_SHOWN = (("dhat_x2", 0, "x accel. [m/s²]"), ("dhat_y2", 3, "y accel. [m/s²]"),
+              ("dhat_z2", 6, "z accel. [m/s²]"), ("dhat_psi", 9, "heading rate [rad/s]"),
+              ("dhat_r", 10, "yaw accel. [rad/s²]"))  # fmt: skip
+
+
+def _by_case(records: list[RunRecord]) -> dict[str, list[RunRecord]]:
+    out: dict[str, list[RunRecord]] = {}
+    for rec in records:
+        out.setdefault(rec.case_name, []).append(rec)
+    return out
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> list[Path]:
+    paths = []
+    for case, recs in _by_case(records).items():
+        ds0 = recs[0].result.dataset
+        t = ds0.time.values
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+        for i, ax in enumerate(axes):
+            ax.plot(t, ds0.p_ref_W.values[:, i], "k--", lw=1.2, label="reference")
+            for rec in recs:
+                ds = rec.result.dataset
+                ax.plot(ds.time.values, ds.p_W.values[0, :, i], lw=1.0, label=rec.variant_title)
+            ax.set_ylabel(f"{'xyz'[i]} [m]")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8, ncol=2)
+        axes[0].set_title(f"{scn.name} · {case}: position")
+        axes[-1].set_xlabel("t [s]")
+        paths.append(_save(fig, out / f"{case}-position.png"))
+
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+        for i, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
+            if i == 2:
+                ax.plot(t, np.degrees(ds0.yaw_ref.values), "k--", lw=1.2, label="reference")
+            for rec in recs:
+                ds = rec.result.dataset
+                ax.plot(ds.time.values, np.degrees(ds.rpy.values[0, :, i]), lw=1.0,
+                        label=rec.variant_title)  # fmt: skip
+            ax.set_ylabel(f"{name} [deg]")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=8, ncol=2)
+        axes[0].set_title(f"{scn.name} · {case}: attitude")
+        axes[-1].set_xlabel("t [s]")
+        paths.append(_save(fig, out / f"{case}-attitude.png"))
+
+        fig, axes = plt.subplots(len(recs), 1, figsize=(9, 2.2 * len(recs) + 1), sharex=True,
+                                 squeeze=False)  # fmt: skip
+        for ax, rec in zip(axes[:, 0], recs, strict=True):
+            ds = rec.result.dataset
+            veh = rec.result.scenario["vehicle"]
+            cmd = ds.thrust_cmd.values[0]
+            if veh.get("motor_model") == "rotor-speed" and veh.get("rotor_b_N_s2"):
+                vals, unit = np.sqrt(np.maximum(cmd, 0.0) / veh["rotor_b_N_s2"]), "Ω_cmd [rad/s]"
+            else:
+                vals, unit = cmd, "f_cmd [N]"
+            for j in range(vals.shape[1]):
+                ax.plot(ds.time.values, vals[:, j], lw=0.9, label=f"rotor {j + 1}")
+            ax.set_ylabel(unit)
+            ax.set_title(rec.variant_title, fontsize=9)
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(fontsize=7, ncol=4)
+        axes[-1, 0].set_xlabel("t [s]")
+        paths.append(_save(fig, out / f"{case}-actuators.png"))
+
+        fig = plt.figure(figsize=(7, 6))
+        ax3 = fig.add_subplot(projection="3d")
+        ref = ds0.p_ref_W.values
+        ax3.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1.2, label="reference")
+        for rec in recs:
+            p = rec.result.dataset.p_W.values[0]
+            ax3.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=rec.variant_title)
+        ax3.set_xlabel("x [m]")
+        ax3.set_ylabel("y [m]")
+        ax3.set_zlabel("z [m]")
+        ax3.legend(fontsize=7)
+        ax3.set_title(f"{scn.name} · {case}: path")
+        paths.append(_save(fig, out / f"{case}-path.png"))
+
+        if scn.report.disturbance_plot:
+            path = _disturbance_figure(scn, case, recs, out)
+            if path is not None:
+                paths.append(path)
+    return paths
+
+
+def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Path) -> Path | None:
+    from rotorlab.control.feedback_linearization import LOG_NAMES, true_disturbance
+
+    fl_recs = [r for r in recs if "controller_state" in r.result.dataset]
+    if not fl_recs:
+        return None
+    fig, axes = plt.subplots(len(DIST_SHOWN), 1, figsize=(9, 10), sharex=True)
+    for rec in fl_recs:
+        ds = rec.result.dataset
+        t = ds.time.values
+        cs = ds.controller_state.values[0]
+        ok = np.all(np.isfinite(cs), axis=1)
+        veh = rec.result.scenario["vehicle"]
+        psi_o = math.radians(rec.result.scenario["controller"]["fl"]["psi_o_deg"])
+        d_true = true_disturbance(
+            t[ok], ds.y_ctrl.values[0, ok], cs[ok], veh["mass_kg"], veh["gravity_m_s2"], psi_o
+        )
+        for ax, (name, col, label) in zip(axes, DIST_SHOWN, strict=True):
+            line = ax.plot(t[ok], cs[ok, LOG_NAMES.index(name)], lw=1.0,
+                           label=f"estimate, {rec.variant_title}")  # fmt: skip
+            ax.plot(t[ok], d_true[:, col], lw=0.8, ls=":", color=line[0].get_color(),
+                    label=f"true (eq. 58), {rec.variant_title}")  # fmt: skip
+            ax.set_ylabel(label, fontsize=8)
+            ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[0].set_title(f"{scn.name} · {case}: disturbance observer")
+    axes[-1].set_xlabel("t [s]")
+    return _save(fig, out / f"{case}-disturbance.png")

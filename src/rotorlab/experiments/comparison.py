@@ -201,13 +201,19 @@ def verdict(scn: Scenario, rows: list[dict[str, Any]]) -> list[str]:
             out.append(f"- **{case}**, {window} s: no variant completed.")
             continue
         best = done[0]
-        parts = []
-        for r in done[1:]:
-            ratio = r[key] / best[key] if best[key] > 0 else float("inf")
-            parts.append(f"{titles.get(r['variant'], r['variant'])} {_fmt(r[key])} ({ratio:.2f}×)")
+        base = group[0]  # the first variant is the baseline the others are measured against
+        base_title = titles.get(base["variant"], base["variant"])
+        base_ok = base in done and base[key] > 0
+
+        def rel(r: dict[str, Any]) -> str:
+            if r is base or not base_ok:
+                return ""
+            return f" ({r[key] / base[key]:.2f}× {base_title})"
+
+        parts = [f"{titles.get(r['variant'], r['variant'])} {_fmt(r[key])}{rel(r)}" for r in done[1:]]
         text = (
             f"- **{case}**, {window} s: best {titles.get(best['variant'], best['variant'])} "
-            f"with {key} = {_fmt(best[key])}"
+            f"with {key} = {_fmt(best[key])}{rel(best)}"
         )
         if parts:
             text += "; then " + ", ".join(parts)

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from rotorlab.actuators.allocation import pack_reallocation
 from rotorlab.analysis.linearize import hover_model, outer_model
 from rotorlab.analysis.lqr import PRESETS, LQRResult, lqr
-from rotorlab.control import cascaded_pid, feedback_linearization, lqr_control
+from rotorlab.control import cascaded_pid, decoupled_pid, feedback_linearization, lqr_control
 from rotorlab.experiments.scenario import Scenario, ScenarioError
 from rotorlab.vehicles.model import Vehicle
 
@@ -81,6 +81,8 @@ def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
     resolved: dict[str, Any] = {"kind": spec.kind, "gains": gains.model_dump(mode="python")}
     if spec.kind == "feedback-linearization":
         return _feedback_linearization(scn, vehicle)
+    if spec.kind in ("lpid", "nlpid"):
+        return _decoupled_pid(scn, vehicle)
     if spec.kind == "cascaded-pid":
         return BuiltController(
             cascaded_pid.outer, cascaded_pid.inner, pid_cp,
@@ -154,4 +156,33 @@ def _feedback_linearization(scn: Scenario, vehicle: Vehicle) -> BuiltController:
     return BuiltController(
         fl.outer, fl.inner, cp, fl.initial_state(vehicle), resolved,
         log_names=fl.LOG_NAMES, log_units=fl.LOG_UNITS,
+    )  # fmt: skip
+
+
+def _decoupled_pid(scn: Scenario, vehicle: Vehicle) -> BuiltController:
+    """S0's decoupled LPID / NLPID (gains from the tuning rule where not given)."""
+    dp = decoupled_pid
+    spec = scn.controller.pid
+    nonlinear = scn.controller.kind == "nlpid"
+    try:
+        cp = dp.pack_decoupled_pid(
+            spec, vehicle, outer_hz=scn.rates.outer_hz, inner_hz=scn.rates.inner_hz,
+            nonlinear=nonlinear,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise ScenarioError(f"controller.pid: {exc}") from None
+    w_att, _ = dp.bandwidths(spec, vehicle, scn.rates.inner_hz)
+    gains = dp.tuning_rule(spec, vehicle, scn.rates.inner_hz)
+    pid: dict[str, Any] = {
+        "attitude_bandwidth_rad_s": w_att,
+        "bandwidth_ratio": spec.bandwidth_ratio,
+        "max_tilt_deg": spec.max_tilt_deg,
+        **{k: v.model_dump(mode="python") for k, v in gains.items()},
+    }
+    if nonlinear:
+        pid["nonlinear"] = spec.nonlinear.model_dump(mode="python")
+    resolved = {"kind": scn.controller.kind, "pid": pid}
+    return BuiltController(
+        dp.outer, dp.inner, cp, dp.initial_state(vehicle), resolved,
+        log_names=dp.LOG_NAMES, log_units=dp.LOG_UNITS,
     )  # fmt: skip

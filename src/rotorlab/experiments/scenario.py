@@ -19,6 +19,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from rotorlab._io import read_toml
 from rotorlab.control.cascaded_pid import CascadedPIDGains
+from rotorlab.control.decoupled_pid import DecoupledPIDSpec
 from rotorlab.control.feedback_linearization import FeedbackLinearizationSpec
 from rotorlab.vehicles.model import (
     StrictModel,
@@ -173,13 +174,15 @@ class ControllerSpec(StrictModel):
     """``[controller]``: kind, gains (cascaded PID and the inner loop of lqr-outer), LQR,
     feedback linearisation (S3)."""
 
-    kind: Literal["cascaded-pid", "lqr-full", "lqr-outer", "feedback-linearization"] = (
-        "cascaded-pid"
-    )
+    kind: Literal[
+        "cascaded-pid", "lqr-full", "lqr-outer", "feedback-linearization", "lpid", "nlpid"
+    ] = "cascaded-pid"
     gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
     lqr: LQRSpec | None = None
     fl: FeedbackLinearizationSpec = Field(default_factory=FeedbackLinearizationSpec)
     """``[controller.fl]``, for kind = feedback-linearization (S3 eq. 27–72)."""
+    pid: DecoupledPIDSpec = Field(default_factory=DecoupledPIDSpec)
+    """``[controller.pid]``, for kind = lpid / nlpid (S0's decoupled PIDs)."""
 
     @model_validator(mode="after")
     def _lqr_needs_weights(self) -> Self:

@@ -100,8 +100,9 @@ def test_nonlinear_gain_changes_the_flight():
     """The gains act: the default fal on the position loops changes the trajectory."""
     lpid = rl.simulate(malkow_scenario())
     nl = rl.simulate(
-        malkow_scenario(**{"controller.kind": "nlpid",
-                           "controller.pid.nonlinear.position.family": "fal"})  # fmt: skip
+        malkow_scenario(
+            **{"controller.kind": "nlpid", "controller.pid.nonlinear.position.family": "fal"}
+        )
     )
     diff = np.max(np.abs(lpid.dataset.p_W.values - nl.dataset.p_W.values))
     assert diff > 1e-3
@@ -129,8 +130,14 @@ def test_lpid_integral_action_removes_a_constant_force_offset():
         ({"controller.pid.nonlinear.position.fal_delta": 0.0}, "fal_delta"),
         ({"controller.pid.x": {"kp": -1.0}}, "controller.pid.x.kp"),
         ({"controller.pid.roll": {"kp": 1.0, "extra": 2}}, "extra"),
-        ({"vehicle.preset": "hexa-x", "vehicle.motor_model": "thrust", "plant.model": "rigid-body"},
-         "quadrotors"),
+        (
+            {
+                "vehicle.preset": "hexa-x",
+                "vehicle.motor_model": "thrust",
+                "plant.model": "rigid-body",
+            },
+            "quadrotors",
+        ),
     ],
 )
 def test_bad_pid_inputs(changes, message):

@@ -76,6 +76,8 @@ def test_sine_jerk_and_snap_match_finite_differences():
 
 
 def test_ramp_rises_then_holds():
-    r = evaluate(rows([KINDS["ramp"], 4.0, 1.0, 0.0, 0.0, 2.0, 0.0]), np.array([0.5, 1.0, 3.0, 5.0, 9.0]))
+    r = evaluate(
+        rows([KINDS["ramp"], 4.0, 1.0, 0.0, 0.0, 2.0, 0.0]), np.array([0.5, 1.0, 3.0, 5.0, 9.0])
+    )
     np.testing.assert_allclose(r[:, 2], [0.0, 0.0, 1.0, 2.0, 2.0])
     np.testing.assert_allclose(r[:, 5], [0.0, 0.0, 0.5, 0.0, 0.0])

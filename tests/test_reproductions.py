@@ -40,7 +40,7 @@ def s1(tmp_path_factory):
 
 
 def test_s1_writes_the_folder(s1):
-    scn, recs, rows, out, files = s1
+    scn, recs, _rows, out, files = s1
     names = {p.name for p in files}
     assert {"comparison.csv", "comparison.md", "report.md", "all-position.png",
             "all-attitude.png", "all-actuators.png", "all-disturbance.png"} <= names  # fmt: skip
@@ -53,7 +53,7 @@ def test_s1_writes_the_folder(s1):
     assert "psi_o_deg" in report and "Verdict" in report
     # every row is re-runnable from its own resolved scenario, bit for bit
     again = rl.simulate(rl.load_scenario(out / "runs" / "dob" / "scenario.toml"))
-    ref = [r for r in recs if r.variant.name == "dob"][0].result
+    ref = next(r for r in recs if r.variant.name == "dob").result
     np.testing.assert_array_equal(again.dataset.x.values, ref.dataset.x.values)
 
 
@@ -82,7 +82,7 @@ def test_s1_observer_estimate_matches_the_true_terms(s1):
     from rotorlab.control.feedback_linearization import true_disturbance
 
     _, recs, _, _, _ = s1
-    res = [r for r in recs if r.variant.name == "dob"][0].result
+    res = next(r for r in recs if r.variant.name == "dob").result
     ds = res.dataset
     t = ds.time.values
     cs = ds.controller_state.values[0]
@@ -105,9 +105,10 @@ def test_s2_dob_rejects_the_wind():
         nodob = rows_by(rows, "no-dob", window)["rmse_position_m"]
         assert nodob > 3.0 * dob  # S3 Fig. 5: only the DOB variant follows the trajectory
     # the gust (20–40 s) raises the error of the uncompensated loop (S3: "after ~30 s")
-    assert rows_by(rows, "no-dob", "20-60")["rmse_position_m"] > 1.5 * rows_by(
-        rows, "no-dob", "0-20"
-    )["rmse_position_m"]
+    assert (
+        rows_by(rows, "no-dob", "20-60")["rmse_position_m"]
+        > 1.5 * rows_by(rows, "no-dob", "0-20")["rmse_position_m"]
+    )
 
 
 def test_malkow_comparison_shortened(tmp_path):
@@ -167,8 +168,14 @@ BASE = {
     [
         ({"variants": [{"name": "a"}, {"name": "a"}]}, "names must be unique"),
         ({"variants": [{"name": "bad name!"}]}, "variants.0.name"),
-        ({"variants": [{"name": "a", "set": {"controller.kind": "pid"}}]}, "run a: .*controller.kind"),
-        ({"variants": [{"name": "a", "set": {"rates.inner_hz": 300.0}}]}, "run a: .*not an integer"),
+        (
+            {"variants": [{"name": "a", "set": {"controller.kind": "pid"}}]},
+            "run a: .*controller.kind",
+        ),
+        (
+            {"variants": [{"name": "a", "set": {"rates.inner_hz": 300.0}}]},
+            "run a: .*not an integer",
+        ),
         ({"report": {"windows_s": [[2.0, 1.0]]}}, "t1 = 1 s must be > t0 = 2 s"),
         ({"report": {"windows_s": [[5.0, 6.0]]}}, "after duration_s"),
         ({"report": {"primary_metric": "speed"}}, "primary_metric"),

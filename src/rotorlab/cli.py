@@ -149,8 +149,12 @@ def run_cmd(
 
 def _run_comparison(scn: Any, out: Path, *, plots: bool) -> None:
     """Every case × variant; comparison.csv/.md, report.md and the figures."""
-    from rotorlab.experiments.comparison import comparison_rows, run_comparison, verdict
-    from rotorlab.experiments.comparison import write_comparison
+    from rotorlab.experiments.comparison import (
+        comparison_rows,
+        run_comparison,
+        verdict,
+        write_comparison,
+    )
 
     records = run_comparison(scn, progress=sys.stderr.isatty())
     written = write_comparison(scn, records, out, plots=plots)

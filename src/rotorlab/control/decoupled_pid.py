@@ -110,7 +110,9 @@ def shaped(cp: FloatArray, nl: int, term: int, s: float, e: float) -> float:
 
 
 @helper
-def _pid(cp: FloatArray, loop: int, nl: int, e: float, de: float, cs: FloatArray, dt: float) -> float:
+def _pid(
+    cp: FloatArray, loop: int, nl: int, e: float, de: float, cs: FloatArray, dt: float
+) -> float:
     """One (N)LPID: k_p N_P(e) + k_i N_I(∫e) + k_d N_D(ė), integrator clamped."""
     base = CP_PID + 4 * loop
     lim = cp[base + 3]
@@ -173,7 +175,7 @@ class PIDAxis(StrictModel):
 
 
 class NonlinearGain(StrictModel):
-    """The nonlinear gain of one group of loops (module docstring); per-term tuples are (P, I, D)."""
+    """The nonlinear gain of one group of loops (module docstring); tuples are (P, I, D)."""
 
     family: Literal["linear", "fal", "cosh", "sech"] = "linear"
     fal_alpha: Terms = (0.75, 0.5, 1.0)
@@ -237,8 +239,10 @@ def tuning_rule(spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float) -> di
     """Every loop's gains: the scenario's where given, else the triple-pole rule."""
     w_att, w_pos = bandwidths(spec, vehicle, inner_hz)
     J = vehicle.J
-    scale = {"x": (1.0, w_pos), "y": (1.0, w_pos), "z": (1.0, w_pos),
-             "roll": (J[0, 0], w_att), "pitch": (J[1, 1], w_att), "yaw": (J[2, 2], w_att)}  # fmt: skip
+    scale = {
+        "x": (1.0, w_pos), "y": (1.0, w_pos), "z": (1.0, w_pos),
+        "roll": (J[0, 0], w_att), "pitch": (J[1, 1], w_att), "yaw": (J[2, 2], w_att),
+    }  # fmt: skip
     out = {}
     for name in LOOPS:
         given = getattr(spec, name)

@@ -234,9 +234,7 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     beta = np.empty((4, 4))
     alpha_beta(y, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
     u = np.empty(3)
-    _solve3(
-        beta, cs[CS_V] - alpha[0], cs[CS_V + 1] - alpha[1], cs[CS_V + 2] - alpha[2], u
-    )
+    _solve3(beta, cs[CS_V] - alpha[0], cs[CS_V + 1] - alpha[1], cs[CS_V + 2] - alpha[2], u)
     cs[CS_U] = U1
     cs[CS_U + 1] = u[1]
     cs[CS_U + 2] = u[2]
@@ -280,7 +278,7 @@ def compensation_gain(K: FloatArray) -> FloatArray:
     """K_d = (C (A − BK)⁻¹ B)⁻¹ C (A − BK)⁻¹ B_d, S3 eq. (72) (4 × 11)."""
     A, B, B_d, C = linear_model()
     Acl_inv = np.linalg.inv(A - B @ K)
-    return np.linalg.solve(C @ Acl_inv @ B, C @ Acl_inv @ B_d)
+    return np.asarray(np.linalg.solve(C @ Acl_inv @ B, C @ Acl_inv @ B_d), dtype=np.float64)
 
 
 def gains_from_poles(poles: tuple[float, ...]) -> tuple[float, ...]:

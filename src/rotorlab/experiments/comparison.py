@@ -178,7 +178,7 @@ def _fmt(v: Any) -> str:
 
 def markdown_table(rows: list[dict[str, Any]]) -> str:
     cols = [("case", "case"), ("variant", "variant"), ("window_s", "window [s]")]
-    cols += list(TABLE_KEYS) + [("status", "status")]
+    cols += [*list(TABLE_KEYS), ("status", "status")]
     lines = ["| " + " | ".join(h for _, h in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k, _ in cols) + " |")
@@ -205,15 +205,18 @@ def verdict(scn: Scenario, rows: list[dict[str, Any]]) -> list[str]:
         base_title = titles.get(base["variant"], base["variant"])
         base_ok = base in done and base[key] > 0
 
-        def rel(r: dict[str, Any]) -> str:
-            if r is base or not base_ok:
-                return ""
-            return f" ({r[key] / base[key]:.2f}× {base_title})"
-
-        parts = [f"{titles.get(r['variant'], r['variant'])} {_fmt(r[key])}{rel(r)}" for r in done[1:]]
+        rel = {
+            id(r): (
+                f" ({r[key] / base[key]:.2f}× {base_title})" if base_ok and r is not base else ""
+            )
+            for r in done
+        }
+        parts = [
+            f"{titles.get(r['variant'], r['variant'])} {_fmt(r[key])}{rel[id(r)]}" for r in done[1:]
+        ]
         text = (
             f"- **{case}**, {window} s: best {titles.get(best['variant'], best['variant'])} "
-            f"with {key} = {_fmt(best[key])}{rel(best)}"
+            f"with {key} = {_fmt(best[key])}{rel[id(best)]}"
         )
         if parts:
             text += "; then " + ", ".join(parts)
@@ -299,7 +302,9 @@ def report_text(
     lines += ["## Resolved settings of every run", ""]
     for rec in records:
         c = rec.result.scenario.get("controller", {})
-        settings = {k: v for k, v in c.items() if k != "gains" or c.get("kind") != "feedback-linearization"}
+        settings = {
+            k: v for k, v in c.items() if k != "gains" or c.get("kind") != "feedback-linearization"
+        }
         veh = rec.result.scenario["vehicle"]
         lines.append(
             f"- `{rec.key}`: vehicle `{veh.get('name')}` (motor model {veh.get('motor_model')}, "

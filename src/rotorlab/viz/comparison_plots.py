@@ -16,11 +16,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from rotorlab.experiments.comparison import RunRecord  # noqa: E402
-from rotorlab.experiments.scenario import Scenario  # noqa: E402
+from rotorlab.experiments.comparison import RunRecord
+from rotorlab.experiments.scenario import Scenario
 
 DIST_SHOWN = (("dhat_x2", 0, "x accel. [m/s²]"), ("dhat_y2", 3, "y accel. [m/s²]"),
               ("dhat_z2", 6, "z accel. [m/s²]"), ("dhat_psi", 9, "heading rate [rad/s]"),

@@ -58,8 +58,10 @@ def list_cmd() -> None:
     click.echo("built-in scenarios:")
     for name in list_builtin():
         s = load_scenario(name)
-        first = s.description.split(". ")[0].strip()
-        click.echo(f"  {name:16s} {s.duration_s:g} s  {first}")
+        text = " ".join((s.report.title or s.description).split())
+        first = text if len(text) <= 100 else text[:99] + "…"
+        runs = f", {len(s.comparison_runs())} runs" if s.is_comparison else ""
+        click.echo(f"  {name:24s} {s.duration_s:g} s{runs}  {first}")
 
 
 @main.command("run")

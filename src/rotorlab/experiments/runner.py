@@ -153,7 +153,7 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     n_steps = scn.n_steps
     n_log = n_steps // r_log + 1
     nxf = plant.n_states + vehicle.n_rotors
-    log_bytes = size * n_log * (nxf + 12 + 2 * vehicle.n_rotors + 1) * 8
+    log_bytes = size * n_log * (nxf + 24 + 2 * vehicle.n_rotors + 1 + len(ctrl.log_names)) * 8
     if log_bytes > MAX_LOG_BYTES:
         raise ScenarioError(
             f"batch.log_hz: the logs would take {log_bytes / 1024**3:.1f} GiB "

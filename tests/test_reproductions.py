@@ -1,8 +1,9 @@
 """The built-in reproductions (comparisons of cases × variants) and the comparison machinery.
 
 S3's two scenarios run at full length (a 100 s flight at 1 kHz takes well under a second once
-compiled, and shares its kernels with test_feedback_linearization); the S0 and S2 comparisons
-run shortened. Assertions are the documents' qualitative claims turned into measured bounds.
+compiled; scenario 2 compiles its own turbulence loop and sits in the slow suite); the S0 and S2
+comparisons run shortened. Assertions are the documents' qualitative claims turned into
+measured bounds.
 """
 
 from __future__ import annotations
@@ -96,6 +97,7 @@ def test_s1_observer_estimate_matches_the_true_terms(s1):
         assert err < 0.02 * np.max(np.abs(d[sel, col]))
 
 
+@pytest.mark.slow  # its own turbulence-enabled loop compiles for ~25 s; the slow CI step runs it
 def test_s2_dob_rejects_the_wind():
     scn = rl.load_scenario("aboudonia-s2")
     scn = scn.with_changes(cases=[scn.cases[0].model_dump()])

@@ -74,7 +74,8 @@ CS_LOGGED = 17
 CS_U = 17  # 4 [U1, U2, U3, U4] sent to the mixer
 CS_Z = 21  # 11 observer states z (eq. 61)
 CS_INIT = 32
-CS_SIZE = 33
+CS_U1DD = 33  # Ü1 of the last call
+CS_SIZE = 34
 
 LOG_NAMES = (
     "U1", "U1_dot",
@@ -179,6 +180,11 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     Ix, Iy, Iz = cp[CP_IX], cp[CP_IY], cp[CP_IZ]
     dt = cp[CP_DT]
     cpo, spo = cp[CP_CPSI0], cp[CP_SPSI0]
+    if cs[CS_INIT] != 0.0:
+        # dynamic extension: U1, U̇1 advanced over the last period with its Ü1 held
+        ddu = cs[CS_U1DD]
+        cs[CS_U1] = cs[CS_U1] + cs[CS_U1D] * dt + 0.5 * ddu * dt * dt
+        cs[CS_U1D] = cs[CS_U1D] + ddu * dt
     U1, U1d = cs[CS_U1], cs[CS_U1D]
     if math.cos(y[7]) < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:
         return CONTROLLER_SINGULAR
@@ -239,9 +245,7 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     cs[CS_U + 1] = u[1]
     cs[CS_U + 2] = u[2]
     cs[CS_U + 3] = (cs[CS_V + 3] - alpha[3]) / beta[3, 3]
-    # dynamic extension: integrate U1 with Ü1 = u[0] held over the period
-    cs[CS_U1] = U1 + U1d * dt + 0.5 * u[0] * dt * dt
-    cs[CS_U1D] = U1d + u[0] * dt
+    cs[CS_U1DD] = u[0]  # Ü1, held until the next call integrates it
     return 0
 
 
@@ -374,10 +378,11 @@ def true_disturbance(
 ) -> FloatArray:
     """The disturbance vector d of S3 eq. (47) that the loop actually met, from the logs.
 
-    d = B_d⁺ (ẇ − A w − B v) (eq. 58) with w = h(x) from the logged state and U1, U̇1, the
-    logged v, and ẇ by central differences at the log rate (so it is exact up to O(Δt²) and
-    smooths what varies faster than the log). ``cs_log`` (T, ≥ 17) holds the logged
-    controller state (``LOG_NAMES``). Returns (T, 11) in the order of eq. (47).
+    d = B_d⁺ (ẇ − A w − B v) (eq. 58) with w = h(x) from the logged state and the U1, U̇1 the
+    controller used at that tick, the logged v, and ẇ by central differences at the log rate
+    (O(Δt²) truncation; it smooths what varies faster than the log and v's zero-order hold).
+    ``cs_log`` (T, ≥ 17) holds the logged controller state (``LOG_NAMES``). Returns (T, 11),
+    in the order of eq. (47).
     """
     A, B, _, _ = linear_model()
     cpo, spo = math.cos(psi_o_rad), math.sin(psi_o_rad)

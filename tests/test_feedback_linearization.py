@@ -179,6 +179,45 @@ def test_printed_reference_lag_matches_the_linear_closed_loop():
         assert rms_after(res, 10.0, axis) == pytest.approx(expected, rel=0.01)
 
 
+def test_rigid_body_plant_through_the_s3_view():
+    """On rotorlab's quaternion rigid body (x, y of S3 negated, x-y′-z″ attitude) the same
+    controller gives the same closed loop: the printed lag to 1 % and tiny errors with full
+    feed-forward."""
+    wj = 1j * math.pi / 10
+    G = 625.0 / (wj**4 + 20 * wj**3 + 150 * wj**2 + 500 * wj + 625)
+    res = rl.simulate(s3_scenario(**{"plant.model": "rigid-body"}))
+    assert res.status == Status.COMPLETE
+    for axis in range(3):
+        assert rms_after(res, 10.0, axis) == pytest.approx(abs(1 - G) / math.sqrt(2), rel=0.01)
+    ff = rl.simulate(
+        s3_scenario(**{"plant.model": "rigid-body", "controller.fl.feedforward": "full"})
+    )
+    for axis in range(3):
+        assert rms_after(ff, 10.0, axis) < 2e-3
+
+
+def test_s3_view_inverts_the_mirror():
+    """S3's eq. (5) holds in the view: ẍ_S3 = −sθ U1/m for the rigid body's thrust axis."""
+    from rotorlab.math.rotations import rotmat_from_euler
+
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        y = rng.normal(size=12)
+        y[6:9] = rng.uniform(-0.7, 0.7, 3)
+        r = rng.normal(size=18)
+        ys, rs = np.empty(12), np.empty(18)
+        fl.s3_view(y, r, ys, rs)
+        thrust_axis_W = rotmat_from_euler(y[6:9])[:, 2]  # ẍ_W ∝ R_WB e3
+        ph, th = ys[6], ys[7]
+        s3_axis = np.array(
+            [-math.sin(th), math.sin(ph) * math.cos(th), math.cos(ph) * math.cos(th)]
+        )
+        np.testing.assert_allclose(s3_axis * [-1, -1, 1], thrust_axis_W, atol=1e-12)
+        np.testing.assert_array_equal(ys[[0, 1, 3, 4]], -y[[0, 1, 3, 4]])
+        np.testing.assert_array_equal(rs[[0, 1, 15, 16]], -r[[0, 1, 15, 16]])
+        assert rs[9] == r[9] and ys[9] == y[9]
+
+
 def test_full_feedforward_removes_the_lag():
     res = rl.simulate(s3_scenario(**{"controller.fl.feedforward": "full"}))
     assert res.status == Status.COMPLETE
@@ -234,7 +273,7 @@ def test_guard_stops_when_thrust_collapses():
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"plant.model": "rigid-body"}, "needs plant.model = 'aboudonia'"),
+        ({"plant.model": "malkow"}, "needs body rates"),
         ({"controller.fl.observer_gain_1_s": [1.0, 2.0]}, "give 1 or 11 values"),
         ({"controller.fl.k_xyz": [625.0, -1.0, 150.0, 20.0]}, "k_xyz.1"),
         ({"controller.fl.poles_xyz_rad_s": [-1.0, 2.0, -3.0, -4.0]}, "less than 0"),

@@ -43,26 +43,30 @@ def s1(tmp_path_factory):
 def test_s1_writes_the_folder(s1):
     scn, recs, _rows, out, files = s1
     names = {p.name for p in files}
-    assert {"comparison.csv", "comparison.md", "report.md", "all-position.png",
-            "all-attitude.png", "all-actuators.png", "all-disturbance.png"} <= names  # fmt: skip
+    for case in ("literal", "rigid-body"):
+        assert {"comparison.csv", "comparison.md", "report.md", f"{case}-position.png",
+                f"{case}-attitude.png", f"{case}-actuators.png",
+                f"{case}-disturbance.png"} <= names  # fmt: skip
     with (out / "comparison.csv").open() as fh:
         table = list(csv.DictReader(fh))
-    assert len(table) == len(scn.variants) * len(scn.report.windows_s) == 12
+    assert len(table) == len(scn.cases) * len(scn.variants) * len(scn.report.windows_s) == 24
     report = (out / "report.md").read_text()
     for a in scn.report.assumptions:
         assert a in report
     assert "psi_o_deg" in report and "Verdict" in report
     # every row is re-runnable from its own resolved scenario, bit for bit
-    again = rl.simulate(rl.load_scenario(out / "runs" / "dob" / "scenario.toml"))
-    ref = next(r for r in recs if r.variant.name == "dob").result
+    again = rl.simulate(rl.load_scenario(out / "runs" / "literal--dob" / "scenario.toml"))
+    ref = next(r for r in recs if r.key == "literal--dob").result
     np.testing.assert_array_equal(again.dataset.x.values, ref.dataset.x.values)
 
 
-def test_s1_reproduces_the_papers_claims(s1):
+@pytest.mark.parametrize("case", ["literal", "rigid-body"])
+def test_s1_reproduces_the_papers_claims(s1, case):
     """S3, scenario 1: before the failure all variants track alike; after it only the DOB
     variants keep the position and heading, the failed rotor speeding up to about
-    ω_h/√0.6 ≈ 1.29 ω_h without saturating."""
-    _, _, rows, _, _ = s1
+    ω_h/√0.6 ≈ 1.29 ω_h without saturating — on S3's plant and on the rigid body."""
+    _, _, all_rows, _, _ = s1
+    rows = [r for r in all_rows if r["case"] == case]
     omega_h = math.sqrt(2.25 * 9.81 / 4 / 2.55e-5)
     for v in ("dob", "no-dob"):
         assert rows_by(rows, v, "0-50")["status"] == "complete"
@@ -83,7 +87,7 @@ def test_s1_observer_estimate_matches_the_true_terms(s1):
     from rotorlab.control.feedback_linearization import true_disturbance
 
     _, recs, _, _, _ = s1
-    res = next(r for r in recs if r.variant.name == "dob").result
+    res = next(r for r in recs if r.key == "literal--dob").result
     ds = res.dataset
     t = ds.time.values
     cs = ds.controller_state.values[0]
@@ -152,7 +156,7 @@ def test_cli_runs_a_comparison(tmp_path):
     path.write_text(text)
     res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "o"), "--no-plots"])
     assert res.exit_code == 0, res.output
-    assert "aboudonia-s1: 4 runs" in res.output and "best" in res.output
+    assert "aboudonia-s1: 8 runs" in res.output and "best" in res.output
     assert (tmp_path / "o" / "comparison.md").exists()
     res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "p"), "--batch", "3"])
     assert res.exit_code != 0 and "comparison" in res.output

@@ -1,8 +1,11 @@
 """Aboudonia et al. (S3): feedback linearisation with dynamic extension + disturbance observer.
 
 The controller inverts S3's own model (eq. 24: its eq. 5, 7 and the heading kinematics of
-eq. 2 linearised about ψ_o), so it flies the literal S3 plant (``plant.model = "aboudonia"``),
-whose measurement vector is S3's state ``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, p, q, r]``.
+eq. 2 linearised about ψ_o). On the literal S3 plant (``plant.model = "aboudonia"``) the
+measurement vector is S3's state ``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, p, q, r]``; on rotorlab's
+physically consistent plants (rigid body, Euler model) :func:`s3_view` maps the measurement
+and the reference into S3's frame (x, y negated, attitude in the x-y′-z″ sequence of eq. 2),
+in which S3's equations hold for a real rigid body.
 
 * **Dynamic extension** (S3 eq. 23, 28): the thrust U1 and its rate U̇1 are controller states;
   the input is ``u = [Ü1, U2, U3, U4]``. U1 is integrated exactly over each controller period
@@ -49,6 +52,7 @@ from pydantic import Field, model_validator
 
 from rotorlab._jit import helper, kernel
 from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.math.rotations import rotmat_from_euler_k, xyz_angles_from_rotmat_k
 from rotorlab.status import CONTROLLER_SINGULAR
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
@@ -65,7 +69,8 @@ CP_FF = 23  # 0: B_r r as printed; 1: full derivative feed-forward
 CP_MIN_COS, CP_MIN_U1 = 24, 25
 CP_LD = 26  # 11 observer gains L_d [1/s]
 CP_KD = 37  # K_d (4 × 11, row-major), eq. (72)
-CP_ALLOC = 81  # allocation record (M_layout⁻¹)
+CP_FRAME = 81  # 0: y is S3's state (literal plant); 1: rotorlab's measurement (rigid body)
+CP_ALLOC = 82  # allocation record (M_layout⁻¹)
 
 CS_U1, CS_U1D = 0, 1
 CS_DHAT = 2  # 11 disturbance estimates, order of eq. (47)
@@ -172,6 +177,30 @@ def _solve3(beta: FloatArray, b0: float, b1: float, b2: float, out: FloatArray) 
     out[2] = (b0 * c02 + b1 * (a01 * a20 - a00 * a21) + b2 * (a00 * a11 - a01 * a10)) / det
 
 
+@helper
+def s3_view(y: FloatArray, r: FloatArray, ys: FloatArray, rs: FloatArray) -> None:
+    """rotorlab's measurement ``y`` and reference ``r`` as S3's state and reference.
+
+    S3's kinematics (eq. 2) are those of R_WB = Rx(φ) Ry(θ) Rz(ψ), whose thrust axis is
+    [sθ, −sφ cθ, cφ cθ]; S3's eq. (5) has [−sθ, sφ cθ, cφ cθ] (its mirrored conventions,
+    SEED-NOTES). Both hold for a physical rigid body with x_S3 = −x, y_S3 = −y: positions,
+    velocities and the reference's x, y chains are negated, the attitude is re-expressed in the
+    x-y′-z″ sequence, body rates are unchanged.
+    """
+    R = np.empty((3, 3))
+    rotmat_from_euler_k(y[6:9], R)
+    ang = np.empty(3)
+    xyz_angles_from_rotmat_k(R, ang)
+    ys[0], ys[1], ys[2] = -y[0], -y[1], y[2]
+    ys[3], ys[4], ys[5] = -y[3], -y[4], y[5]
+    ys[6], ys[7], ys[8] = ang[0], ang[1], ang[2]
+    ys[9], ys[10], ys[11] = y[9], y[10], y[11]
+    for i in range(r.shape[0]):
+        rs[i] = r[i]
+    for i in (0, 1, 3, 4, 6, 7, 12, 13, 15, 16):
+        rs[i] = -r[i]
+
+
 # ------------------------------------------------------------------ kernels
 @kernel
 def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
@@ -186,10 +215,17 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
         cs[CS_U1] = cs[CS_U1] + cs[CS_U1D] * dt + 0.5 * ddu * dt * dt
         cs[CS_U1D] = cs[CS_U1D] + ddu * dt
     U1, U1d = cs[CS_U1], cs[CS_U1D]
-    if math.cos(y[7]) < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:
+    ys = np.empty(12)  # S3's state and reference
+    rs = np.empty(r.shape[0])
+    if cp[CP_FRAME] != 0.0:  # rotorlab's measurement and reference in S3's frame
+        s3_view(y, r, ys, rs)
+    else:
+        ys[:] = y
+        rs[:] = r
+    if math.cos(ys[7]) < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:
         return CONTROLLER_SINGULAR
     w = np.empty(14)
-    transformed_state(y, U1, U1d, m, g, cpo, spo, w)
+    transformed_state(ys, U1, U1d, m, g, cpo, spo, w)
     if cs[CS_INIT] == 0.0:  # d̂(0) = 0: z(0) = −L w(0) (eq. 61)
         for i in range(11):
             cs[CS_Z + i] = -cp[CP_LD + i] * w[W_SEL[i]]
@@ -201,18 +237,18 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
         k = CP_K + 4 * ax
         b = 4 * ax
         if full_ff:
-            v = r[15 + ax]
-            v -= cp[k] * (w[b] - r[ax]) + cp[k + 1] * (w[b + 1] - r[3 + ax])
-            v -= cp[k + 2] * (w[b + 2] - r[6 + ax]) + cp[k + 3] * (w[b + 3] - r[12 + ax])
+            v = rs[15 + ax]
+            v -= cp[k] * (w[b] - rs[ax]) + cp[k + 1] * (w[b + 1] - rs[3 + ax])
+            v -= cp[k + 2] * (w[b + 2] - rs[6 + ax]) + cp[k + 3] * (w[b + 3] - rs[12 + ax])
         else:
-            v = cp[k] * r[ax]
+            v = cp[k] * rs[ax]
             v -= cp[k] * w[b] + cp[k + 1] * w[b + 1] + cp[k + 2] * w[b + 2] + cp[k + 3] * w[b + 3]
         cs[CS_V + ax] = v
     kp0, kp1 = cp[CP_K + 12], cp[CP_K + 13]
     if full_ff:
-        cs[CS_V + 3] = r[11] - kp0 * (w[12] - r[9]) - kp1 * (w[13] - r[10])
+        cs[CS_V + 3] = rs[11] - kp0 * (w[12] - rs[9]) - kp1 * (w[13] - rs[10])
     else:
-        cs[CS_V + 3] = kp0 * r[9] - kp0 * w[12] - kp1 * w[13]
+        cs[CS_V + 3] = kp0 * rs[9] - kp0 * w[12] - kp1 * w[13]
     if cp[CP_DOB] != 0.0:
         for i in range(4):
             acc = 0.0
@@ -238,7 +274,7 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     # u = β⁻¹(−α + v) (eq. 32)
     alpha = np.empty(4)
     beta = np.empty((4, 4))
-    alpha_beta(y, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
+    alpha_beta(ys, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
     u = np.empty(3)
     _solve3(beta, cs[CS_V] - alpha[0], cs[CS_V + 1] - alpha[1], cs[CS_V + 2] - alpha[2], u)
     cs[CS_U] = U1
@@ -334,9 +370,18 @@ class FeedbackLinearizationSpec(StrictModel):
 
 
 def pack_feedback_linearization(
-    spec: FeedbackLinearizationSpec, vehicle: Vehicle, *, rate_hz: float, psi_o_rad: float
+    spec: FeedbackLinearizationSpec,
+    vehicle: Vehicle,
+    *,
+    rate_hz: float,
+    psi_o_rad: float,
+    s3_state: bool = True,
 ) -> FloatArray:
-    """The kernel parameter vector (the vehicle is the controller's model of it)."""
+    """The kernel parameter vector (the vehicle is the controller's model of it).
+
+    ``s3_state``: the measurement is S3's state (the literal plant); False: rotorlab's
+    measurement (rigid body, Euler model), converted by :func:`s3_view`.
+    """
     if vehicle.n_rotors != 4:
         raise ValueError(
             f"feedback linearisation (S3) is for quadrotors; the vehicle has {vehicle.n_rotors} "
@@ -361,6 +406,7 @@ def pack_feedback_linearization(
     cp[CP_MIN_U1] = spec.min_thrust_ratio * vehicle.weight_N
     cp[CP_LD : CP_LD + 11] = spec.observer_gains()
     cp[CP_KD : CP_KD + 44] = compensation_gain(K).ravel()
+    cp[CP_FRAME] = 0.0 if s3_state else 1.0
     cp[CP_ALLOC:] = alloc
     return cp
 

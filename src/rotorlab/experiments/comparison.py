@@ -207,7 +207,7 @@ def verdict(scn: Scenario, rows: list[dict[str, Any]]) -> list[str]:
 
         rel = {
             id(r): (
-                f" ({r[key] / base[key]:.2f}× {base_title})" if base_ok and r is not base else ""
+                f" ({r[key] / base[key]:.3g}× {base_title})" if base_ok and r is not base else ""
             )
             for r in done
         }

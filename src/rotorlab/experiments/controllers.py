@@ -114,16 +114,16 @@ def build_controller(scn: Scenario, vehicle: Vehicle) -> BuiltController:
 
 
 def _feedback_linearization(scn: Scenario, vehicle: Vehicle) -> BuiltController:
-    """S3's controller; it inverts S3's own model, so it needs the literal S3 plant."""
+    """S3's controller (on the literal S3 plant, or on a rotorlab plant through s3_view)."""
     from rotorlab.experiments.runner import reference_rows  # runner imports this module
     from rotorlab.references import evaluate
 
     fl = feedback_linearization
     spec = scn.controller.fl
-    if scn.plant.model != "aboudonia":
+    if scn.plant.model == "malkow":
         raise ScenarioError(
-            "controller.kind: feedback-linearization inverts S3's model and reads S3's state; "
-            f"it needs plant.model = 'aboudonia' (got {scn.plant.model!r})"
+            "controller.kind: feedback-linearization needs body rates in the measurement; "
+            "plant.model = 'malkow' reports Euler rates (use 'aboudonia', 'rigid-body' or 'euler')"
         )
     if scn.faults and any(f.known_to_controller for f in scn.faults):
         raise ScenarioError(
@@ -136,7 +136,11 @@ def _feedback_linearization(scn: Scenario, vehicle: Vehicle) -> BuiltController:
         psi_o = float(evaluate(reference_rows(scn), np.array([0.0]))[0, 9])
     try:
         cp = fl.pack_feedback_linearization(
-            spec, vehicle, rate_hz=scn.rates.outer_hz, psi_o_rad=psi_o
+            spec,
+            vehicle,
+            rate_hz=scn.rates.outer_hz,
+            psi_o_rad=psi_o,
+            s3_state=scn.plant.model == "aboudonia",
         )
     except ValueError as exc:
         raise ScenarioError(f"controller.fl: {exc}") from None

@@ -102,6 +102,23 @@ def euler_from_rotmat_k(R: FloatArray, psi: FloatArray) -> bool:
     return False
 
 
+@kernel
+def xyz_angles_from_rotmat_k(R: FloatArray, out: FloatArray) -> None:
+    """[φ, θ, ψ] with R_WB = Rx(φ) Ry(θ) Rz(ψ) (intrinsic x-y′-z″), the sequence whose
+    kinematics are Aboudonia S3 eq. (2): R[0, 2] = sθ, R[1, 2] = −sφ cθ, R[2, 2] = cφ cθ,
+    R[0, 0] = cθ cψ, R[0, 1] = −cθ sψ. Used to give S3's controller the rigid body's attitude;
+    singular at θ = ±90° like eq. (2) itself (the controller's guard stops before that).
+    """
+    s = R[0, 2]
+    if s > 1.0:
+        s = 1.0
+    elif s < -1.0:
+        s = -1.0
+    out[0] = math.atan2(-R[1, 2], R[2, 2])
+    out[1] = math.asin(s)
+    out[2] = math.atan2(-R[0, 1], R[0, 0])
+
+
 @helper
 def euler_from_quat_scalars(
     w: float, x: float, y: float, z: float

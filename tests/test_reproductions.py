@@ -19,6 +19,7 @@ import rotorlab as rl
 from rotorlab.cli import main
 from rotorlab.experiments.comparison import comparison_rows, run_comparison, write_comparison
 from rotorlab.experiments.scenario import ScenarioError, scenario_from_dict
+from rotorlab.viz.comparison_plots import comparison_figures
 
 
 def rows_by(rows, variant, window=None, case=None):
@@ -36,7 +37,7 @@ def s1(tmp_path_factory):
     scn = rl.load_scenario("aboudonia-s1")
     recs = run_comparison(scn)
     out = tmp_path_factory.mktemp("s1")
-    files = write_comparison(scn, recs, out)
+    files = write_comparison(scn, recs, out, figures=comparison_figures(scn, recs, out))
     return scn, recs, comparison_rows(scn, recs), out, files
 
 
@@ -120,7 +121,7 @@ def test_s2_dob_rejects_the_wind():
 def test_malkow_comparison_shortened(tmp_path):
     scn = rl.load_scenario("malkow-lpid-vs-nlpid").with_changes(duration_s=8.0)
     recs = run_comparison(scn)
-    files = write_comparison(scn, recs, tmp_path, plots=False)
+    files = write_comparison(scn, recs, tmp_path)
     rows = comparison_rows(scn, recs)
     assert len(rows) == 3 * 7
     for case in ("helix", "figure-eight", "step-and-climb"):

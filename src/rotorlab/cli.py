@@ -159,7 +159,13 @@ def _run_comparison(scn: Any, out: Path, *, plots: bool) -> None:
     )
 
     records = run_comparison(scn, progress=sys.stderr.isatty())
-    written = write_comparison(scn, records, out, plots=plots)
+    figures = []
+    if plots:
+        from rotorlab.viz.comparison_plots import comparison_figures
+
+        out.mkdir(parents=True, exist_ok=True)
+        figures = comparison_figures(scn, records, out)
+    written = write_comparison(scn, records, out, figures=figures)
     click.echo(f"{scn.name}: {len(records)} runs")
     for line in verdict(scn, comparison_rows(scn, records)):
         click.echo("  " + line.lstrip("- ").replace("**", ""))

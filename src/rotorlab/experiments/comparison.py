@@ -9,9 +9,8 @@ comparison: every case is run with every variant, and :func:`write_comparison` w
 * ``report.md``: the title and description, the verdict per case and window (variants ranked
   by ``report.primary_metric``, with the margins), the table, the assumptions of
   ``[report]`` and the resolved controller settings of every run;
-* figures per case: positions, attitude, actuators (one panel per variant, the layout of S3
-  Figs. 2–4 / 5–7), the 3-D path, and — for feedback-linearization with
-  ``report.disturbance_plot`` — the observer's estimates next to the true terms.
+* the figures of :mod:`rotorlab.viz.comparison_plots` (drawn by the caller, linked from the
+  report).
 
 Window metrics (samples at the log rate, from t0 up to t1 or the stop time):
 RMS and max |error| per axis [m] and of the heading [deg] (wrapped); of the position-error
@@ -26,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -231,9 +231,13 @@ def verdict(scn: Scenario, rows: list[dict[str, Any]]) -> list[str]:
 
 
 def write_comparison(
-    scn: Scenario, records: list[RunRecord], out: Path, *, plots: bool = True
+    scn: Scenario, records: list[RunRecord], out: Path, *, figures: Sequence[Path] = ()
 ) -> list[Path]:
-    """Write the comparison folder (module docstring); returns the files written."""
+    """Write the comparison folder (module docstring); returns the files written.
+
+    ``figures`` are already written image files (``rotorlab.viz.comparison_plots``) that
+    ``report.md`` links; the CLI draws them first (imports run experiments → viz, not back).
+    """
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for rec in records:
@@ -255,12 +259,7 @@ def write_comparison(
     path = out / "comparison.md"
     path.write_text(f"# {scn.report.title or scn.name}: comparison\n\n{table}\n")
     written.append(path)
-    figures: list[Path] = []
-    if plots:
-        from rotorlab.viz.comparison_plots import comparison_figures
-
-        figures = comparison_figures(scn, records, out)
-        written += figures
+    written += list(figures)
     path = out / "report.md"
     path.write_text(report_text(scn, records, rows, table, figures))
     written.append(path)
@@ -272,7 +271,7 @@ def report_text(
     records: list[RunRecord],
     rows: list[dict[str, Any]],
     table: str,
-    figures: list[Path],
+    figures: Sequence[Path],
 ) -> str:
     lines = [f"# {scn.report.title or scn.name}", ""]
     if scn.description:

@@ -179,6 +179,7 @@ def test_printed_reference_lag_matches_the_linear_closed_loop():
         assert rms_after(res, 10.0, axis) == pytest.approx(expected, rel=0.01)
 
 
+@pytest.mark.slow  # compiles the rigid-body loop with this controller (~30 s)
 def test_rigid_body_plant_through_the_s3_view():
     """On rotorlab's quaternion rigid body (x, y of S3 negated, x-y′-z″ attitude) the same
     controller gives the same closed loop: the printed lag to 1 % and tiny errors with full

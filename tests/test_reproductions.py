@@ -32,9 +32,14 @@ def rows_by(rows, variant, window=None, case=None):
     return out[0]
 
 
+def s1_case(case: str):
+    scn = rl.load_scenario("aboudonia-s1")
+    return scn.with_changes(cases=[c.model_dump() for c in scn.cases if c.name == case])
+
+
 @pytest.fixture(scope="module")
 def s1(tmp_path_factory):
-    scn = rl.load_scenario("aboudonia-s1")
+    scn = s1_case("literal")  # the rigid-body case compiles its own loops: slow suite
     recs = run_comparison(scn)
     out = tmp_path_factory.mktemp("s1")
     files = write_comparison(scn, recs, out, figures=comparison_figures(scn, recs, out))
@@ -44,13 +49,12 @@ def s1(tmp_path_factory):
 def test_s1_writes_the_folder(s1):
     scn, recs, _rows, out, files = s1
     names = {p.name for p in files}
-    for case in ("literal", "rigid-body"):
-        assert {"comparison.csv", "comparison.md", "report.md", f"{case}-position.png",
-                f"{case}-attitude.png", f"{case}-actuators.png",
-                f"{case}-disturbance.png"} <= names  # fmt: skip
+    assert {"comparison.csv", "comparison.md", "report.md", "literal-position.png",
+            "literal-attitude.png", "literal-actuators.png",
+            "literal-disturbance.png"} <= names  # fmt: skip
     with (out / "comparison.csv").open() as fh:
         table = list(csv.DictReader(fh))
-    assert len(table) == len(scn.cases) * len(scn.variants) * len(scn.report.windows_s) == 24
+    assert len(table) == len(scn.cases) * len(scn.variants) * len(scn.report.windows_s) == 12
     report = (out / "report.md").read_text()
     for a in scn.report.assumptions:
         assert a in report
@@ -61,13 +65,20 @@ def test_s1_writes_the_folder(s1):
     np.testing.assert_array_equal(again.dataset.x.values, ref.dataset.x.values)
 
 
-@pytest.mark.parametrize("case", ["literal", "rigid-body"])
-def test_s1_reproduces_the_papers_claims(s1, case):
-    """S3, scenario 1: before the failure all variants track alike; after it only the DOB
-    variants keep the position and heading, the failed rotor speeding up to about
-    ω_h/√0.6 ≈ 1.29 ω_h without saturating — on S3's plant and on the rigid body."""
-    _, _, all_rows, _, _ = s1
-    rows = [r for r in all_rows if r["case"] == case]
+def test_s1_reproduces_the_papers_claims(s1):
+    """S3, scenario 1 on S3's plant: before the failure all variants track alike; after it
+    only the DOB variants keep the position and heading, the failed rotor speeding up to
+    about ω_h/√0.6 ≈ 1.29 ω_h without saturating."""
+    check_s1_claims(s1[2])
+
+
+@pytest.mark.slow  # the rigid-body loops with faults compile for ~25 s
+def test_s1_claims_hold_on_the_rigid_body():
+    scn = s1_case("rigid-body")
+    check_s1_claims(comparison_rows(scn, run_comparison(scn)))
+
+
+def check_s1_claims(rows):
     omega_h = math.sqrt(2.25 * 9.81 / 4 / 2.55e-5)
     for v in ("dob", "no-dob"):
         assert rows_by(rows, v, "0-50")["status"] == "complete"
@@ -153,11 +164,15 @@ def test_cli_runs_a_comparison(tmp_path):
     text = src.read_text().replace("duration_s = 100.0", "duration_s = 55.0")
     text = text.replace("windows_s = [[0.0, 50.0], [50.0, 100.0], [60.0, 100.0]]",
                         "windows_s = [[0.0, 50.0], [50.0, 55.0]]")  # fmt: skip
+    rigid = ('[[cases]]\nname = "rigid-body"\nlabel = "rotorlab\'s rigid body (physically '
+             'consistent)"\n[cases.set]\n"plant.model" = "rigid-body"\n')  # fmt: skip
+    assert rigid in text
+    text = text.replace(rigid, "")  # the literal plant only (its loop is compiled already)
     path = tmp_path / "short.toml"
     path.write_text(text)
     res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "o"), "--no-plots"])
     assert res.exit_code == 0, res.output
-    assert "aboudonia-s1: 8 runs" in res.output and "best" in res.output
+    assert "aboudonia-s1: 4 runs" in res.output and "best" in res.output
     assert (tmp_path / "o" / "comparison.md").exists()
     res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "p"), "--batch", "3"])
     assert res.exit_code != 0 and "comparison" in res.output

@@ -1,6 +1,7 @@
 """Figures of a comparison (cases × variants); see :mod:`rotorlab.experiments.comparison`.
 
 Per case: ``<case>-position.png`` (x, y, z against the reference, every variant; S3 Figs. 2/5),
+``<case>-error.png`` (the position-error norm of every variant),
 ``<case>-attitude.png`` (roll, pitch, yaw; S3 Figs. 3/6), ``<case>-actuators.png`` (one panel
 per variant: commanded rotor speeds or thrusts; S3 Figs. 4/7), ``<case>-path.png`` (3-D path),
 and with ``report.disturbance_plot`` ``<case>-disturbance.png`` (observer estimate vs the true
@@ -34,6 +35,25 @@ def _by_case(records: list[RunRecord]) -> dict[str, list[RunRecord]]:
     return out
 
 
+def _label(rec: RunRecord) -> str:
+    """Legend text; a run that stopped says so (its curve may leave the axes)."""
+    if rec.result.ok:
+        return rec.variant_title
+    stop = float(rec.result.dataset.stop_time.values[0])
+    return f"{rec.variant_title} ({rec.result.status.name.lower()} at {stop:.3g} s)"
+
+
+def _limits(ax: Any, series: list[np.ndarray]) -> None:
+    """Fit the axis to the reference and the completed runs (a fly-away would flatten them)."""
+    vals = np.concatenate([np.ravel(v) for v in series])
+    vals = vals[np.isfinite(vals)]
+    if vals.size == 0:
+        return
+    lo, hi = float(vals.min()), float(vals.max())
+    pad = 0.1 * (hi - lo) if hi > lo else max(0.1, 0.1 * abs(hi))
+    ax.set_ylim(lo - pad, hi + pad)
+
+
 def _save(fig: Any, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -47,17 +67,36 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
         ds0 = recs[0].result.dataset
         t = ds0.time.values
         fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+        ok = [r for r in recs if r.result.ok]
         for i, ax in enumerate(axes):
             ax.plot(t, ds0.p_ref_W.values[:, i], "k--", lw=1.2, label="reference")
             for rec in recs:
                 ds = rec.result.dataset
-                ax.plot(ds.time.values, ds.p_W.values[0, :, i], lw=1.0, label=rec.variant_title)
+                ax.plot(ds.time.values, ds.p_W.values[0, :, i], lw=1.0, label=_label(rec))
+            if len(ok) < len(recs):
+                _limits(ax, [ds0.p_ref_W.values[:, i]]
+                        + [r.result.dataset.p_W.values[0, :, i] for r in ok])  # fmt: skip
             ax.set_ylabel(f"{'xyz'[i]} [m]")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=8, ncol=2)
         axes[0].set_title(f"{scn.name} · {case}: position")
         axes[-1].set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{case}-position.png"))
+
+        fig, ax = plt.subplots(figsize=(9, 4))
+        for rec in recs:
+            ds = rec.result.dataset
+            err = np.linalg.norm(ds.p_ref_W.values - ds.p_W.values[0], axis=1)
+            ax.plot(ds.time.values, err, lw=1.0, label=_label(rec))
+        if len(ok) < len(recs):
+            done = [r.result.dataset for r in ok]
+            _limits(ax, [np.linalg.norm(d.p_ref_W.values - d.p_W.values[0], axis=1) for d in done])
+        ax.set_ylabel("‖p_ref − p‖ [m]")
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+        ax.set_title(f"{scn.name} · {case}: position error")
+        paths.append(_save(fig, out / f"{case}-error.png"))
 
         fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
         for i, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
@@ -66,7 +105,9 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
             for rec in recs:
                 ds = rec.result.dataset
                 ax.plot(ds.time.values, np.degrees(ds.rpy.values[0, :, i]), lw=1.0,
-                        label=rec.variant_title)  # fmt: skip
+                        label=_label(rec))  # fmt: skip
+            if len(ok) < len(recs):
+                _limits(ax, [np.degrees(r.result.dataset.rpy.values[0, :, i]) for r in ok])
             ax.set_ylabel(f"{name} [deg]")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=8, ncol=2)
@@ -87,7 +128,7 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
             for j in range(vals.shape[1]):
                 ax.plot(ds.time.values, vals[:, j], lw=0.9, label=f"rotor {j + 1}")
             ax.set_ylabel(unit)
-            ax.set_title(rec.variant_title, fontsize=9)
+            ax.set_title(_label(rec), fontsize=9)
             ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7, ncol=4)
         axes[-1, 0].set_xlabel("t [s]")
@@ -97,7 +138,7 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
         ax3 = fig.add_subplot(projection="3d")
         ref = ds0.p_ref_W.values
         ax3.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1.2, label="reference")
-        for rec in recs:
+        for rec in ok:  # a run that stopped would stretch the box; it is in the 2-D plots
             p = rec.result.dataset.p_W.values[0]
             ax3.plot(p[:, 0], p[:, 1], p[:, 2], lw=1.0, label=rec.variant_title)
         ax3.set_xlabel("x [m]")

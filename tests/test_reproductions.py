@@ -104,6 +104,8 @@ def test_s1_observer_estimate_matches_the_true_terms(s1):
     t = ds.time.values
     cs = ds.controller_state.values[0]
     d = true_disturbance(t, ds.y_ctrl.values[0], cs, 2.25, 9.81, math.radians(50))
+    # the result carries the same terms next to the estimates (controller_state layout)
+    np.testing.assert_array_equal(ds.disturbance_true.values[0, :, 2:13], d)
     sel = t > 52.0
     # d_z2 (thrust loss along z) and d_r (yaw moment of the failed rotor) are constant there;
     # a first-order observer with L_d = 10 follows their slow variation within ~1 %

@@ -496,6 +496,29 @@ def _message(code: int, stop_time: float, duration: float) -> str:
     return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s)"
 
 
+def _fl_true_disturbance(s: Setup, t: FloatArray, logs: Logs, keep: int) -> FloatArray:
+    """The disturbance S3's observer estimates, d = B_d⁺(ẇ − Aw − Bv) (eq. 58), from the logs,
+    laid out like ``controller_state`` so that ``disturbance_true`` sits next to ``dhat_*``."""
+    from rotorlab.control import feedback_linearization as fl
+
+    out = np.full((keep, len(t), len(s.controller.log_names)), np.nan)
+    psi_o = math.radians(s.controller.resolved["fl"]["psi_o_deg"])
+    m, g = s.vehicle.mass_kg, s.vehicle.gravity_m_s2
+    for b in range(keep):
+        yc, cs = logs.yc[b], logs.cs[b]
+        if s.scenario.plant.model != "aboudonia":  # the controller's own view of the state
+            yc = np.array(yc)
+            for k in range(len(t)):
+                if np.all(np.isfinite(yc[k])):
+                    fl.s3_view(logs.yc[b, k], np.zeros(18), yc[k], np.zeros(18))
+        ok = np.all(np.isfinite(cs), axis=1) & np.all(np.isfinite(yc), axis=1)
+        if ok.sum() >= 3:
+            out[b, ok, fl.CS_DHAT : fl.CS_DHAT + 11] = fl.true_disturbance(
+                t[ok], yc[ok], cs[ok], m, g, psi_o
+            )
+    return out
+
+
 def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> SimulationResult:
     """Wrap the raw logs into a :class:`SimulationResult` with a labelled Dataset.
 
@@ -522,6 +545,12 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             ("run_logged", "time", "controller_state_name"),
             logs.cs[sl],
             {"units": "; ".join(f"{n} [{u}]" for n, u in zip(names, s.controller.log_units))},
+        )
+    if s.controller.resolved.get("kind") == "feedback-linearization":
+        extra_vars["disturbance_true"] = (
+            ("run_logged", "time", "controller_state_name"),
+            _fl_true_disturbance(s, t, logs, keep),
+            {"units": "as dhat_*; d of S3 eq. (58) from the logs (U1, v entries: NaN)"},
         )
     if speed_model:
         # Ω = √(f/b): the motor state where τ > 0, and the commanded speed where τ = 0

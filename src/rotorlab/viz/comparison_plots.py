@@ -10,7 +10,6 @@ terms of S3 eq. 58 for the feedback-linearising variants).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +155,7 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
 
 
 def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Path) -> Path | None:
-    from rotorlab.control.feedback_linearization import LOG_NAMES, true_disturbance
+    from rotorlab.control.feedback_linearization import LOG_NAMES
 
     fl_recs = [r for r in recs if "controller_state" in r.result.dataset]
     if not fl_recs:
@@ -167,15 +166,11 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
         t = ds.time.values
         cs = ds.controller_state.values[0]
         ok = np.all(np.isfinite(cs), axis=1)
-        veh = rec.result.scenario["vehicle"]
-        psi_o = math.radians(rec.result.scenario["controller"]["fl"]["psi_o_deg"])
-        d_true = true_disturbance(
-            t[ok], ds.y_ctrl.values[0, ok], cs[ok], veh["mass_kg"], veh["gravity_m_s2"], psi_o
-        )
-        for ax, (name, col, label) in zip(axes, DIST_SHOWN, strict=True):
-            line = ax.plot(t[ok], cs[ok, LOG_NAMES.index(name)], lw=1.0,
-                           label=f"estimate, {rec.variant_title}")  # fmt: skip
-            ax.plot(t[ok], d_true[:, col], lw=0.8, ls=":", color=line[0].get_color(),
+        d_true = ds.disturbance_true.values[0]
+        for ax, (name, _col, label) in zip(axes, DIST_SHOWN, strict=True):
+            j = LOG_NAMES.index(name)
+            line = ax.plot(t[ok], cs[ok, j], lw=1.0, label=f"estimate, {rec.variant_title}")
+            ax.plot(t[ok], d_true[ok, j], lw=0.8, ls=":", color=line[0].get_color(),
                     label=f"true (eq. 58), {rec.variant_title}")  # fmt: skip
             ax.set_ylabel(label, fontsize=8)
             ax.grid(alpha=0.3)

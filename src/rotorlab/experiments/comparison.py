@@ -45,8 +45,11 @@ TABLE_KEYS = (
     ("rmse_y_m", "RMS y [m]"),
     ("rmse_z_m", "RMS z [m]"),
     ("rmse_heading_deg", "RMS ψ [°]"),
+    ("rmse_position_m", "RMS ‖e‖ [m]"),
     ("max_abs_error_m", "max ‖e‖ [m]"),
     ("max_abs_error_heading_deg", "max |eψ| [°]"),
+    ("ise_m2_s", "ISE [m² s]"),
+    ("iae_m_s", "IAE [m s]"),
     ("itae_m_s2", "ITAE [m s²]"),
     ("effort_N2_s", "effort [N² s]"),
     ("peak_actuator", "peak Ω [rad/s] / f [N]"),
@@ -116,7 +119,6 @@ def window_metrics(result: SimulationResult, t0: float, t1: float) -> dict[str, 
     if not ok.any():
         for key, _ in TABLE_KEYS:
             out[key] = nan
-        out.update({"ise_m2_s": nan, "iae_m_s": nan, "rmse_position_m": nan})
         return out
     e = ds.p_ref_W.values[ok] - p[ok]
     eyaw = np.degrees(wrap_angle(ds.yaw_ref.values[ok] - ds.rpy.values[0, ok, 2]))

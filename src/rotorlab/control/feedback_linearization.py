@@ -99,16 +99,23 @@ W_SEL = (1, 2, 3, 5, 6, 7, 9, 10, 11, 12, 13)
 
 # ------------------------------------------------------------------ model pieces
 @helper
+def _attitude_terms(
+    y: FloatArray, cpo: float, spo: float
+) -> tuple[float, float, float, float, float, float]:
+    """cφ, sφ, cθ, sθ and p_n, q_n of S3 eq. (26): what w = h(x) and α, β are built from."""
+    ph, th = y[6], y[7]
+    pn = cpo * y[9] - spo * y[10]
+    qn = spo * y[9] + cpo * y[10]
+    return math.cos(ph), math.sin(ph), math.cos(th), math.sin(th), pn, qn
+
+
+@helper
 def transformed_state(
     y: FloatArray, U1: float, U1d: float, m: float, g: float, cpo: float, spo: float,
     w: FloatArray,
 ) -> None:  # fmt: skip
     """w = h(x) of S3 eq. (35) (module docstring) from S3's state ``y`` and U1, U̇1."""
-    ph, th = y[6], y[7]
-    cph, sph = math.cos(ph), math.sin(ph)
-    cth, sth = math.cos(th), math.sin(th)
-    pn = cpo * y[9] - spo * y[10]
-    qn = spo * y[9] + cpo * y[10]
+    cph, sph, cth, sth, pn, qn = _attitude_terms(y, cpo, spo)
     a = U1 / m
     ad = U1d / m
     w[0], w[1] = y[0], y[3]
@@ -129,11 +136,7 @@ def alpha_beta(
     cpo: float, spo: float, alpha: FloatArray, beta: FloatArray,
 ) -> None:  # fmt: skip
     """α(x) (4) and β(x) (4×4) of S3 eq. (37)–(38), α_x corrected (module docstring)."""
-    ph, th = y[6], y[7]
-    cph, sph = math.cos(ph), math.sin(ph)
-    cth, sth = math.cos(th), math.sin(th)
-    pn = cpo * y[9] - spo * y[10]
-    qn = spo * y[9] + cpo * y[10]
+    cph, sph, cth, sth, pn, qn = _attitude_terms(y, cpo, spo)
     a = U1 / m
     ad = U1d / m
     s2 = pn * pn + qn * qn

@@ -102,8 +102,13 @@ def run_comparison(scn: Scenario, *, progress: bool = False) -> list[RunRecord]:
     return records
 
 
-def window_metrics(result: SimulationResult, t0: float, t1: float) -> dict[str, Any]:
-    """The comparison metrics of run 0 over [t0, t1) (module docstring)."""
+def window_metrics(
+    result: SimulationResult, t0: float, t1: float, hover: FloatArray | None = None
+) -> dict[str, Any]:
+    """The comparison metrics of run 0 over [t0, t1) (module docstring).
+
+    ``hover``: the vehicle's hover thrusts [N] (the effort's zero), computed if not given.
+    """
     ds = result.dataset
     t = ds.time.values
     stop = float(ds.stop_time.values[0])
@@ -134,7 +139,8 @@ def window_metrics(result: SimulationResult, t0: float, t1: float) -> dict[str, 
     out["iae_m_s"] = float(np.sum(norm) * dt)
     out["itae_m_s2"] = float(np.sum((t[ok] - t0) * norm) * dt)
     cmd = ds.thrust_cmd.values[0, ok]
-    hover = _hover_thrusts(result)
+    if hover is None:
+        hover = _hover_thrusts(result)
     out["effort_N2_s"] = float(np.sum((cmd - hover[None]) ** 2) * dt)
     b = result.scenario["vehicle"].get("rotor_b_N_s2")
     if result.scenario["vehicle"].get("motor_model") == "rotor-speed" and b:
@@ -160,11 +166,12 @@ def comparison_rows(scn: Scenario, records: list[RunRecord]) -> list[dict[str, A
     windows = list(scn.report.windows_s) or [(0.0, scn.duration_s + 1e-9)]
     rows = []
     for rec in records:
+        hover = _hover_thrusts(rec.result)  # once per run (an LP for N ≥ 5), not per window
         for t0, t1 in windows:
             row = {
                 "case": rec.case_name,
                 "variant": rec.variant.name if rec.variant is not None else "run",
-                **window_metrics(rec.result, t0, t1),
+                **window_metrics(rec.result, t0, t1, hover),
             }
             rows.append(row)
     return rows

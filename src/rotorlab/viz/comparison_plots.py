@@ -22,9 +22,9 @@ import numpy as np
 from rotorlab.experiments.comparison import RunRecord
 from rotorlab.experiments.scenario import Scenario
 
-DIST_SHOWN = (("dhat_x2", 0, "x accel. [m/s²]"), ("dhat_y2", 3, "y accel. [m/s²]"),
-              ("dhat_z2", 6, "z accel. [m/s²]"), ("dhat_psi", 9, "heading rate [rad/s]"),
-              ("dhat_r", 10, "yaw accel. [rad/s²]"))  # fmt: skip
+DIST_SHOWN = (("dhat_x2", "x accel. [m/s²]"), ("dhat_y2", "y accel. [m/s²]"),
+              ("dhat_z2", "z accel. [m/s²]"), ("dhat_psi", "heading rate [rad/s]"),
+              ("dhat_r", "yaw accel. [rad/s²]"))  # fmt: skip
 
 
 def _by_case(records: list[RunRecord]) -> dict[str, list[RunRecord]]:
@@ -167,7 +167,7 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
         cs = ds.controller_state.values[0]
         ok = np.all(np.isfinite(cs), axis=1)
         d_true = ds.disturbance_true.values[0]
-        for ax, (name, _col, label) in zip(axes, DIST_SHOWN, strict=True):
+        for ax, (name, label) in zip(axes, DIST_SHOWN, strict=True):
             j = LOG_NAMES.index(name)
             line = ax.plot(t[ok], cs[ok, j], lw=1.0, label=f"estimate, {rec.variant_title}")
             ax.plot(t[ok], d_true[ok, j], lw=0.8, ls=":", color=line[0].get_color(),

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -21,6 +21,44 @@ _PACKAGE = Path(__file__).parent
 _STAMP = _PACKAGE / "__pycache__" / "rotorlab-kernels.sha256"
 
 
+def cache_root() -> Path:
+    """rotorlab's cache folder: ``$ROTORLAB_CACHE_DIR`` or ``~/.cache/rotorlab``."""
+    base = os.environ.get("ROTORLAB_CACHE_DIR")
+    return Path(base) if base else Path.home() / ".cache" / "rotorlab"
+
+
+_PACKAGE_DIGEST: list[str] = []
+
+
+def _package_hash() -> Any:
+    h = hashlib.sha256(numba.__version__.encode())
+    for f in sorted(_PACKAGE.rglob("*.py")):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h
+
+
+def sources_digest(extra: str = "", files: Iterable[Path] = ()) -> str:
+    """The one content hash behind every compiled-code cache of rotorlab.
+
+    numba version + every rotorlab source file, plus ``extra`` text (a generated loop's
+    source) and ``files`` (a user's kernel modules). numba's own cache checks only the file a
+    function is defined in, not its callees', so this hash is what invalidates: the package's
+    caches when any rotorlab source changes, a generated loop's name when anything it binds
+    changes.
+    """
+    if not _PACKAGE_DIGEST:
+        _PACKAGE_DIGEST.append(_package_hash().hexdigest())
+    h = hashlib.sha256(_PACKAGE_DIGEST[0].encode())
+    h.update(extra.encode())
+    for f in sorted(set(files)):
+        if f.resolve().is_relative_to(_PACKAGE.resolve()):
+            continue  # already in the package hash
+        h.update(str(f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _invalidate_stale_caches() -> None:
     """Drop numba's cached machine code of rotorlab when any rotorlab source has changed.
 
@@ -30,11 +68,7 @@ def _invalidate_stale_caches() -> None:
     caches, detects that; the caches are then removed and rebuilt on first use. Installed,
     read-only copies are left alone.
     """
-    h = hashlib.sha256(numba.__version__.encode())
-    for f in sorted(_PACKAGE.rglob("*.py")):
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    digest = h.hexdigest()
+    digest = sources_digest()
     try:
         if _STAMP.exists() and _STAMP.read_text() == digest:
             return

@@ -22,6 +22,7 @@ time spent saturated.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -257,3 +258,25 @@ def allocate(
             nclip += 1
         cmd[i] = fi
     return nclip
+
+
+def reallocation_for(faults: Any, vehicle: Vehicle) -> FloatArray | None:
+    """The re-allocation record for the faults a controller is told of (or None).
+
+    ``faults``: the scenario's ``[[faults]]`` entries (``rotor`` from 1, ``kind``,
+    ``effectiveness``, ``t_s``, ``known_to_controller``).
+    """
+    known = [f for f in faults if f.known_to_controller]
+    if not known:
+        return None
+    lam = np.ones(vehicle.n_rotors)
+    for f in known:
+        if f.rotor > vehicle.n_rotors:
+            raise ValueError(
+                f"faults: rotor {f.rotor} but the vehicle has {vehicle.n_rotors} rotors"
+            )
+        lam[f.rotor - 1] *= f.effectiveness if f.kind == "effectiveness" else 0.0
+    try:
+        return pack_reallocation(vehicle, known[0].t_s, lam)
+    except ValueError as exc:
+        raise ValueError(f"faults: {exc}") from None

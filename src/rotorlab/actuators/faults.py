@@ -1,16 +1,18 @@
 """Rotor faults as scheduled events (S3 eq. 17–20 and beyond).
 
-Between the controller's demanded thrusts and the motors, :func:`apply_faults` turns the
-demand into what each rotor is asked to deliver from each fault's start time on:
+Between the actuators' limits and the motors, :func:`apply_faults` turns the (clipped)
+demand into what each rotor is asked for, and sets each rotor's effectiveness λ_i, from each
+fault's start time on:
 
-* ``effectiveness`` λ ∈ [0, 1] — Ū_i = λ U_i (S3 eq. 17, any rotor);
-* ``stuck`` — the rotor delivers a fixed thrust whatever is demanded;
-* ``lost`` — the rotor delivers nothing.
+* ``effectiveness`` λ ∈ [0, 1] — the rotor spins at its commanded speed and *delivers*
+  λ b Ω² (S3 eq. 17: Ū_i = λ U_i acts on the thrust, not on the command), so its logged rotor
+  speed is the real one and its gyroscopic momentum uses it; the engine multiplies the
+  actuator's thrust by λ_i;
+* ``stuck`` — the rotor is asked for a fixed thrust whatever is demanded;
+* ``lost`` — the rotor is asked for nothing (it spins down with its motor time constant).
 
 The controller does not know (S3's case); the log keeps the demanded and the delivered thrust
-per rotor. Faults act on the command from the first inner-loop tick at or after their time,
-so a rotor with motor lag reaches its faulty thrust with its motor time constant (a lost
-rotor spins down rather than vanishing in one step).
+per rotor. Faults act from the first inner-loop tick at or after their time.
 
 Parameter vector ``fp``: ``[n, (t_s, rotor index from 0, kind code, value) × n]``.
 """
@@ -20,7 +22,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from typing import Annotated, Literal, Self
+
+from pydantic import Field, model_validator
+
 from rotorlab._jit import kernel
+from rotorlab.blocks import Block, BuildContext, faults
+from rotorlab.vehicles.model import StrictModel
 
 FloatArray = NDArray[np.float64]
 
@@ -32,10 +40,13 @@ FAULT_COLS = 4
 
 
 @kernel
-def apply_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray) -> None:
-    """``out`` = the thrusts the rotors are asked for, after the faults active at ``t``."""
+def apply_faults(
+    t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray, eff: FloatArray
+) -> None:
+    """``out`` = what the rotors are asked for and ``eff`` = their effectiveness λ at ``t``."""
     for i in range(cmd.shape[0]):
         out[i] = cmd[i]
+        eff[i] = 1.0
     n = int(fp[0])
     for k in range(n):
         row = 1 + FAULT_COLS * k
@@ -43,16 +54,20 @@ def apply_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray) -> 
             i = int(fp[row + 1])
             kind = int(fp[row + 2])
             if kind == KIND_EFFECTIVENESS:
-                out[i] = fp[row + 3] * out[i]
+                eff[i] = fp[row + 3] * eff[i]  # S3 eq. (17), on the delivered thrust
             elif kind == KIND_STUCK:
                 out[i] = fp[row + 3]
+                eff[i] = 1.0
             else:
                 out[i] = 0.0
+                eff[i] = 1.0
 
 
 @kernel
-def no_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray) -> None:
-    """No faults scheduled: the rotors are asked for the demand."""
+def no_faults(
+    t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray, eff: FloatArray
+) -> None:
+    """No faults scheduled: the rotors are asked for the demand, at full effectiveness."""
     for i in range(cmd.shape[0]):
         out[i] = cmd[i]
 
@@ -69,3 +84,45 @@ def pack_faults(faults: list[tuple[float, int, str, float]]) -> FloatArray:
 def effectiveness_map(M: FloatArray, lam: FloatArray) -> FloatArray:
     """Ū = M diag(λ) M⁻¹ U: actuator demand → delivered actuators (S3 eq. 20 for N = 4)."""
     return np.asarray(M @ np.diag(lam) @ np.linalg.pinv(M), dtype=np.float64)
+
+
+class FaultSpec(StrictModel):
+    """One ``[[faults]]`` event on a rotor (numbered from 1)."""
+
+    rotor: Annotated[int, Field(ge=1)]
+    t_s: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    kind: Literal["effectiveness", "stuck", "lost"]
+    effectiveness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
+    """λ of S3 eq. (17), for kind = effectiveness (acts on the delivered thrust)."""
+    thrust_N: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
+    """The thrust a stuck rotor keeps being asked for, for kind = stuck."""
+    known_to_controller: bool = False
+    """True: from t_s the controller allocates on the faulty model (re-allocation)."""
+
+    @model_validator(mode="after")
+    def _value_given(self) -> Self:
+        if self.known_to_controller and self.kind == "stuck":
+            raise ValueError(
+                "known_to_controller: re-allocation around a stuck rotor is not supported; "
+                "use kind = 'lost' or 'effectiveness', or leave the fault unknown"
+            )
+        if self.kind == "effectiveness" and self.effectiveness is None:
+            raise ValueError("kind = 'effectiveness' needs effectiveness (λ in [0, 1])")
+        if self.kind == "stuck" and self.thrust_N is None:
+            raise ValueError("kind = 'stuck' needs thrust_N")
+        return self
+
+
+@faults.register("scheduled", description="rotor faults at given times (S3 eq. 17 and beyond)")
+def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
+    """The ``[[faults]]`` list as a fault block (the lean kernel when there is none)."""
+    n = ctx.vehicle.n_rotors
+    for k, f in enumerate(spec):
+        if f.rotor > n:
+            raise ValueError(f"faults.{k}.rotor: {f.rotor} but the vehicle has {n} rotors")
+    fp = pack_faults(
+        [(f.t_s, f.rotor - 1, f.kind,
+          (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
+         for f in spec]
+    )  # fmt: skip
+    return Block(kernels={"fault": apply_faults if spec else no_faults}, params=fp)

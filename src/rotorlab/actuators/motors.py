@@ -9,8 +9,12 @@ the plant's ``nx`` states; kernels index it in place instead of slicing, see
     ȧ_i = (cmd_i − a_i) / τ_i,      f_i = a_i
 
 and with τ_i = 0 the thrust follows the command at once (f_i = cmd_i, ȧ_i = 0): S2's model,
-in which the thrusts are the inputs. Commands arrive already clipped to [f_min, f_max] by the
-allocation, so the lagged thrust stays within the limits too.
+in which the thrusts are the inputs.
+
+Every motor block owns the physical limits: its ``limit`` kernel clips whatever a controller
+sends to each rotor's [f_min, f_max] before the motors see it (and reports how many rotors
+it clipped, which counts towards the saturation time), so the lagged thrust stays within the
+limits whatever the controller.
 
 Rotor-speed motors (``speed_thrust`` / ``speed_deriv``, vehicle ``motor_model = "rotor-speed"``):
 state Ω_i [rad/s]; the thrust command is converted to Ω_cmd = √(f_cmd/b) clipped to the
@@ -28,8 +32,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel
+from rotorlab.blocks import Block, BuildContext, LogVar, actuators
 from rotorlab.vehicles.kernel import (
     R_C,
+    R_FMAX,
+    R_FMIN,
     R_TAU,
     R_WMAX,
     R_WMIN,
@@ -40,6 +47,30 @@ from rotorlab.vehicles.kernel import (
 )
 
 FloatArray = NDArray[np.float64]
+
+
+@kernel
+def limit(cmd: FloatArray, vp: FloatArray, out: FloatArray) -> int:
+    """``out`` = ``cmd`` clipped to each rotor's [f_min, f_max]; returns how many were clipped."""
+    n = cmd.shape[0]
+    lo = VP_ROTORS + R_FMIN * n
+    hi = VP_ROTORS + R_FMAX * n
+    count = 0
+    for i in range(n):
+        v = cmd[i]
+        if v > vp[hi + i]:
+            v = vp[hi + i]
+            count += 1
+        elif v < vp[lo + i]:
+            v = vp[lo + i]
+            count += 1
+        out[i] = v
+    return count
+
+
+@kernel
+def no_output(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray) -> None:
+    """Thrust models log no output of their own (their state is the thrust, logged as such)."""
 
 
 @kernel
@@ -119,6 +150,23 @@ def speed_deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: 
             xdot[nx + i] = 0.0
 
 
+@kernel
+def speed_output(
+    xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray
+) -> None:
+    """The real rotor speed Ω_i [rad/s]: the motor state where τ > 0, else the commanded one."""
+    n = cmd.shape[0]
+    b = vp[VP_B]
+    tau0 = VP_ROTORS + R_TAU * n
+    lo = VP_ROTORS + R_WMIN * n
+    hi = VP_ROTORS + R_WMAX * n
+    for i in range(n):
+        if vp[tau0 + i] > 0.0:
+            out[i] = xf[nx + i]
+        else:
+            out[i] = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
+
+
 # ---------------------------------------------------------- integer-command motors
 @helper
 def quantise_thrust(f_cmd: float, vp: FloatArray) -> float:
@@ -165,3 +213,50 @@ def command_deriv(
             xdot[nx + i] = (quantise_thrust(cmd[i], vp) - xf[nx + i]) / tau
         else:
             xdot[nx + i] = 0.0
+
+
+# ------------------------------------------------------------------------ registrations
+def _thrust_state(thrusts_N: FloatArray, vehicle: object) -> FloatArray:
+    return np.asarray(thrusts_N, dtype=float).copy()
+
+
+def _speed_state(thrusts_N: FloatArray, vehicle: object) -> FloatArray:
+    b = vehicle.rotor_b_N_s2  # type: ignore[attr-defined]
+    return np.sqrt(np.maximum(np.asarray(thrusts_N, dtype=float), 0.0) / b)
+
+
+@actuators.register("thrust", description="first-order thrust lag (S2), f = a")
+def _build_thrust(spec: object, ctx: BuildContext) -> Block:
+    n = ctx.vehicle.n_rotors
+    return Block(
+        kernels={"thrust": thrust, "deriv": deriv, "limit": limit, "output": no_output},
+        state_names=tuple(f"thrust_{i}" for i in range(n)),
+        make_state=_thrust_state,
+    )
+
+
+@actuators.register(
+    "rotor-speed", description="rotor-speed motors (S0, S3): Ω lag, f = b Ω², gyroscopic H"
+)
+def _build_speed(spec: object, ctx: BuildContext) -> Block:
+    n = ctx.vehicle.n_rotors
+    return Block(
+        kernels={"thrust": speed_thrust, "deriv": speed_deriv, "limit": limit,
+                 "output": speed_output},
+        state_names=tuple(f"omega_{i}" for i in range(n)),
+        logs=(LogVar("rotor_speed", "rad/s", "real rotor speed Ω (motor state)"),),
+        make_state=_speed_state,
+    )  # fmt: skip
+
+
+@actuators.register(
+    "thrust-command", description="Crazyflie integer command map F(cmd), then the thrust lag"
+)
+def _build_command(spec: object, ctx: BuildContext) -> Block:
+    n = ctx.vehicle.n_rotors
+    return Block(
+        kernels={"thrust": command_thrust, "deriv": command_deriv, "limit": limit,
+                 "output": no_output},
+        state_names=tuple(f"thrust_{i}" for i in range(n)),
+        make_state=_thrust_state,
+    )  # fmt: skip

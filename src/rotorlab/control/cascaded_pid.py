@@ -36,14 +36,16 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
 from rotorlab.actuators.allocation import (
     allocate,
+    reallocation_for,
     allocation_base,
     allocation_size,
     no_reallocation,
     pack_allocation,
 )
-from rotorlab.math.rotations import to_yaw_frame, wrap_pi
+from rotorlab.math.rotations import clip_abs, to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
 FloatArray = NDArray[np.float64]
@@ -74,12 +76,27 @@ def cp_size(n_rotors: int) -> int:
 
 
 @helper
-def _clip(v: float, lim: float) -> float:
-    if v > lim:
-        return lim
-    if v < -lim:
-        return -lim
-    return v
+def params_end(cp: FloatArray) -> int:
+    """Where this block's parameter record ends in ``cp`` (a composing block appends after)."""
+    n = int(cp[CP_ALLOC])  # the allocation record starts with N
+    return CP_ALLOC + 3 + 14 * n  # = cp_size(N): two allocation records and the switch time
+
+
+@helper
+def hold_demand(cs: FloatArray, cp: FloatArray, f_total: float, w0: float, w1: float,
+                w2: float) -> None:  # fmt: skip
+    """Set the inner loop's held demand: total thrust [N] and body-rate references [rad/s]
+    (clipped to the rate limits), for an outer loop that replaces this one's."""
+    cs[CS_FT] = f_total
+    cs[CS_WREF] = clip_abs(w0, cp[CP_MAX_RATE_XY])
+    cs[CS_WREF + 1] = clip_abs(w1, cp[CP_MAX_RATE_XY])
+    cs[CS_WREF + 2] = clip_abs(w2, cp[CP_MAX_RATE_Z])
+
+
+@helper
+def weight(cp: FloatArray) -> float:
+    """m g of the controller's vehicle model [N]."""
+    return cp[CP_MASS] * cp[CP_G]
 
 
 @kernel
@@ -99,18 +116,18 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     ex, ey = to_yaw_frame(c, s, ex_w, ey_w)
     evx, evy = to_yaw_frame(c, s, evx_w, evy_w)
     ilim_xy = cp[CP_ILIM_XY]
-    cs[CS_IPOS] = _clip(cs[CS_IPOS] + ex * dt, ilim_xy)
-    cs[CS_IPOS + 1] = _clip(cs[CS_IPOS + 1] + ey * dt, ilim_xy)
-    cs[CS_IPOS + 2] = _clip(cs[CS_IPOS + 2] + ez * dt, cp[CP_ILIM_Z])
+    cs[CS_IPOS] = clip_abs(cs[CS_IPOS] + ex * dt, ilim_xy)
+    cs[CS_IPOS + 1] = clip_abs(cs[CS_IPOS + 1] + ey * dt, ilim_xy)
+    cs[CS_IPOS + 2] = clip_abs(cs[CS_IPOS + 2] + ez * dt, cp[CP_ILIM_Z])
     kp, ki, kd = cp[CP_KP_XY], cp[CP_KI_XY], cp[CP_KD_XY]
     tilt = cp[CP_MAX_TILT]
-    pitch_ref = _clip((kp * ex + ki * cs[CS_IPOS] + kd * evx) / g, tilt)
-    roll_ref = _clip(-(kp * ey + ki * cs[CS_IPOS + 1] + kd * evy) / g, tilt)
+    pitch_ref = clip_abs((kp * ex + ki * cs[CS_IPOS] + kd * evx) / g, tilt)
+    roll_ref = clip_abs(-(kp * ey + ki * cs[CS_IPOS + 1] + kd * evy) / g, tilt)
     k_att = cp[CP_K_ATT]
     rmax = cp[CP_MAX_RATE_XY]
-    cs[CS_WREF] = _clip(k_att * (roll_ref - y[6]), rmax)
-    cs[CS_WREF + 1] = _clip(k_att * (pitch_ref - y[7]), rmax)
-    cs[CS_WREF + 2] = _clip(cp[CP_K_YAW] * wrap_pi(r[9] - yaw), cp[CP_MAX_RATE_Z])
+    cs[CS_WREF] = clip_abs(k_att * (roll_ref - y[6]), rmax)
+    cs[CS_WREF + 1] = clip_abs(k_att * (pitch_ref - y[7]), rmax)
+    cs[CS_WREF + 2] = clip_abs(cp[CP_K_YAW] * wrap_pi(r[9] - yaw), cp[CP_MAX_RATE_Z])
     m = cp[CP_MASS]
     az = cp[CP_KP_Z] * ez + cp[CP_KI_Z] * cs[CS_IPOS + 2] + cp[CP_KD_Z] * evz
     cs[CS_FT] = m * g + m * az
@@ -129,7 +146,7 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
     for a in range(3):
         base = CP_INNER + 4 * a
         e = cs[CS_WREF + a] - y[9 + a]
-        integ = _clip(cs[CS_IRATE + a] + e * dt, cp[base + 3])
+        integ = clip_abs(cs[CS_IRATE + a] + e * dt, cp[base + 3])
         cs[CS_IRATE + a] = integ
         de = 0.0 if first else (e - cs[CS_EPREV + a]) / dt
         cs[CS_EPREV + a] = e
@@ -235,7 +252,9 @@ def pack_cascaded_pid(
     ``vehicle`` is the controller's *model* of the vehicle (mass, layout, limits): in a batch
     with perturbed vehicles the controller keeps its nominal model.
     """
-    g = resolve_gains(gains, vehicle, inner_hz)
+    g = gains
+    if any(v is None for v in g.model_dump().values()):
+        raise ValueError("pack_cascaded_pid: resolve the gains first (resolve_gains)")
     n = vehicle.n_rotors
     cp = np.zeros(cp_size(n))
     cp[CP_KP_XY], cp[CP_KI_XY], cp[CP_KD_XY] = g.kp_xy_1_s2, g.ki_xy_1_s3, g.kd_xy_1_s
@@ -305,3 +324,34 @@ def crazyflie_firmware_rate_gains() -> dict[str, dict[str, float]]:
         "pitch_rate": dict(rp),
         "yaw_rate": conv(120.0, 16.7, 0.0, 166.7, tau_z),
     }
+
+
+class CascadedPIDSpec(BlockSpec):
+    """``[controller]`` of kind cascaded-pid: the gains table."""
+
+    kind: str = "cascaded-pid"
+    gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
+
+
+def design(gains: CascadedPIDGains, ctx: BuildContext) -> tuple[CascadedPIDGains, FloatArray]:
+    """Resolved gains and ``cp`` on the nominal vehicle (re-allocation if a fault is known)."""
+    vehicle, rates = ctx.vehicle, ctx.rates
+    g = resolve_gains(gains, vehicle, rates.inner_hz)
+    realloc = reallocation_for(ctx.scenario.faults if ctx.scenario is not None else (), vehicle)
+    cp = pack_cascaded_pid(
+        g, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz, realloc=realloc
+    )
+    return g, cp
+
+
+@controllers.register(
+    "cascaded-pid", spec=CascadedPIDSpec, description="S2 §4.3 feed-forward + cascaded PID"
+)
+def build(spec: CascadedPIDSpec, ctx: BuildContext) -> Block:
+    g, cp = design(spec.gains, ctx)
+    return Block(
+        kernels={"outer": outer, "inner": inner},
+        params=cp,
+        state0=initial_state(ctx.vehicle),
+        resolved={"kind": spec.kind, "gains": g.model_dump(mode="python")},
+    )

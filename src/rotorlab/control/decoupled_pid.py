@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.math.rotations import wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
@@ -287,3 +288,52 @@ def initial_state(vehicle: Vehicle) -> FloatArray:
     cs = np.zeros(CS_SIZE)
     cs[CS_UZ] = vehicle.weight_N
     return cs
+
+
+class DecoupledPIDControllerSpec(BlockSpec):
+    """``[controller]`` of kind lpid / nlpid: the ``pid`` table."""
+
+    kind: str = "lpid"
+    pid: DecoupledPIDSpec = Field(default_factory=DecoupledPIDSpec)
+
+
+def _build(spec: DecoupledPIDControllerSpec, ctx: BuildContext, *, nonlinear: bool) -> Block:
+    """S0's decoupled LPID / NLPID (gains from the tuning rule where not given)."""
+    vehicle, rates, pid = ctx.vehicle, ctx.rates, spec.pid
+    try:
+        cp = pack_decoupled_pid(
+            pid, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz, nonlinear=nonlinear
+        )
+    except ValueError as exc:
+        raise ValueError(f"controller.pid: {exc}") from None
+    w_att, _ = bandwidths(pid, vehicle, rates.inner_hz)
+    gains = tuning_rule(pid, vehicle, rates.inner_hz)
+    resolved: dict[str, object] = {
+        "attitude_bandwidth_rad_s": w_att,
+        "bandwidth_ratio": pid.bandwidth_ratio,
+        "max_tilt_deg": pid.max_tilt_deg,
+        **{k: v.model_dump(mode="python") for k, v in gains.items()},
+    }
+    if nonlinear:
+        resolved["nonlinear"] = pid.nonlinear.model_dump(mode="python")
+    return Block(
+        kernels={"outer": outer, "inner": inner},
+        params=cp,
+        state0=initial_state(vehicle),
+        logs=tuple(LogVar(n, u) for n, u in zip(LOG_NAMES, LOG_UNITS)),
+        resolved={"kind": spec.kind, "pid": resolved},
+    )
+
+
+@controllers.register(
+    "lpid", spec=DecoupledPIDControllerSpec, description="S0 decoupled linear PIDs per DOF"
+)
+def build_lpid(spec: DecoupledPIDControllerSpec, ctx: BuildContext) -> Block:
+    return _build(spec, ctx, nonlinear=False)
+
+
+@controllers.register(
+    "nlpid", spec=DecoupledPIDControllerSpec, description="S0 decoupled nonlinear PIDs (fal, …)"
+)
+def build_nlpid(spec: DecoupledPIDControllerSpec, ctx: BuildContext) -> Block:
+    return _build(spec, ctx, nonlinear=True)

@@ -44,13 +44,14 @@ entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import helper, kernel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.math.rotations import rotmat_from_euler_k, xyz_angles_from_rotmat_k
 from rotorlab.status import CONTROLLER_SINGULAR
@@ -442,3 +443,93 @@ def true_disturbance(
     v = cs_log[:, CS_V : CS_V + 4]
     resid = wdot - w @ A.T - v @ B.T
     return resid[:, list(W_SEL)]
+
+
+# ----------------------------------------------------------------------- block
+class FeedbackLinearizationControllerSpec(BlockSpec):
+    """``[controller]`` of kind feedback-linearization: the ``fl`` table."""
+
+    kind: str = "feedback-linearization"
+    fl: FeedbackLinearizationSpec = Field(default_factory=FeedbackLinearizationSpec)
+
+
+def _true_disturbance_vars(
+    ctx: Any, *, psi_o_rad: float, s3_state: bool
+) -> dict[str, tuple[Any, ...]]:
+    """``disturbance_true`` next to ``dhat_*``: d of eq. (58) from each run's logs."""
+    t, yc_all, cs_all = ctx.time, ctx.y_ctrl, ctx.controller_state
+    m, g = ctx.vehicle.mass_kg, ctx.vehicle.gravity_m_s2
+    out = np.full(cs_all.shape, np.nan)
+    for b in range(cs_all.shape[0]):
+        yc, cs = yc_all[b], cs_all[b]
+        if not s3_state:  # the controller's own view of the state
+            yc = np.array(yc)
+            for k in range(len(t)):
+                if np.all(np.isfinite(yc[k])):
+                    s3_view(yc_all[b, k], np.zeros(18), yc[k], np.zeros(18))
+        ok = np.all(np.isfinite(cs), axis=1) & np.all(np.isfinite(yc), axis=1)
+        if ok.sum() >= 3:
+            out[b, ok, CS_DHAT : CS_DHAT + 11] = true_disturbance(
+                t[ok], yc[ok], cs[ok], m, g, psi_o_rad
+            )
+    return {
+        "disturbance_true": (
+            ("run_logged", "time", "controller_state_name"),
+            out,
+            {"units": "as dhat_*; d of S3 eq. (58) from the logs (U1, v entries: NaN)"},
+        )
+    }
+
+
+@controllers.register(
+    "feedback-linearization",
+    spec=FeedbackLinearizationControllerSpec,
+    description="S3 feedback linearisation with dynamic extension and disturbance observer",
+)
+def build(spec: FeedbackLinearizationControllerSpec, ctx: BuildContext) -> Block:
+    scn = ctx.scenario
+    fl = spec.fl
+    plant_model = scn.plant.model if scn is not None else "aboudonia"
+    if plant_model == "malkow":
+        raise ValueError(
+            "controller.kind: feedback-linearization needs body rates in the measurement; "
+            "plant.model = 'malkow' reports Euler rates (use 'aboudonia', 'rigid-body' or 'euler')"
+        )
+    if scn is not None and any(f.known_to_controller for f in scn.faults):
+        raise ValueError(
+            "faults.known_to_controller: feedback-linearization does not re-allocate; "
+            "its disturbance observer is what handles a fault"
+        )
+    if fl.psi_o_deg is not None:
+        psi_o = math.radians(fl.psi_o_deg)
+    else:
+        psi_o = float(ctx.info["reference_at_0"][9]) if "reference_at_0" in ctx.info else 0.0
+    s3_state = plant_model == "aboudonia"
+    try:
+        cp = pack_feedback_linearization(
+            fl, ctx.vehicle, rate_hz=ctx.rates.outer_hz, psi_o_rad=psi_o, s3_state=s3_state
+        )
+    except ValueError as exc:
+        raise ValueError(f"controller.fl: {exc}") from None
+    kx, kp = fl.chain_gains()
+    resolved_fl = {
+        **fl.model_dump(mode="python", exclude_none=True),
+        "psi_o_deg": math.degrees(psi_o),
+        "k_xyz": list(kx),
+        "k_psi": list(kp),
+        "observer_gain_1_s": list(fl.observer_gains()),
+    }
+    resolved_fl.pop("poles_xyz_rad_s", None)
+    resolved_fl.pop("poles_psi_rad_s", None)
+
+    def post(pctx: Any) -> dict[str, tuple[Any, ...]]:
+        return _true_disturbance_vars(pctx, psi_o_rad=psi_o, s3_state=s3_state)
+
+    return Block(
+        kernels={"outer": outer, "inner": inner},
+        params=cp,
+        state0=initial_state(ctx.vehicle),
+        logs=tuple(LogVar(n, u) for n, u in zip(LOG_NAMES, LOG_UNITS)),
+        resolved={"kind": spec.kind, "fl": resolved_fl},
+        postprocess=post,
+    )

@@ -13,46 +13,43 @@ matrix"), so they hold at any heading. ψ̇ is computed from the measured body r
 T⁻¹(ψ) (S2 eq. 2.13).
 
 Kernel parameter layouts: ``lqr-full``: ``[m, g, K (4×12), allocation record, t_switch,
-re-allocation record]``; ``lqr-outer``:
-the cascaded PID's ``cp`` followed by ``[K (4×9)]`` at offset ``cascaded_pid.cp_size(N)``.
-Both keep the cascaded PID's controller-state layout (``CS_*``), so logging and the inner loop
-are shared.
+re-allocation record]``, state ``[u (4), reference (12)]``; ``lqr-outer`` composes the
+cascaded PID: its ``cp`` is the cascaded PID's record followed by ``K (4×9)`` where that record
+ends (:func:`rotorlab.control.cascaded_pid.params_end`), its state is the cascaded PID's, and
+it sets the inner loop's demand through :func:`~rotorlab.control.cascaded_pid.hold_demand` —
+it never indexes the cascaded PID's arrays.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Annotated, Literal, Self
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel
 from rotorlab.actuators.allocation import (
     allocate,
+    reallocation_for,
     allocation_base,
     no_reallocation,
     pack_allocation,
 )
-from rotorlab.control.cascaded_pid import (
-    CP_ALLOC,
-    CP_G,
-    CP_MASS,
-    CP_MAX_RATE_XY,
-    CP_MAX_RATE_Z,
-    CS_FT,
-    CS_U,
-    CS_WREF,
-    _clip,
-    cp_size,
-)
+from rotorlab.control import cascaded_pid
+from rotorlab.analysis.linearize import hover_model, outer_model
+from rotorlab.analysis.lqr import PRESETS, lqr
+from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
 from rotorlab.math.rotations import to_yaw_frame, wrap_pi
-from rotorlab.vehicles.model import Vehicle
+from rotorlab.vehicles.model import StrictModel, Vehicle
 
 FloatArray = NDArray[np.float64]
 
 LF_M, LF_G, LF_K = 0, 1, 2
 LF_ALLOC = LF_K + 48
-CS_REF = 18  # 12 entries: the reference sampled at the last outer tick
+CS_U = 0  # 4: [f_total, τx, τy, τz] of the last inner tick
+CS_REF = 4  # 12 entries: the reference sampled at the last outer tick
 CS_SIZE = CS_REF + 12
 
 
@@ -105,8 +102,7 @@ def full_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: Flo
 @kernel
 def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
     """u = u0 − K Δx on the 9-state outer model: total thrust and body-rate references."""
-    n = int(cp[CP_ALLOC])  # the allocation record of the cascaded PID's cp starts with N
-    base = CP_ALLOC + 3 + 14 * n  # = cascaded_pid.cp_size(N): two records and the switch time
+    base = cascaded_pid.params_end(cp)
     yaw = y[8]
     c, s = math.cos(yaw), math.sin(yaw)
     ex = y[0] - r[0]
@@ -120,7 +116,10 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     dx6 = y[6]
     dx7 = y[7]
     dx8 = wrap_pi(yaw - r[9])
-    out0 = 0.0
+    u0 = 0.0
+    u1 = 0.0
+    u2 = 0.0
+    u3 = 0.0
     for i in range(4):
         k = base + 9 * i
         acc = (
@@ -129,10 +128,14 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
             + cp[k + 8] * dx8
         )  # fmt: skip
         if i == 0:
-            out0 = -acc
+            u0 = -acc
+        elif i == 1:
+            u1 = -acc
+        elif i == 2:
+            u2 = -acc
         else:
-            cs[CS_WREF + i - 1] = _clip(-acc, cp[CP_MAX_RATE_XY] if i < 3 else cp[CP_MAX_RATE_Z])
-    cs[CS_FT] = cp[CP_MASS] * cp[CP_G] + out0
+            u3 = -acc
+    cascaded_pid.hold_demand(cs, cp, cascaded_pid.weight(cp) + u0, u1, u2, u3)
     return 0
 
 
@@ -150,6 +153,107 @@ def pack_outer(pid_cp: FloatArray, K: FloatArray, n_rotors: int) -> FloatArray:
     """``cp`` of ``lqr-outer``: the cascaded PID's cp (for the inner loop) and K (4×9)."""
     if K.shape != (4, 9):
         raise ValueError(f"lqr-outer needs K of shape (4, 9), got {K.shape}")
-    if pid_cp.shape[0] != cp_size(n_rotors):
+    if pid_cp.shape[0] != cascaded_pid.cp_size(n_rotors):
         raise ValueError("pid_cp is not a cascaded-PID parameter vector for this vehicle")
     return np.concatenate([pid_cp, K.ravel()])
+
+
+# ----------------------------------------------------------------------- blocks
+class LQRWeights(StrictModel):
+    """``[controller.lqr]``: LQR weights (diagonals, in the model's state/input order)."""
+
+    preset: Literal["template-full", "crazyflie-outer"] | None = None
+    q: tuple[Annotated[float, Field(ge=0, allow_inf_nan=False)], ...] | None = None
+    r: tuple[Annotated[float, Field(gt=0, allow_inf_nan=False)], ...] | None = None
+    design: Literal["continuous", "discrete"] | None = None
+    """discrete: ZOH model at the loop rate (inner_hz for lqr-full, outer_hz for lqr-outer),
+    then discrete Riccati; continuous: CARE. Default: the preset's, else discrete."""
+
+    @model_validator(mode="after")
+    def _weights_given(self) -> Self:
+        if self.preset is None and (self.q is None or self.r is None):
+            raise ValueError("give q and r (diagonal weights) or a preset")
+        return self
+
+
+class LQRFullSpec(BlockSpec):
+    """``[controller]`` of kind lqr-full: the ``lqr`` table."""
+
+    kind: str = "lqr-full"
+    lqr: LQRWeights
+
+
+class LQROuterSpec(BlockSpec):
+    """``[controller]`` of kind lqr-outer: the ``lqr`` table and the inner loop's ``gains``."""
+
+    kind: str = "lqr-outer"
+    lqr: LQRWeights
+    gains: cascaded_pid.CascadedPIDGains = Field(default_factory=cascaded_pid.CascadedPIDGains)
+
+
+def lqr_weights(spec: LQRWeights, model_kind: str) -> tuple[list[float], list[float], str]:
+    """(q, r, design) of a ``[controller.lqr]`` table, presets filled in."""
+    q, r, design = spec.q, spec.r, spec.design
+    if spec.preset is not None:
+        pre = PRESETS[spec.preset]
+        if pre["model"] != model_kind:
+            raise ValueError(
+                f"controller.lqr.preset: {spec.preset!r} is a design for the {pre['model']} "
+                f"model, not for lqr-{model_kind}"
+            )
+        q = q if q is not None else pre["q"]
+        r = r if r is not None else pre["r"]
+        design = design or ("continuous" if pre["rate_hz"] is None else "discrete")
+    assert q is not None and r is not None
+    return [float(v) for v in q], [float(v) for v in r], design or "discrete"
+
+
+@controllers.register(
+    "lqr-full", spec=LQRFullSpec, description="LQR on the 12-state hover model (S2 eq. 4.8)"
+)
+def build_full(spec: LQRFullSpec, ctx: BuildContext) -> Block:
+    vehicle, rates = ctx.vehicle, ctx.rates
+    q, r, design = lqr_weights(spec.lqr, "full")
+    try:
+        res = lqr(
+            hover_model(vehicle, inputs="actuators"), q, r,
+            rate_hz=rates.inner_hz if design == "discrete" else None,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise ValueError(f"controller.lqr: {exc}") from None
+    realloc = reallocation_for(ctx.scenario.faults if ctx.scenario is not None else (), vehicle)
+    return Block(
+        kernels={"outer": full_outer, "inner": full_inner},
+        params=pack_full(vehicle, res.K, realloc),
+        state0=np.zeros(CS_SIZE),
+        resolved={"kind": spec.kind, "lqr": {"q": q, "r": r, "design": design}},
+        info={"lqr": res},
+    )
+
+
+@controllers.register(
+    "lqr-outer",
+    spec=LQROuterSpec,
+    description="LQR on the 9-state outer model (S2 eq. 4.10) over the cascaded rate PIDs",
+)
+def build_outer(spec: LQROuterSpec, ctx: BuildContext) -> Block:
+    vehicle, rates = ctx.vehicle, ctx.rates
+    q, r, design = lqr_weights(spec.lqr, "outer")
+    gains, pid_cp = cascaded_pid.design(spec.gains, ctx)
+    try:
+        res = lqr(
+            outer_model(vehicle), q, r, rate_hz=rates.outer_hz if design == "discrete" else None
+        )
+    except ValueError as exc:
+        raise ValueError(f"controller.lqr: {exc}") from None
+    return Block(
+        kernels={"outer": outer, "inner": cascaded_pid.inner},
+        params=pack_outer(pid_cp, res.K, vehicle.n_rotors),
+        state0=cascaded_pid.initial_state(vehicle),
+        resolved={
+            "kind": spec.kind,
+            "gains": gains.model_dump(mode="python"),
+            "lqr": {"q": q, "r": r, "design": design},
+        },
+        info={"lqr": res},
+    )

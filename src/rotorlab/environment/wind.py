@@ -36,13 +36,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated, Literal, Self
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
+from pydantic import Field, model_validator
 
 from rotorlab._jit import cold, helper, kernel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, disturbances
 from rotorlab.environment.random import normal
+from rotorlab.vehicles.model import StrictModel
+
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Vec3 = tuple[
+    Annotated[float, Field(allow_inf_nan=False)],
+    Annotated[float, Field(allow_inf_nan=False)],
+    Annotated[float, Field(allow_inf_nan=False)],
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -299,3 +310,75 @@ def plot_samples(samples: FloatArray, h: float, p: DrydenParams, path: str) -> N
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# ----------------------------------------------------------------------- block
+class GustSpec(StrictModel):
+    """One ``[[disturbance.gusts]]``: 1−cos change of the mean wind from v1 to v2 (S3 eq. 13)."""
+
+    t1_s: NonNeg
+    t2_s: NonNeg
+    v1_m_s: Vec3
+    v2_m_s: Vec3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Self:
+        if not self.t2_s > self.t1_s:
+            raise ValueError(f"t2_s = {self.t2_s:g} must be > t1_s = {self.t1_s:g}")
+        return self
+
+
+class DrydenSpec(StrictModel):
+    """``[disturbance.dryden]``: MIL-F-8785C low-altitude turbulence (S3 eq. 14–16)."""
+
+    w20_m_s: NonNeg
+    """Wind speed at 20 ft (6 m) [m/s]."""
+    altitude_m: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)]
+    airspeed_m_s: Annotated[float, Field(ge=0.5, le=200, allow_inf_nan=False)] = 1.0
+    """V of S3 eq. (14): airspeed relative to the mean wind, held over the run (≥ 0.5 m/s)."""
+    form: Literal["standard", "paper"] = "standard"
+    """standard: h in feet inside the formulas (MIL-F-8785C); paper: S3's metres as printed."""
+
+
+class WindSpec(BlockSpec):
+    """``[disturbance]`` of kind wind: constant wind, gusts, Dryden, external force/torque."""
+
+    kind: str = "wind"
+    wind_W_m_s: Vec3 = (0.0, 0.0, 0.0)
+    force_W_N: Vec3 = (0.0, 0.0, 0.0)
+    torque_B_N_m: Vec3 = (0.0, 0.0, 0.0)
+    gusts: tuple[GustSpec, ...] = ()
+    dryden: DrydenSpec | None = None
+
+    @model_validator(mode="after")
+    def _gusts_in_sequence(self) -> Self:
+        for k in range(1, len(self.gusts)):
+            if self.gusts[k].t1_s < self.gusts[k - 1].t2_s:
+                raise ValueError(
+                    f"gusts.{k}: starts at t1_s = {self.gusts[k].t1_s:g} s before gust {k - 1} "
+                    f"ends (t2_s = {self.gusts[k - 1].t2_s:g} s); gusts follow each other"
+                )
+        return self
+
+
+@disturbances.register(
+    "wind", spec=WindSpec, description="constant wind, 1−cos gusts (S3 eq. 13), Dryden (14–16)"
+)
+def build(spec: WindSpec, ctx: BuildContext) -> Block:
+    dryden = None
+    if spec.dryden is not None:
+        dz = spec.dryden
+        dryden = dryden_parameters(dz.w20_m_s, dz.altitude_m, dz.airspeed_m_s, form=dz.form)
+    dp = pack_wind(
+        constant_W=spec.wind_W_m_s, force_W=spec.force_W_N, torque_B=spec.torque_B_N_m,
+        gusts=[(g.t1_s, g.t2_s, g.v1_m_s, g.v2_m_s) for g in spec.gusts],
+        dryden=dryden, h=1.0 / ctx.rates.physics_hz,
+    )  # fmt: skip
+    turbulent = dp[10] != 0.0
+    return Block(
+        # the lean kernel where turbulence is off (a loop without it is ~2x faster)
+        kernels={"dist": wind_disturbance if turbulent else wind_no_turbulence},
+        params=dp,
+        state0=np.zeros(N_WIND_STATES),
+        init_state=lambda rng: stationary_start(dp, rng),
+    )

@@ -12,13 +12,9 @@ comparison: every case is run with every variant, and :func:`write_comparison` w
 * the figures of :mod:`rotorlab.viz.comparison_plots` (drawn by the caller, linked from the
   report).
 
-Window metrics (samples at the log rate, from t0 up to t1 or the stop time):
-RMS and max |error| per axis [m] and of the heading [deg] (wrapped); of the position-error
-norm e = ‖p_ref − p‖: ISE = ∫e² dt [m² s], IAE = ∫e dt [m s], ITAE = ∫(t − t0) e dt [m s²]
-(rectangle rule at the log rate), RMSE [m]; control effort ∫Σ(f_i − f_i,hover)² dt [N² s] of the
-rotor thrust commands; peak commanded rotor speed √(f_cmd/b) [rad/s] (rotor-speed vehicles;
-S3 plots the commanded speed) or peak thrust command [N]; saturation time [s] (log samples
-with a clipped rotor × log period); status and stop time.
+Window metrics: the comparison columns of the metric registry
+(:mod:`rotorlab.experiments.metrics`, ``TABLE_METRICS``), sampled at the log rate from t0 up
+to t1 or the stop time; with the status and stop time of each run.
 """
 
 from __future__ import annotations
@@ -33,28 +29,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab.experiments.metrics import wrap_angle
+from rotorlab.experiments.metrics import METRICS, TABLE_METRICS, Signals
+from rotorlab.experiments.metrics import evaluate as evaluate_metrics
 from rotorlab.experiments.scenario import ChangeSet, Scenario, dumps_toml
 from rotorlab.sim.result import SimulationResult
 from rotorlab.status import Status
 
 FloatArray = NDArray[np.float64]
 
-TABLE_KEYS = (
-    ("rmse_x_m", "RMS x [m]"),
-    ("rmse_y_m", "RMS y [m]"),
-    ("rmse_z_m", "RMS z [m]"),
-    ("rmse_heading_deg", "RMS ψ [°]"),
-    ("rmse_position_m", "RMS ‖e‖ [m]"),
-    ("max_abs_error_m", "max ‖e‖ [m]"),
-    ("max_abs_error_heading_deg", "max |eψ| [°]"),
-    ("ise_m2_s", "ISE [m² s]"),
-    ("iae_m_s", "IAE [m s]"),
-    ("itae_m_s2", "ITAE [m s²]"),
-    ("effort_N2_s", "effort [N² s]"),
-    ("peak_actuator", "peak Ω [rad/s] / f [N]"),
-    ("saturation_s", "sat. [s]"),
-)
+TABLE_KEYS = tuple((name, METRICS[name].label) for name in TABLE_METRICS)
+"""(metric, column label) of the comparison table, from the metric registry."""
 
 
 @dataclass
@@ -105,51 +89,23 @@ def run_comparison(scn: Scenario, *, progress: bool = False) -> list[RunRecord]:
 def window_metrics(
     result: SimulationResult, t0: float, t1: float, hover: FloatArray | None = None
 ) -> dict[str, Any]:
-    """The comparison metrics of run 0 over [t0, t1) (module docstring).
+    """The comparison metrics (:data:`TABLE_METRICS` of the metric registry) of run 0 over
+    [t0, t1).
 
     ``hover``: the vehicle's hover thrusts [N] (the effort's zero), computed if not given.
     """
-    ds = result.dataset
-    t = ds.time.values
-    stop = float(ds.stop_time.values[0])
-    p = ds.p_W.values[0]
-    ok = (t >= t0) & (t < t1) & (t <= stop + 1e-12) & np.all(np.isfinite(p), axis=1)
-    dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    if hover is None:
+        hover = _hover_thrusts(result)
+    sig = Signals.from_result(result, hover)
+    values = evaluate_metrics(sig, TABLE_METRICS, t0, t1)
     out: dict[str, Any] = {
         "window_s": f"{t0:g}-{t1:g}",
         "status": result.statuses[0].name.lower(),
-        "stop_time_s": stop,
+        "stop_time_s": float(result.dataset.stop_time.values[0]),
     }
-    nan = float("nan")
-    if not ok.any():
-        for key, _ in TABLE_KEYS:
-            out[key] = nan
-        return out
-    e = ds.p_ref_W.values[ok] - p[ok]
-    eyaw = np.degrees(wrap_angle(ds.yaw_ref.values[ok] - ds.rpy.values[0, ok, 2]))
-    norm = np.linalg.norm(e, axis=1)
-    for i, ax in enumerate("xyz"):
-        out[f"rmse_{ax}_m"] = float(np.sqrt(np.mean(e[:, i] ** 2)))
-        out[f"max_abs_error_{ax}_m"] = float(np.max(np.abs(e[:, i])))
-    out["rmse_heading_deg"] = float(np.sqrt(np.mean(eyaw**2)))
-    out["max_abs_error_heading_deg"] = float(np.max(np.abs(eyaw)))
-    out["max_abs_error_m"] = float(np.max(norm))
-    out["rmse_position_m"] = float(np.sqrt(np.mean(norm**2)))
-    out["ise_m2_s"] = float(np.sum(norm**2) * dt)
-    out["iae_m_s"] = float(np.sum(norm) * dt)
-    out["itae_m_s2"] = float(np.sum((t[ok] - t0) * norm) * dt)
-    cmd = ds.thrust_cmd.values[0, ok]
-    if hover is None:
-        hover = _hover_thrusts(result)
-    out["effort_N2_s"] = float(np.sum((cmd - hover[None]) ** 2) * dt)
-    b = result.scenario["vehicle"].get("rotor_b_N_s2")
-    if result.scenario["vehicle"].get("motor_model") == "rotor-speed" and b:
-        out["peak_actuator"] = float(np.sqrt(np.max(cmd) / b))
-        out["peak_actuator_unit"] = "rad/s"
-    else:
-        out["peak_actuator"] = float(np.max(cmd))
-        out["peak_actuator_unit"] = "N"
-    out["saturation_s"] = float(np.sum(ds.clipped_rotors.values[0, ok] > 0) * dt)
+    out.update({k: float(v[0]) for k, v in values.items()})
+    if not np.isnan(out["peak_actuator"]):
+        out["peak_actuator_unit"] = "rad/s" if sig.rotor_b else "N"
     return out
 
 

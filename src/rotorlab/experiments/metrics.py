@@ -1,21 +1,23 @@
-"""Metrics computed from the logs (never inside the loop).
+"""The metric registry: every metric defined once, used by run metrics, comparisons and
+``report.primary_metric`` (and later by campaigns and tuning objectives).
 
-Per run, over the logged samples up to the run's stop time:
+A metric is a function of the logged signals of a batch (:class:`Signals`) and a time window
+[t0, t1) that returns one value per run. Samples are the logged ones (at the log rate) from
+t0 up to t1 or the run's stop time, whichever is first, where the position is finite;
+integrals use the rectangle rule at the log period Δt. A run with no valid sample gets NaN.
 
-* ``rmse_{x,y,z}_m``, ``max_abs_error_{x,y,z}_m`` — position error p_ref − p per axis;
-* ``rmse_yaw_rad``, ``max_abs_error_yaw_rad`` — yaw error wrapped to (−π, π];
-* ``rmse_position_m`` — RMS of the 3-D position error norm;
-* ``saturation_time_s`` — time with at least one rotor clipped (counted by the engine at the
-  inner-loop rate, exact, not from the decimated log);
-* ``stop_time_s`` — when the run ended.
+Errors: e = p_ref − p per axis [m], its norm ‖e‖, and the heading error wrapped to [−π, π).
 
-Metrics are sampled at the log rate: a batch logged at 10 Hz gives RMS values of those
-samples (state the rate when comparing). Every run of a batch gets its metrics, also the runs
-whose time histories are not kept; they are stored in the Dataset as ``metric_<key>`` (run).
+``metrics.json`` / ``metrics.csv`` report :data:`RUN_METRICS` over the whole run; comparison
+tables report :data:`TABLE_METRICS` per window. Every run of a batch gets its metrics, also
+the runs whose time histories are not kept; they are stored in the Dataset as
+``metric_<name>`` (run).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -24,7 +26,218 @@ from numpy.typing import NDArray
 from rotorlab.sim.result import SimulationResult
 from rotorlab.status import Status
 
-METRIC_KEYS = (
+FloatArray = NDArray[np.float64]
+
+
+def wrap_angle(a: FloatArray) -> FloatArray:
+    """Wrap angles to [−π, π)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class Signals:
+    """What metrics read, for B runs and T log samples.
+
+    ``t`` (T,) [s]; ``p`` (B, T, 3) [m]; ``yaw`` (B, T) [rad]; ``p_ref`` (T, 3) [m];
+    ``yaw_ref`` (T,) [rad]; ``cmd`` (B, T, N) thrust demand [N]; ``clipped`` (B, T) clipped
+    rotors; ``stop_time``, ``saturation_time`` (B,) [s] (the engine's exact count);
+    ``hover`` (N,) hover thrusts [N]; ``rotor_b`` thrust coefficient [N s²] of rotor-speed
+    vehicles (else None).
+    """
+
+    t: FloatArray
+    p: FloatArray
+    yaw: FloatArray
+    p_ref: FloatArray
+    yaw_ref: FloatArray
+    cmd: FloatArray
+    clipped: FloatArray
+    stop_time: FloatArray
+    saturation_time: FloatArray
+    hover: FloatArray
+    rotor_b: float | None = None
+
+    @classmethod
+    def from_result(cls, result: SimulationResult, hover: FloatArray) -> Signals:
+        """The logged runs of a result's Dataset."""
+        ds = result.dataset
+        keep = ds.sizes["run_logged"]
+        veh = result.scenario["vehicle"]
+        b = veh.get("rotor_b_N_s2") if veh.get("motor_model") == "rotor-speed" else None
+        return cls(
+            t=ds.time.values,
+            p=ds.p_W.values,
+            yaw=ds.rpy.values[:, :, 2],
+            p_ref=ds.p_ref_W.values,
+            yaw_ref=ds.yaw_ref.values,
+            cmd=ds.thrust_cmd.values,
+            clipped=ds.clipped_rotors.values,
+            stop_time=ds.stop_time.values[:keep],
+            saturation_time=ds.saturation_time.values[:keep],
+            hover=hover,
+            rotor_b=b,
+        )
+
+
+@dataclass(frozen=True)
+class Window:
+    """The valid samples of each run in [t0, t1): ``mask`` (B, T), ``dt`` the log period."""
+
+    t0: float
+    t1: float
+    mask: NDArray[np.bool_]
+    dt: float
+
+    @classmethod
+    def of(cls, s: Signals, t0: float = 0.0, t1: float = np.inf) -> Window:
+        t = s.t
+        mask = (
+            (t[None, :] >= t0)
+            & (t[None, :] < t1)
+            & (t[None, :] <= s.stop_time[:, None] + 1e-12)
+            & np.all(np.isfinite(s.p), axis=2)
+        )
+        dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
+        return cls(t0, t1, mask, dt)
+
+    @property
+    def count(self) -> FloatArray:
+        return self.mask.sum(axis=1).astype(float)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """One metric: name, unit, one-line meaning, table label and its function."""
+
+    name: str
+    unit: str
+    meaning: str
+    fn: Callable[[Signals, Window], FloatArray]
+    label: str = ""
+
+
+METRICS: dict[str, Metric] = {}
+
+
+def metric(name: str, unit: str, meaning: str, label: str = "") -> Callable[..., Any]:
+    """Decorator: register a metric ``fn(signals, window) -> (B,)``."""
+
+    def deco(fn: Callable[[Signals, Window], FloatArray]) -> Callable[[Signals, Window], FloatArray]:
+        if name in METRICS:
+            raise ValueError(f"metric {name!r} is defined twice")
+        METRICS[name] = Metric(name, unit, meaning, fn, label or name)
+        return fn
+
+    return deco
+
+
+# ------------------------------------------------------------------ helpers
+def _err(s: Signals, w: Window) -> FloatArray:
+    with np.errstate(invalid="ignore"):
+        return np.where(w.mask[..., None], s.p_ref[None] - s.p, 0.0)
+
+
+def _eyaw(s: Signals, w: Window) -> FloatArray:
+    with np.errstate(invalid="ignore"):
+        return np.where(w.mask, wrap_angle(s.yaw_ref[None] - s.yaw), 0.0)
+
+
+def _norm(s: Signals, w: Window) -> FloatArray:
+    return np.sqrt(np.sum(_err(s, w) ** 2, axis=2))
+
+
+def _rms(values: FloatArray, w: Window) -> FloatArray:
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sqrt(np.sum(values**2, axis=1) / w.count)
+
+
+def _max(values: FloatArray, w: Window) -> FloatArray:
+    return np.max(np.abs(values), axis=1, initial=0.0)
+
+
+def _none_to_nan(fn: Callable[[Signals, Window], FloatArray]) -> Callable[[Signals, Window], FloatArray]:
+    def wrapped(s: Signals, w: Window) -> FloatArray:
+        return np.where(w.count == 0, np.nan, fn(s, w))
+
+    return wrapped
+
+
+# ------------------------------------------------------------------ definitions
+for _i, _ax in enumerate("xyz"):
+    metric(f"rmse_{_ax}_m", "m", f"RMS of the {_ax} position error", f"RMS {_ax} [m]")(
+        _none_to_nan(lambda s, w, i=_i: _rms(_err(s, w)[..., i], w))
+    )
+for _i, _ax in enumerate("xyz"):
+    metric(
+        f"max_abs_error_{_ax}_m", "m", f"largest |{_ax} position error|", f"max |e{_ax}| [m]"
+    )(_none_to_nan(lambda s, w, i=_i: _max(_err(s, w)[..., i], w)))
+
+metric("rmse_yaw_rad", "rad", "RMS of the wrapped yaw error", "RMS ψ [rad]")(
+    _none_to_nan(lambda s, w: _rms(_eyaw(s, w), w))
+)
+metric("max_abs_error_yaw_rad", "rad", "largest |wrapped yaw error|", "max |eψ| [rad]")(
+    _none_to_nan(lambda s, w: _max(_eyaw(s, w), w))
+)
+metric("rmse_heading_deg", "deg", "RMS of the wrapped heading error", "RMS ψ [°]")(
+    _none_to_nan(lambda s, w: np.degrees(_rms(_eyaw(s, w), w)))
+)
+metric("max_abs_error_heading_deg", "deg", "largest |wrapped heading error|", "max |eψ| [°]")(
+    _none_to_nan(lambda s, w: np.degrees(_max(_eyaw(s, w), w)))
+)
+metric("rmse_position_m", "m", "RMS of the position-error norm ‖e‖", "RMS ‖e‖ [m]")(
+    _none_to_nan(lambda s, w: _rms(_norm(s, w), w))
+)
+metric("max_abs_error_m", "m", "largest position-error norm ‖e‖", "max ‖e‖ [m]")(
+    _none_to_nan(lambda s, w: _max(_norm(s, w), w))
+)
+metric("ise_m2_s", "m² s", "integral of ‖e‖² dt", "ISE [m² s]")(
+    _none_to_nan(lambda s, w: np.sum(_norm(s, w) ** 2, axis=1) * w.dt)
+)
+metric("iae_m_s", "m s", "integral of ‖e‖ dt", "IAE [m s]")(
+    _none_to_nan(lambda s, w: np.sum(_norm(s, w), axis=1) * w.dt)
+)
+metric("itae_m_s2", "m s²", "integral of (t − t0) ‖e‖ dt", "ITAE [m s²]")(
+    _none_to_nan(lambda s, w: np.sum((s.t[None] - w.t0) * _norm(s, w), axis=1) * w.dt)
+)
+
+
+@metric("effort_N2_s", "N² s", "integral of Σ(f_cmd,i − f_hover,i)² dt", "effort [N² s]")
+@_none_to_nan
+def _effort(s: Signals, w: Window) -> FloatArray:
+    with np.errstate(invalid="ignore"):
+        dev = np.where(w.mask[..., None], s.cmd - s.hover[None, None], 0.0)
+    return np.asarray(np.sum(dev**2, axis=(1, 2)) * w.dt)
+
+
+@metric(
+    "peak_actuator",
+    "rad/s or N",
+    "peak commanded rotor speed √(f_cmd/b) (rotor-speed vehicles) or peak thrust command",
+    "peak Ω [rad/s] / f [N]",
+)
+@_none_to_nan
+def _peak(s: Signals, w: Window) -> FloatArray:
+    with np.errstate(invalid="ignore"):
+        peak = np.max(np.where(w.mask[..., None], s.cmd, -np.inf), axis=(1, 2))
+    if s.rotor_b:
+        return np.asarray(np.sqrt(np.maximum(peak, 0.0) / s.rotor_b))
+    return np.asarray(peak)
+
+
+metric(
+    "saturation_s", "s", "log samples with a clipped rotor × the log period", "sat. [s]"
+)(_none_to_nan(lambda s, w: np.sum(w.mask & (s.clipped > 0), axis=1) * w.dt))
+metric(
+    "saturation_time_s",
+    "s",
+    "time with at least one rotor clipped (the engine's exact count at the inner rate, whole run)",
+    "sat. time [s]",
+)(lambda s, w: np.asarray(s.saturation_time, dtype=float))
+metric("stop_time_s", "s", "when the run ended", "stop [s]")(
+    lambda s, w: np.asarray(s.stop_time, dtype=float)
+)
+
+RUN_METRICS = (
     "rmse_x_m",
     "rmse_y_m",
     "rmse_z_m",
@@ -37,47 +250,42 @@ METRIC_KEYS = (
     "saturation_time_s",
     "stop_time_s",
 )
+"""What ``metrics.json`` / ``metrics.csv`` report for each run (whole run)."""
+METRIC_KEYS = RUN_METRICS
+TABLE_METRICS = (
+    "rmse_x_m",
+    "rmse_y_m",
+    "rmse_z_m",
+    "rmse_heading_deg",
+    "rmse_position_m",
+    "max_abs_error_m",
+    "max_abs_error_heading_deg",
+    "ise_m2_s",
+    "iae_m_s",
+    "itae_m_s2",
+    "effort_N2_s",
+    "peak_actuator",
+    "saturation_s",
+)
+"""The columns of a comparison table (per window)."""
 
 
-def wrap_angle(a: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Wrap angles to [−π, π)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
-
-
-def compute_metrics(
-    t: NDArray[np.float64],
-    p: NDArray[np.float64],
-    yaw: NDArray[np.float64],
-    p_ref: NDArray[np.float64],
-    yaw_ref: NDArray[np.float64],
-    stop_time: NDArray[np.float64],
-    saturation_time: NDArray[np.float64],
-) -> dict[str, NDArray[np.float64]]:
-    """Vectorised metrics for a batch: ``p`` (B, T, 3), ``yaw`` (B, T), refs (T, 3), (T,)."""
-    valid = (t[None, :] <= stop_time[:, None] + 1e-12) & np.all(np.isfinite(p), axis=2)
-    count = valid.sum(axis=1).astype(float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        err = np.where(valid[..., None], p_ref[None] - p, 0.0)
-        eyaw = np.where(valid, wrap_angle(yaw_ref[None] - yaw), 0.0)
-        out: dict[str, NDArray[np.float64]] = {}
-        for i, ax in enumerate("xyz"):
-            out[f"rmse_{ax}_m"] = np.sqrt(np.sum(err[..., i] ** 2, axis=1) / count)
-            out[f"max_abs_error_{ax}_m"] = np.max(np.abs(err[..., i]), axis=1)
-        out["rmse_yaw_rad"] = np.sqrt(np.sum(eyaw**2, axis=1) / count)
-        out["max_abs_error_yaw_rad"] = np.max(np.abs(eyaw), axis=1)
-        out["rmse_position_m"] = np.sqrt(np.sum(err**2, axis=(1, 2)) / count)
-    none = count == 0
-    for k in out:
-        out[k] = np.where(none, np.nan, out[k])
-    out["saturation_time_s"] = np.asarray(saturation_time, dtype=float)
-    out["stop_time_s"] = np.asarray(stop_time, dtype=float)
-    return {k: out[k] for k in METRIC_KEYS}
+def evaluate(
+    s: Signals, names: tuple[str, ...] | list[str], t0: float = 0.0, t1: float = np.inf
+) -> dict[str, FloatArray]:
+    """The named metrics of every run of ``s`` over [t0, t1)."""
+    w = Window.of(s, t0, t1)
+    return {n: np.asarray(METRICS[n].fn(s, w), dtype=float) for n in names}
 
 
 def run_metrics(result: SimulationResult, run: int = 0) -> dict[str, float]:
     """The metrics of one run."""
     ds = result.dataset
-    return {k: float(ds[f"metric_{k}"].sel(run=run)) for k in METRIC_KEYS}
+    return {k: _null(float(ds[f"metric_{k}"].sel(run=run))) for k in RUN_METRICS}
+
+
+def _null(v: float) -> float:
+    return v
 
 
 def summary(result: SimulationResult) -> dict[str, Any]:
@@ -91,7 +299,7 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     if result.n_runs == 1:
         metrics.update(run_metrics(result, 0))
     else:
-        for k in METRIC_KEYS:
+        for k in RUN_METRICS:
             vals = ds[f"metric_{k}"].values.astype(float)
             finite = np.isfinite(vals)
             metrics[k] = float(np.median(vals[finite])) if finite.any() else float("nan")

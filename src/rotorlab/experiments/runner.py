@@ -1,57 +1,50 @@
-"""Turn a :class:`Scenario` into kernel arrays, run it, and wrap the logs in a result.
+"""Turn a :class:`Scenario` into blocks, run them in the engine, and wrap the logs in a result.
 
-Two drivers run the same blocks:
+Every block comes from its family's registry (:mod:`rotorlab.blocks`): the runner asks each
+registry to build the kind the scenario names and hands the records to the engine; it never
+reads a block's array offsets. One loop template serves both drivers:
 
-* ``engine="compiled"`` (default): :func:`rotorlab.sim.engine.run_batch`, one compiled loop,
-  ``prange`` over the batch; large batches run in chunks so a progress bar can move.
-* ``engine="python"``: a Python loop with the same tick order that calls the same plant,
-  integrator and reference kernels, and a controller given as a Python object
-  (:class:`rotorlab.control.AbstractController`). On the built-in blocks it reproduces the
-  compiled driver's numbers exactly (tested).
+* ``engine="compiled"`` (default): the generated loop, ``prange`` over the batch; large
+  batches run in chunks so a progress bar can move;
+* ``engine="python"``: the same template's ``run_vehicle`` run as Python, with the same
+  compiled kernels, and any block given as a Python object (a controller written as an
+  :class:`rotorlab.control.AbstractController`) or the adaptive DOP853 step bound in. On the
+  built-in blocks it reproduces the compiled driver's numbers exactly (tested).
 
 Batches: run 0 is the nominal scenario, runs b ≥ 1 are perturbed copies (``batch.perturb``).
 Randomness: every run b draws its perturbations from
-``SeedSequence(seed, spawn_key=(b, PERTURB_KEY))`` and its in-loop random stream from
-``spawn_key=(b, STREAM_KEY)``, so run b is the same whatever the batch size, its position in
+``SeedSequence(seed, spawn_key=(b, PERTURB_KEY))``, its disturbance stream from
+``(b, STREAM_KEY)``, the wind filters' start from ``(b, WIND_START_KEY)`` and the sensors'
+stream from ``(b, SENSOR_KEY)``, so run b is the same whatever the batch size, its position in
 the batch, the thread count or the driver.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import xarray as xr
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from rotorlab.actuators.allocation import hover_thrusts
-from rotorlab.actuators.faults import apply_faults, no_faults, pack_faults
-from rotorlab.analysis.linearize import hover_model
-from rotorlab.analysis.lqr import zoh
+from rotorlab.blocks import REGISTRIES, Block, BlockError, BuildContext
 from rotorlab.control.base import AbstractController, KernelController
-from rotorlab.conventions import MEASUREMENT
-from rotorlab.environment.wind import (
-    N_WIND_STATES,
-    dryden_parameters,
-    pack_wind,
-    stationary_start,
-    wind_disturbance,
-    wind_no_turbulence,
-)
-from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, steady_state_kf
-from rotorlab.experiments.controllers import BuiltController, build_controller
-from rotorlab.experiments.metrics import compute_metrics
+from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
+from rotorlab.experiments.metrics import RUN_METRICS, METRICS, Signals
+from rotorlab.experiments.metrics import evaluate as evaluate_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
-from rotorlab.plants import PlantModel, get_plant
-from rotorlab.references import KINDS, REF_COLS, REF_SIZE, evaluate
-from rotorlab.sensors import ES_SIZE, MIN_NOISE_STD, pack_sensing, sense, sense_off
-from rotorlab.sim.engine import EngineBlocks, compile_engine
+from rotorlab.references import REF_SIZE, evaluate
+from rotorlab.sim.engine import Bindings, Engine, compile_engine
 from rotorlab.sim.integrators import solve_reference
+from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 from rotorlab.sim.result import SimulationResult, versions
-from rotorlab.status import NAN_COMMAND, NAN_STATE, Status
+from rotorlab.status import Status
 from rotorlab.vehicles.kernel import pack_vehicle
 from rotorlab.vehicles.model import Vehicle
 
@@ -66,6 +59,7 @@ CHUNK = 2000
 """Runs per compiled call in a large batch (for the progress bar; numbers do not depend on it)."""
 MAX_LOG_BYTES = 4 * 1024**3
 """Refuse a run whose logs would exceed this many bytes in memory."""
+FAMILIES = ("plant", "actuator", "reference", "controller", "disturbance", "fault", "sensing")
 
 
 @dataclass
@@ -74,35 +68,17 @@ class Setup:
 
     scenario: Scenario
     vehicle: Vehicle
-    controller: BuiltController
-    plant: PlantModel
-    blocks: EngineBlocks
-    vp: FloatArray
-    cp: FloatArray
-    rp: FloatArray
-    dp: FloatArray
-    fp: FloatArray
-    xf0: FloatArray
-    cs0: FloatArray
-    ds0: FloatArray
-    rng0: NDArray[np.uint64]
-    ep: FloatArray
-    es0: FloatArray
-    rng_s0: NDArray[np.uint64]
-    r_sa: int
-    r_sb: int
-    nx: int
-    h: float
-    n_steps: int
-    r_inner: int
-    r_outer: int
-    r_log: int
-    max_distance: float
-    max_rate: float
+    blocks: dict[str, Block]
+    bindings: Bindings
+    params: Params
+    state0: State
+    clock: Clock
+    limits: Limits
+    hover_N: FloatArray
 
     @property
     def batch(self) -> int:
-        return int(self.xf0.shape[0])
+        return int(self.state0.xf.shape[0])
 
     @property
     def n_rotors(self) -> int:
@@ -110,20 +86,11 @@ class Setup:
 
     @property
     def n_log(self) -> int:
-        return self.n_steps // self.r_log + 1
+        return self.clock.n_steps // self.clock.r_log + 1
 
-
-def reference_rows(scn: Scenario) -> FloatArray:
-    """The reference components as kernel rows (n, REF_COLS); a zero constant if none."""
-    rows = [
-        [KINDS[c.kind], c.period_s, c.delay_s, *c.xyz_m, math.radians(c.yaw_deg)]
-        for c in scn.reference
-    ]
-    if not rows:
-        rows = [[KINDS["constant"], 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
-    rp = np.array(rows, dtype=float)
-    assert rp.shape[1] == REF_COLS
-    return rp
+    @property
+    def controller(self) -> Block:
+        return self.blocks["controller"]
 
 
 def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> Vehicle:
@@ -135,10 +102,64 @@ def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> V
     return v.replace(mass_kg=max(m, 1e-6 * v.mass_kg), inertia_kg_m2=J.tolist())
 
 
+def _build_block(family: str, spec: Any, ctx: BuildContext, kind: str | None = None) -> Block:
+    """One block from its registry; a builder's refusal becomes a one-line ScenarioError."""
+    try:
+        return REGISTRIES[family].build(spec, ctx, kind=kind)
+    except (ValueError, BlockError) as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def build_blocks(scn: Scenario, vehicle: Vehicle) -> dict[str, Block]:
+    """Every block of ``scn``, built on the nominal ``vehicle`` (reference before controller)."""
+    ctx = BuildContext(vehicle=vehicle, rates=scn.rates, seed=scn.seed, scenario=scn)
+    blocks = {
+        "plant": _build_block("plant", scn.plant, ctx, kind=scn.plant.model),
+        "actuator": _build_block("actuator", None, ctx, kind=vehicle.motor_model),
+        "reference": _build_block("reference", scn.reference, ctx, kind="components"),
+    }
+    r0 = evaluate(blocks["reference"].params, np.array([0.0]))[0]
+    ctx_c = replace(ctx, info={"reference_at_0": r0})
+    blocks["controller"] = _build_block("controller", scn.controller, ctx_c)
+    blocks["disturbance"] = _build_block("disturbance", scn.disturbance, ctx)
+    blocks["fault"] = _build_block("fault", scn.faults, ctx, kind="scheduled")
+    blocks["sensing"] = _build_block("sensing", scn.sensors, ctx, kind="mocap-gyro")
+    return blocks
+
+
+def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArray) -> FloatArray:
+    """The actuator state at t = 0: hover, or ``[initial]`` rotor speeds or thrusts."""
+    init = scn.initial
+    n = vehicle.n_rotors
+    for name, given in (("rotor_speeds_rad_s", init.rotor_speeds_rad_s),
+                        ("thrusts_N", init.thrusts_N)):  # fmt: skip
+        if given is not None and len(given) != n:
+            raise ScenarioError(f"initial.{name}: {len(given)} values, the vehicle has {n} rotors")
+    assert act.make_state is not None
+    if init.rotor_speeds_rad_s is not None:
+        speeds = np.asarray(init.rotor_speeds_rad_s, dtype=float)
+        if vehicle.motor_model == "rotor-speed":
+            return speeds
+        if vehicle.rotor_b_N_s2 is None:
+            raise ScenarioError(
+                "initial.rotor_speeds_rad_s: needs vehicle.rotor_b_N_s2 (f = b Ω²); give thrusts_N"
+            )
+        return act.make_state(vehicle.rotor_b_N_s2 * speeds**2, vehicle)
+    if init.thrusts_N is not None:
+        return act.make_state(np.asarray(init.thrusts_N, dtype=float), vehicle)
+    return act.make_state(hover, vehicle)
+
+
+def _streams(seed: int, size: int, key: int) -> NDArray[np.uint64]:
+    return np.stack([
+        np.random.SeedSequence(seed, spawn_key=(b, key)).generate_state(RNG_WORDS, np.uint64)
+        for b in range(size)
+    ]).astype(np.uint64)  # fmt: skip
+
+
 def build(scn: Scenario, *, batch: int | None = None) -> Setup:
-    """Validate the combination and build the kernel arrays for ``batch`` runs."""
+    """Validate the combination and build the blocks and records for ``batch`` runs."""
     vehicle = scn.vehicle.resolve()
-    plant = get_plant(scn.plant.model)
     rates = scn.rates
     size = scn.batch.size if batch is None else batch
     if size < 1:
@@ -147,13 +168,17 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         hover = hover_thrusts(vehicle)
     except ValueError as exc:
         raise ScenarioError(f"vehicle: {exc}") from None
-    ctrl = build_controller(scn, vehicle)
+    blocks = build_blocks(scn, vehicle)
+    plant, act, ctrl = blocks["plant"], blocks["actuator"], blocks["controller"]
     log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
     r_log = round(rates.physics_hz / log_hz)
     n_steps = scn.n_steps
     n_log = n_steps // r_log + 1
-    nxf = plant.n_states + vehicle.n_rotors
-    log_bytes = size * n_log * (nxf + 24 + 2 * vehicle.n_rotors + 1 + len(ctrl.log_names)) * 8
+    nx = len(plant.state_names)
+    nxf = nx + len(act.state_names)
+    n = vehicle.n_rotors
+    per_sample = nxf + 2 * N_MEAS + 2 * n + 1 + len(ctrl.logs) + (n if act.logs else 0)
+    log_bytes = size * n_log * per_sample * 8
     if log_bytes > MAX_LOG_BYTES:
         raise ScenarioError(
             f"batch.log_hz: the logs would take {log_bytes / 1024**3:.1f} GiB "
@@ -161,14 +186,12 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         )
     init = scn.initial
     pert = scn.batch.perturb
-    if vehicle.motor_model == "rotor-speed":
-        assert vehicle.rotor_b_N_s2 is not None
-        actuator_start = np.sqrt(hover.thrusts_N / vehicle.rotor_b_N_s2)  # hover speeds
-    else:
-        actuator_start = hover.thrusts_N
+    actuator_start = _actuator_start(scn, vehicle, act, hover.thrusts_N)
+    assert plant.make_state is not None
     vp = np.empty((size, len(pack_vehicle(vehicle))))
     xf0 = np.empty((size, nxf))
-    rng0 = np.empty((size, RNG_WORDS), dtype=np.uint64)
+    ds0 = np.empty((size, len(blocks["disturbance"].state0)))
+    dist = blocks["disturbance"]
     for b in range(size):
         # run 0 is the nominal scenario; runs b >= 1 are perturbed copies (batch.perturb)
         rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(b, PERTURB_KEY)))
@@ -181,195 +204,132 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         w = np.radians(
             np.array(init.w_B_deg_s) + gain * np.array(pert.w_B_deg_s) * rng.standard_normal(3)
         )
+        q = None
+        if init.q_WB is not None:
+            q = np.asarray(init.q_WB, dtype=float)
+            if gain and any(pert.rpy_deg):  # perturb about the given attitude
+                dq = Rotation.from_euler("ZYX", rpy[::-1]).as_quat(scalar_first=True)
+                q = (Rotation.from_quat(q, scalar_first=True)
+                     * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)  # fmt: skip
         vb = vehicle if b == 0 else _perturbed_vehicle(vehicle, rng, scn)
         vp[b] = pack_vehicle(vb)
-        xf0[b, : plant.n_states] = plant.make_state(p, v, rpy, w)
-        xf0[b, plant.n_states :] = actuator_start
-        rng0[b] = np.random.SeedSequence(scn.seed, spawn_key=(b, STREAM_KEY)).generate_state(
-            RNG_WORDS, np.uint64
-        )
-    dist = scn.disturbance
-    dryden = None
-    if dist.dryden is not None:
-        dz = dist.dryden
-        dryden = dryden_parameters(dz.w20_m_s, dz.altitude_m, dz.airspeed_m_s, form=dz.form)
-    dp1 = pack_wind(
-        constant_W=dist.wind_W_m_s, force_W=dist.force_W_N, torque_B=dist.torque_B_N_m,
-        gusts=[(g.t1_s, g.t2_s, g.v1_m_s, g.v2_m_s) for g in dist.gusts],
-        dryden=dryden, h=1.0 / rates.physics_hz,
-    )  # fmt: skip
-    ds0 = np.zeros((size, N_WIND_STATES))
-    for b in range(size):
-        start = np.random.default_rng(
-            np.random.SeedSequence(scn.seed, spawn_key=(b, WIND_START_KEY))
-        )
-        ds0[b] = stationary_start(dp1, start)
-    for k, f in enumerate(scn.faults):
-        if f.rotor > vehicle.n_rotors:
-            raise ScenarioError(
-                f"faults.{k}.rotor: {f.rotor} but the vehicle has {vehicle.n_rotors} rotors"
+        xf0[b, :nx] = plant.make_state(p, v, rpy, w, q)
+        xf0[b, nx:] = actuator_start
+        if dist.init_state is not None:
+            start = np.random.default_rng(
+                np.random.SeedSequence(scn.seed, spawn_key=(b, WIND_START_KEY))
             )
-    fp1 = pack_faults(
-        [(f.t_s, f.rotor - 1, f.kind,
-          (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
-         for f in scn.faults]
-    )  # fmt: skip
-    sen = scn.sensors
-    r_sa = rates.ratio("inner_hz")
-    r_sb = rates.ratio("inner_hz")
-    if sen.enabled:
-        r_sa = round(rates.physics_hz / sen.mocap_hz)
-        r_sb = round(rates.physics_hz / sen.gyro_hz)
-    full_model = None
-    if sen.enabled and sen.estimator == "hover-kf":
-        T = r_sa / rates.physics_hz
-        lin = hover_model(vehicle, inputs="actuators")
-        Ad, Bd = zoh(lin.A, lin.B, T)
-        stds = [
-            *sen.position_noise_m,
-            *(math.radians(v) for v in sen.angle_noise_deg),
-            *(math.radians(v) for v in sen.gyro_noise_deg_s),
-        ]
-        R = np.diag([max(v, MIN_NOISE_STD) ** 2 for v in stds])
-        Q = hover_kf_noise(T, sen.kalman.accel_noise_m_s2, sen.kalman.angular_accel_noise_rad_s2)
-        K_kf, _ = steady_state_kf(Ad, HOVER_KF_H, Q, R)
-        full_model = (Ad, Bd, K_kf, vehicle.M_layout, np.array([vehicle.weight_N, 0, 0, 0.0]))
-    try:
-        ep1 = pack_sensing(
-            n_rotors=vehicle.n_rotors,
-            mocap_delay_samples=sen.delay_samples("mocap"),
-            gyro_delay_samples=sen.delay_samples("gyro"),
-            full_model=full_model,
-            enabled=sen.enabled, use_estimate=sen.use_estimate, r_mocap=r_sa, r_gyro=r_sb,
-            physics_hz=rates.physics_hz, position_std_m=sen.position_noise_m,
-            angle_std_rad=tuple(math.radians(a) for a in sen.angle_noise_deg),  # type: ignore[arg-type]
-            gyro_std_rad_s=tuple(math.radians(a) for a in sen.gyro_noise_deg_s),  # type: ignore[arg-type]
-            accel_std_m_s2=sen.kalman.accel_noise_m_s2,
-            angular_accel_std_rad_s2=sen.kalman.angular_accel_noise_rad_s2,
-        )  # fmt: skip
-    except ValueError as exc:
-        raise ScenarioError(f"sensors: {exc}") from None
-    rng_s0 = np.stack([
-        np.random.SeedSequence(scn.seed, spawn_key=(b, SENSOR_KEY)).generate_state(
-            RNG_WORDS, np.uint64
-        )
-        for b in range(size)
-    ]).astype(np.uint64)  # fmt: skip
+            ds0[b] = dist.init_state(start)
+        else:
+            ds0[b] = dist.state0
+    r_sa, r_sb = blocks["sensing"].info.get("ticks", (rates.ratio("inner_hz"),) * 2)
+
+    def tile(a: FloatArray) -> FloatArray:
+        return np.tile(np.asarray(a, dtype=float), (size, 1))
+
+    params = Params(
+        vp=vp,
+        cp=tile(ctrl.params),
+        rp=tile(blocks["reference"].params),
+        dp=tile(dist.params),
+        fp=tile(blocks["fault"].params),
+        ep=tile(blocks["sensing"].params),
+    )
+    state0 = State(
+        xf=xf0,
+        cs=tile(ctrl.state0),
+        ds=ds0,
+        es=tile(blocks["sensing"].state0),
+        rng_d=_streams(scn.seed, size, STREAM_KEY),
+        rng_s=_streams(scn.seed, size, SENSOR_KEY),
+    )
+    integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
+    bindings = Bindings({f: blocks[f].kernels for f in FAMILIES}, integrator)
     return Setup(
         scenario=scn,
         vehicle=vehicle,
-        controller=ctrl,
-        plant=plant,
-        blocks=EngineBlocks.default(
-            plant,
-            integrator="rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator,
-            ctrl_outer=ctrl.outer,
-            ctrl_inner=ctrl.inner,
-            motor_model=vehicle.motor_model,
-            # the lean kernels where a feature is off (a loop without them is ~2x faster)
-            dist_fn=wind_disturbance if dp1[10] != 0.0 else wind_no_turbulence,
-            sense_fn=sense if sen.enabled else sense_off,
-            fault_fn=apply_faults if scn.faults else no_faults,
-        ),
-        vp=vp,
-        cp=np.tile(ctrl.cp, (size, 1)),
-        rp=reference_rows(scn),
-        dp=np.tile(dp1, (size, 1)),
-        fp=np.tile(fp1, (size, 1)),
-        xf0=xf0,
-        cs0=np.tile(ctrl.cs0, (size, 1)),
-        ds0=ds0,
-        rng0=rng0,
-        ep=np.tile(ep1, (size, 1)),
-        es0=np.zeros((size, ES_SIZE)),
-        rng_s0=rng_s0,
-        r_sa=r_sa,
-        r_sb=r_sb,
-        nx=plant.n_states,
-        h=1.0 / rates.physics_hz,
-        n_steps=n_steps,
-        r_inner=rates.ratio("inner_hz"),
-        r_outer=rates.ratio("outer_hz"),
-        r_log=r_log,
-        max_distance=scn.limits.max_distance_m,
-        max_rate=math.radians(scn.limits.max_body_rate_deg_s),
+        blocks=blocks,
+        bindings=bindings,
+        params=params,
+        state0=state0,
+        clock=Clock(
+            h=1.0 / rates.physics_hz, n_steps=n_steps, nx=nx, r_inner=rates.ratio("inner_hz"),
+            r_outer=rates.ratio("outer_hz"), r_log=r_log, r_sa=int(r_sa), r_sb=int(r_sb),
+        ),  # fmt: skip
+        limits=Limits(scn.limits.max_distance_m, math.radians(scn.limits.max_body_rate_deg_s)),
+        hover_N=hover.thrusts_N,
     )
 
 
 @dataclass
-class Logs:
-    """Raw log arrays of a batch (the drivers fill them)."""
+class RunLogs:
+    """Raw log records of a batch (the drivers fill them)."""
 
-    x: FloatArray
-    y: FloatArray
-    yc: FloatArray
-    cmd: FloatArray
-    f: FloatArray
-    sat: FloatArray
-    stats: FloatArray
+    logs: Logs
     status: NDArray[np.int64]
     xf_final: FloatArray
-    cs: FloatArray
 
     @classmethod
-    def empty(cls, s: Setup, size: int) -> Logs:
-        nxf = s.xf0.shape[1]
+    def empty(cls, s: Setup, size: int) -> RunLogs:
+        nxf = s.state0.xf.shape[1]
         n = s.n_rotors
         nl = s.n_log
+        n_act = n if s.blocks["actuator"].logs else 0
         return cls(
-            x=np.full((size, nl, nxf), np.nan),
-            y=np.full((size, nl, 12), np.nan),
-            yc=np.full((size, nl, 12), np.nan),
-            cmd=np.full((size, nl, n), np.nan),
-            f=np.full((size, nl, n), np.nan),
-            sat=np.full((size, nl), np.nan),
-            stats=np.zeros((size, 3)),
+            logs=Logs(
+                x=np.full((size, nl, nxf), np.nan),
+                y=np.full((size, nl, N_MEAS), np.nan),
+                yc=np.full((size, nl, N_MEAS), np.nan),
+                cmd=np.full((size, nl, n), np.nan),
+                f=np.full((size, nl, n), np.nan),
+                sat=np.full((size, nl), np.nan),
+                cs=np.full((size, nl, len(s.controller.logs)), np.nan),
+                act=np.full((size, nl, n_act), np.nan),
+                stats=np.zeros((size, 3)),
+            ),
             status=np.zeros(size, dtype=np.int64),
             xf_final=np.zeros((size, nxf)),
-            cs=np.full((size, nl, len(s.controller.log_names)), np.nan),
         )
+
+
+def _slice(rec: Any, lo: int, hi: int, copy: bool = False) -> Any:
+    return type(rec)(*((a[lo:hi].copy() if copy else a[lo:hi]) for a in rec))
 
 
 def run_compiled(
     s: Setup, *, progress: Callable[[int], None] | None = None, chunk: int = CHUNK
-) -> Logs:
+) -> RunLogs:
     """Run every vehicle of the setup through the compiled engine."""
     if s.scenario.plant.integrator == "dop853":
         raise ScenarioError(
             "plant.integrator: dop853 is the adaptive reference path of the Python driver; "
             "use engine='python' (CLI --engine python) or rk4/euler"
         )
-    logs = Logs.empty(s, s.batch)
-    engine = compile_engine(s.blocks)
+    out = RunLogs.empty(s, s.batch)
+    engine = compile_engine(s.bindings)
     for lo in range(0, s.batch, chunk):
         hi = min(lo + chunk, s.batch)
-        xf = s.xf0[lo:hi].copy()
-        if s.batch == 1:  # no thread pool for a single vehicle
-            logs.status[0] = engine.run_vehicle(
-                s.vp[0], s.cp[0], s.rp, s.dp[0], s.fp[0], xf[0], s.cs0[0].copy(), s.ds0[0].copy(),
-                s.rng0[0].copy(), s.ep[0], s.es0[0].copy(), s.rng_s0[0].copy(),
-                s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
-                s.max_distance, s.max_rate,
-                logs.x[0], logs.y[0], logs.yc[0], logs.cmd[0], logs.f[0], logs.sat[0],
-                logs.cs[0], logs.stats[0],
-            )  # fmt: skip
-            logs.xf_final[0] = xf[0]
-            if progress is not None:
-                progress(1)
-            break
-        engine.run_batch(
-            s.vp[lo:hi], s.cp[lo:hi], s.rp, s.dp[lo:hi], s.fp[lo:hi], xf, s.cs0[lo:hi].copy(),
-            s.ds0[lo:hi].copy(), s.rng0[lo:hi].copy(),
-            s.ep[lo:hi], s.es0[lo:hi].copy(), s.rng_s0[lo:hi].copy(),
-            s.nx, s.h, s.n_steps, s.r_inner, s.r_outer, s.r_log, s.r_sa, s.r_sb,
-            s.max_distance, s.max_rate,
-            logs.x[lo:hi], logs.y[lo:hi], logs.yc[lo:hi], logs.cmd[lo:hi], logs.f[lo:hi],
-            logs.sat[lo:hi], logs.cs[lo:hi], logs.stats[lo:hi], logs.status[lo:hi],
+        state = _slice(s.state0, lo, hi, copy=True)
+        engine.run(
+            _slice(s.params, lo, hi), state, s.clock, s.limits, _slice(out.logs, lo, hi),
+            out.status[lo:hi],
         )  # fmt: skip
-        logs.xf_final[lo:hi] = xf
+        out.xf_final[lo:hi] = state.xf
         if progress is not None:
             progress(hi - lo)
-    return logs
+    return out
+
+
+def _object_controller(obj: AbstractController) -> dict[str, Any]:
+    """Template bindings that call a controller written as a Python object."""
+
+    def ctrl_outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
+        return int(obj.outer(t, y, r))
+
+    def ctrl_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
+        return int(obj.inner(t, y, cmd))
+
+    return {"ctrl_outer": ctrl_outer, "ctrl_inner": ctrl_inner}
 
 
 def run_python(
@@ -377,116 +337,54 @@ def run_python(
     controller: AbstractController | None = None,
     *,
     progress: Callable[[int], None] | None = None,
-) -> Logs:
-    """The Python loop driver: same tick order as the compiled engine, any controller object."""
-    logs = Logs.empty(s, s.batch)
-    p = s.plant
-    n = s.n_rotors
-    engine = compile_engine(s.blocks)
-    dist = s.blocks.dist_fn
-    ref_fn = s.blocks.ref_fn
-    adaptive = s.scenario.plant.integrator == "dop853"
-    if True:
-        for b in range(s.batch):
-            ctrl = controller or KernelController(
-                s.blocks.ctrl_outer, s.blocks.ctrl_inner, s.cp[b], s.cs0[b]
-            )
-            ctrl.reset()
-            xf = s.xf0[b].copy()
-            vp, dp, fp = s.vp[b], s.dp[b], s.fp[b]
-            fault = s.blocks.fault_fn
-            ds, rng = s.ds0[b].copy(), s.rng0[b].copy()
-            es, rng_s, ep = s.es0[b].copy(), s.rng_s0[b].copy(), s.ep[b]
-            sense = s.blocks.sense_fn
-            y, yc, r, d = np.zeros(12), np.zeros(12), np.zeros(REF_SIZE), np.zeros(9)
-            n_cs_log = logs.cs.shape[2]
-            cmd, cmd_applied, fbuf = np.zeros(n), np.zeros(n), np.zeros(n + 1)
-            ws = [np.zeros(xf.shape[0]) for _ in range(5)]
-            fstage = np.zeros(n + 1)
-            sat_time, last_clip, status, k = 0.0, 0.0, 0, 0
-            dt_inner = s.h * s.r_inner
-            for k in range(s.n_steps + 1):
-                t = k * s.h
-                outer_tick = k % s.r_outer == 0
-                inner_tick = k % s.r_inner == 0
-                log_tick = k % s.r_log == 0
-                sense_tick = k % s.r_sa == 0 or k % s.r_sb == 0
-                if outer_tick or inner_tick or log_tick or sense_tick:
-                    p.output(xf, y)
-                    if (
-                        y[0] ** 2 + y[1] ** 2 + y[2] ** 2 > s.max_distance**2
-                        or y[9] ** 2 + y[10] ** 2 + y[11] ** 2 > s.max_rate**2
-                    ):
-                        status = int(Status.DIVERGED)
-                        break
-                    sense(k, y, cmd_applied, es, ep, rng_s, yc)
-                if outer_tick:
-                    ref_fn(t, s.rp, r)
-                    st = ctrl.outer(t, yc, r)
-                    if st != 0:
-                        status = st
-                        break
-                if inner_tick:
-                    nclip = ctrl.inner(t, yc, cmd)
-                    if not np.all(np.isfinite(cmd)):
-                        status = NAN_COMMAND
-                        break
-                    fault(t, cmd, fp, cmd_applied)
-                    last_clip = float(nclip)
-                    if nclip > 0:
-                        sat_time += dt_inner
-                if log_tick:
-                    j = k // s.r_log
-                    logs.x[b, j] = xf
-                    logs.y[b, j] = y
-                    logs.yc[b, j] = yc
-                    s.blocks.act_thrust(xf, s.nx, cmd_applied, vp, fbuf)
-                    logs.cmd[b, j] = cmd
-                    logs.f[b, j] = fbuf[:n]
-                    logs.sat[b, j] = last_clip
-                    if n_cs_log and hasattr(ctrl, "cs"):
-                        logs.cs[b, j] = ctrl.cs[:n_cs_log]
-                if k == s.n_steps:
-                    break
-                dist(t, xf, ds, dp, rng, d)
-                if adaptive:
-                    xf[:] = solve_reference(engine, t, t + s.h, xf, cmd_applied, d, vp, s.nx)
-                else:
-                    engine.step(t, s.h, xf, cmd_applied, d, vp, s.nx, *ws, fstage)
-                p.project(xf)
-                if not np.all(np.isfinite(xf)):
-                    status, k = NAN_STATE, k + 1
-                    break
-                st = p.check(xf, vp)
-                if st != 0:
-                    status, k = st, k + 1
-                    break
-            logs.stats[b] = (k * s.h, sat_time, k)
-            logs.status[b] = status
-            logs.xf_final[b] = xf
-            if progress is not None:
-                progress(1)
-    return logs
+) -> RunLogs:
+    """The Python driver: the loop template's ``run_vehicle`` as Python, same kernels."""
+    out = RunLogs.empty(s, s.batch)
+    engine: Engine = compile_engine(s.bindings)
+    overrides: dict[str, Any] = {}
+    if s.scenario.plant.integrator == "dop853":
+        module = engine.module
+
+        def step(t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray,
+                 d: FloatArray, vp: FloatArray, nx: int, *work: FloatArray) -> None:  # fmt: skip
+            xf[:] = solve_reference(module, t, t + h, xf, cmd, d, vp, nx, eff=eff)
+
+        overrides["step"] = step
+    per_run = None
+    if controller is not None and not isinstance(controller, KernelController):
+        obj = controller
+
+        def per_run(b: int) -> dict[str, Any]:
+            obj.reset()
+            return _object_controller(obj)
+
+    state = _slice(s.state0, 0, s.batch, copy=True)
+    engine.run_python(
+        s.params, state, s.clock, s.limits, out.logs, out.status,
+        overrides=overrides, per_run=per_run, progress=progress,
+    )  # fmt: skip
+    out.xf_final[:] = state.xf
+    return out
 
 
 def with_kernel_controller(s: Setup, controller: KernelController) -> Setup:
     """The setup with a compiled controller of the user's bound into the loop."""
-    blocks = replace(
-        s.blocks, ctrl_outer=controller.outer_kernel, ctrl_inner=controller.inner_kernel
+    block = Block(
+        kernels={"outer": controller.outer_kernel, "inner": controller.inner_kernel},
+        params=controller.params,
+        state0=controller.initial_state,
+        resolved={"kind": "user-kernel-controller"},
     )
+    blocks = {**s.blocks, "controller": block}
     return replace(
         s,
         blocks=blocks,
-        cp=np.tile(controller.params, (s.batch, 1)),
-        cs0=np.tile(controller.initial_state, (s.batch, 1)),
+        bindings=s.bindings.replace(
+            "controller", outer=controller.outer_kernel, inner=controller.inner_kernel
+        ),
+        params=s.params._replace(cp=np.tile(controller.params, (s.batch, 1))),
+        state0=s.state0._replace(cs=np.tile(controller.initial_state, (s.batch, 1))),
     )
-
-
-def _unit_of(key: str) -> str:
-    for suffix, unit in (("_rad", "rad"), ("_m", "m"), ("_s", "s")):
-        if key.endswith(suffix):
-            return unit
-    return "1"
 
 
 def _message(code: int, stop_time: float, duration: float) -> str:
@@ -496,80 +394,97 @@ def _message(code: int, stop_time: float, duration: float) -> str:
     return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s)"
 
 
-def _fl_true_disturbance(s: Setup, t: FloatArray, logs: Logs, keep: int) -> FloatArray:
-    """The disturbance S3's observer estimates, d = B_d⁺(ẇ − Aw − Bv) (eq. 58), from the logs,
-    laid out like ``controller_state`` so that ``disturbance_true`` sits next to ``dhat_*``."""
-    from rotorlab.control import feedback_linearization as fl
+@dataclass(frozen=True)
+class PostContext:
+    """What a block's ``postprocess`` reads: the logged runs' time, measurements and the
+    block's logged state, and the nominal vehicle."""
 
-    out = np.full((keep, len(t), len(s.controller.log_names)), np.nan)
-    psi_o = math.radians(s.controller.resolved["fl"]["psi_o_deg"])
-    m, g = s.vehicle.mass_kg, s.vehicle.gravity_m_s2
-    for b in range(keep):
-        yc, cs = logs.yc[b], logs.cs[b]
-        if s.scenario.plant.model != "aboudonia":  # the controller's own view of the state
-            yc = np.array(yc)
-            for k in range(len(t)):
-                if np.all(np.isfinite(yc[k])):
-                    fl.s3_view(logs.yc[b, k], np.zeros(18), yc[k], np.zeros(18))
-        ok = np.all(np.isfinite(cs), axis=1) & np.all(np.isfinite(yc), axis=1)
-        if ok.sum() >= 3:
-            out[b, ok, fl.CS_DHAT : fl.CS_DHAT + 11] = fl.true_disturbance(
-                t[ok], yc[ok], cs[ok], m, g, psi_o
-            )
-    return out
+    time: FloatArray
+    y_ctrl: FloatArray
+    controller_state: FloatArray
+    actuator_output: FloatArray
+    x: FloatArray
+    vehicle: Vehicle
 
 
-def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> SimulationResult:
+def _quaternions(s: Setup, x: FloatArray, rpy: FloatArray) -> FloatArray:
+    """q_WB [w, x, y, z] per logged sample: from the state where the plant carries it, else
+    from the z-y'-x'' angles of the measurement."""
+    sl = s.blocks["plant"].info.get("q_WB_state")
+    if sl is not None:
+        return np.asarray(x[..., sl[0] : sl[1]])
+    q = np.full((*rpy.shape[:-1], 4), np.nan)
+    ok = np.all(np.isfinite(rpy), axis=-1)
+    if ok.any():
+        q[ok] = Rotation.from_euler("ZYX", rpy[ok][:, ::-1]).as_quat(scalar_first=True)
+    return q
+
+
+def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> SimulationResult:
     """Wrap the raw logs into a :class:`SimulationResult` with a labelled Dataset.
 
     ``keep_runs`` limits how many runs keep their full time histories (batches); the per-run
-    summary variables (status, stop time, saturation time, final state) are kept for all.
+    summary variables (status, stop time, saturation time, final state, metrics) are kept for
+    all. Variable names and units come from the blocks (controller and actuator logs, each
+    block's post-processing).
     """
-    size = logs.status.shape[0]
+    logs = raw.logs
+    size = raw.status.shape[0]
     keep = size if keep_runs is None else min(size, keep_runs)
-    t = np.arange(s.n_log, dtype=np.float64) * (s.h * s.r_log)
-    ref = evaluate(s.rp, t)
+    t = np.arange(s.n_log, dtype=np.float64) * (s.clock.h * s.clock.r_log)
+    ref = evaluate(s.params.rp[0], t)
     runs = np.arange(size)
     sl = slice(0, keep)
-    mets = compute_metrics(
-        t, logs.y[:, :, 0:3], logs.y[:, :, 8], ref[:, 0:3], ref[:, 9],
-        logs.stats[:, 0], logs.stats[:, 1],
+    motor = s.vehicle.motor_model
+    sig = Signals(
+        t=t, p=logs.y[:, :, 0:3], yaw=logs.y[:, :, 8], p_ref=ref[:, 0:3], yaw_ref=ref[:, 9],
+        cmd=logs.cmd, clipped=logs.sat, stop_time=logs.stats[:, 0],
+        saturation_time=logs.stats[:, 1], hover=s.hover_N,
+        rotor_b=s.vehicle.rotor_b_N_s2 if motor == "rotor-speed" else None,
     )  # fmt: skip
-    metric_vars = {f"metric_{k}": (("run",), v, {"units": _unit_of(k)}) for k, v in mets.items()}
-    speed_model = s.vehicle.motor_model == "rotor-speed"
-    actuator_names = [f"{'omega' if speed_model else 'thrust'}_{i}" for i in range(s.n_rotors)]
-    extra_vars = {}
-    names = s.controller.log_names
+    mets = evaluate_metrics(sig, RUN_METRICS)
+    metric_vars = {
+        f"metric_{k}": (("run",), v, {"units": METRICS[k].unit, "long_name": METRICS[k].meaning})
+        for k, v in mets.items()
+    }
+    plant, act, ctrl = s.blocks["plant"], s.blocks["actuator"], s.controller
+    extra_vars: dict[str, Any] = {}
+    names = tuple(v.name for v in ctrl.logs)
     if names:
         extra_vars["controller_state"] = (
             ("run_logged", "time", "controller_state_name"),
             logs.cs[sl],
-            {"units": "; ".join(f"{n} [{u}]" for n, u in zip(names, s.controller.log_units))},
+            {"units": "; ".join(f"{v.name} [{v.unit}]" for v in ctrl.logs)},
         )
-    if s.controller.resolved.get("kind") == "feedback-linearization":
-        extra_vars["disturbance_true"] = (
-            ("run_logged", "time", "controller_state_name"),
-            _fl_true_disturbance(s, t, logs, keep),
-            {"units": "as dhat_*; d of S3 eq. (58) from the logs (U1, v entries: NaN)"},
-        )
-    if speed_model:
-        # Ω = √(f/b): the motor state where τ > 0, and the commanded speed where τ = 0
-        b_rot = s.vehicle.rotor_b_N_s2 or 1.0
-        extra_vars["rotor_speed"] = (
+    for j, var in enumerate(act.logs[:1]):
+        extra_vars[var.name] = (
             ("run_logged", "time", "rotor"),
-            np.sqrt(np.maximum(logs.f[sl], 0.0) / b_rot),
-            {"units": "rad/s"},
+            logs.act[sl],
+            {"units": var.unit, "long_name": var.description},
         )
+    post = PostContext(
+        time=t, y_ctrl=logs.yc[sl], controller_state=logs.cs[sl], actuator_output=logs.act[sl],
+        x=logs.x[sl], vehicle=s.vehicle,
+    )  # fmt: skip
+    for family in ("plant", "actuator", "controller", "disturbance", "fault", "sensing"):
+        fn = s.blocks[family].postprocess
+        if fn is not None:
+            extra_vars.update(fn(post))
     ds = xr.Dataset(
         data_vars={
             "p_W": (("run_logged", "time", "axis"), logs.y[sl, :, 0:3], {"units": "m"}),
             "v_W": (("run_logged", "time", "axis"), logs.y[sl, :, 3:6], {"units": "m/s"}),
             "rpy": (("run_logged", "time", "angle"), logs.y[sl, :, 6:9], {"units": "rad"}),
+            "q_WB": (
+                ("run_logged", "time", "component"),
+                _quaternions(s, logs.x[sl], logs.y[sl, :, 6:9]),
+                {"units": "1", "long_name": "attitude quaternion, scalar first"},
+            ),
             "w_B": (("run_logged", "time", "axis"), logs.y[sl, :, 9:12], {"units": "rad/s"}),
             "x": (
                 ("run_logged", "time", "state"),
                 logs.x[sl],
-                {"units": "SI (see state names; rotor states in N)"},
+                {"units": "SI (see state names)"},
             ),
             "thrust_cmd": (("run_logged", "time", "rotor"), logs.cmd[sl], {"units": "N"}),
             "thrust": (("run_logged", "time", "rotor"), logs.f[sl], {"units": "N"}),
@@ -577,10 +492,10 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "p_ref_W": (("time", "axis"), ref[:, 0:3], {"units": "m"}),
             "v_ref_W": (("time", "axis"), ref[:, 3:6], {"units": "m/s"}),
             "yaw_ref": (("time",), ref[:, 9], {"units": "rad"}),
-            "status": (("run",), logs.status, {"units": "code (rotorlab.status.Status)"}),
+            "status": (("run",), raw.status, {"units": "code (rotorlab.status.Status)"}),
             "stop_time": (("run",), logs.stats[:, 0], {"units": "s"}),
             "saturation_time": (("run",), logs.stats[:, 1], {"units": "s"}),
-            "x_final": (("run", "state"), logs.xf_final, {"units": "SI"}),
+            "x_final": (("run", "state"), raw.xf_final, {"units": "SI"}),
             "y_ctrl": (
                 ("run_logged", "time", "measurement"),
                 logs.yc[sl],
@@ -595,25 +510,26 @@ def to_result(s: Setup, logs: Logs, *, keep_runs: int | None = None) -> Simulati
             "run_logged": ("run_logged", runs[sl]),
             "axis": ["x", "y", "z"],
             "angle": ["roll", "pitch", "yaw"],
+            "component": ["w", "x", "y", "z"],
             "rotor": np.arange(s.n_rotors),
             "measurement": list(MEASUREMENT),
-            "state": [*s.plant.state_names, *actuator_names],
+            "state": [*plant.state_names, *act.state_names],
             **({"controller_state_name": list(names)} if names else {}),
         },
         attrs={
-            "plant": s.plant.name,
+            "plant": s.scenario.plant.model,
             "integrator": s.scenario.plant.integrator,
-            "physics_hz": 1.0 / s.h,
-            "log_hz": 1.0 / (s.h * s.r_log),
+            "physics_hz": 1.0 / s.clock.h,
+            "log_hz": 1.0 / (s.clock.h * s.clock.r_log),
             "vehicle": s.vehicle.name,
         },
     )
-    statuses = tuple(Status(int(c)) for c in logs.status)
+    statuses = tuple(Status(int(c)) for c in raw.status)
     messages = tuple(
         _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s)
-        for i, c in enumerate(logs.status)
+        for i, c in enumerate(raw.status)
     )
-    scenario = resolved_dict(s.scenario, s.vehicle, s.controller.resolved)
+    scenario = resolved_dict(s.scenario, s.vehicle, dict(ctrl.resolved or {"kind": "?"}))
     return SimulationResult(
         dataset=ds,
         scenario=scenario,

@@ -15,12 +15,22 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Self
 
 import tomli_w
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BeforeValidator,
+    Field,
+    SerializeAsAny,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from rotorlab._io import read_toml
-from rotorlab.control.cascaded_pid import CascadedPIDGains
-from rotorlab.control.decoupled_pid import DecoupledPIDSpec
-from rotorlab.control.feedback_linearization import FeedbackLinearizationSpec
+from rotorlab.actuators.faults import FaultSpec
+from rotorlab.blocks import REGISTRIES, BlockError, BlockSpec, validate_spec
+from rotorlab.experiments import builtin_blocks  # noqa: F401  (registers the built-in blocks)
+from rotorlab.experiments.metrics import METRICS
+from rotorlab.references import ReferenceComponent
+from rotorlab.sensors import SensorSpec
 from rotorlab.vehicles.model import (
     StrictModel,
     Vehicle,
@@ -98,9 +108,10 @@ class VehicleSpec(StrictModel):
 
 
 class PlantSpec(StrictModel):
-    """``[plant]``: which equations of motion and which integrator."""
+    """``[plant]``: which equations of motion (a registered plant kind) and which integrator."""
 
-    model: Literal["rigid-body", "euler", "malkow", "aboudonia"] = "rigid-body"
+    model: str = "rigid-body"
+    """A registered plant (``rotorlab list``; built in: rigid-body, euler, malkow, aboudonia)."""
     integrator: Literal["rk4", "euler", "dop853"] = "rk4"
     """rk4 (default) or euler: fixed-step kernels; dop853: the adaptive reference path
     (``scipy.integrate.solve_ivp``, rtol = atol = 1e-12 per physics step), Python driver only."""
@@ -140,177 +151,39 @@ class InitialState(StrictModel):
     p_W_m: Vec3 = (0.0, 0.0, 0.0)
     v_W_m_s: Vec3 = (0.0, 0.0, 0.0)
     rpy_deg: Vec3 = (0.0, 0.0, 0.0)
+    """Attitude as z-y'-x'' Euler angles (roll, pitch, yaw) [deg]; or give ``q_WB``."""
+    q_WB: tuple[Finite, Finite, Finite, Finite] | None = None
+    """Attitude as a unit quaternion [w, x, y, z] (scalar first); replaces ``rpy_deg``."""
     w_B_deg_s: Vec3 = (0.0, 0.0, 0.0)
-
-
-class ReferenceComponent(StrictModel):
-    """One ``[[reference]]`` component (summed with the others)."""
-
-    kind: Literal["constant", "step", "sine", "sawtooth", "ramp"]
-    period_s: Pos = 1.0
-    delay_s: NonNeg = 0.0
-    xyz_m: Vec3 = (0.0, 0.0, 0.0)
-    yaw_deg: Finite = 0.0
-
-
-class LQRSpec(StrictModel):
-    """``[controller.lqr]``: LQR weights (diagonals, in the model's state/input order)."""
-
-    preset: Literal["template-full", "crazyflie-outer"] | None = None
-    q: tuple[NonNeg, ...] | None = None
-    r: tuple[Pos, ...] | None = None
-    design: Literal["continuous", "discrete"] | None = None
-    """discrete: ZOH model at the loop rate (inner_hz for lqr-full, outer_hz for lqr-outer),
-    then discrete Riccati; continuous: CARE. Default: the preset's, else discrete."""
+    rotor_speeds_rad_s: tuple[NonNeg, ...] | None = None
+    """Initial rotor speeds Ω_i [rad/s] (rotor-speed motors); default: hover."""
+    thrusts_N: tuple[NonNeg, ...] | None = None
+    """Initial rotor thrusts [N] (any motor model); default: hover."""
 
     @model_validator(mode="after")
-    def _weights_given(self) -> Self:
-        if self.preset is None and (self.q is None or self.r is None):
-            raise ValueError("give q and r (diagonal weights) or a preset")
+    def _one_attitude(self) -> Self:
+        if self.q_WB is not None:
+            if any(self.rpy_deg):
+                raise ValueError("give rpy_deg or q_WB, not both")
+            norm = sum(v * v for v in self.q_WB) ** 0.5
+            if abs(norm - 1.0) > 1e-6:
+                raise ValueError(f"q_WB: must be a unit quaternion [w, x, y, z], norm {norm:.6g}")
+        if self.rotor_speeds_rad_s is not None and self.thrusts_N is not None:
+            raise ValueError("give rotor_speeds_rad_s or thrusts_N, not both")
         return self
 
 
-class ControllerSpec(StrictModel):
-    """``[controller]``: kind, gains (cascaded PID and the inner loop of lqr-outer), LQR,
-    feedback linearisation (S3)."""
+def _family_table(family: str, default_kind: str) -> Any:
+    def check(v: Any) -> BlockSpec:
+        return validate_spec(family, v, default_kind)
 
-    kind: Literal[
-        "cascaded-pid", "lqr-full", "lqr-outer", "feedback-linearization", "lpid", "nlpid"
-    ] = "cascaded-pid"
-    gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
-    lqr: LQRSpec | None = None
-    fl: FeedbackLinearizationSpec = Field(default_factory=FeedbackLinearizationSpec)
-    """``[controller.fl]``, for kind = feedback-linearization (S3 eq. 27–72)."""
-    pid: DecoupledPIDSpec = Field(default_factory=DecoupledPIDSpec)
-    """``[controller.pid]``, for kind = lpid / nlpid (S0's decoupled PIDs)."""
-
-    @model_validator(mode="after")
-    def _lqr_needs_weights(self) -> Self:
-        if self.kind.startswith("lqr") and self.lqr is None:
-            raise ValueError(
-                f"kind = {self.kind!r} needs a [controller.lqr] table (q, r or preset)"
-            )
-        return self
+    return BeforeValidator(check)
 
 
-class GustSpec(StrictModel):
-    """One ``[[disturbance.gusts]]``: 1−cos change of the mean wind from v1 to v2 (S3 eq. 13)."""
-
-    t1_s: NonNeg
-    t2_s: NonNeg
-    v1_m_s: Vec3
-    v2_m_s: Vec3
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Self:
-        if not self.t2_s > self.t1_s:
-            raise ValueError(f"t2_s = {self.t2_s:g} must be > t1_s = {self.t1_s:g}")
-        return self
-
-
-class DrydenSpec(StrictModel):
-    """``[disturbance.dryden]``: MIL-F-8785C low-altitude turbulence (S3 eq. 14–16)."""
-
-    w20_m_s: NonNeg
-    """Wind speed at 20 ft (6 m) [m/s]."""
-    altitude_m: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)]
-    airspeed_m_s: Annotated[float, Field(ge=0.5, le=200, allow_inf_nan=False)] = 1.0
-    """V of S3 eq. (14): airspeed relative to the mean wind, held over the run (≥ 0.5 m/s)."""
-    form: Literal["standard", "paper"] = "standard"
-    """standard: h in feet inside the formulas (MIL-F-8785C); paper: S3's metres as printed."""
-
-
-class DisturbanceSpec(StrictModel):
-    """``[disturbance]``: wind (constant, gusts, Dryden), external force and torque."""
-
-    wind_W_m_s: Vec3 = (0.0, 0.0, 0.0)
-    force_W_N: Vec3 = (0.0, 0.0, 0.0)
-    torque_B_N_m: Vec3 = (0.0, 0.0, 0.0)
-    gusts: tuple[GustSpec, ...] = ()
-    dryden: DrydenSpec | None = None
-
-    @model_validator(mode="after")
-    def _gusts_in_sequence(self) -> Self:
-        for k in range(1, len(self.gusts)):
-            if self.gusts[k].t1_s < self.gusts[k - 1].t2_s:
-                raise ValueError(
-                    f"gusts.{k}: starts at t1_s = {self.gusts[k].t1_s:g} s before gust {k - 1} "
-                    f"ends (t2_s = {self.gusts[k - 1].t2_s:g} s); gusts follow each other"
-                )
-        return self
-
-
-class FaultSpec(StrictModel):
-    """One ``[[faults]]`` event on a rotor (numbered from 1)."""
-
-    rotor: Annotated[int, Field(ge=1)]
-    t_s: NonNeg
-    kind: Literal["effectiveness", "stuck", "lost"]
-    effectiveness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
-    """λ of S3 eq. (17), for kind = effectiveness."""
-    thrust_N: NonNeg | None = None
-    """The thrust a stuck rotor keeps delivering, for kind = stuck."""
-    known_to_controller: bool = False
-    """True: from t_s the controller allocates on the faulty model (re-allocation)."""
-
-    @model_validator(mode="after")
-    def _value_given(self) -> Self:
-        if self.known_to_controller and self.kind == "stuck":
-            raise ValueError(
-                "known_to_controller: re-allocation around a stuck rotor is not supported; "
-                "use kind = 'lost' or 'effectiveness', or leave the fault unknown"
-            )
-        if self.kind == "effectiveness" and self.effectiveness is None:
-            raise ValueError("kind = 'effectiveness' needs effectiveness (λ in [0, 1])")
-        if self.kind == "stuck" and self.thrust_N is None:
-            raise ValueError("kind = 'stuck' needs thrust_N")
-        return self
-
-
-class KalmanSpec(StrictModel):
-    """``[sensors.kalman]``: process noise of S2's per-axis point-mass filters."""
-
-    accel_noise_m_s2: Pos = 5.0
-    """White-acceleration standard deviation of the position filters [m/s²]."""
-    angular_accel_noise_rad_s2: Pos = 50.0
-    """White angular-acceleration standard deviation of the Euler-angle filters [rad/s²]."""
-
-
-class SensorSpec(StrictModel):
-    """``[sensors]``: motion capture + gyro with S2's noise levels, and the estimator."""
-
-    enabled: bool = False
-    mocap_hz: Pos = 200.0
-    gyro_hz: Pos = 500.0
-    position_noise_m: NonNegVec3 = (0.005, 0.005, 0.010)
-    angle_noise_deg: NonNegVec3 = (0.1, 0.1, 0.2)
-    gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
-    use_estimate: bool = True
-    """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
-    estimator: Literal["per-axis", "hover-kf"] = "per-axis"
-    """per-axis: S2's point-mass filters; hover-kf: full linear KF on the hover model."""
-    mocap_delay_s: NonNeg = 0.0
-    """Motion-capture delay [s], a whole number of mocap periods (< 32 of them)."""
-    gyro_delay_s: NonNeg = 0.0
-    """Gyro delay [s], a whole number of gyro periods (< 32 of them)."""
-    kalman: KalmanSpec = Field(default_factory=KalmanSpec)
-
-    def delay_samples(self, name: str) -> int:
-        rate = self.mocap_hz if name == "mocap" else self.gyro_hz
-        delay = self.mocap_delay_s if name == "mocap" else self.gyro_delay_s
-        return round(delay * rate)
-
-    @model_validator(mode="after")
-    def _whole_delays(self) -> Self:
-        for name, rate, delay in (("mocap", self.mocap_hz, self.mocap_delay_s),
-                                  ("gyro", self.gyro_hz, self.gyro_delay_s)):  # fmt: skip
-            samples = delay * rate
-            if abs(samples - round(samples)) > 1e-6 or round(samples) > 31:
-                raise ValueError(
-                    f"{name}_delay_s = {delay:g} s must be a whole number (0…31) of "
-                    f"{name} periods (1/{rate:g} s)"
-                )
-        return self
+ControllerTable = Annotated[SerializeAsAny[BlockSpec], _family_table("controller", "cascaded-pid")]
+DisturbanceTable = Annotated[SerializeAsAny[BlockSpec], _family_table("disturbance", "wind")]
+FAMILY_TABLES = {"controller": "controller", "disturbance": "disturbance"}
+"""Scenario tables whose ``kind`` selects a registered block (family of each)."""
 
 
 class Limits(StrictModel):
@@ -364,14 +237,20 @@ class ReportSpec(StrictModel):
     title: str = ""
     windows_s: tuple[tuple[NonNeg, NonNeg], ...] = ()
     """Time windows [t0, t1) [s] of the comparison table; none: the whole run."""
-    primary_metric: Literal["rmse_position_m", "iae_m_s", "ise_m2_s", "itae_m_s2"] = (
-        "rmse_position_m"
-    )
-    """The metric the verdict ranks the variants by (per case and window)."""
+    primary_metric: str = "rmse_position_m"
+    """The metric the verdict ranks the variants by (per case and window); any registered
+    metric (``rotorlab.experiments.metrics.METRICS``)."""
     assumptions: tuple[str, ...] = ()
     """Every assumption and erratum the reproduction relies on (copied into report.md)."""
     disturbance_plot: bool = False
     """Plot the disturbance observer's estimate next to the true terms (feedback-linearization)."""
+
+    @field_validator("primary_metric")
+    @classmethod
+    def _known_metric(cls, v: str) -> str:
+        if v not in METRICS:
+            raise ValueError(f"unknown metric {v!r}; choose one of {', '.join(METRICS)}")
+        return v
 
     @field_validator("windows_s")
     @classmethod
@@ -396,8 +275,14 @@ class Scenario(StrictModel):
     rates: Rates = Field(default_factory=Rates)
     initial: InitialState = Field(default_factory=InitialState)
     reference: tuple[ReferenceComponent, ...] = ()
-    controller: ControllerSpec = Field(default_factory=ControllerSpec)
-    disturbance: DisturbanceSpec = Field(default_factory=DisturbanceSpec)
+    controller: ControllerTable = Field(
+        default_factory=lambda: validate_spec("controller", None, "cascaded-pid")
+    )
+    """``[controller]``: ``kind`` (a registered controller) and that kind's own tables."""
+    disturbance: DisturbanceTable = Field(
+        default_factory=lambda: validate_spec("disturbance", None, "wind")
+    )
+    """``[disturbance]``: ``kind`` (default wind) and that kind's own keys."""
     faults: tuple[FaultSpec, ...] = ()
     sensors: SensorSpec = Field(default_factory=SensorSpec)
     limits: Limits = Field(default_factory=Limits)
@@ -413,6 +298,15 @@ class Scenario(StrictModel):
     def _duration(cls, v: float) -> float:
         if v > 1e6:
             raise ValueError(f"duration_s = {v:g} s exceeds the bound 1e6 s")
+        return v
+
+    @field_validator("plant")
+    @classmethod
+    def _known_plant(cls, v: PlantSpec) -> PlantSpec:
+        try:
+            REGISTRIES["plant"].get(v.model)
+        except BlockError as exc:
+            raise ValueError(f"model: {exc}") from None
         return v
 
     @model_validator(mode="after")
@@ -433,14 +327,7 @@ class Scenario(StrictModel):
                 f"duration_s = {self.duration_s:g} s is not a whole number of physics steps "
                 f"at physics_hz = {self.rates.physics_hz:g} Hz"
             )
-        for name in ("mocap_hz", "gyro_hz"):
-            rate = getattr(self.sensors, name)
-            ratio = self.rates.physics_hz / rate
-            if ratio < 1.0 - RATE_TOL or abs(ratio - round(ratio)) > RATE_TOL * ratio:
-                raise ValueError(
-                    f"sensors.{name}: physics_hz / {name} = {self.rates.physics_hz:g} / "
-                    f"{rate:g} = {ratio:.6g} is not an integer ≥ 1"
-                )
+        self.sensors.check_rates(self.rates.physics_hz)  # only sensors that are enabled
         if self.batch.size > 1:
             ratio = self.rates.physics_hz / self.batch.log_hz
             if abs(ratio - round(ratio)) > RATE_TOL * ratio or ratio < 1.0 - RATE_TOL:
@@ -498,8 +385,24 @@ class Scenario(StrictModel):
         return round(self.duration_s * self.rates.physics_hz)
 
     def with_changes(self, **changes: Any) -> Scenario:
-        """A validated copy with top-level or dotted changes, e.g. ``{"batch.size": 100}``."""
+        """A validated copy with top-level or dotted changes, e.g. ``{"batch.size": 100}``.
+
+        Changing a block's kind (``"controller.kind" = "lqr-outer"``) keeps the settings the
+        new kind shares with the old one (e.g. ``gains`` from cascaded-pid to lqr-outer) and
+        drops the keys only the old kind reads; keys this change set gives are kept (and
+        refused if the new kind does not read them).
+        """
         data = self.model_dump(mode="python")
+        for table, family in FAMILY_TABLES.items():
+            new_kind = changes.get(f"{table}.kind")
+            if new_kind is None or new_kind == data[table].get("kind"):
+                continue
+            try:
+                entry = REGISTRIES[family].get(new_kind)
+            except BlockError as exc:
+                raise ScenarioError(f"{table}.kind: {exc}") from None
+            fields = set((entry.spec or BlockSpec).model_fields)
+            data[table] = {k: v for k, v in data[table].items() if k in fields}
         for key, value in changes.items():
             target = data
             parts = key.split(".")

@@ -32,6 +32,16 @@ class GimbalLockWarning(RuntimeWarning):
 
 # --------------------------------------------------------------------------------- kernels
 @helper
+def clip_abs(v: float, lim: float) -> float:
+    """v clipped to [−lim, lim]."""
+    if v > lim:
+        return lim
+    if v < -lim:
+        return -lim
+    return v
+
+
+@helper
 def wrap_pi(a: float) -> float:
     """Wrap an angle to [−π, π)."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))

@@ -23,7 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab import conventions
-from rotorlab.math.rotations import quat_from_euler, t_inv_matrix
+from rotorlab.blocks import Block, BuildContext, plants
+from rotorlab.math.rotations import euler_from_quat, quat_from_euler, t_inv_matrix
 from rotorlab.plants import euler_model, paper_models, rigid_body
 
 
@@ -45,16 +46,29 @@ class PlantModel:
         return len(self.state_names)
 
 
-def _rigid_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+def _rigid_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
     x = np.zeros(rigid_body.N_STATES)
     x[0:3] = p_W
     x[3:6] = v_W
-    x[6:10] = quat_from_euler(np.asarray(rpy, dtype=float))
+    if q_WB is not None:
+        q = np.asarray(q_WB, dtype=float)
+        x[6:10] = q / np.linalg.norm(q)
+    else:
+        x[6:10] = quat_from_euler(np.asarray(rpy, dtype=float))
     x[10:13] = w_B
     return x
 
 
-def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+def _angles(rpy: Any, q_WB: Any) -> NDArray[np.float64]:
+    """Euler angles z-y'-x'' of the attitude given as angles or as a quaternion [w, x, y, z]."""
+    if q_WB is None:
+        return np.asarray(rpy, dtype=float)
+    q = np.asarray(q_WB, dtype=float)
+    return np.asarray(euler_from_quat(q / np.linalg.norm(q)), dtype=float)
+
+
+def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
+    rpy = _angles(rpy, q_WB)
     x = np.zeros(euler_model.N_STATES)
     x[0:3] = p_W
     x[3:6] = v_W
@@ -85,7 +99,8 @@ EULER = PlantModel(
 )
 
 
-def _malkow_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+def _malkow_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
+    rpy = _angles(rpy, q_WB)
     x = np.zeros(12)
     x[0::2][:3] = p_W
     x[1::2][:3] = v_W
@@ -94,7 +109,10 @@ def _malkow_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]
     return x
 
 
-def _aboudonia_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any) -> NDArray[np.float64]:
+def _aboudonia_state(
+    p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None
+) -> NDArray[np.float64]:
+    rpy = _angles(rpy, q_WB)
     x = np.zeros(12)
     x[0:3], x[3:6], x[6:9], x[9:12] = p_W, v_W, rpy, w_B
     return x
@@ -124,6 +142,32 @@ ABOUDONIA = PlantModel(
 PLANTS: dict[str, PlantModel] = {p.name: p for p in (RIGID_BODY, EULER, MALKOW, ABOUDONIA)}
 
 
+def plant_block(model: PlantModel) -> Block:
+    """A :class:`PlantModel` as a plant block (how a user's plant module registers too)."""
+    return Block(
+        kernels={
+            "deriv": model.deriv,
+            "project": model.project,
+            "check": model.check,
+            "output": model.output,
+        },
+        state_names=model.state_names,
+        make_state=model.make_state,
+        info={"description": model.description,
+              **({"q_WB_state": (6, 10)} if model.name == "rigid-body" else {})},  # fmt: skip
+    )
+
+
+def _register(model: PlantModel) -> None:
+    @plants.register(model.name, description=model.description)
+    def _build(spec: object, ctx: BuildContext) -> Block:
+        return plant_block(model)
+
+
+for _model in PLANTS.values():
+    _register(_model)
+
+
 def get_plant(name: str) -> PlantModel:
     """The plant registered under ``name``."""
     try:
@@ -134,4 +178,13 @@ def get_plant(name: str) -> PlantModel:
         ) from None
 
 
-__all__ = ["ABOUDONIA", "EULER", "MALKOW", "PLANTS", "RIGID_BODY", "PlantModel", "get_plant"]
+__all__ = [
+    "ABOUDONIA",
+    "EULER",
+    "MALKOW",
+    "PLANTS",
+    "RIGID_BODY",
+    "PlantModel",
+    "get_plant",
+    "plant_block",
+]

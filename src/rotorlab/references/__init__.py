@@ -8,9 +8,9 @@ with their time derivatives. The kernel :func:`reference` evaluates the sum into
 (the jerk and snap feed the derivative feed-forward of the feedback-linearising controller,
 S3 eq. 53 with full feed-forward; the other controllers read the first 12 entries).
 
-Component row layout (float64, ``REF_COLS`` columns)::
+Parameter record: the components one after the other, ``REF_COLS`` entries each::
 
-    [kind, period_s, delay_s, A_x, A_y, A_z, A_yaw]
+    [kind, period_s, delay_s, A_x, A_y, A_z, A_yaw] × n
 
 * ``constant``: value A (period and delay unused).
 * ``step``: A during [delay + 2kP, delay + (2k+1)P), 0 otherwise and before ``delay`` —
@@ -26,11 +26,15 @@ Component row layout (float64, ``REF_COLS`` columns)::
 from __future__ import annotations
 
 import math
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field
 
 from rotorlab._jit import kernel
+from rotorlab.blocks import Block, BuildContext, references
+from rotorlab.vehicles.model import StrictModel
 
 FloatArray = NDArray[np.float64]
 
@@ -52,13 +56,14 @@ REF_SIZE = 18
 
 @kernel
 def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
-    """Sum of the components in ``rp`` (n, 7) at time ``t`` into ``r`` (``REF_SIZE``)."""
+    """Sum of the components in ``rp`` (n · REF_COLS) at time ``t`` into ``r`` (``REF_SIZE``)."""
     for j in range(r.shape[0]):
         r[j] = 0.0
-    for k in range(rp.shape[0]):
-        kind = int(rp[k, 0])
-        period = rp[k, 1]
-        tau = t - rp[k, 2]
+    for k in range(rp.shape[0] // REF_COLS):
+        row = k * REF_COLS
+        kind = int(rp[row])
+        period = rp[row + 1]
+        tau = t - rp[row + 2]
         val = 0.0
         der = 0.0
         acc = 0.0
@@ -90,14 +95,14 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
                 val = tau / period
                 der = 1.0 / period
         for axis in range(3):
-            amp = rp[k, 3 + axis]
+            amp = rp[row + 3 + axis]
             r[axis] += amp * val
             r[3 + axis] += amp * der
             r[6 + axis] += amp * acc
             if r.shape[0] >= REF_SIZE:
                 r[12 + axis] += amp * jerk
                 r[15 + axis] += amp * snap
-        amp = rp[k, 6]
+        amp = rp[row + 6]
         r[9] += amp * val
         r[10] += amp * der
         r[11] += amp * acc
@@ -105,10 +110,49 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
 
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
     """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel."""
+    flat = np.ascontiguousarray(np.asarray(rp, dtype=float).ravel())
     out = np.empty((len(t), REF_SIZE))
     for i, ti in enumerate(np.asarray(t, dtype=float)):
-        reference(float(ti), rp, out[i])
+        reference(float(ti), flat, out[i])
     return out
 
 
-__all__ = ["KINDS", "REF_COLS", "REF_SIZE", "evaluate", "reference"]
+class ReferenceComponent(StrictModel):
+    """One ``[[reference]]`` component (summed with the others)."""
+
+    kind: Literal["constant", "step", "sine", "sawtooth", "ramp"]
+    period_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
+    delay_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    xyz_m: tuple[
+        Annotated[float, Field(allow_inf_nan=False)],
+        Annotated[float, Field(allow_inf_nan=False)],
+        Annotated[float, Field(allow_inf_nan=False)],
+    ] = (0.0, 0.0, 0.0)
+    yaw_deg: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+
+
+def reference_rows(components: tuple[ReferenceComponent, ...]) -> FloatArray:
+    """The parameter record of the components (n · REF_COLS); a zero constant if none."""
+    rows = [
+        [KINDS[c.kind], c.period_s, c.delay_s, *c.xyz_m, math.radians(c.yaw_deg)]
+        for c in components
+    ]
+    if not rows:
+        rows = [[KINDS["constant"], 1.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    return np.array(rows, dtype=float).ravel()
+
+
+@references.register("components", description="sum of constant/step/sine/sawtooth/ramp parts")
+def build(spec: tuple[ReferenceComponent, ...], ctx: BuildContext) -> Block:
+    return Block(kernels={"ref": reference}, params=reference_rows(spec))
+
+
+__all__ = [
+    "KINDS",
+    "REF_COLS",
+    "REF_SIZE",
+    "ReferenceComponent",
+    "evaluate",
+    "reference",
+    "reference_rows",
+]

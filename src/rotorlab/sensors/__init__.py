@@ -31,13 +31,26 @@ lines]``. With ``enabled = 0`` the block copies the truth and draws nothing.
 
 from __future__ import annotations
 
+import math
+from typing import Annotated, Literal, Self
+
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import Field, model_validator
 
 from rotorlab._jit import cold, kernel
+from rotorlab.analysis.linearize import hover_model
+from rotorlab.analysis.lqr import zoh
+from rotorlab.blocks import Block, BuildContext, sensing
 from rotorlab.environment.random import normal
-from rotorlab.estimation import point_mass_kf
+from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, point_mass_kf, steady_state_kf
 from rotorlab.math.rotations import wrap_pi
+from rotorlab.vehicles.model import StrictModel
+
+Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
+RATE_TOL = 1e-9
 
 FloatArray = NDArray[np.float64]
 
@@ -252,4 +265,125 @@ def pack_sensing(
     return ep
 
 
-__all__ = ["DMAX", "ES_SIZE", "ep_size", "pack_sensing", "sense", "sense_off"]
+class KalmanSpec(StrictModel):
+    """``[sensors.kalman]``: process noise of S2's per-axis point-mass filters."""
+
+    accel_noise_m_s2: Pos = 5.0
+    """White-acceleration standard deviation of the position filters [m/s²]."""
+    angular_accel_noise_rad_s2: Pos = 50.0
+    """White angular-acceleration standard deviation of the Euler-angle filters [rad/s²]."""
+
+
+class SensorSpec(StrictModel):
+    """``[sensors]``: motion capture + gyro with S2's noise levels, and the estimator."""
+
+    enabled: bool = False
+    mocap_hz: Pos = 200.0
+    gyro_hz: Pos = 500.0
+    position_noise_m: NonNegVec3 = (0.005, 0.005, 0.010)
+    angle_noise_deg: NonNegVec3 = (0.1, 0.1, 0.2)
+    gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
+    use_estimate: bool = True
+    """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
+    estimator: Literal["per-axis", "hover-kf"] = "per-axis"
+    """per-axis: S2's point-mass filters; hover-kf: full linear KF on the hover model."""
+    mocap_delay_s: NonNeg = 0.0
+    """Motion-capture delay [s], a whole number of mocap periods (< 32 of them)."""
+    gyro_delay_s: NonNeg = 0.0
+    """Gyro delay [s], a whole number of gyro periods (< 32 of them)."""
+    kalman: KalmanSpec = Field(default_factory=KalmanSpec)
+
+    def delay_samples(self, name: str) -> int:
+        rate = self.mocap_hz if name == "mocap" else self.gyro_hz
+        delay = self.mocap_delay_s if name == "mocap" else self.gyro_delay_s
+        return round(delay * rate)
+
+    @model_validator(mode="after")
+    def _whole_delays(self) -> Self:
+        for name, rate, delay in (("mocap", self.mocap_hz, self.mocap_delay_s),
+                                  ("gyro", self.gyro_hz, self.gyro_delay_s)):  # fmt: skip
+            samples = delay * rate
+            if abs(samples - round(samples)) > 1e-6 or round(samples) > 31:
+                raise ValueError(
+                    f"{name}_delay_s = {delay:g} s must be a whole number (0…31) of "
+                    f"{name} periods (1/{rate:g} s)"
+                )
+        return self
+
+    def check_rates(self, physics_hz: float) -> None:
+        """Each enabled sensor's rate must divide the physics rate."""
+        if not self.enabled:
+            return
+        for name in ("mocap_hz", "gyro_hz"):
+            rate = getattr(self, name)
+            ratio = physics_hz / rate
+            if ratio < 1.0 - RATE_TOL or abs(ratio - round(ratio)) > RATE_TOL * ratio:
+                raise ValueError(
+                    f"sensors.{name}: physics_hz / {name} = {physics_hz:g} / {rate:g} = "
+                    f"{ratio:.6g} is not an integer ≥ 1"
+                )
+
+
+@sensing.register(
+    "mocap-gyro", description="motion capture + gyro (S2 noise), per-axis or hover-model KF"
+)
+def build(spec: SensorSpec, ctx: BuildContext) -> Block:
+    """The ``[sensors]`` table as a sensing block (the lean kernel when disabled).
+
+    ``info["ticks"]`` gives the two sensing rate ratios (physics steps per mocap and gyro
+    sample; the inner ratio when disabled).
+    """
+    vehicle, rates = ctx.vehicle, ctx.rates
+    r_inner = round(rates.physics_hz / rates.inner_hz)
+    r_sa = r_sb = r_inner
+    if spec.enabled:
+        spec.check_rates(rates.physics_hz)
+        r_sa = round(rates.physics_hz / spec.mocap_hz)
+        r_sb = round(rates.physics_hz / spec.gyro_hz)
+    full_model = None
+    if spec.enabled and spec.estimator == "hover-kf":
+        T = r_sa / rates.physics_hz
+        lin = hover_model(vehicle, inputs="actuators")
+        Ad, Bd = zoh(lin.A, lin.B, T)
+        stds = [
+            *spec.position_noise_m,
+            *(math.radians(v) for v in spec.angle_noise_deg),
+            *(math.radians(v) for v in spec.gyro_noise_deg_s),
+        ]
+        R = np.diag([max(v, MIN_NOISE_STD) ** 2 for v in stds])
+        Q = hover_kf_noise(T, spec.kalman.accel_noise_m_s2, spec.kalman.angular_accel_noise_rad_s2)
+        K_kf, _ = steady_state_kf(Ad, HOVER_KF_H, Q, R)
+        full_model = (Ad, Bd, K_kf, vehicle.M_layout, np.array([vehicle.weight_N, 0, 0, 0.0]))
+    try:
+        ep = pack_sensing(
+            n_rotors=vehicle.n_rotors,
+            mocap_delay_samples=spec.delay_samples("mocap"),
+            gyro_delay_samples=spec.delay_samples("gyro"),
+            full_model=full_model,
+            enabled=spec.enabled, use_estimate=spec.use_estimate, r_mocap=r_sa, r_gyro=r_sb,
+            physics_hz=rates.physics_hz, position_std_m=spec.position_noise_m,
+            angle_std_rad=tuple(math.radians(a) for a in spec.angle_noise_deg),  # type: ignore[arg-type]
+            gyro_std_rad_s=tuple(math.radians(a) for a in spec.gyro_noise_deg_s),  # type: ignore[arg-type]
+            accel_std_m_s2=spec.kalman.accel_noise_m_s2,
+            angular_accel_std_rad_s2=spec.kalman.angular_accel_noise_rad_s2,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise ValueError(f"sensors: {exc}") from None
+    return Block(
+        kernels={"sense": sense if spec.enabled else sense_off},
+        params=ep,
+        state0=np.zeros(ES_SIZE),
+        info={"ticks": (r_sa, r_sb)},
+    )
+
+
+__all__ = [
+    "DMAX",
+    "ES_SIZE",
+    "KalmanSpec",
+    "SensorSpec",
+    "ep_size",
+    "pack_sensing",
+    "sense",
+    "sense_off",
+]

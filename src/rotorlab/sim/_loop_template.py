@@ -20,11 +20,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel, loop, parallel_kernel
+from rotorlab.conventions import N_DIST, N_MEAS
+from rotorlab.references import REF_SIZE
+from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 from rotorlab.status import DIVERGED, NAN_COMMAND, NAN_STATE
 
 # --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
 from rotorlab.actuators.faults import apply_faults as fault_fn
 from rotorlab.actuators.motors import deriv as act_deriv
+from rotorlab.actuators.motors import limit as act_limit
+from rotorlab.actuators.motors import no_output as act_output
 from rotorlab.actuators.motors import thrust as act_thrust
 from rotorlab.control.cascaded_pid import inner as ctrl_inner
 from rotorlab.control.cascaded_pid import outer as ctrl_outer
@@ -44,25 +49,25 @@ FloatArray = NDArray[np.float64]
 
 @helper
 def rhs(
-    t: float,
-    xf: FloatArray,
-    cmd: FloatArray,
-    d: FloatArray,
-    vp: FloatArray,
-    nx: int,
-    fbuf: FloatArray,
-    out: FloatArray,
-) -> None:
-    """Derivative of the engine state: the plant driven by the delivered thrust, plus motors."""
+    t: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray, vp: FloatArray,
+    nx: int, fbuf: FloatArray, out: FloatArray,
+) -> None:  # fmt: skip
+    """Derivative of the engine state: the plant driven by the delivered thrust, plus motors.
+
+    The delivered thrust is the actuator's times the rotor's effectiveness λ_i (S3 eq. 17: a
+    damaged rotor spins as commanded and delivers λ b Ω²; the fault block sets λ).
+    """
     act_thrust(xf, nx, cmd, vp, fbuf)
+    for i in range(cmd.shape[0]):
+        fbuf[i] *= eff[i]
     plant_deriv(t, xf, fbuf, d, vp, out)
     act_deriv(xf, nx, cmd, vp, out)
 
 
 @kernel
 def rk4_step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
-    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
+    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
     xt: FloatArray, fbuf: FloatArray,
 ) -> None:  # fmt: skip
     """Classical RK4 step in place; k1…k4, xt (len(xf)) and fbuf (N + 1) are workspaces.
@@ -71,16 +76,16 @@ def rk4_step(
     reference-count operations per slice (measured ~2× on the whole loop).
     """
     n = xf.shape[0]
-    rhs(t, xf, cmd, d, vp, nx, fbuf, k1)
+    rhs(t, xf, cmd, eff, d, vp, nx, fbuf, k1)
     for i in range(n):
         xt[i] = xf[i] + 0.5 * h * k1[i]
-    rhs(t + 0.5 * h, xt, cmd, d, vp, nx, fbuf, k2)
+    rhs(t + 0.5 * h, xt, cmd, eff, d, vp, nx, fbuf, k2)
     for i in range(n):
         xt[i] = xf[i] + 0.5 * h * k2[i]
-    rhs(t + 0.5 * h, xt, cmd, d, vp, nx, fbuf, k3)
+    rhs(t + 0.5 * h, xt, cmd, eff, d, vp, nx, fbuf, k3)
     for i in range(n):
         xt[i] = xf[i] + h * k3[i]
-    rhs(t + h, xt, cmd, d, vp, nx, fbuf, k4)
+    rhs(t + h, xt, cmd, eff, d, vp, nx, fbuf, k4)
     h6 = h / 6.0
     for i in range(n):
         xf[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -88,86 +93,61 @@ def rk4_step(
 
 @kernel
 def euler_step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
-    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
+    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
     xt: FloatArray, fbuf: FloatArray,
 ) -> None:  # fmt: skip
     """Explicit Euler step in place (uses k1 and fbuf only)."""
-    rhs(t, xf, cmd, d, vp, nx, fbuf, k1)
+    rhs(t, xf, cmd, eff, d, vp, nx, fbuf, k1)
     for i in range(xf.shape[0]):
         xf[i] += h * k1[i]
 
 
 @kernel
 def step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray,
-    nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
+    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
+    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
     xt: FloatArray, fbuf: FloatArray,
 ) -> None:  # fmt: skip
-    """One step of the bound integrator (the Python driver calls this)."""
+    """One step of the bound integrator (the Python driver may bind an adaptive one)."""
     if INTEGRATOR == 0:
-        rk4_step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
+        rk4_step(t, h, xf, cmd, eff, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
     else:
-        euler_step(t, h, xf, cmd, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
+        euler_step(t, h, xf, cmd, eff, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
 
 
 @kernel
 def derivative(
-    t: float, xf: FloatArray, cmd: FloatArray, d: FloatArray, vp: FloatArray, nx: int
-) -> FloatArray:
+    t: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray, vp: FloatArray,
+    nx: int,
+) -> FloatArray:  # fmt: skip
     """The engine-state derivative (for the adaptive reference path and tests)."""
     out = np.zeros(xf.shape[0])
     fbuf = np.zeros(cmd.shape[0] + 1)
-    rhs(t, xf, cmd, d, vp, nx, fbuf, out)
+    rhs(t, xf, cmd, eff, d, vp, nx, fbuf, out)
     return out
 
 
 @loop
-def run_vehicle(
-    vp: FloatArray,
-    cp: FloatArray,
-    rp: FloatArray,
-    dp: FloatArray,
-    fp: FloatArray,
-    xf: FloatArray,
-    cs: FloatArray,
-    ds: FloatArray,
-    rng: NDArray[np.uint64],
-    ep: FloatArray,
-    es: FloatArray,
-    rng_s: NDArray[np.uint64],
-    nx: int,
-    h: float,
-    n_steps: int,
-    r_inner: int,
-    r_outer: int,
-    r_log: int,
-    r_sa: int,
-    r_sb: int,
-    max_distance: float,
-    max_rate: float,
-    log_x: FloatArray,
-    log_y: FloatArray,
-    log_yc: FloatArray,
-    log_cmd: FloatArray,
-    log_f: FloatArray,
-    log_sat: FloatArray,
-    log_cs: FloatArray,
-    out_stats: FloatArray,
-) -> int:
-    """Run one vehicle in place; returns the status code.
+def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
+    """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
 
-    ``out_stats`` (3) receives [time of stop or end [s], saturation time [s], steps done].
-    ``log_cs`` (n_log, k) receives the first k controller-state entries (k may be 0).
+    ``lg.stats`` (3) receives [time of stop or end [s], saturation time [s], steps done];
+    ``lg.cs`` (n_log, k) the first k controller-state entries (k may be 0), ``lg.act``
+    (n_log, N or 0) the actuator block's output (e.g. rotor speeds).
     """
-    n_rotor = log_cmd.shape[1]
+    vp, xf = p.vp, s.xf
+    nx, h = c.nx, c.h
+    n_rotor = lg.cmd.shape[1]
     nxf = xf.shape[0]
-    y = np.zeros(12)
-    yc = np.zeros(12)  # what the controller reads (truth or estimate, sensing block)
-    r = np.zeros(18)  # rotorlab.references.REF_SIZE
-    d = np.zeros(9)
-    cmd = np.zeros(n_rotor)
-    cmd_applied = np.zeros(n_rotor)
+    y = np.zeros(N_MEAS)
+    yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
+    r = np.zeros(REF_SIZE)
+    d = np.zeros(N_DIST)
+    cmd = np.zeros(n_rotor)  # the controller's demand
+    cmd_lim = np.zeros(n_rotor)  # within the actuators' limits
+    cmd_applied = np.zeros(n_rotor)  # what the rotors are asked for, after faults
+    eff = np.ones(n_rotor)  # rotor effectiveness λ (fault block)
     fbuf = np.zeros(n_rotor + 1)  # thrusts, then the rotors' angular momentum (motor block)
     k1 = np.zeros(nxf)
     k2 = np.zeros(nxf)
@@ -175,33 +155,33 @@ def run_vehicle(
     k4 = np.zeros(nxf)
     xt = np.zeros(nxf)
     fstage = np.zeros(n_rotor + 1)
-    dt_inner = h * r_inner
+    dt_inner = h * c.r_inner
     sat_time = 0.0
     last_clip = 0.0
     status = 0
     k = 0
-    for k in range(n_steps + 1):
+    for k in range(c.n_steps + 1):
         t = k * h
-        outer_tick = k % r_outer == 0
-        inner_tick = k % r_inner == 0
-        log_tick = k % r_log == 0
-        sense_tick = k % r_sa == 0 or k % r_sb == 0
+        outer_tick = k % c.r_outer == 0
+        inner_tick = k % c.r_inner == 0
+        log_tick = k % c.r_log == 0
+        sense_tick = k % c.r_sa == 0 or k % c.r_sb == 0
         if outer_tick or inner_tick or log_tick or sense_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
             rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
-            if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
+            if dist2 > lim.max_distance * lim.max_distance or rate2 > lim.max_rate * lim.max_rate:
                 status = DIVERGED
                 break
-            sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
+            sense_fn(k, y, cmd_applied, s.es, p.ep, s.rng_s, yc)
         if outer_tick:
-            ref_fn(t, rp, r)
-            st = ctrl_outer(t, yc, r, cs, cp)
+            ref_fn(t, p.rp, r)
+            st = ctrl_outer(t, yc, r, s.cs, p.cp)
             if st != 0:
                 status = st
                 break
         if inner_tick:
-            nclip = ctrl_inner(t, yc, cs, cp, cmd)
+            nclip = ctrl_inner(t, yc, s.cs, p.cp, cmd)
             bad = False
             for i in range(n_rotor):
                 if not math.isfinite(cmd[i]):
@@ -209,28 +189,31 @@ def run_vehicle(
             if bad:
                 status = NAN_COMMAND
                 break
-            fault_fn(t, cmd, fp, cmd_applied)
-            last_clip = float(nclip)
-            if nclip > 0:
+            nlim = act_limit(cmd, vp, cmd_lim)  # the actuators' physical limits
+            fault_fn(t, cmd_lim, p.fp, cmd_applied, eff)
+            last_clip = float(max(nclip, nlim))
+            if last_clip > 0.0:
                 sat_time += dt_inner
         if log_tick:
-            j = k // r_log
+            j = k // c.r_log
             for i in range(nxf):
-                log_x[j, i] = xf[i]
-            for i in range(12):
-                log_y[j, i] = y[i]
-                log_yc[j, i] = yc[i]
+                lg.x[j, i] = xf[i]
+            for i in range(N_MEAS):
+                lg.y[j, i] = y[i]
+                lg.yc[j, i] = yc[i]
             act_thrust(xf, nx, cmd_applied, vp, fbuf)
             for i in range(n_rotor):
-                log_cmd[j, i] = cmd[i]
-                log_f[j, i] = fbuf[i]
-            log_sat[j] = last_clip
-            for i in range(log_cs.shape[1]):
-                log_cs[j, i] = cs[i]
-        if k == n_steps:
+                lg.cmd[j, i] = cmd[i]
+                lg.f[j, i] = fbuf[i] * eff[i]
+            if lg.act.shape[1] > 0:
+                act_output(xf, nx, cmd_applied, vp, lg.act[j])
+            lg.sat[j] = last_clip
+            for i in range(lg.cs.shape[1]):
+                lg.cs[j, i] = s.cs[i]
+        if k == c.n_steps:
             break
-        dist_fn(t, xf, ds, dp, rng, d)
-        step(t, h, xf, cmd_applied, d, vp, nx, k1, k2, k3, k4, xt, fstage)
+        dist_fn(t, xf, s.ds, p.dp, s.rng_d, d)
+        step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True
         for i in range(nxf):
@@ -245,51 +228,23 @@ def run_vehicle(
             status = st
             k += 1
             break
-    out_stats[0] = k * h
-    out_stats[1] = sat_time
-    out_stats[2] = k
+    lg.stats[0] = k * h
+    lg.stats[1] = sat_time
+    lg.stats[2] = k
     return status
 
 
 @parallel_kernel
 def run_batch(
-    vp: FloatArray,
-    cp: FloatArray,
-    rp: FloatArray,
-    dp: FloatArray,
-    fp: FloatArray,
-    xf: FloatArray,
-    cs: FloatArray,
-    ds: FloatArray,
-    rng: NDArray[np.uint64],
-    ep: FloatArray,
-    es: FloatArray,
-    rng_s: NDArray[np.uint64],
-    nx: int,
-    h: float,
-    n_steps: int,
-    r_inner: int,
-    r_outer: int,
-    r_log: int,
-    r_sa: int,
-    r_sb: int,
-    max_distance: float,
-    max_rate: float,
-    log_x: FloatArray,
-    log_y: FloatArray,
-    log_yc: FloatArray,
-    log_cmd: FloatArray,
-    log_f: FloatArray,
-    log_sat: FloatArray,
-    log_cs: FloatArray,
-    out_stats: FloatArray,
-    status: NDArray[np.int64],
+    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
 ) -> None:
-    """``run_vehicle`` for every row b of the batch arrays, in parallel (``prange``)."""
-    for b in numba.prange(xf.shape[0]):
+    """``run_vehicle`` for every row b of the batch records, in parallel (``prange``)."""
+    for b in numba.prange(s.xf.shape[0]):
         status[b] = run_vehicle(
-            vp[b], cp[b], rp, dp[b], fp[b], xf[b], cs[b], ds[b], rng[b], ep[b], es[b], rng_s[b],
-            nx, h, n_steps, r_inner, r_outer, r_log, r_sa, r_sb, max_distance, max_rate,
-            log_x[b], log_y[b], log_yc[b], log_cmd[b], log_f[b], log_sat[b], log_cs[b],
-            out_stats[b],
+            Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
+            State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b]),
+            c,
+            lim,
+            Logs(lg.x[b], lg.y[b], lg.yc[b], lg.cmd[b], lg.f[b], lg.sat[b], lg.cs[b], lg.act[b],
+                 lg.stats[b]),
         )  # fmt: skip

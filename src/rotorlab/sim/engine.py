@@ -6,19 +6,29 @@ and inlines what it can), caches the copy on disk and returns the module; a user
 defined in an importable module, compiles into the loop like a built-in one:
 
 ==================  ===========================================================
-block               kernel signature
+block (slots)       kernel signature
 ==================  ===========================================================
 plant               ``deriv(t, x, f, d, vp, xdot)``, ``project(x)``,
                     ``check(x, vp) -> int``, ``output(x, y)``
-actuators (motors)  ``thrust(a, cmd, vp, f)``, ``deriv(a, cmd, vp, adot)``
-integrator          ``"rk4"`` or ``"euler"`` (the template's ``rk4_step``/``euler_step``)
+actuator            ``thrust(xf, nx, cmd, vp, f)``, ``deriv(xf, nx, cmd, vp, xdot)``,
+                    ``limit(cmd, vp, out) -> int`` (clipped count),
+                    ``output(xf, nx, cmd, vp, out)`` (logged per-rotor output)
+integrator          ``"rk4"`` or ``"euler"`` (the template's ``rk4_step``/``euler_step``);
+                    the Python driver also takes ``"dop853"``
 controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
                     ``inner(t, y, cs, cp, cmd) -> int`` (number of clipped rotors)
 reference           ``ref(t, rp, r)``
 disturbance         ``dist(t, xf, ds, dp, rng, d)`` (built in: wind, gusts, Dryden)
-faults              ``fault(t, cmd, fp, cmd_applied)`` (built in: scheduled rotor faults)
+fault               ``fault(t, cmd, fp, cmd_applied, eff)`` (built in: scheduled faults)
 sensing             ``sense(k, y, cmd, es, ep, rng, y_ctrl)`` (built in: mocap + gyro + KF)
 ==================  ===========================================================
+
+Shapes: ``x``/``xf`` the engine state (plant states, then the actuator states; ``nx`` plant
+states), ``f`` (N + 1: per-rotor thrusts [N], then the rotors' angular momentum [N m s]),
+``d`` (9, :data:`rotorlab.conventions.DISTURBANCE`), ``y`` (12,
+:data:`rotorlab.conventions.MEASUREMENT`), ``r`` (18, :mod:`rotorlab.references`), ``cmd``
+(N) [N], ``eff`` (N) rotor effectiveness λ, ``rng`` (4) uint64 xoshiro256** state; the
+records ``vp, cp, rp, dp, fp, ep`` and states ``cs, ds, es`` are the blocks' own 1-D arrays.
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
 other choice): at physics step k (t = k h), in this order,
@@ -27,9 +37,12 @@ other choice): at physics step k (t = k h), in this order,
    then the sensing block turns y into what the controller reads (truth or estimate);
 2. outer tick: r = ref(t), outer(...) (its outputs are held until the next outer tick);
 3. inner tick: cmd = inner(...) (zero-order hold until the next inner tick); a NaN command
-   stops the run; clipped rotors add one inner period to the saturation time; the fault
-   block turns the demand into what the rotors are asked to deliver;
-4. log tick: the state, measurement, command and delivered thrust at t are stored;
+   stops the run; the actuator block clips it to the rotors' limits (``limit``); the fault
+   block turns it into what the rotors are asked for and sets their effectiveness λ;
+   a rotor clipped by the controller or by the actuators adds one inner period to the
+   saturation time;
+4. log tick: the state, measurement, demand, delivered thrust (λ × the actuator's) and the
+   actuator's output at t are stored;
 5. d = dist(t, ...) (held over the step), one integrator step, plant projection, NaN check,
    plant check (e.g. the Euler model's singularity).
 
@@ -41,22 +54,21 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 import tempfile
 import threading
-from dataclasses import dataclass
+import types
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from rotorlab.actuators import motors
-from rotorlab.actuators.faults import apply_faults
-from rotorlab.control import cascaded_pid
-from rotorlab.environment.wind import wind_disturbance
-from rotorlab.plants import RIGID_BODY, PlantModel
-from rotorlab.references import reference
-from rotorlab.sensors import sense
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab._jit import cache_root, sources_digest
+from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
 _BEGIN = "# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---"
@@ -64,7 +76,25 @@ _END = "# --- END BINDINGS ---"
 INTEGRATOR_CODES = {"rk4": 0, "euler": 1}
 _LOCK = threading.Lock()
 _LOADED: dict[str, ModuleType] = {}
-_BY_BLOCKS: dict[EngineBlocks, ModuleType] = {}
+_BY_KEY: dict[tuple[Any, ...], Engine] = {}
+
+BINDING_NAMES: tuple[tuple[str, str, str], ...] = (
+    ("plant", "deriv", "plant_deriv"),
+    ("plant", "project", "plant_project"),
+    ("plant", "check", "plant_check"),
+    ("plant", "output", "plant_output"),
+    ("actuator", "thrust", "act_thrust"),
+    ("actuator", "deriv", "act_deriv"),
+    ("actuator", "limit", "act_limit"),
+    ("actuator", "output", "act_output"),
+    ("controller", "outer", "ctrl_outer"),
+    ("controller", "inner", "ctrl_inner"),
+    ("reference", "ref", "ref_fn"),
+    ("disturbance", "dist", "dist_fn"),
+    ("fault", "fault", "fault_fn"),
+    ("sensing", "sense", "sense_fn"),
+)
+"""(family, slot, name in the loop template) of every kernel the loop binds."""
 
 
 class EngineError(ValueError):
@@ -72,58 +102,50 @@ class EngineError(ValueError):
 
 
 @dataclass(frozen=True)
-class EngineBlocks:
-    """The kernels one compiled loop is made of."""
+class Bindings:
+    """The kernels one loop is made of: ``kernels[family][slot]``, and the integrator."""
 
-    plant_deriv: Any
-    plant_project: Any
-    plant_check: Any
-    plant_output: Any
-    act_thrust: Any
-    act_deriv: Any
-    ctrl_outer: Any
-    ctrl_inner: Any
-    ref_fn: Any
-    dist_fn: Any
-    fault_fn: Any
-    sense_fn: Any
+    kernels: Mapping[str, Mapping[str, Any]]
     integrator: str = "rk4"
 
+    def kernel(self, family: str, slot: str) -> Any:
+        return self.kernels[family][slot]
+
+    def key(self) -> tuple[Any, ...]:
+        return (self.integrator, *(self.kernel(f, s) for f, s, _ in BINDING_NAMES))
+
+    def replace(self, family: str, **slots: Any) -> Bindings:
+        """A copy with some slots of one family replaced."""
+        new = {f: dict(k) for f, k in self.kernels.items()}
+        new[family].update(slots)
+        return Bindings(new, self.integrator)
+
     @classmethod
-    def default(
-        cls,
-        plant: PlantModel = RIGID_BODY,
-        *,
-        integrator: str = "rk4",
-        ctrl_outer: Any = cascaded_pid.outer,
-        ctrl_inner: Any = cascaded_pid.inner,
-        dist_fn: Any = wind_disturbance,
-        ref_fn: Any = reference,
-        fault_fn: Any = apply_faults,
-        sense_fn: Any = sense,
-        motor_model: str = "thrust",
-    ) -> EngineBlocks:
+    def default(cls, plant: Any = None, *, integrator: str = "rk4") -> Bindings:
+        """The template's own bindings (rigid body, thrust lag, cascaded PID, …), with the
+        kernels of ``plant`` (a :class:`~rotorlab.plants.PlantModel`) if given."""
+        from rotorlab.actuators import faults, motors
+        from rotorlab.control import cascaded_pid
+        from rotorlab.environment import wind
+        from rotorlab.plants import RIGID_BODY
+        from rotorlab.references import reference
+        from rotorlab.sensors import sense
+
+        p = plant if plant is not None else RIGID_BODY
         return cls(
-            plant_deriv=plant.deriv,
-            plant_project=plant.project,
-            plant_check=plant.check,
-            plant_output=plant.output,
-            act_thrust={
-                "rotor-speed": motors.speed_thrust,
-                "thrust-command": motors.command_thrust,
-            }.get(motor_model, motors.thrust),
-            act_deriv={
-                "rotor-speed": motors.speed_deriv,
-                "thrust-command": motors.command_deriv,
-            }.get(motor_model, motors.deriv),
-            ctrl_outer=ctrl_outer,
-            ctrl_inner=ctrl_inner,
-            ref_fn=ref_fn,
-            dist_fn=dist_fn,
-            fault_fn=fault_fn,
-            sense_fn=sense_fn,
-            integrator=integrator,
-        )
+            {
+                "plant": {"deriv": p.deriv, "project": p.project, "check": p.check,
+                          "output": p.output},
+                "actuator": {"thrust": motors.thrust, "deriv": motors.deriv,
+                             "limit": motors.limit, "output": motors.no_output},
+                "controller": {"outer": cascaded_pid.outer, "inner": cascaded_pid.inner},
+                "reference": {"ref": reference},
+                "disturbance": {"dist": wind.wind_disturbance},
+                "fault": {"fault": faults.apply_faults},
+                "sensing": {"sense": sense},
+            },
+            integrator,
+        )  # fmt: skip
 
 
 def _import_path(name: str, fn: Any) -> tuple[str, str]:
@@ -144,87 +166,134 @@ def _import_path(name: str, fn: Any) -> tuple[str, str]:
     return module, qual
 
 
-def _bindings(blocks: EngineBlocks) -> str:
-    if blocks.integrator not in INTEGRATOR_CODES:
+def _source(b: Bindings) -> str:
+    """The loop module's source: the template with its BINDINGS section for ``b``."""
+    if b.integrator not in INTEGRATOR_CODES:
         raise EngineError(
-            f"integrator: unknown {blocks.integrator!r}; choose one of "
-            f"{', '.join(INTEGRATOR_CODES)}"
+            f"integrator: unknown {b.integrator!r}; choose one of {', '.join(INTEGRATOR_CODES)}"
         )
     lines = []
-    for name in (
-        "act_deriv", "act_thrust", "ctrl_inner", "ctrl_outer", "dist_fn", "fault_fn",
-        "plant_check", "plant_deriv", "plant_output", "plant_project", "ref_fn", "sense_fn",
-    ):  # fmt: skip
-        module, qual = _import_path(name, getattr(blocks, name))
+    for family, slot, name in sorted(BINDING_NAMES, key=lambda r: r[2]):
+        module, qual = _import_path(f"{family}.{slot}", b.kernel(family, slot))
         lines.append(f"from {module} import {qual} as {name}")
-    lines.append("")
-    lines.append(f"INTEGRATOR = {INTEGRATOR_CODES[blocks.integrator]}")
-    return "\n".join(lines)
+    lines += ["", f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}"]
+    head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
+    _, tail = rest.split(_END, 1)
+    return head + _BEGIN + "\n" + "\n".join(lines) + "\n" + _END + tail
 
 
-def _digest(source: str, blocks: EngineBlocks) -> str:
-    """Hash of the loop source and of every file its kernels come from.
-
-    numba's cache does not notice a change in a *callee's* file, so the generated loop's name
-    changes whenever rotorlab's sources, a user's kernel module or numba changes.
-    """
-    import numba
-
-    h = hashlib.sha256(source.encode())
-    h.update(numba.__version__.encode())
-    files = set(Path(__file__).parents[1].rglob("*.py"))
-    for name in EngineBlocks.__dataclass_fields__:
-        fn = getattr(blocks, name)
+def _user_files(b: Bindings) -> list[Path]:
+    files = []
+    for family, slot, _ in BINDING_NAMES:
+        fn = b.kernel(family, slot)
         mod = sys.modules.get(getattr(getattr(fn, "py_func", fn), "__module__", "") or "")
         f = getattr(mod, "__file__", None)
         if f:
-            files.add(Path(f))
-    for f in sorted(files):
-        h.update(str(f.name).encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+            files.append(Path(f))
+    return files
 
 
 def cache_dir() -> Path:
-    """Where generated loops live: ``$ROTORLAB_CACHE_DIR`` or ``~/.cache/rotorlab``."""
-    base = os.environ.get("ROTORLAB_CACHE_DIR")
-    root = Path(base) if base else Path.home() / ".cache" / "rotorlab"
-    return root / "engines"
+    """Where generated loops live: ``$ROTORLAB_CACHE_DIR/engines`` or ``~/.cache/rotorlab``."""
+    return cache_root() / "engines"
 
 
-def compile_engine(blocks: EngineBlocks) -> ModuleType:
-    """The loop module for ``blocks`` (generated once, then loaded from the disk cache).
+@dataclass
+class Engine:
+    """A bound loop: the compiled module, and the Python driver over the same source."""
+
+    bindings: Bindings
+    module: ModuleType
+    source: str
+    _py: dict[str, Any] = field(default_factory=dict)
+
+    # ----------------------------------------------------------- compiled
+    def run(
+        self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
+    ) -> None:
+        """Run every row of the batch records in place (one vehicle without a thread pool)."""
+        if s.xf.shape[0] == 1:
+            status[0] = self.module.run_vehicle(_row(p, 0), _row(s, 0), c, lim, _row(lg, 0))
+        else:
+            self.module.run_batch(p, s, c, lim, lg, status)
+
+    # ----------------------------------------------------------- Python driver
+    def python_loop(self, overrides: Mapping[str, Any] | None = None) -> Callable[..., int]:
+        """The loop template run as Python (``run_vehicle``'s Python function) with the same
+        compiled kernels, and ``overrides`` (template names → Python callables) bound."""
+        py = self.module.run_vehicle.py_func
+        namespace = dict(py.__globals__)  # the compiled kernels, bound as in the loop
+        for name, fn in (overrides or {}).items():
+            if name not in namespace:
+                raise EngineError(f"python driver: no binding named {name!r}")
+            namespace[name] = fn
+        return types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__)
+
+    def run_python(
+        self,
+        p: Params,
+        s: State,
+        c: Clock,
+        lim: Limits,
+        lg: Logs,
+        status: NDArray[np.int64],
+        *,
+        overrides: Mapping[str, Any] | None = None,
+        per_run: Callable[[int], Mapping[str, Any]] | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> None:
+        """The Python driver: the template's loop as Python, row by row.
+
+        ``per_run(b)`` gives extra overrides for run b (e.g. a fresh controller object).
+        """
+        base = dict(overrides or {})
+        loop = None if per_run is not None else self.python_loop(base)
+        for b in range(s.xf.shape[0]):
+            fn = loop if loop is not None else self.python_loop({**base, **per_run(b)})  # type: ignore[misc]
+            status[b] = fn(_row(p, b), _row(s, b), c, lim, _row(lg, b))
+            if progress is not None:
+                progress(1)
+
+
+def _row(rec: Any, b: int) -> Any:
+    return type(rec)(*(a[b] for a in rec))
+
+
+def compile_engine(bindings: Bindings) -> Engine:
+    """The loop for ``bindings`` (generated once, then loaded from the disk cache).
 
     The module has ``run_vehicle``, ``run_batch``, ``step`` (one integrator step) and
     ``derivative``; numba compiles them on first call and caches the machine code next to
-    the generated file.
+    the generated file. The file's name hashes its source, numba's version and every source
+    file its kernels come from (:func:`rotorlab._jit.sources_digest`, the one invalidation
+    path), so an edit anywhere gives a new loop.
     """
+    key = bindings.key()
     with _LOCK:
-        if blocks in _BY_BLOCKS:
-            return _BY_BLOCKS[blocks]
-    template = TEMPLATE.read_text()
-    head, rest = template.split(_BEGIN, 1)
-    _, tail = rest.split(_END, 1)
-    source = head + _BEGIN + "\n" + _bindings(blocks) + "\n" + _END + tail
-    digest = _digest(source, blocks)
+        if key in _BY_KEY:
+            return _BY_KEY[key]
+    source = _source(bindings)
+    digest = sources_digest(source, _user_files(bindings))
     name = f"rotorlab_loop_{digest}"
     with _LOCK:
-        if name in _LOADED:
-            _BY_BLOCKS[blocks] = _LOADED[name]
-            return _LOADED[name]
-        folder = cache_dir()
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{name}.py"
-        if not path.exists() or path.read_text() != source:
-            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-            with os.fdopen(fd, "w") as fh:
-                fh.write(source)
-            os.replace(tmp, path)
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-        _LOADED[name] = module
-        _BY_BLOCKS[blocks] = module
-        return module
+        if name not in _LOADED:
+            folder = cache_dir()
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / f"{name}.py"
+            if not path.exists() or path.read_text() != source:
+                fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+                with open(fd, "w") as fh:
+                    fh.write(source)
+                Path(tmp).replace(path)
+            spec = importlib.util.spec_from_file_location(name, path)
+            assert spec is not None and spec.loader is not None
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            spec.loader.exec_module(module)
+            _LOADED[name] = module
+        engine = Engine(bindings, _LOADED[name], source)
+        _BY_KEY[key] = engine
+        return engine
+
+
+__all__ = ["BINDING_NAMES", "Bindings", "Engine", "EngineError", "cache_dir", "compile_engine"]

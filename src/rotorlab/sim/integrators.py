@@ -41,18 +41,21 @@ def solve_reference(
     vp: FloatArray,
     nx: int,
     *,
+    eff: FloatArray | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-12,
 ) -> FloatArray:
     """Integrate the engine state over [t0, t1] with DOP853 (adaptive), inputs held.
 
-    ``engine`` is a compiled loop module (:func:`rotorlab.sim.engine.compile_engine`); its
+    ``engine`` is a compiled loop module (``Engine.module`` of :func:`rotorlab.sim.engine.compile_engine`); its
     ``derivative`` kernel is the right-hand side. No projection is applied inside; the
-    caller projects at interval ends like the engine.
+    caller projects at interval ends like the engine. ``eff``: rotor effectiveness (default 1).
     """
 
+    lam = np.ones(cmd.shape[0]) if eff is None else eff
+
     def f(t: float, x: FloatArray) -> FloatArray:
-        return np.asarray(engine.derivative(t, x, cmd, d, vp, nx))
+        return np.asarray(engine.derivative(t, x, cmd, lam, d, vp, nx))
 
     sol = solve_ivp(f, (t0, t1), np.array(xf, dtype=float), method="DOP853", rtol=rtol, atol=atol)
     if not sol.success:  # pragma: no cover - DOP853 on smooth RHS

@@ -1,0 +1,76 @@
+"""The typed records the compiled loop takes (NamedTuples of arrays and scalars).
+
+One vehicle's loop ``run_vehicle(params, state, clock, limits, logs)`` reads rows; a batch
+``run_batch`` takes the same records with a leading run axis on every array (and an extra
+``status`` array). The fields are the blocks' own records, untouched by the engine.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+UIntArray = NDArray[np.uint64]
+
+
+class Params(NamedTuple):
+    """Parameter records: vehicle (plant + actuators), controller, reference, disturbance,
+    fault and sensing blocks (1-D each; (B, ·) for a batch)."""
+
+    vp: FloatArray
+    cp: FloatArray
+    rp: FloatArray
+    dp: FloatArray
+    fp: FloatArray
+    ep: FloatArray
+
+
+class State(NamedTuple):
+    """Block states, changed in place: engine state (plant then actuator states), controller,
+    disturbance and sensing states, and the disturbance's and sensing's random streams."""
+
+    xf: FloatArray
+    cs: FloatArray
+    ds: FloatArray
+    es: FloatArray
+    rng_d: UIntArray
+    rng_s: UIntArray
+
+
+class Clock(NamedTuple):
+    """Physics step [s], number of steps, plant state size and the rate ratios (physics steps
+    per inner, outer, log, first and second sensing tick)."""
+
+    h: float
+    n_steps: int
+    nx: int
+    r_inner: int
+    r_outer: int
+    r_log: int
+    r_sa: int
+    r_sb: int
+
+
+class Limits(NamedTuple):
+    """When a run counts as diverged: position norm [m], body-rate norm [rad/s]."""
+
+    max_distance: float
+    max_rate: float
+
+
+class Logs(NamedTuple):
+    """Log buffers (n_log, ·) per run, filled at log ticks; ``stats`` (3) = [stop time [s],
+    saturation time [s], steps done]."""
+
+    x: FloatArray
+    y: FloatArray
+    yc: FloatArray
+    cmd: FloatArray
+    f: FloatArray
+    sat: FloatArray
+    cs: FloatArray
+    act: FloatArray
+    stats: FloatArray

@@ -9,16 +9,17 @@ import numpy as np
 
 import rotorlab as rl
 from rotorlab.plants import ABOUDONIA, MALKOW, RIGID_BODY
-from rotorlab.sim.engine import EngineBlocks, compile_engine
+from rotorlab.sim.engine import Bindings, compile_engine
 from rotorlab.vehicles import load_vehicle, pack_vehicle
 
 
 def integrate(plant, x0, f, vp, t_end, h):
-    eng = compile_engine(EngineBlocks.default(plant))
+    eng = compile_engine(Bindings.default(plant)).module
+    eff = np.ones(len(f))
     xf = np.concatenate([x0, f])
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
     for k in range(round(t_end / h)):
-        eng.step(k * h, h, xf, f, np.zeros(9), vp, plant.n_states, *ws, np.zeros(len(f) + 1))
+        eng.step(k * h, h, xf, f, eff, np.zeros(9), vp, plant.n_states, *ws, np.zeros(len(f) + 1))
         plant.project(xf)
     return xf
 

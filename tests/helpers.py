@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from rotorlab.plants import PlantModel
-from rotorlab.sim.engine import EngineBlocks, compile_engine
+from rotorlab.sim.engine import Bindings, compile_engine
 
 
 def engine_for(plant: PlantModel, integrator: str = "rk4"):
-    return compile_engine(EngineBlocks.default(plant, integrator=integrator))
+    return compile_engine(Bindings.default(plant, integrator=integrator)).module
 
 
 def integrate(plant, x0, thrust, vp, t_end, h, *, integrator="rk4", d=None, project=True):
@@ -20,10 +20,11 @@ def integrate(plant, x0, thrust, vp, t_end, h, *, integrator="rk4", d=None, proj
     cmd = np.asarray(thrust, dtype=float)
     d = np.zeros(9) if d is None else np.asarray(d, dtype=float)
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
+    eff = np.ones(n)
     fb = np.zeros(n + 1)
     steps = round(t_end / h)
     for k in range(steps):
-        eng.step(k * h, h, xf, cmd, d, vp, plant.n_states, *ws, fb)
+        eng.step(k * h, h, xf, cmd, eff, d, vp, plant.n_states, *ws, fb)
         if project:
             plant.project(xf)
     return xf

@@ -188,8 +188,9 @@ def test_time_scale_separation():
     ids=["outer", "full"],
 )  # fmt: skip
 def test_lqr_flies_the_step(step_scenario, controller):
-    gains = step_scenario.controller.gains.model_dump()
-    scn = step_scenario.with_changes(duration_s=5.0, controller={**controller, "gains": gains})
+    if controller["kind"] == "lqr-outer":  # its inner loop: the cascaded PID's rate gains
+        controller = {**controller, "gains": step_scenario.controller.gains.model_dump()}
+    scn = step_scenario.with_changes(duration_s=5.0, controller=controller)
     res = rl.simulate(scn)
     assert res.ok, res.message
     p = res.dataset["p_W"].sel(time=4.9, method="nearest").values[0]

@@ -18,7 +18,7 @@ from _blocks import idle_outer, nan_inner, pitch_torque_inner
 from rotorlab.actuators.allocation import pack_allocation
 from rotorlab.control import KernelController
 from rotorlab.experiments.scenario import ScenarioError
-from rotorlab.sim.engine import EngineBlocks, EngineError, compile_engine
+from rotorlab.sim.engine import Bindings, EngineError, compile_engine
 
 
 @pytest.fixture(scope="module")
@@ -243,8 +243,7 @@ def test_engine_refuses_unimportable_kernel(tmp_path):
     def local_outer(t, y, r, cs, cp):
         return 0
 
-    blocks = EngineBlocks.default()
-    bad = blocks.__class__(**{**blocks.__dict__, "ctrl_outer": local_outer})
+    bad = Bindings.default().replace("controller", outer=local_outer)
     with pytest.raises(EngineError, match="must be a top-level function of an importable module"):
         compile_engine(bad)
 

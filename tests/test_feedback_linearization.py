@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import rotorlab as rl
-import rotorlab.experiments.controllers
 import rotorlab.experiments.runner
 from rotorlab.control import feedback_linearization as fl
 from rotorlab.experiments.scenario import ScenarioError
@@ -260,15 +259,15 @@ def test_guard_stops_at_steep_pitch():
 def test_guard_stops_when_thrust_collapses():
     """The kernel refuses U1 below min_thrust_ratio · m g instead of dividing by ~0."""
     scn = s3_scenario()
-    built = rl.experiments.controllers.build_controller(scn, scn.vehicle.resolve())
-    cs = built.cs0.copy()
+    built = rl.experiments.runner.build(scn).controller
+    cs = built.state0.copy()
     cs[fl.CS_U1] = 0.01 * M * G
     y = np.zeros(12)
     y[2], y[8] = 5.0, PSI_O
     r = np.zeros(18)
-    assert fl.outer(0.0, y, r, cs, built.cp) == int(Status.CONTROLLER_SINGULAR)
+    assert fl.outer(0.0, y, r, cs, built.params) == int(Status.CONTROLLER_SINGULAR)
     cs[fl.CS_U1] = M * G
-    assert fl.outer(0.0, y, r, cs, built.cp) == 0
+    assert fl.outer(0.0, y, r, cs, built.params) == 0
 
 
 @pytest.mark.parametrize(

@@ -38,7 +38,7 @@ def test_hover_trim_residual_is_round_off(plant, cf, yaw):
     f = hover_thrusts(cf).thrusts_N
     x0 = plant.make_state([0.3, 0.1, 1.0], [0, 0, 0], [0, 0, yaw], [0, 0, 0])
     xdot = engine_for(plant).derivative(
-        0.0, np.concatenate([x0, f]), f, np.zeros(9), vp, plant.n_states
+        0.0, np.concatenate([x0, f]), f, np.ones(4), np.zeros(9), vp, plant.n_states
     )
     # ẍ of order g·ε ≈ 1e-15; angular from |τ|/J ≈ 1e-18/1.6e-5
     np.testing.assert_allclose(xdot, 0.0, atol=1e-12)
@@ -83,7 +83,8 @@ def test_intermediate_axis_flips(axis, flips):
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
     w_axis = []
     for k in range(8000):  # 8 s at 1 kHz
-        eng.step(k * 1e-3, 1e-3, xf, np.zeros(4), np.zeros(9), vp, 13, *ws, np.zeros(5))
+        eng.step(k * 1e-3, 1e-3, xf, np.zeros(4), np.ones(4), np.zeros(9), vp, 13, *ws,
+                 np.zeros(5))  # fmt: skip
         RIGID_BODY.project(xf)
         w_axis.append(xf[10 + axis])
     w_axis = np.array(w_axis)

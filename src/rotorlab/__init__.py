@@ -20,6 +20,7 @@ _LAZY = {
     "Vehicle": ("rotorlab.vehicles.model", "Vehicle"),
     "load_scenario": ("rotorlab.experiments.scenario", "load_scenario"),
     "Scenario": ("rotorlab.experiments.scenario", "Scenario"),
+    "scenario_from_dict": ("rotorlab.experiments.scenario", "scenario_from_dict"),
     "simulate": ("rotorlab.experiments.runner", "simulate"),
     "load_result": ("rotorlab.sim.result", "load_result"),
     "SimulationResult": ("rotorlab.sim.result", "SimulationResult"),

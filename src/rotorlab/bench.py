@@ -102,7 +102,7 @@ def run_benchmarks(
     for _ in range(repeats):
         t = time.perf_counter()
         runner.run_compiled(single)
-        p1.append(single.n_steps / (time.perf_counter() - t))
+        p1.append(single.clock.n_steps / (time.perf_counter() - t))
     batch_scn = scn.with_changes(duration_s=0.5 if quick else 2.0)
     batch = runner.build(batch_scn, batch=batch_size)
     runner.run_compiled(runner.build(batch_scn, batch=2))  # warm-up of the batch loop
@@ -110,7 +110,7 @@ def run_benchmarks(
     for _ in range(max(1, min(repeats, 3))):
         t = time.perf_counter()
         runner.run_compiled(batch, chunk=batch_size)
-        p2.append(batch.batch * batch.n_steps / (time.perf_counter() - t))
+        p2.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
     cold, warm = measure_compile()
     peer = measure_rotorpy(max(1, min(repeats, 3)), 1.0 if quick else 2.0)
     p1s, p2s = _stats(p1), _stats(p2)

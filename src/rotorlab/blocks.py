@@ -247,8 +247,7 @@ faults = Registry("fault")
 sensing = Registry("sensing")
 
 REGISTRIES: dict[str, Registry] = {
-    r.family: r
-    for r in (plants, actuators, controllers, references, disturbances, faults, sensing)
+    r.family: r for r in (plants, actuators, controllers, references, disturbances, faults, sensing)
 }
 
 _PLUGINS_LOADED = False
@@ -265,8 +264,7 @@ def _load_plugins() -> None:
             importlib.import_module(ep.value.partition(":")[0])
         except ImportError as exc:
             raise BlockError(
-                f"entry point {ep.name!r} ({ENTRY_POINT_GROUP}): cannot import {ep.value!r} "
-                f"({exc})"
+                f"entry point {ep.name!r} ({ENTRY_POINT_GROUP}): cannot import {ep.value!r} ({exc})"
             ) from None
 
 
@@ -284,7 +282,7 @@ def validate_spec(family: str, data: Any, default_kind: str, key: str = "kind") 
     try:
         entry = REGISTRIES[family].get(kind)
     except BlockError as exc:
-        raise ValueError(str(exc)) from None
+        raise ValueError(str(exc).removeprefix(f"{family}: ")) from None
     spec = entry.spec or BlockSpec
     return spec.model_validate({**data, key: kind})
 

@@ -8,7 +8,6 @@ the engine's speed. A user mistake gives one readable line and exit code 2, neve
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
@@ -17,6 +16,7 @@ from typing import Any
 
 import click
 
+from rotorlab.experiments.output import json_safe
 from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.vehicles.model import VehicleError
 
@@ -26,17 +26,6 @@ USER_ERRORS = (ScenarioError, VehicleError, ValueError)
 def _fail(msg: str) -> None:
     click.echo(f"error: {msg}", err=True)
     sys.exit(2)
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-safe: NaN/inf become null."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -87,9 +76,10 @@ def run_cmd(
     scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool
 ) -> None:
     """Run SCENARIO (a TOML file or a built-in name) and write its folder."""
-    from rotorlab.experiments.metrics import per_run_table, summary
+    from rotorlab.experiments.metrics import summary
+    from rotorlab.experiments.output import write_run
     from rotorlab.experiments.runner import simulate
-    from rotorlab.experiments.scenario import dumps_toml, load_scenario
+    from rotorlab.experiments.scenario import load_scenario
 
     try:
         scn = load_scenario(scenario)
@@ -117,20 +107,14 @@ def run_cmd(
         _fail(str(exc))
         return
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenario.toml").write_text(dumps_toml(result.scenario))
-    result.to_netcdf(out / "log.nc")
-    summ = _clean(summary(result))
-    (out / "metrics.json").write_text(json.dumps(summ, indent=2) + "\n")
-    rows = per_run_table(result)
-    with (out / "metrics.csv").open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    figures = []
     if not no_plots:
         from rotorlab.viz.plots import write_plots
 
-        write_plots(result, out)
+        out.mkdir(parents=True, exist_ok=True)
+        figures = write_plots(result, out)
+    write_run(result, out, figures=figures)
+    summ = json_safe(summary(result))
     m = summ["metrics"]
     click.echo(f"{result.scenario['name']}: {result.message}")
     click.echo(
@@ -211,7 +195,7 @@ def trim_cmd(vehicle_name: str, as_json: bool) -> None:
         _fail(str(exc))
         return
     if as_json:
-        click.echo(json.dumps(_clean(res.to_dict()), indent=2))
+        click.echo(json.dumps(json_safe(res.to_dict()), indent=2))
         return
     click.echo(f"hover trim of {res.vehicle} (smallest margin to a limit {res.min_margin_N:.6g} N)")
     click.echo(f"{'rotor':>6s} {'thrust [N]':>14s} {'speed [rad/s]':>14s}")
@@ -264,7 +248,7 @@ def linearize_cmd(
         return
     d = lin.to_dict()
     if as_json:
-        click.echo(json.dumps(_clean(d), indent=2))
+        click.echo(json.dumps(json_safe(d), indent=2))
         return
     click.echo(lin.name)
     click.echo(_matrix("A", lin.A, list(lin.states), list(lin.states)))
@@ -348,7 +332,7 @@ def lqr_cmd(
         out = res.to_dict()
         if sep is not None:
             out["time_scale_separation"] = sep
-        click.echo(json.dumps(_clean(out), indent=2))
+        click.echo(json.dumps(json_safe(out), indent=2))
         return
     kind = "continuous" if rate_hz is None else f"discrete at {rate_hz:g} Hz (ZOH + DARE)"
     click.echo(f"LQR on {lin.name}, {kind}; Riccati residual {res.riccati_residual:.2e}")
@@ -382,7 +366,8 @@ def validity_cmd(
     """How far hover linearisation holds: nonlinear vs linear closed loop, growing offsets."""
     from dataclasses import asdict
 
-    from rotorlab.analysis import validity
+    from rotorlab.experiments import validity
+    from rotorlab.viz.validity_plots import validity_figure
 
     try:
         if not (math.isfinite(duration_s) and duration_s > 0):
@@ -393,8 +378,9 @@ def validity_cmd(
         return
     title = f"{vehicle_name}: nonlinear vs hover-linear closed loop ({kind} offsets, LQR)"
     paths = validity.write_report(rows, traces, Path(out_dir), title=title)
+    paths.append(validity_figure(rows, traces, Path(out_dir), title=title))
     if as_json:
-        click.echo(json.dumps(_clean([asdict(r) for r in rows]), indent=2))
+        click.echo(json.dumps(json_safe([asdict(r) for r in rows]), indent=2))
         return
     click.echo((Path(out_dir) / "validity.md").read_text())
     click.echo("wrote " + ", ".join(str(p) for p in paths))
@@ -473,10 +459,12 @@ def wind_cmd(
         "seed": seed,
     }
     if plot_path:
-        W.plot_samples(samples, h, p, plot_path)
+        from rotorlab.viz.wind_plots import plot_samples
+
+        plot_samples(samples, h, p, plot_path)
         res["plot"] = plot_path
     if as_json:
-        click.echo(json.dumps(_clean(res), indent=2))
+        click.echo(json.dumps(json_safe(res), indent=2))
         return
     click.echo(
         f"Dryden ({form} form), W20 = {w20:g} m/s, h = {altitude_m:g} m, "
@@ -504,7 +492,7 @@ def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None
         _fail(str(exc))
         return
     if as_json:
-        click.echo(json.dumps(_clean(res), indent=2))
+        click.echo(json.dumps(json_safe(res), indent=2))
         return
     click.echo(f"{'what':38s} {'median':>14s} {'min':>14s} {'max':>14s}")
     for key, label in (

@@ -19,11 +19,10 @@ Parameter vector ``fp``: ``[n, (t_s, rotor index from 0, kind code, value) × n]
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
-
 from typing import Annotated, Literal, Self
 
+import numpy as np
+from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel
@@ -64,9 +63,7 @@ def apply_faults(
 
 
 @kernel
-def no_faults(
-    t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray, eff: FloatArray
-) -> None:
+def no_faults(t: float, cmd: FloatArray, fp: FloatArray, out: FloatArray, eff: FloatArray) -> None:
     """No faults scheduled: the rotors are asked for the demand, at full effectiveness."""
     for i in range(cmd.shape[0]):
         out[i] = cmd[i]

@@ -151,9 +151,7 @@ def speed_deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: 
 
 
 @kernel
-def speed_output(
-    xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray
-) -> None:
+def speed_output(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray) -> None:
     """The real rotor speed Ω_i [rad/s]: the motor state where τ > 0, else the commanded one."""
     n = cmd.shape[0]
     b = vp[VP_B]

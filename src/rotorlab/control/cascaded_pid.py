@@ -36,15 +36,15 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
-from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
 from rotorlab.actuators.allocation import (
     allocate,
-    reallocation_for,
     allocation_base,
     allocation_size,
     no_reallocation,
     pack_allocation,
+    reallocation_for,
 )
+from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
 from rotorlab.math.rotations import clip_abs, to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
@@ -252,9 +252,8 @@ def pack_cascaded_pid(
     ``vehicle`` is the controller's *model* of the vehicle (mass, layout, limits): in a batch
     with perturbed vehicles the controller keeps its nominal model.
     """
-    g = gains
-    if any(v is None for v in g.model_dump().values()):
-        raise ValueError("pack_cascaded_pid: resolve the gains first (resolve_gains)")
+    unresolved = any(v is None for v in gains.model_dump().values())
+    g = resolve_gains(gains, vehicle, inner_hz) if unresolved else gains
     n = vehicle.n_rotors
     cp = np.zeros(cp_size(n))
     cp[CP_KP_XY], cp[CP_KI_XY], cp[CP_KD_XY] = g.kp_xy_1_s2, g.ki_xy_1_s3, g.kd_xy_1_s

@@ -53,8 +53,8 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
-from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.math.rotations import wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 

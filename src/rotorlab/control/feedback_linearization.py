@@ -51,8 +51,8 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import helper, kernel
-from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.math.rotations import rotmat_from_euler_k, xyz_angles_from_rotmat_k
 from rotorlab.status import CONTROLLER_SINGULAR
 from rotorlab.vehicles.model import StrictModel, Vehicle

@@ -32,15 +32,15 @@ from pydantic import Field, model_validator
 from rotorlab._jit import kernel
 from rotorlab.actuators.allocation import (
     allocate,
-    reallocation_for,
     allocation_base,
     no_reallocation,
     pack_allocation,
+    reallocation_for,
 )
-from rotorlab.control import cascaded_pid
 from rotorlab.analysis.linearize import hover_model, outer_model
 from rotorlab.analysis.lqr import PRESETS, lqr
 from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
+from rotorlab.control import cascaded_pid
 from rotorlab.math.rotations import to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 

@@ -136,7 +136,9 @@ def build(spec: OpenLoopSpec, ctx: BuildContext) -> Block:
     t, v = spec.table()
     n = vehicle.n_rotors
     if v.shape[1] != n:
-        raise ValueError(f"controller.values: {v.shape[1]} values per row, the vehicle has {n} rotors")
+        raise ValueError(
+            f"controller.values: {v.shape[1]} values per row, the vehicle has {n} rotors"
+        )
     if spec.quantity == "rotor_speed_rad_s":
         if vehicle.rotor_b_N_s2 is None:
             raise ValueError(

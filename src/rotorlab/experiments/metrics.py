@@ -122,7 +122,9 @@ METRICS: dict[str, Metric] = {}
 def metric(name: str, unit: str, meaning: str, label: str = "") -> Callable[..., Any]:
     """Decorator: register a metric ``fn(signals, window) -> (B,)``."""
 
-    def deco(fn: Callable[[Signals, Window], FloatArray]) -> Callable[[Signals, Window], FloatArray]:
+    def deco(
+        fn: Callable[[Signals, Window], FloatArray],
+    ) -> Callable[[Signals, Window], FloatArray]:
         if name in METRICS:
             raise ValueError(f"metric {name!r} is defined twice")
         METRICS[name] = Metric(name, unit, meaning, fn, label or name)
@@ -155,7 +157,9 @@ def _max(values: FloatArray, w: Window) -> FloatArray:
     return np.max(np.abs(values), axis=1, initial=0.0)
 
 
-def _none_to_nan(fn: Callable[[Signals, Window], FloatArray]) -> Callable[[Signals, Window], FloatArray]:
+def _none_to_nan(
+    fn: Callable[[Signals, Window], FloatArray],
+) -> Callable[[Signals, Window], FloatArray]:
     def wrapped(s: Signals, w: Window) -> FloatArray:
         return np.where(w.count == 0, np.nan, fn(s, w))
 
@@ -163,14 +167,28 @@ def _none_to_nan(fn: Callable[[Signals, Window], FloatArray]) -> Callable[[Signa
 
 
 # ------------------------------------------------------------------ definitions
+def _axis_rms(i: int) -> Callable[[Signals, Window], FloatArray]:
+    def fn(s: Signals, w: Window) -> FloatArray:
+        return _rms(_err(s, w)[..., i], w)
+
+    return fn
+
+
+def _axis_max(i: int) -> Callable[[Signals, Window], FloatArray]:
+    def fn(s: Signals, w: Window) -> FloatArray:
+        return _max(_err(s, w)[..., i], w)
+
+    return fn
+
+
 for _i, _ax in enumerate("xyz"):
     metric(f"rmse_{_ax}_m", "m", f"RMS of the {_ax} position error", f"RMS {_ax} [m]")(
-        _none_to_nan(lambda s, w, i=_i: _rms(_err(s, w)[..., i], w))
+        _none_to_nan(_axis_rms(_i))
     )
 for _i, _ax in enumerate("xyz"):
-    metric(
-        f"max_abs_error_{_ax}_m", "m", f"largest |{_ax} position error|", f"max |e{_ax}| [m]"
-    )(_none_to_nan(lambda s, w, i=_i: _max(_err(s, w)[..., i], w)))
+    metric(f"max_abs_error_{_ax}_m", "m", f"largest |{_ax} position error|", f"max |e{_ax}| [m]")(
+        _none_to_nan(_axis_max(_i))
+    )
 
 metric("rmse_yaw_rad", "rad", "RMS of the wrapped yaw error", "RMS ψ [rad]")(
     _none_to_nan(lambda s, w: _rms(_eyaw(s, w), w))
@@ -224,9 +242,9 @@ def _peak(s: Signals, w: Window) -> FloatArray:
     return np.asarray(peak)
 
 
-metric(
-    "saturation_s", "s", "log samples with a clipped rotor × the log period", "sat. [s]"
-)(_none_to_nan(lambda s, w: np.sum(w.mask & (s.clipped > 0), axis=1) * w.dt))
+metric("saturation_s", "s", "log samples with a clipped rotor × the log period", "sat. [s]")(
+    _none_to_nan(lambda s, w: np.sum(w.mask & (s.clipped > 0), axis=1) * w.dt)
+)
 metric(
     "saturation_time_s",
     "s",
@@ -281,11 +299,7 @@ def evaluate(
 def run_metrics(result: SimulationResult, run: int = 0) -> dict[str, float]:
     """The metrics of one run."""
     ds = result.dataset
-    return {k: _null(float(ds[f"metric_{k}"].sel(run=run))) for k in RUN_METRICS}
-
-
-def _null(v: float) -> float:
-    return v
+    return {k: float(ds[f"metric_{k}"].sel(run=run)) for k in RUN_METRICS}
 
 
 def summary(result: SimulationResult) -> dict[str, Any]:

@@ -22,7 +22,6 @@ the batch, the thread count or the driver.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -35,11 +34,11 @@ from scipy.spatial.transform import Rotation
 from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.blocks import REGISTRIES, Block, BlockError, BuildContext
 from rotorlab.control.base import AbstractController, KernelController
-from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
-from rotorlab.experiments.metrics import RUN_METRICS, METRICS, Signals
+from rotorlab.conventions import MEASUREMENT, N_MEAS
+from rotorlab.experiments.metrics import METRICS, RUN_METRICS, Signals
 from rotorlab.experiments.metrics import evaluate as evaluate_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
-from rotorlab.references import REF_SIZE, evaluate
+from rotorlab.references import evaluate
 from rotorlab.sim.engine import Bindings, Engine, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
@@ -209,8 +208,8 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             q = np.asarray(init.q_WB, dtype=float)
             if gain and any(pert.rpy_deg):  # perturb about the given attitude
                 dq = Rotation.from_euler("ZYX", rpy[::-1]).as_quat(scalar_first=True)
-                q = (Rotation.from_quat(q, scalar_first=True)
-                     * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)  # fmt: skip
+                rot = Rotation.from_quat(q, scalar_first=True)
+                q = (rot * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)
         vb = vehicle if b == 0 else _perturbed_vehicle(vehicle, rng, scn)
         vp[b] = pack_vehicle(vb)
         xf0[b, :nx] = plant.make_state(p, v, rpy, w, q)
@@ -253,9 +252,15 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         params=params,
         state0=state0,
         clock=Clock(
-            h=1.0 / rates.physics_hz, n_steps=n_steps, nx=nx, r_inner=rates.ratio("inner_hz"),
-            r_outer=rates.ratio("outer_hz"), r_log=r_log, r_sa=int(r_sa), r_sb=int(r_sb),
-        ),  # fmt: skip
+            h=1.0 / rates.physics_hz,
+            n_steps=n_steps,
+            nx=nx,
+            r_inner=rates.ratio("inner_hz"),
+            r_outer=rates.ratio("outer_hz"),
+            r_log=r_log,
+            r_sa=int(r_sa),
+            r_sb=int(r_sb),
+        ),
         limits=Limits(scn.limits.max_distance_m, math.radians(scn.limits.max_body_rate_deg_s)),
         hover_N=hover.thrusts_N,
     )
@@ -456,7 +461,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             logs.cs[sl],
             {"units": "; ".join(f"{v.name} [{v.unit}]" for v in ctrl.logs)},
         )
-    for j, var in enumerate(act.logs[:1]):
+    for var in act.logs[:1]:
         extra_vars[var.name] = (
             ("run_logged", "time", "rotor"),
             logs.act[sl],

@@ -300,6 +300,19 @@ class Scenario(StrictModel):
             raise ValueError(f"duration_s = {v:g} s exceeds the bound 1e6 s")
         return v
 
+    @model_validator(mode="before")
+    @classmethod
+    def _open_loop_rates(cls, data: Any) -> Any:
+        """Open loop: the table applies at every physics step unless rates.inner_hz is given."""
+        if isinstance(data, dict):
+            ctrl = data.get("controller")
+            kind = ctrl.get("kind") if isinstance(ctrl, dict) else getattr(ctrl, "kind", None)
+            rates = data.get("rates", {})
+            if kind == "open-loop" and isinstance(rates, dict) and "inner_hz" not in rates:
+                physics = rates.get("physics_hz", Rates.model_fields["physics_hz"].default)
+                data = {**data, "rates": {**rates, "inner_hz": physics}}
+        return data
+
     @field_validator("plant")
     @classmethod
     def _known_plant(cls, v: PlantSpec) -> PlantSpec:

@@ -153,8 +153,10 @@ def plant_block(model: PlantModel) -> Block:
         },
         state_names=model.state_names,
         make_state=model.make_state,
-        info={"description": model.description,
-              **({"q_WB_state": (6, 10)} if model.name == "rigid-body" else {})},  # fmt: skip
+        info={
+            "description": model.description,
+            **({"q_WB_state": (6, 10)} if model.name == "rigid-body" else {}),
+        },
     )
 
 

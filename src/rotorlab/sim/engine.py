@@ -52,7 +52,6 @@ batch size, batch position or thread count.
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import sys
 import tempfile

@@ -47,9 +47,10 @@ def solve_reference(
 ) -> FloatArray:
     """Integrate the engine state over [t0, t1] with DOP853 (adaptive), inputs held.
 
-    ``engine`` is a compiled loop module (``Engine.module`` of :func:`rotorlab.sim.engine.compile_engine`); its
-    ``derivative`` kernel is the right-hand side. No projection is applied inside; the
-    caller projects at interval ends like the engine. ``eff``: rotor effectiveness (default 1).
+    ``engine`` is a compiled loop module (``Engine.module`` of
+    :func:`rotorlab.sim.engine.compile_engine`); its ``derivative`` kernel is the right-hand
+    side. No projection is applied inside; the caller projects at interval ends like the engine.
+    ``eff``: rotor effectiveness (default 1).
     """
 
     lam = np.ones(cmd.shape[0]) if eff is None else eff

@@ -155,9 +155,9 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
 
 
 def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Path) -> Path | None:
-    from rotorlab.control.feedback_linearization import LOG_NAMES
-
-    fl_recs = [r for r in recs if "controller_state" in r.result.dataset]
+    # only runs whose result carries the true disturbance next to the estimate (the blocks say
+    # so through their post-processing); others (e.g. an LPID in the same comparison) have none
+    fl_recs = [r for r in recs if "disturbance_true" in r.result.dataset]
     if not fl_recs:
         return None
     fig, axes = plt.subplots(len(DIST_SHOWN), 1, figsize=(9, 10), sharex=True)
@@ -167,8 +167,9 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
         cs = ds.controller_state.values[0]
         ok = np.all(np.isfinite(cs), axis=1)
         d_true = ds.disturbance_true.values[0]
+        names = list(ds.controller_state_name.values)
         for ax, (name, label) in zip(axes, DIST_SHOWN, strict=True):
-            j = LOG_NAMES.index(name)
+            j = names.index(name)
             line = ax.plot(t[ok], cs[ok, j], lw=1.0, label=f"estimate, {rec.variant_title}")
             ax.plot(t[ok], d_true[ok, j], lw=0.8, ls=":", color=line[0].get_color(),
                     label=f"true (eq. 58), {rec.variant_title}")  # fmt: skip

@@ -28,7 +28,9 @@ from numpy.typing import NDArray
 
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import lqr, zoh
-from rotorlab.vehicles.model import Vehicle
+from rotorlab.experiments.runner import simulate
+from rotorlab.experiments.scenario import scenario_from_dict
+from rotorlab.vehicles.model import Vehicle, load_vehicle
 
 FloatArray = NDArray[np.float64]
 
@@ -76,10 +78,7 @@ def run(
     inner_hz: float = 500.0,
 ) -> tuple[list[ValidityRow], dict[str, Any]]:
     """Fly nonlinear and linear closed loops from growing offsets; returns rows and traces."""
-    import rotorlab as rl
-    from rotorlab.experiments.scenario import scenario_from_dict
-
-    base_vehicle = rl.load_vehicle(vehicle_name)
+    base_vehicle = load_vehicle(vehicle_name)
     vehicle = base_vehicle.replace(motor_tau_s=[0.0] * base_vehicle.n_rotors)
     q, r = bryson_weights(vehicle)
     model = hover_model(vehicle, inputs="actuators")
@@ -106,7 +105,7 @@ def run(
             "controller": {"kind": "lqr-full", "lqr": {"q": q, "r": r, "design": "discrete"}},
             "limits": {"max_distance_m": 1e3},
         }
-        res = rl.simulate(scenario_from_dict(data))
+        res = simulate(scenario_from_dict(data))
         ds = res.dataset
         p_nl = ds["p_W"].values[0]
         rpy_nl = ds["rpy"].values[0]
@@ -146,13 +145,9 @@ def run(
 def write_report(
     rows: list[ValidityRow], traces: dict[str, Any], out: Path, *, title: str
 ) -> list[Path]:
-    """Write ``validity.csv``, ``validity.md`` and ``validity.png`` into ``out``."""
+    """Write ``validity.csv`` and ``validity.md`` into ``out`` (the figure is
+    :func:`rotorlab.viz.validity_plots.validity_figure`, drawn by the caller)."""
     import csv
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
     fields = list(ValidityRow.__dataclass_fields__)
@@ -170,25 +165,4 @@ def write_report(
             f"{row.saturation_time_s:.3g} | {row.status} |"
         )
     (out / "validity.md").write_text("\n".join(md) + "\n")
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
-    offs = np.array([r.offset for r in rows])
-    div = np.array([max(r.max_divergence_m, 1e-16) for r in rows])
-    a1.loglog(offs, div, "o-", label="nonlinear vs linear")
-    a1.loglog(offs, div[0] * (offs / offs[0]) ** 2, "k--", lw=0.8, label="O(offset²)")
-    a1.set_xlabel(f"initial offset [{rows[0].unit}]")
-    a1.set_ylabel("max position divergence [m]")
-    a1.grid(alpha=0.3, which="both")
-    a1.legend()
-    t = traces["time"]
-    for i, run_ in enumerate(traces["runs"]):
-        a2.plot(t, run_["p_nonlinear"][:, 0], color=f"C{i}", lw=1.2, label=f"{run_['size']:g}")
-        a2.plot(t, run_["p_linear"][:, 0], color=f"C{i}", lw=0.8, ls="--")
-    a2.set_xlabel("time [s]")
-    a2.set_ylabel("x [m] (solid nonlinear, dashed linear)")
-    a2.grid(alpha=0.3)
-    a2.legend(title="offset", fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(out / "validity.png", dpi=110)
-    plt.close(fig)
-    return [out / "validity.csv", out / "validity.md", out / "validity.png"]
+    return [out / "validity.csv", out / "validity.md"]

@@ -1,0 +1,1 @@
+"""A user's package of rotorlab blocks (used by rotorlab's tests)."""

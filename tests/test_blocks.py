@@ -344,3 +344,14 @@ def test_imports_run_one_way_and_have_no_cycle():
 def test_viz_imports_no_controller():
     for f in (SRC / "viz").rglob("*.py"):
         assert not any(m.startswith("rotorlab.control") for m in _imports(f)), f.name
+
+
+def test_dispersible_parameters_are_declared_with_units_and_bounds():
+    from rotorlab.experiments.runner import build
+
+    s = build(rl.load_scenario("beuchat-gust"))
+    names = {d.name: d for b in s.blocks.values() for d in b.dispersible}
+    assert {"vehicle.motor_tau_s", "disturbance.wind_W_m_s", "faults.effectiveness",
+            "sensors.position_noise_m"} <= set(names)  # fmt: skip
+    for d in names.values():
+        assert d.unit and d.lower < d.upper and d.description, d.name

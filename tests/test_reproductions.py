@@ -209,3 +209,26 @@ BASE = {
 def test_bad_comparison_inputs(changes, message):
     with pytest.raises(ScenarioError, match=message):
         scenario_from_dict({**BASE, **changes})
+
+
+def test_mixed_comparison_plots_the_disturbance_only_where_the_truth_exists(tmp_path):
+    """FL (with its true-disturbance post-processing) next to an LPID (none) with
+    report.disturbance_plot = true: runs, and the figure holds the FL run only."""
+    base = rl.load_scenario("aboudonia-s1")
+    data = base.run_of(base.cases[0], base.variants[1]).model_dump(mode="python")
+    data.update(
+        duration_s=2.0,
+        faults=[],
+        variants=[
+            {"name": "fl", "set": {}},
+            {"name": "lpid", "set": {"controller": {"kind": "lpid"}}},
+        ],
+        report={"disturbance_plot": True, "windows_s": [[0.0, 2.0]]},
+    )
+    scn = scenario_from_dict(data)
+    recs = run_comparison(scn)
+    assert "disturbance_true" in recs[0].result.dataset
+    assert "disturbance_true" not in recs[1].result.dataset
+    files = comparison_figures(scn, recs, tmp_path)
+    fig = [f for f in files if f.name.endswith("-disturbance.png")]
+    assert len(fig) == 1 and fig[0].stat().st_size > 0

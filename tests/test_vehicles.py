@@ -9,6 +9,7 @@ import pytest
 
 from rotorlab.vehicles import Vehicle, VehicleError, list_presets, load_vehicle, pack_vehicle
 from rotorlab.vehicles.kernel import R_C, R_X, R_Y, VP_JINV, VP_MASS, rotor_field
+from rotorlab.vehicles.model import vehicle_from_dict
 
 QUAD = {
     "mass_kg": 1.0,
@@ -161,3 +162,34 @@ def test_bad_vehicle_file_names_the_file(tmp_path):
 def test_unknown_preset():
     with pytest.raises(VehicleError, match="unknown vehicle preset 'nope'; presets: aboudonia"):
         load_vehicle("nope")
+
+
+def test_inertia_check_warn_accepts_a_slight_violation_and_records_it():
+    """RotorPy's Crazyflie breaks Izz ≤ Ixx + Iyy by about 1 %: refused by default, flown
+    with inertia_check = "warn", and the result says so."""
+    import rotorlab as rl
+    from rotorlab.vehicles.model import InertiaWarning
+
+    J = [[1.43e-5, 0, 0], [0, 1.43e-5, 0], [0, 0, 2.89e-5]]
+    with pytest.raises(VehicleError, match=r"triangle inequality.*inertia_check = 'warn'"):
+        vehicle_from_dict({**QUAD, "inertia_kg_m2": J})
+    with pytest.warns(InertiaWarning, match="by 1 %"):
+        v = vehicle_from_dict({**QUAD, "inertia_kg_m2": J, "inertia_check": "warn"})
+    assert "I1 + I2" in v.inertia_violation
+    scn = rl.load_scenario("beuchat-step").with_changes(duration_s=0.1)
+    with pytest.warns(InertiaWarning):
+        scn = scn.with_changes(**{"vehicle.inertia_kg_m2": J, "vehicle.inertia_check": "warn"})
+        res = rl.simulate(scn)
+    assert "by 1 %" in res.dataset.attrs["inertia_violation"]
+    assert res.scenario["vehicle"]["inertia_check"] == "warn"
+
+
+def test_rotor_drag_coefficient_must_agree_with_rotor_c():
+    base = {**QUAD, "rotor_b_N_s2": 2.0e-8}
+    c = abs(QUAD["rotor_c_m"][0])
+    v = vehicle_from_dict({**base, "rotor_d_N_m_s2": c * 2.0e-8})
+    assert v.rotor_d_N_m_s2 == pytest.approx(c * 2.0e-8)
+    with pytest.raises(VehicleError, match=r"rotor_c_m\[0\] = .* disagrees with rotor_d_N_m_s2"):
+        vehicle_from_dict({**base, "rotor_d_N_m_s2": 2 * c * 2.0e-8})
+    with pytest.raises(VehicleError, match="rotor_d_N_m_s2 needs rotor_b_N_s2"):
+        vehicle_from_dict({**QUAD, "rotor_d_N_m_s2": 1e-10})

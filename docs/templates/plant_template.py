@@ -2,8 +2,20 @@
 
 A plant is four kernels with fixed signatures (``rotorlab.plants``). It reads its states from
 the start of ``x`` (the engine appends the motor states after them) and writes the same
-entries of ``xdot``. Bundle them as a ``rotorlab.plants.PlantModel`` and bind them with
-``rotorlab.sim.engine.EngineBlocks`` / ``compile_engine``.
+entries of ``xdot``. Bundle them as a ``rotorlab.plants.PlantModel`` and register it, in the
+same module, so that a scenario selects it with ``[plant] model = "my-plant"`` (or
+``"my_module:my-plant"``)::
+
+    from rotorlab.blocks import plants
+    from rotorlab.plants import PlantModel, plant_block
+
+    MODEL = PlantModel("my-plant", ("z", "z_dot"), deriv, project, check, output, make_state)
+
+    @plants.register("my-plant", description="vertical point mass")
+    def build(spec, ctx):
+        return plant_block(MODEL)
+
+The rules for every block family: ``docs/engine.md``.
 """
 
 from __future__ import annotations

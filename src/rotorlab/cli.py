@@ -44,6 +44,11 @@ def list_cmd() -> None:
     for name in list_presets():
         v = load_vehicle(name)
         click.echo(f"  {name:16s} N={v.n_rotors}  m={v.mass_kg:g} kg  {v.description}")
+    from rotorlab.blocks import REGISTRIES
+
+    click.echo("blocks (family: kinds; yours register through the 'rotorlab.blocks' entry point):")
+    for family, reg in REGISTRIES.items():
+        click.echo(f"  {family:12s} {', '.join(reg.kinds())}")
     click.echo("built-in scenarios:")
     for name in list_builtin():
         s = load_scenario(name)

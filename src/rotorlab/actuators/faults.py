@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel
-from rotorlab.blocks import Block, BuildContext, faults
+from rotorlab.blocks import Block, BuildContext, Dispersible, faults
 from rotorlab.vehicles.model import StrictModel
 
 FloatArray = NDArray[np.float64]
@@ -122,4 +122,11 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
           (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
          for f in spec]
     )  # fmt: skip
-    return Block(kernels={"fault": apply_faults if spec else no_faults}, params=fp)
+    return Block(
+        kernels={"fault": apply_faults if spec else no_faults},
+        params=fp,
+        dispersible=(
+            Dispersible("faults.t_s", "s", 0.0, 1e6, description="fault time"),
+            Dispersible("faults.effectiveness", "1", 0.0, 1.0, description="λ of S3 eq. (17)"),
+        ),
+    )

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel
-from rotorlab.blocks import Block, BuildContext, LogVar, actuators
+from rotorlab.blocks import Block, BuildContext, Dispersible, LogVar, actuators
 from rotorlab.vehicles.kernel import (
     R_C,
     R_FMAX,
@@ -214,6 +214,18 @@ def command_deriv(
 
 
 # ------------------------------------------------------------------------ registrations
+MOTOR_DISPERSIBLE = (
+    Dispersible("vehicle.motor_tau_s", "s", 0.0, 1.0, per_rotor=True,
+                description="motor time constant"),
+    Dispersible("vehicle.thrust_max_N", "N", 1e-6, 1e4, per_rotor=True,
+                description="rotor thrust limit"),
+)  # fmt: skip
+SPEED_DISPERSIBLE = (
+    *MOTOR_DISPERSIBLE,
+    Dispersible("vehicle.rotor_b_N_s2", "N s²", 1e-12, 1.0, description="thrust coefficient b"),
+)
+
+
 def _thrust_state(thrusts_N: FloatArray, vehicle: object) -> FloatArray:
     return np.asarray(thrusts_N, dtype=float).copy()
 
@@ -230,6 +242,7 @@ def _build_thrust(spec: object, ctx: BuildContext) -> Block:
         kernels={"thrust": thrust, "deriv": deriv, "limit": limit, "output": no_output},
         state_names=tuple(f"thrust_{i}" for i in range(n)),
         make_state=_thrust_state,
+        dispersible=MOTOR_DISPERSIBLE,
     )
 
 
@@ -244,6 +257,7 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
         state_names=tuple(f"omega_{i}" for i in range(n)),
         logs=(LogVar("rotor_speed", "rad/s", "real rotor speed Ω (motor state)"),),
         make_state=_speed_state,
+        dispersible=SPEED_DISPERSIBLE,
     )  # fmt: skip
 
 
@@ -257,4 +271,5 @@ def _build_command(spec: object, ctx: BuildContext) -> Block:
                  "output": no_output},
         state_names=tuple(f"thrust_{i}" for i in range(n)),
         make_state=_thrust_state,
+        dispersible=MOTOR_DISPERSIBLE,
     )  # fmt: skip

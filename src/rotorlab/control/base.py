@@ -21,10 +21,11 @@ class AbstractController(abc.ABC):
     """A two-rate controller.
 
     ``outer`` runs at the outer rate with the measurement ``y`` (12) and the reference ``r``
-    (12) (layouts in :mod:`rotorlab.conventions`); ``inner`` runs at the inner rate and
-    returns the per-rotor thrust commands [N] (already clipped to the limits) and the number
-    of clipped rotors. Return a non-zero :class:`rotorlab.status.Status` code from ``outer``
-    to stop the run.
+    (18: the 12 entries of :data:`rotorlab.conventions.REFERENCE`, then jerk and snap, see
+    :mod:`rotorlab.references`); ``inner`` runs at the inner rate, writes the per-rotor thrust
+    commands [N] and returns the number of rotors it clipped (the actuator block clips to the
+    rotors' limits in any case and counts what it clipped). Return a non-zero
+    :class:`rotorlab.status.Status` code from ``outer`` to stop the run.
     """
 
     @abc.abstractmethod

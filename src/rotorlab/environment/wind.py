@@ -44,7 +44,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import cold, helper, kernel
-from rotorlab.blocks import Block, BlockSpec, BuildContext, disturbances
+from rotorlab.blocks import Block, BlockSpec, BuildContext, Dispersible, disturbances
 from rotorlab.environment.random import normal
 from rotorlab.vehicles.model import StrictModel
 
@@ -351,4 +351,14 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
         params=dp,
         state0=np.zeros(N_WIND_STATES),
         init_state=lambda rng: stationary_start(dp, rng),
+        dispersible=(
+            Dispersible("disturbance.wind_W_m_s", "m/s", -50.0, 50.0, description="mean wind"),
+            Dispersible(
+                "disturbance.dryden.w20_m_s",
+                "m/s",
+                0.0,
+                50.0,
+                description="turbulence intensity: wind speed at 20 ft",
+            ),
+        ),
     )

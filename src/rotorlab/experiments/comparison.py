@@ -265,10 +265,7 @@ def report_text(
         lines += [f"- {a}" for a in scn.report.assumptions] + [""]
     lines += ["## Resolved settings of every run", ""]
     for rec in records:
-        c = rec.result.scenario.get("controller", {})
-        settings = {
-            k: v for k, v in c.items() if k != "gains" or c.get("kind") != "feedback-linearization"
-        }
+        settings = rec.result.scenario.get("controller", {})  # what the block resolved
         veh = rec.result.scenario["vehicle"]
         lines.append(
             f"- `{rec.key}`: vehicle `{veh.get('name')}` (motor model {veh.get('motor_model')}, "

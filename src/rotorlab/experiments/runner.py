@@ -527,6 +527,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "physics_hz": 1.0 / s.clock.h,
             "log_hz": 1.0 / (s.clock.h * s.clock.r_log),
             "vehicle": s.vehicle.name,
+            "inertia_violation": s.vehicle.inertia_violation,
         },
     )
     statuses = tuple(Status(int(c)) for c in raw.status)

@@ -41,7 +41,7 @@ from pydantic import Field, model_validator
 from rotorlab._jit import cold, kernel
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import zoh
-from rotorlab.blocks import Block, BuildContext, sensing
+from rotorlab.blocks import Block, BuildContext, Dispersible, sensing
 from rotorlab.environment.random import normal
 from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, point_mass_kf, steady_state_kf
 from rotorlab.math.rotations import wrap_pi
@@ -374,6 +374,10 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
         params=ep,
         state0=np.zeros(ES_SIZE),
         info={"ticks": (r_sa, r_sb)},
+        dispersible=(
+            Dispersible("sensors.position_noise_m", "m", 0.0, 1.0, description="mocap noise σ"),
+            Dispersible("sensors.gyro_noise_deg_s", "deg/s", 0.0, 100.0, description="gyro σ"),
+        ),
     )
 
 

@@ -12,6 +12,7 @@ Rotor layout → ``M_layout = [1 … 1; y_i; −x_i; c_i]`` (Beuchat S2 eq. 2.17
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self
 
@@ -38,6 +39,14 @@ NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 _INERTIA_SYM_RTOL = 1e-9
 """Relative tolerance of the symmetry check of J (round-off of hand-typed tables)."""
 _TRIANGLE_RTOL = 1e-9
+_C_RTOL = 1e-6
+"""Relative tolerance of |c_i| = d/b (presets print c to 6+ significant digits)."""
+
+
+class InertiaWarning(UserWarning):
+    """A vehicle's inertia breaks the triangle inequality and was accepted (inertia_check)."""
+
+
 """Principal moments must satisfy I_a + I_b ≥ I_c up to this relative round-off."""
 
 
@@ -135,6 +144,10 @@ class Vehicle(StrictModel):
     drag_areas_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     drag_coefficients: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     air_density_kg_m3: PositiveFloat = 1.2
+    inertia_check: Literal["strict", "warn"] = "strict"
+    """strict: refuse an inertia whose principal moments break the triangle inequality;
+    warn: accept it with an :class:`InertiaWarning` (for published vehicles that break it
+    slightly) and record the violation in the result (``inertia_violation``)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -200,12 +213,26 @@ class Vehicle(StrictModel):
             raise ValueError(
                 f"inertia_kg_m2 must be positive definite; smallest eigenvalue {eig[0]:.3g}"
             )
-        i1, i2, i3 = eig
-        if i1 + i2 < i3 * (1.0 - _TRIANGLE_RTOL):
+        violation = self.inertia_violation
+        if violation and self.inertia_check == "strict":
             raise ValueError(
-                "inertia_kg_m2 violates the triangle inequality of principal moments: "
-                f"{i1:.4g} + {i2:.4g} < {i3:.4g}"
+                f"inertia_kg_m2 violates the triangle inequality of principal moments: "
+                f"{violation} (set inertia_check = 'warn' to fly a published vehicle that "
+                "breaks it slightly)"
             )
+        if violation:
+            warnings.warn(f"{self.name}: {violation}", InertiaWarning, stacklevel=2)
+        if self.rotor_d_N_m_s2 is not None:
+            if self.rotor_b_N_s2 is None:
+                raise ValueError("rotor_d_N_m_s2 needs rotor_b_N_s2 (c_i = ±d/b)")
+            c = self.rotor_d_N_m_s2 / self.rotor_b_N_s2
+            for i, ci in enumerate(self.rotor_c_m):
+                if abs(abs(ci) - c) > _C_RTOL * c:
+                    raise ValueError(
+                        f"rotor_c_m[{i}] = {ci:.6g} disagrees with rotor_d_N_m_s2 / rotor_b_N_s2 "
+                        f"= {c:.6g} m (|c_i| = d/b, the sign gives the spin); give consistent "
+                        "values or leave rotor_d_N_m_s2 out"
+                    )
         rank = int(np.linalg.matrix_rank(self.M_layout))
         if rank < 4:
             raise ValueError(
@@ -215,6 +242,17 @@ class Vehicle(StrictModel):
         return self
 
     # ------------------------------------------------------------------ derived quantities
+    @property
+    def inertia_violation(self) -> str:
+        """How the principal moments break I1 + I2 ≥ I3 ("" if they do not)."""
+        i1, i2, i3 = np.linalg.eigvalsh(np.array(self.inertia_kg_m2, dtype=float))
+        if i1 + i2 < i3 * (1.0 - _TRIANGLE_RTOL):
+            return (
+                f"I1 + I2 = {i1 + i2:.4g} < I3 = {i3:.4g} kg m² "
+                f"(by {100.0 * (i3 - i1 - i2) / i3:.2g} %)"
+            )
+        return ""
+
     @property
     def n_rotors(self) -> int:
         """Number of rotors N."""

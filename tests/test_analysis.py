@@ -223,7 +223,7 @@ def test_lqr_scenario_needs_weights(step_scenario):
 
 
 def test_validity_divergence_is_second_order_then_breaks():
-    from rotorlab.analysis import validity
+    from rotorlab.experiments import validity
 
     rows, _ = validity.run("crazyflie", kind="position", sizes=(0.05, 0.1, 2.0), duration_s=3.0)
     assert rows[1].max_divergence_m / rows[0].max_divergence_m == pytest.approx(4.0, rel=0.1)

@@ -112,8 +112,13 @@ def test_users_blocks_from_entry_point_fly_from_toml(tmp_path):
     np.testing.assert_array_equal(again.dataset.x.values, ds.x.values)
 
 
+PUSH = {"kind": "test-push", "t_on_s": 1.0, "force_W_N": [0.01, 0.0, 0.0]}
+"""The user's disturbance: the plug-in tests then share one compiled loop."""
+
+
 def test_users_block_by_module_path():
-    scn = hover(**{"controller": {"kind": "rotorlab_testblocks.blocks:test-pd-hover"}})
+    scn = hover(**{"controller": {"kind": "rotorlab_testblocks.blocks:test-pd-hover"},
+                   "disturbance": PUSH})  # fmt: skip
     assert scn.controller.kind == "rotorlab_testblocks.blocks:test-pd-hover"
     assert rl.simulate(scn).ok
 
@@ -121,7 +126,7 @@ def test_users_block_by_module_path():
 # ------------------------------------------------------------------ actuators own the limits
 def test_actuators_clip_a_controller_that_asks_ten_times_the_limit(crazyflie):
     scn = hover(**{"controller": {"kind": "test-pd-hover", "thrust_scale": 10.0},
-                   "duration_s": 0.2})  # fmt: skip
+                   "disturbance": PUSH, "duration_s": 0.2})  # fmt: skip
     res = rl.simulate(scn)
     ds = res.dataset
     fmax = np.asarray(crazyflie.thrust_max_N)
@@ -165,7 +170,8 @@ def test_open_loop_table_flies_the_commanded_rotor_speeds(tmp_path):
     table = [[w_h] * 4, [w_h * 1.05] * 4]
     scn = scenario_from_dict({
         "name": "ol", "duration_s": 1.0, "vehicle": {"preset": "aboudonia", "motor_tau_s": 0.0,
-                                            "motor_model": "rotor-speed"},
+                                            "motor_model": "rotor-speed",
+                                            "drag_areas_m2": [0.0, 0.0, 0.0]},
         "controller": {"kind": "open-loop", "times_s": [0.0, 0.5], "values": table},
     })  # fmt: skip
     assert scn.rates.inner_hz == scn.rates.physics_hz  # the default for open loop
@@ -179,7 +185,8 @@ def test_open_loop_table_flies_the_commanded_rotor_speeds(tmp_path):
     z = ds.p_W.values[0, :, 2]
     assert abs(z[t <= 0.5]).max() < 1e-9
     a = (1.05**2 - 1) * v.gravity_m_s2
-    np.testing.assert_allclose(z[-1], 0.5 * a * 0.5**2, rtol=1e-3)
+    # constant thrust, no drag, level attitude: RK4 is exact for the quadratic (round-off)
+    np.testing.assert_allclose(z[-1], 0.5 * a * 0.5**2, rtol=1e-9)
     # same table from a CSV file
     path = tmp_path / "table.csv"
     path.write_text("t_s,w1,w2,w3,w4\n" + "\n".join(
@@ -188,14 +195,15 @@ def test_open_loop_table_flies_the_commanded_rotor_speeds(tmp_path):
     np.testing.assert_allclose(rl.simulate(scn_f).dataset.x.values, ds.x.values, rtol=1e-15)
 
 
-def test_open_loop_warns_when_commands_are_held(recwarn):
+def test_open_loop_warns_when_commands_are_held():
     from rotorlab.control.open_loop import HeldCommandWarning
+    from rotorlab.experiments.runner import build
 
     scn = hover(**{"controller": {"kind": "open-loop", "quantity": "thrust_N",
                                   "times_s": [0.0], "values": [[0.07] * 4]},
                    "rates.inner_hz": 500.0, "duration_s": 0.1})  # fmt: skip
     with pytest.warns(HeldCommandWarning, match="held at the inner rate"):
-        rl.simulate(scn)
+        build(scn)  # the builder warns; nothing to fly
 
 
 def test_initial_quaternion_and_rotor_speeds():

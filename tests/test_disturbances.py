@@ -140,13 +140,17 @@ def test_s3_eq20_is_m_diag_lambda_m_inverse():
 def test_fault_kernel_applies_from_its_time():
     fp = pack_faults([(1.0, 0, "effectiveness", 0.6), (2.0, 2, "stuck", 0.3), (3.0, 1, "lost", 0)])
     cmd = np.array([1.0, 1.0, 1.0, 1.0])
-    out = np.zeros(4)
-    apply_faults(0.5, cmd, fp, out)
+    out, eff = np.zeros(4), np.zeros(4)
+    apply_faults(0.5, cmd, fp, out, eff)
     np.testing.assert_array_equal(out, cmd)
-    apply_faults(2.5, cmd, fp, out)
-    np.testing.assert_array_equal(out, [0.6, 1.0, 0.3, 1.0])
-    apply_faults(3.0, cmd, fp, out)
-    np.testing.assert_array_equal(out, [0.6, 0.0, 0.3, 1.0])
+    np.testing.assert_array_equal(eff, 1.0)
+    # effectiveness acts on the delivered thrust (λ), not on what the rotor is asked for
+    apply_faults(2.5, cmd, fp, out, eff)
+    np.testing.assert_array_equal(out, [1.0, 1.0, 0.3, 1.0])
+    np.testing.assert_array_equal(eff, [0.6, 1.0, 1.0, 1.0])
+    apply_faults(3.0, cmd, fp, out, eff)
+    np.testing.assert_array_equal(out, [1.0, 0.0, 0.3, 1.0])
+    np.testing.assert_array_equal(eff, [0.6, 1.0, 1.0, 1.0])
 
 
 def test_fault_in_flight_logs_demanded_and_delivered(step_scenario):

@@ -211,6 +211,7 @@ def test_bad_comparison_inputs(changes, message):
         scenario_from_dict({**BASE, **changes})
 
 
+@pytest.mark.slow  # the LPID on S3's plant compiles its own loop (~25 s)
 def test_mixed_comparison_plots_the_disturbance_only_where_the_truth_exists(tmp_path):
     """FL (with its true-disturbance post-processing) next to an LPID (none) with
     report.disturbance_plot = true: runs, and the figure holds the FL run only."""

@@ -49,7 +49,11 @@ def with_(path: str, value):
         ("vehicle.mass_kg", -0.1, r"vehicle.mass_kg: Input should be greater than 0"),
         ("vehicle.wingspan_m", 1.0, r"vehicle: unknown key 'wingspan_m'"),
         ("vehicle.preset", "nope", r"unknown vehicle preset 'nope'"),
-        ("plant.model", "magic", r"plant.model: Input should be 'rigid-body', 'euler', 'malkow'"),
+        (
+            "plant.model",
+            "magic",
+            r"plant.model: unknown plant kind 'magic'; choose one of rigid-body, euler, malkow",
+        ),
         ("plant.integrator", "rk45", r"plant.integrator: Input should be 'rk4', 'euler'"),
         (
             "controller.gains.kp_xy_1_s2",
@@ -62,7 +66,11 @@ def with_(path: str, value):
             r"max_tilt_deg: Input should be less than or equal to 80",
         ),
         ("controller.gains.roll_rate.kp", 1.0, r"roll_rate.kp: unknown key"),
-        ("controller.kind", "mpc", r"controller.kind: Input should be 'cascaded-pid'"),
+        (
+            "controller.kind",
+            "mpc",
+            r"controller: unknown controller kind 'mpc'; choose one of cascaded-pid",
+        ),
         (
             "initial.p_W_m",
             [0.0, 0.0],

@@ -22,9 +22,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -33,6 +32,9 @@ from rotorlab.math.rotations import quat_from_euler, quat_multiply
 from rotorlab.plants import EULER, RIGID_BODY, PlantModel
 from rotorlab.vehicles.kernel import pack_vehicle
 from rotorlab.vehicles.model import Vehicle
+
+if TYPE_CHECKING:
+    import control
 
 FloatArray = NDArray[np.float64]
 
@@ -72,6 +74,8 @@ class LinearModel:
 
     @property
     def controllability_rank(self) -> int:
+        import control  # python-control imports matplotlib: only where it is used
+
         return int(np.linalg.matrix_rank(control.ctrb(self.A, self.B)))
 
     @property
@@ -80,6 +84,8 @@ class LinearModel:
 
     def to_statespace(self) -> control.StateSpace:
         """As ``control.StateSpace`` with the full state as output, signals named."""
+        import control
+
         n = len(self.states)
         return control.ss(
             self.A, self.B, np.eye(n), np.zeros((n, len(self.inputs))),
@@ -325,6 +331,8 @@ def malkow_transfer_functions(vehicle: Vehicle) -> dict[str, control.TransferFun
     *Erratum noted:* S0's operating point (12) lists 11 entries for 12 states; the hover point
     used here is all zeros except the position, as S0's text describes.
     """
+    import control
+
     m = vehicle.mass_kg
     J = vehicle.J
     s2 = [1.0, 0.0, 0.0]

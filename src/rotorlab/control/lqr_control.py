@@ -176,18 +176,33 @@ class LQRWeights(StrictModel):
         return self
 
 
-class LQRFullSpec(BlockSpec):
+class _NeedsWeights(BlockSpec):
+    lqr: LQRWeights | None = None
+
+    @model_validator(mode="after")
+    def _lqr_given(self) -> Self:
+        if self.lqr is None:
+            raise ValueError(
+                f"kind = {self.kind!r} needs a [controller.lqr] table (q, r or preset)"
+            )
+        return self
+
+    @property
+    def weights(self) -> LQRWeights:
+        assert self.lqr is not None
+        return self.lqr
+
+
+class LQRFullSpec(_NeedsWeights):
     """``[controller]`` of kind lqr-full: the ``lqr`` table."""
 
     kind: str = "lqr-full"
-    lqr: LQRWeights
 
 
-class LQROuterSpec(BlockSpec):
+class LQROuterSpec(_NeedsWeights):
     """``[controller]`` of kind lqr-outer: the ``lqr`` table and the inner loop's ``gains``."""
 
     kind: str = "lqr-outer"
-    lqr: LQRWeights
     gains: cascaded_pid.CascadedPIDGains = Field(default_factory=cascaded_pid.CascadedPIDGains)
 
 
@@ -213,7 +228,7 @@ def lqr_weights(spec: LQRWeights, model_kind: str) -> tuple[list[float], list[fl
 )
 def build_full(spec: LQRFullSpec, ctx: BuildContext) -> Block:
     vehicle, rates = ctx.vehicle, ctx.rates
-    q, r, design = lqr_weights(spec.lqr, "full")
+    q, r, design = lqr_weights(spec.weights, "full")
     try:
         res = lqr(
             hover_model(vehicle, inputs="actuators"), q, r,
@@ -238,7 +253,7 @@ def build_full(spec: LQRFullSpec, ctx: BuildContext) -> Block:
 )
 def build_outer(spec: LQROuterSpec, ctx: BuildContext) -> Block:
     vehicle, rates = ctx.vehicle, ctx.rates
-    q, r, design = lqr_weights(spec.lqr, "outer")
+    q, r, design = lqr_weights(spec.weights, "outer")
     gains, pid_cp = cascaded_pid.design(spec.gains, ctx)
     try:
         res = lqr(

@@ -112,6 +112,16 @@ class PlantSpec(StrictModel):
 
     model: str = "rigid-body"
     """A registered plant (``rotorlab list``; built in: rigid-body, euler, malkow, aboudonia)."""
+
+    @field_validator("model")
+    @classmethod
+    def _known_plant(cls, v: str) -> str:
+        try:
+            REGISTRIES["plant"].get(v)
+        except BlockError as exc:
+            raise ValueError(str(exc).removeprefix("plant: ")) from None
+        return v
+
     integrator: Literal["rk4", "euler", "dop853"] = "rk4"
     """rk4 (default) or euler: fixed-step kernels; dop853: the adaptive reference path
     (``scipy.integrate.solve_ivp``, rtol = atol = 1e-12 per physics step), Python driver only."""
@@ -312,15 +322,6 @@ class Scenario(StrictModel):
                 physics = rates.get("physics_hz", Rates.model_fields["physics_hz"].default)
                 data = {**data, "rates": {**rates, "inner_hz": physics}}
         return data
-
-    @field_validator("plant")
-    @classmethod
-    def _known_plant(cls, v: PlantSpec) -> PlantSpec:
-        try:
-            REGISTRIES["plant"].get(v.model)
-        except BlockError as exc:
-            raise ValueError(f"model: {exc}") from None
-        return v
 
     @model_validator(mode="after")
     def _one_known_fault_time(self) -> Self:

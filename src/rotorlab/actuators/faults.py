@@ -125,6 +125,7 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
     return Block(
         kernels={"fault": apply_faults if spec else no_faults},
         params=fp,
+        info={"effectiveness": any(f.kind == "effectiveness" for f in spec)},
         dispersible=(
             Dispersible("faults.t_s", "s", 0.0, 1e6, description="fault time"),
             Dispersible("faults.effectiveness", "1", 0.0, 1.0, description="λ of S3 eq. (17)"),

@@ -243,7 +243,11 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         rng_s=_streams(scn.seed, size, SENSOR_KEY),
     )
     integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
-    bindings = Bindings({f: blocks[f].kernels for f in FAMILIES}, integrator)
+    bindings = Bindings(
+        {f: blocks[f].kernels for f in FAMILIES},
+        integrator,
+        effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
+    )
     return Setup(
         scenario=scn,
         vehicle=vehicle,

@@ -42,6 +42,7 @@ from rotorlab.references import reference as ref_fn
 from rotorlab.sensors import sense as sense_fn
 
 INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
+EFFECTIVENESS = 1  # 1: a fault block may set λ < 1 (0 compiles the product out)
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
@@ -58,8 +59,9 @@ def rhs(
     damaged rotor spins as commanded and delivers λ b Ω²; the fault block sets λ).
     """
     act_thrust(xf, nx, cmd, vp, fbuf)
-    for i in range(cmd.shape[0]):
-        fbuf[i] *= eff[i]
+    if EFFECTIVENESS:  # a compile-time constant: measured, the product in the hot path
+        for i in range(cmd.shape[0]):  # halved the loop's speed when no rotor is damaged
+            fbuf[i] *= eff[i]
     plant_deriv(t, xf, fbuf, d, vp, out)
     act_deriv(xf, nx, cmd, vp, out)
 
@@ -136,9 +138,16 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     ``lg.cs`` (n_log, k) the first k controller-state entries (k may be 0), ``lg.act``
     (n_log, N or 0) the actuator block's output (e.g. rotor speeds).
     """
-    vp, xf = p.vp, s.xf
-    nx, h = c.nx, c.h
-    n_rotor = lg.cmd.shape[1]
+    # unpack the records once: taking an array out of a tuple inside the loop costs two
+    # atomic reference-count operations per access (measured: the loop ran at half speed)
+    vp, cp, rp, dp, fp, ep = p.vp, p.cp, p.rp, p.dp, p.fp, p.ep
+    xf, cs, ds, es, rng_d, rng_s = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s
+    nx, h, n_steps = c.nx, c.h, c.n_steps
+    r_inner, r_outer, r_log, r_sa, r_sb = c.r_inner, c.r_outer, c.r_log, c.r_sa, c.r_sb
+    max_distance, max_rate = lim.max_distance, lim.max_rate
+    log_x, log_y, log_yc, log_cmd, log_f = lg.x, lg.y, lg.yc, lg.cmd, lg.f
+    log_sat, log_cs, log_act, stats = lg.sat, lg.cs, lg.act, lg.stats
+    n_rotor = log_cmd.shape[1]
     nxf = xf.shape[0]
     y = np.zeros(N_MEAS)
     yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
@@ -155,33 +164,33 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     k4 = np.zeros(nxf)
     xt = np.zeros(nxf)
     fstage = np.zeros(n_rotor + 1)
-    dt_inner = h * c.r_inner
+    dt_inner = h * r_inner
     sat_time = 0.0
     last_clip = 0.0
     status = 0
     k = 0
-    for k in range(c.n_steps + 1):
+    for k in range(n_steps + 1):
         t = k * h
-        outer_tick = k % c.r_outer == 0
-        inner_tick = k % c.r_inner == 0
-        log_tick = k % c.r_log == 0
-        sense_tick = k % c.r_sa == 0 or k % c.r_sb == 0
+        outer_tick = k % r_outer == 0
+        inner_tick = k % r_inner == 0
+        log_tick = k % r_log == 0
+        sense_tick = k % r_sa == 0 or k % r_sb == 0
         if outer_tick or inner_tick or log_tick or sense_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
             rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
-            if dist2 > lim.max_distance * lim.max_distance or rate2 > lim.max_rate * lim.max_rate:
+            if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
                 status = DIVERGED
                 break
-            sense_fn(k, y, cmd_applied, s.es, p.ep, s.rng_s, yc)
+            sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         if outer_tick:
-            ref_fn(t, p.rp, r)
-            st = ctrl_outer(t, yc, r, s.cs, p.cp)
+            ref_fn(t, rp, r)
+            st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
                 status = st
                 break
         if inner_tick:
-            nclip = ctrl_inner(t, yc, s.cs, p.cp, cmd)
+            nclip = ctrl_inner(t, yc, cs, cp, cmd)
             bad = False
             for i in range(n_rotor):
                 if not math.isfinite(cmd[i]):
@@ -190,29 +199,29 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                 status = NAN_COMMAND
                 break
             nlim = act_limit(cmd, vp, cmd_lim)  # the actuators' physical limits
-            fault_fn(t, cmd_lim, p.fp, cmd_applied, eff)
+            fault_fn(t, cmd_lim, fp, cmd_applied, eff)
             last_clip = float(max(nclip, nlim))
             if last_clip > 0.0:
                 sat_time += dt_inner
         if log_tick:
-            j = k // c.r_log
+            j = k // r_log
             for i in range(nxf):
-                lg.x[j, i] = xf[i]
+                log_x[j, i] = xf[i]
             for i in range(N_MEAS):
-                lg.y[j, i] = y[i]
-                lg.yc[j, i] = yc[i]
+                log_y[j, i] = y[i]
+                log_yc[j, i] = yc[i]
             act_thrust(xf, nx, cmd_applied, vp, fbuf)
             for i in range(n_rotor):
-                lg.cmd[j, i] = cmd[i]
-                lg.f[j, i] = fbuf[i] * eff[i]
-            if lg.act.shape[1] > 0:
-                act_output(xf, nx, cmd_applied, vp, lg.act[j])
-            lg.sat[j] = last_clip
-            for i in range(lg.cs.shape[1]):
-                lg.cs[j, i] = s.cs[i]
-        if k == c.n_steps:
+                log_cmd[j, i] = cmd[i]
+                log_f[j, i] = fbuf[i] * eff[i]
+            if log_act.shape[1] > 0:
+                act_output(xf, nx, cmd_applied, vp, log_act[j])
+            log_sat[j] = last_clip
+            for i in range(log_cs.shape[1]):
+                log_cs[j, i] = cs[i]
+        if k == n_steps:
             break
-        dist_fn(t, xf, s.ds, p.dp, s.rng_d, d)
+        dist_fn(t, xf, ds, dp, rng_d, d)
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True
@@ -228,9 +237,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             status = st
             k += 1
             break
-    lg.stats[0] = k * h
-    lg.stats[1] = sat_time
-    lg.stats[2] = k
+    stats[0] = k * h
+    stats[1] = sat_time
+    stats[2] = k
     return status
 
 

@@ -106,18 +106,24 @@ class Bindings:
 
     kernels: Mapping[str, Mapping[str, Any]]
     integrator: str = "rk4"
+    effectiveness: bool = True
+    """False when no rotor can lose effectiveness: the λ product is compiled out."""
 
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
 
     def key(self) -> tuple[Any, ...]:
-        return (self.integrator, *(self.kernel(f, s) for f, s, _ in BINDING_NAMES))
+        return (
+            self.integrator,
+            self.effectiveness,
+            *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
+        )
 
     def replace(self, family: str, **slots: Any) -> Bindings:
         """A copy with some slots of one family replaced."""
         new = {f: dict(k) for f, k in self.kernels.items()}
         new[family].update(slots)
-        return Bindings(new, self.integrator)
+        return Bindings(new, self.integrator, self.effectiveness)
 
     @classmethod
     def default(cls, plant: Any = None, *, integrator: str = "rk4") -> Bindings:
@@ -175,7 +181,11 @@ def _source(b: Bindings) -> str:
     for family, slot, name in sorted(BINDING_NAMES, key=lambda r: r[2]):
         module, qual = _import_path(f"{family}.{slot}", b.kernel(family, slot))
         lines.append(f"from {module} import {qual} as {name}")
-    lines += ["", f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}"]
+    lines += [
+        "",
+        f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}",
+        f"EFFECTIVENESS = {int(b.effectiveness)}",
+    ]
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
     return head + _BEGIN + "\n" + "\n".join(lines) + "\n" + _END + tail

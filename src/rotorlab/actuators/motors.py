@@ -112,21 +112,26 @@ def _speed_command(cmd_i: float, b: float, wmin: float, wmax: float) -> float:
     return w
 
 
+@helper
+def rotor_speed(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, i: int) -> float:
+    """Ω_i [rad/s]: the motor state where τ_i > 0, else the clipped commanded speed."""
+    n = cmd.shape[0]
+    if vp[VP_ROTORS + R_TAU * n + i] > 0.0:
+        return xf[nx + i]
+    lo = VP_ROTORS + R_WMIN * n
+    hi = VP_ROTORS + R_WMAX * n
+    return _speed_command(cmd[i], vp[VP_B], vp[lo + i], vp[hi + i])
+
+
 @kernel
 def speed_thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArray) -> None:
     """f_i = b Ω_i² (S0 eq. 2, S3 eq. 8) and f[N] = J_r Σ sign(c_i) Ω_i (S0 eq. 7)."""
     n = cmd.shape[0]
     b = vp[VP_B]
-    tau0 = VP_ROTORS + R_TAU * n
     c0 = VP_ROTORS + R_C * n
-    lo = VP_ROTORS + R_WMIN * n
-    hi = VP_ROTORS + R_WMAX * n
     H = 0.0
     for i in range(n):
-        if vp[tau0 + i] > 0.0:
-            w = xf[nx + i]
-        else:
-            w = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
+        w = rotor_speed(xf, nx, cmd, vp, i)
         f[i] = b * w * w
         H += w if vp[c0 + i] > 0.0 else -w
     if f.shape[0] > n:
@@ -152,17 +157,9 @@ def speed_deriv(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, xdot: 
 
 @kernel
 def speed_output(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray) -> None:
-    """The real rotor speed Ω_i [rad/s]: the motor state where τ > 0, else the commanded one."""
-    n = cmd.shape[0]
-    b = vp[VP_B]
-    tau0 = VP_ROTORS + R_TAU * n
-    lo = VP_ROTORS + R_WMIN * n
-    hi = VP_ROTORS + R_WMAX * n
-    for i in range(n):
-        if vp[tau0 + i] > 0.0:
-            out[i] = xf[nx + i]
-        else:
-            out[i] = _speed_command(cmd[i], b, vp[lo + i], vp[hi + i])
+    """The real rotor speed Ω_i [rad/s] (logged as ``rotor_speed``)."""
+    for i in range(cmd.shape[0]):
+        out[i] = rotor_speed(xf, nx, cmd, vp, i)
 
 
 # ---------------------------------------------------------- integer-command motors

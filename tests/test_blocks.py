@@ -163,6 +163,7 @@ def test_effectiveness_acts_on_thrust_and_the_rotor_spins_as_commanded():
 
 
 # ------------------------------------------------------------------ open loop
+@pytest.mark.slow  # compiles its own loop (open-loop table on rotor-speed motors)
 def test_open_loop_table_flies_the_commanded_rotor_speeds(tmp_path):
     v = rl.load_vehicle("aboudonia")
     b = v.rotor_b_N_s2

@@ -221,6 +221,9 @@ def test_initial_quaternion_and_rotor_speeds():
     f0 = [0.05, 0.06, 0.07, 0.08]
     res = rl.simulate(hover(**{"initial.thrusts_N": f0, "duration_s": 0.01}))
     np.testing.assert_allclose(res.dataset.x.values[0, 0, 13:], f0)
+    b = rl.load_vehicle("crazyflie").rotor_b_N_s2
+    res = rl.simulate(hover(**{"initial.rotor_speeds_rad_s": [1500.0] * 4, "duration_s": 0.01}))
+    np.testing.assert_allclose(res.dataset.x.values[0, 0, 13:], b * 1500.0**2, rtol=1e-15)
     with pytest.raises(ScenarioError, match=r"initial\.thrusts_N: 3 values"):
         rl.simulate(hover(**{"initial.thrusts_N": f0[:3]}))
 

@@ -136,9 +136,9 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
             raise ScenarioError(f"initial.{name}: {len(given)} values, the vehicle has {n} rotors")
     assert act.make_state is not None
     if init.rotor_speeds_rad_s is not None:
+        # through f = b Ω² into the actuator's own state (a rotor-speed motor takes √(f/b) back,
+        # equal to round-off)
         speeds = np.asarray(init.rotor_speeds_rad_s, dtype=float)
-        if vehicle.motor_model == "rotor-speed":
-            return speeds
         if vehicle.rotor_b_N_s2 is None:
             raise ScenarioError(
                 "initial.rotor_speeds_rad_s: needs vehicle.rotor_b_N_s2 (f = b Ω²); give thrusts_N"

@@ -269,7 +269,6 @@ RUN_METRICS = (
     "stop_time_s",
 )
 """What ``metrics.json`` / ``metrics.csv`` report for each run (whole run)."""
-METRIC_KEYS = RUN_METRICS
 TABLE_METRICS = (
     "rmse_x_m",
     "rmse_y_m",

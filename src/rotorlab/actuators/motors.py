@@ -232,15 +232,19 @@ def _speed_state(thrusts_N: FloatArray, vehicle: object) -> FloatArray:
     return np.sqrt(np.maximum(np.asarray(thrusts_N, dtype=float), 0.0) / b)
 
 
-@actuators.register("thrust", description="first-order thrust lag (S2), f = a")
-def _build_thrust(spec: object, ctx: BuildContext) -> Block:
-    n = ctx.vehicle.n_rotors
+def _thrust_lag_block(ctx: BuildContext, thrust_k: object, deriv_k: object) -> Block:
+    """A motor whose state is the delivered thrust (the thrust lag, with or without a map)."""
     return Block(
-        kernels={"thrust": thrust, "deriv": deriv, "limit": limit, "output": no_output},
-        state_names=tuple(f"thrust_{i}" for i in range(n)),
+        kernels={"thrust": thrust_k, "deriv": deriv_k, "limit": limit, "output": no_output},
+        state_names=tuple(f"thrust_{i}" for i in range(ctx.vehicle.n_rotors)),
         make_state=_thrust_state,
         dispersible=MOTOR_DISPERSIBLE,
     )
+
+
+@actuators.register("thrust", description="first-order thrust lag (S2), f = a")
+def _build_thrust(spec: object, ctx: BuildContext) -> Block:
+    return _thrust_lag_block(ctx, thrust, deriv)
 
 
 @actuators.register(
@@ -262,11 +266,4 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
     "thrust-command", description="Crazyflie integer command map F(cmd), then the thrust lag"
 )
 def _build_command(spec: object, ctx: BuildContext) -> Block:
-    n = ctx.vehicle.n_rotors
-    return Block(
-        kernels={"thrust": command_thrust, "deriv": command_deriv, "limit": limit,
-                 "output": no_output},
-        state_names=tuple(f"thrust_{i}" for i in range(n)),
-        make_state=_thrust_state,
-        dispersible=MOTOR_DISPERSIBLE,
-    )  # fmt: skip
+    return _thrust_lag_block(ctx, command_thrust, command_deriv)

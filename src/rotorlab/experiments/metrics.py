@@ -34,6 +34,11 @@ def wrap_angle(a: FloatArray) -> FloatArray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def speed_coefficient(motor_model: str | None, rotor_b: float | None) -> float | None:
+    """b [N s²] where the peak actuator metric is a rotor speed (rotor-speed motors), else None."""
+    return rotor_b if motor_model == "rotor-speed" else None
+
+
 @dataclass(frozen=True)
 class Signals:
     """What metrics read, for B runs and T log samples.
@@ -63,7 +68,7 @@ class Signals:
         ds = result.dataset
         keep = ds.sizes["run_logged"]
         veh = result.scenario["vehicle"]
-        b = veh.get("rotor_b_N_s2") if veh.get("motor_model") == "rotor-speed" else None
+        b = speed_coefficient(veh.get("motor_model"), veh.get("rotor_b_N_s2"))
         return cls(
             t=ds.time.values,
             p=ds.p_W.values,

@@ -35,7 +35,7 @@ from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.blocks import REGISTRIES, Block, BlockError, BuildContext
 from rotorlab.control.base import AbstractController, KernelController
 from rotorlab.conventions import MEASUREMENT, N_MEAS
-from rotorlab.experiments.metrics import METRICS, RUN_METRICS, Signals
+from rotorlab.experiments.metrics import METRICS, RUN_METRICS, Signals, speed_coefficient
 from rotorlab.experiments.metrics import evaluate as evaluate_metrics
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.references import evaluate
@@ -444,12 +444,11 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
     ref = evaluate(s.params.rp[0], t)
     runs = np.arange(size)
     sl = slice(0, keep)
-    motor = s.vehicle.motor_model
     sig = Signals(
         t=t, p=logs.y[:, :, 0:3], yaw=logs.y[:, :, 8], p_ref=ref[:, 0:3], yaw_ref=ref[:, 9],
         cmd=logs.cmd, clipped=logs.sat, stop_time=logs.stats[:, 0],
         saturation_time=logs.stats[:, 1], hover=s.hover_N,
-        rotor_b=s.vehicle.rotor_b_N_s2 if motor == "rotor-speed" else None,
+        rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
     )  # fmt: skip
     mets = evaluate_metrics(sig, RUN_METRICS)
     metric_vars = {

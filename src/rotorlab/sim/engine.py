@@ -58,7 +58,7 @@ import tempfile
 import threading
 import types
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -213,8 +213,6 @@ class Engine:
 
     bindings: Bindings
     module: ModuleType
-    source: str
-    _py: dict[str, Any] = field(default_factory=dict)
 
     # ----------------------------------------------------------- compiled
     def run(
@@ -300,7 +298,7 @@ def compile_engine(bindings: Bindings) -> Engine:
             sys.modules[name] = module
             spec.loader.exec_module(module)
             _LOADED[name] = module
-        engine = Engine(bindings, _LOADED[name], source)
+        engine = Engine(bindings, _LOADED[name])
         _BY_KEY[key] = engine
         return engine
 

@@ -1,4 +1,4 @@
-"""Benchmarks of PERFORMANCE.md, run by ``rotorlab bench`` and ``benchmarks/run.py``.
+"""Benchmarks of docs/performance.md, run by ``rotorlab bench`` and ``benchmarks/run.py``.
 
 * **P1** — one vehicle, closed loop: the built-in ``beuchat-step`` (Crazyflie preset,
   quaternion plant, motor lag, cascaded PID at 500/200 Hz, RK4 at 1 kHz, logging at 100 Hz),
@@ -91,8 +91,10 @@ def run_benchmarks(
     import rotorlab as rl
     from rotorlab.experiments import runner
 
-    if repeats < 1 or batch_size < 1:
-        raise ValueError("repeats and batch-size must be ≥ 1")
+    if not 1 <= repeats <= 100:
+        raise ValueError(f"--repeats: must be in [1, 100], got {repeats}")
+    if not 1 <= batch_size <= 200_000:
+        raise ValueError(f"--batch-size: must be in [1, 200000], got {batch_size}")
     scn = rl.load_scenario("beuchat-step")
     if quick:
         scn = scn.with_changes(duration_s=5.0)

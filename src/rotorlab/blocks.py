@@ -129,6 +129,9 @@ class Block:
     """Plants: the state from (p_W, v_W, q_WB, w_B)."""
     info: Mapping[str, Any] = field(default_factory=dict)
     """Anything else the block reports (e.g. an LQR design) — not read by the engine."""
+    warnings: tuple[str, ...] = ()
+    """Settings that cannot act in this run (e.g. an event after its end): the result's
+    ``warnings`` and ``metrics.json`` repeat them."""
 
 
 @dataclass(frozen=True)

@@ -21,6 +21,10 @@ from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.vehicles.model import VehicleError
 
 USER_ERRORS = (ScenarioError, VehicleError, ValueError)
+MAX_VALIDITY_S = 600.0
+"""Longest ``rotorlab validity --duration-s`` [s]."""
+MAX_WIND_SAMPLES = 100_000_000
+"""Most samples ``rotorlab wind`` draws (--duration-s × --rate-hz)."""
 
 
 def _fail(msg: str) -> None:
@@ -28,10 +32,44 @@ def _fail(msg: str) -> None:
     sys.exit(2)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+class _Group(click.Group):
+    """Every command's user errors, file-system errors and memory exhaustion end in one line
+    on stderr and exit code 2 (Ctrl-C: exit 130); only a bug shows a traceback."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except USER_ERRORS as exc:
+            _fail(_one_line(exc))
+        except OSError as exc:
+            where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+            _fail(f"{exc.strerror or _one_line(exc)}{where}")
+        except MemoryError:
+            _fail("out of memory: the request is too large for this machine (shorten the run, "
+                  "lower the log rate or the batch size)")  # fmt: skip
+        except KeyboardInterrupt:
+            click.echo("interrupted (no result was replaced)", err=True)
+            sys.exit(130)
+
+
+def _notify(msg: str) -> None:
+    click.echo(msg, err=True)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="rotorlab")
 def main() -> None:
-    """rotorlab — model, simulate, linearise and control N-rotor vehicles."""
+    """rotorlab — model, simulate, linearise and control N-rotor vehicles.
+
+    Scenarios: a bare name (beuchat-step) or builtin:NAME is a built-in scenario; a path
+    (./x, dir/x.toml, x.toml) is a file. The first run of a block combination compiles its
+    closed loop (~20-60 s, said on stderr); later runs load it from the cache.
+    """
 
 
 @main.command("list")
@@ -65,7 +103,11 @@ def list_cmd() -> None:
     "out_dir",
     required=True,
     type=click.Path(file_okay=False),
-    help="Output folder (created; existing files of a previous run are replaced).",
+    help=(
+        "Output folder. Written whole beside it, then renamed into place: a previous rotorlab "
+        "result there is replaced, an interrupted run leaves it untouched, and a non-empty "
+        "folder that is not a rotorlab result is refused."
+    ),
 )
 @click.option("--seed", type=int, default=None, help="Override the scenario seed.")
 @click.option("--batch", type=int, default=None, help="Run N perturbed copies (batch.perturb).")
@@ -80,48 +122,55 @@ def list_cmd() -> None:
 def run_cmd(
     scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool
 ) -> None:
-    """Run SCENARIO (a TOML file or a built-in name) and write its folder."""
+    """Run SCENARIO (a built-in name, builtin:NAME, or a TOML file) and write its folder."""
     from rotorlab.experiments.metrics import summary
-    from rotorlab.experiments.output import write_run
+    from rotorlab.experiments.output import check_output, staged_output, write_run
     from rotorlab.experiments.runner import simulate
     from rotorlab.experiments.scenario import load_scenario
 
-    try:
-        scn = load_scenario(scenario)
-        if seed is not None and seed < 0:
-            raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
-        if batch is not None and batch < 1:
-            raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
-        if scn.is_comparison:
-            if batch is not None or engine != "compiled":
-                raise ScenarioError(
-                    f"{scn.name} is a comparison (cases × variants): --batch and --engine "
-                    "apply to single scenarios; run one row's runs/<row>/scenario.toml instead"
-                )
-            _run_comparison(scn.with_changes(seed=seed) if seed is not None else scn,
-                            Path(out_dir), plots=not no_plots)  # fmt: skip
-            return
+    out = Path(out_dir)
+    scn = load_scenario(scenario)
+    if seed is not None and seed < 0:
+        raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
+    if batch is not None and batch < 1:
+        raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
+    check_output(out)  # before anything runs
+    if scn.is_comparison:
+        if batch is not None or engine != "compiled":
+            raise ScenarioError(
+                f"{scn.name} is a comparison (cases × variants): --batch and --engine "
+                "apply to single scenarios; run one row's runs/<row>/scenario.toml instead"
+            )
+        with staged_output(out, what=f"rotorlab run {scenario}") as stage:
+            lines = _run_comparison(
+                scn.with_changes(seed=seed) if seed is not None else scn, stage,
+                plots=not no_plots,
+            )  # fmt: skip
+        for line in lines:
+            click.echo(line.replace("{out}", str(out)))
+        return
+    with staged_output(out, what=f"rotorlab run {scenario}") as stage:
         result = simulate(
             scn,
             seed=seed,
             batch=batch,
             engine=engine,  # type: ignore[arg-type]
             progress=sys.stderr.isatty(),
+            notify=_notify,
         )
-    except USER_ERRORS as exc:
-        _fail(str(exc))
-        return
-    out = Path(out_dir)
-    figures = []
-    if not no_plots:
-        from rotorlab.viz.plots import write_plots
+        if result.n_runs > 1000:
+            _notify(f"writing {result.n_runs} runs' metrics and logs...")
+        figures = []
+        if not no_plots:
+            from rotorlab.viz.plots import write_plots
 
-        out.mkdir(parents=True, exist_ok=True)
-        figures = write_plots(result, out)
-    write_run(result, out, figures=figures)
+            figures = write_plots(result, stage)
+        write_run(result, stage, figures=figures)
     summ = json_safe(summary(result))
     m = summ["metrics"]
     click.echo(f"{result.scenario['name']}: {result.message}")
+    for w in result.warnings:
+        click.echo(f"  warning: {w}")
     click.echo(
         "  rmse x/y/z = {:.4g}/{:.4g}/{:.4g} m, rmse yaw = {:.4g} rad, saturated {:.4g} s".format(
             *(
@@ -132,14 +181,14 @@ def run_cmd(
     )
     click.echo(
         f"  wrote {out}/: scenario.toml log.nc metrics.json metrics.csv"
-        + ("" if no_plots else " position.png attitude.png thrust.png")
+        + ("" if no_plots else " " + " ".join(p.name for p in figures))
     )
     if not result.ok:
         sys.exit(1)
 
 
-def _run_comparison(scn: Any, out: Path, *, plots: bool) -> None:
-    """Every case × variant; comparison.csv/.md, report.md and the figures."""
+def _run_comparison(scn: Any, out: Path, *, plots: bool) -> list[str]:
+    """Every case × variant into ``out``; returns the lines to print once it is in place."""
     from rotorlab.experiments.comparison import (
         comparison_rows,
         run_comparison,
@@ -147,18 +196,18 @@ def _run_comparison(scn: Any, out: Path, *, plots: bool) -> None:
         write_comparison,
     )
 
-    records = run_comparison(scn, progress=sys.stderr.isatty())
+    records = run_comparison(scn, progress=sys.stderr.isatty(), notify=_notify)
     figures = []
     if plots:
         from rotorlab.viz.comparison_plots import comparison_figures
 
-        out.mkdir(parents=True, exist_ok=True)
         figures = comparison_figures(scn, records, out)
     written = write_comparison(scn, records, out, figures=figures)
-    click.echo(f"{scn.name}: {len(records)} runs")
+    lines = [f"{scn.name}: {len(records)} runs"]
     for line in verdict(scn, comparison_rows(scn, records)):
-        click.echo("  " + line.lstrip("- ").replace("**", ""))
-    click.echo(f"  wrote {out}/: " + " ".join(p.name for p in written) + " runs/")
+        lines.append("  " + line.lstrip("- ").replace("**", ""))
+    lines.append("  wrote {out}/: " + " ".join(p.name for p in written) + " runs/")
+    return lines
 
 
 def _vehicle(name: str) -> Any:
@@ -285,7 +334,7 @@ def linearize_cmd(
     "--preset",
     type=click.Choice(["template-full", "crazyflie-outer"]),
     default=None,
-    help="A course design of SEED-NOTES (fills vehicle, model, q, r, rate).",
+    help="A course design of docs/sources.md (fills vehicle, model, q, r, rate).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def lqr_cmd(
@@ -372,23 +421,23 @@ def validity_cmd(
     from dataclasses import asdict
 
     from rotorlab.experiments import validity
+    from rotorlab.experiments.output import check_output, staged_output
     from rotorlab.viz.validity_plots import validity_figure
 
-    try:
-        if not (math.isfinite(duration_s) and duration_s > 0):
-            raise ValueError(f"--duration-s: must be > 0, got {duration_s}")
-        rows, traces = validity.run(vehicle_name, kind=kind, duration_s=duration_s)  # type: ignore[arg-type]
-    except USER_ERRORS as exc:
-        _fail(str(exc))
-        return
+    if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_VALIDITY_S):
+        raise ValueError(f"--duration-s: must be in (0, {MAX_VALIDITY_S:g}] s, got {duration_s}")
+    out = Path(out_dir)
+    check_output(out)
     title = f"{vehicle_name}: nonlinear vs hover-linear closed loop ({kind} offsets, LQR)"
-    paths = validity.write_report(rows, traces, Path(out_dir), title=title)
-    paths.append(validity_figure(rows, traces, Path(out_dir), title=title))
+    with staged_output(out, what=f"rotorlab validity {vehicle_name}") as stage:
+        rows, traces = validity.run(vehicle_name, kind=kind, duration_s=duration_s)  # type: ignore[arg-type]
+        paths = validity.write_report(rows, traces, stage, title=title)
+        paths.append(validity_figure(rows, traces, stage, title=title))
     if as_json:
         click.echo(json.dumps(json_safe([asdict(r) for r in rows]), indent=2))
         return
-    click.echo((Path(out_dir) / "validity.md").read_text())
-    click.echo("wrote " + ", ".join(str(p) for p in paths))
+    click.echo((out / "validity.md").read_text())
+    click.echo("wrote " + ", ".join(str(out / p.name) for p in paths))
 
 
 @main.command("wind")
@@ -434,6 +483,11 @@ def wind_cmd(
     try:
         if not (duration_s > 0 and rate_hz > 0 and math.isfinite(duration_s * rate_hz)):
             raise ValueError("--duration-s and --rate-hz: must be > 0")
+        if duration_s * rate_hz > MAX_WIND_SAMPLES:
+            raise ValueError(
+                f"--duration-s × --rate-hz = {duration_s * rate_hz:.3g} samples exceeds the "
+                f"bound {MAX_WIND_SAMPLES:.0e}; shorten the run or lower the rate"
+            )
         if seed < 0:
             raise ValueError(f"--seed: must be ≥ 0, got {seed}")
         p = W.dryden_parameters(w20, altitude_m, airspeed_m_s, form=form)
@@ -488,7 +542,7 @@ def wind_cmd(
 @click.option("--batch-size", type=int, default=10_000, show_default=True)
 @click.option("--quick", is_flag=True, help="Short runs (for smoke tests; numbers are noisier).")
 def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None:
-    """Measure P1 (single vehicle), P2 (batch) and P3 (compilation) of PERFORMANCE.md."""
+    """Measure P1 (single vehicle), P2 (batch) and P3 (compilation) of docs/performance.md."""
     from rotorlab.bench import run_benchmarks
 
     try:

@@ -21,6 +21,10 @@ class Status(IntEnum):
     """The Euler-angle plant reached its singularity (cos β → 0, gimbal lock)."""
     CONTROLLER_SINGULAR = 5
     """A controller reported a singular operating point (e.g. a feedback-linearisation guard)."""
+    TUMBLED = 6
+    """The tilt passed ``limits.max_tilt_deg`` (default 90°: the thrust no longer lifts)."""
+    CRASHED = 7
+    """The vehicle reached the ground plane ``[world] ground_z_m``."""
 
     @property
     def describe(self) -> str:
@@ -37,6 +41,8 @@ _DESCRIPTIONS = {
         "(det T = cos β); use the quaternion rigid-body plant for such manoeuvres"
     ),
     Status.CONTROLLER_SINGULAR: "the controller reported a singular operating point",
+    Status.TUMBLED: "tumbled: the tilt passed limits.max_tilt_deg",
+    Status.CRASHED: "crashed: the vehicle reached the ground plane (world.ground_z_m)",
 }
 
 # integer codes for kernels (numba reads module-level ints as compile-time constants)
@@ -46,3 +52,5 @@ NAN_COMMAND = int(Status.NAN_COMMAND)
 DIVERGED = int(Status.DIVERGED)
 EULER_SINGULAR = int(Status.EULER_SINGULAR)
 CONTROLLER_SINGULAR = int(Status.CONTROLLER_SINGULAR)
+TUMBLED = int(Status.TUMBLED)
+CRASHED = int(Status.CRASHED)

@@ -19,6 +19,7 @@ Parameter vector ``fp``: ``[n, (t_s, rotor index from 0, kind code, value) × n]
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Self
 
 import numpy as np
@@ -122,7 +123,15 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
           (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
          for f in spec]
     )  # fmt: skip
+    duration = getattr(ctx.scenario, "duration_s", math.inf)
+    late = tuple(
+        f"faults.{k}: at t_s = {f.t_s:g} s, at or after the run's end (duration_s = "
+        f"{duration:g} s); it never acts"
+        for k, f in enumerate(spec)
+        if f.t_s >= duration
+    )
     return Block(
+        warnings=late,
         kernels={"fault": apply_faults if spec else no_faults},
         params=fp,
         info={"effectiveness": any(f.kind == "effectiveness" for f in spec)},

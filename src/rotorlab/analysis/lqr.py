@@ -2,10 +2,10 @@
 
 * continuous: K = R⁻¹ Bᵀ P with Aᵀ P + P A − P B R⁻¹ Bᵀ P + Q = 0;
 * discrete: (A_d, B_d) = ZOH(A, B, 1/rate) (matrix exponential, exact), then
-  K = (R + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d with the DARE (SEED-NOTES: "discrete versions by
+  K = (R + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d with the DARE (docs/sources.md: "discrete versions by
   zero-order-hold discretisation then discrete LQR at the loop rate").
 
-Presets are the two course designs of SEED-NOTES. The control law is u = u0 − K (x − x_ref).
+Presets are the two course designs of docs/sources.md. The control law is u = u0 − K (x − x_ref).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "q": [1, 1, 1, 0, 0, 0, 5, 5, 1, 0, 0, 0],
         "r": [5, 50, 50, 25],
         "rate_hz": None,
-        "source": "SEED-NOTES: template 12-state on [f_total, τ]",
+        "source": "docs/sources.md: template 12-state on [f_total, τ]",
     },
     "crazyflie-outer": {
         "vehicle": "crazyflie",
@@ -36,7 +36,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "q": [1, 1, 1, 0, 0, 0, 1, 1, 1],
         "r": [4, 1, 1, 0.5],
         "rate_hz": 200.0,
-        "source": "SEED-NOTES: Crazyflie outer 9-state [p, ṗ, ψ] on [f_total, ω_ref]",
+        "source": "docs/sources.md: Crazyflie outer 9-state [p, ṗ, ψ] on [f_total, ω_ref]",
     },
 }
 

@@ -289,7 +289,7 @@ def initial_state(vehicle: Vehicle) -> FloatArray:
 
 
 def crazyflie_firmware_rate_gains() -> dict[str, dict[str, float]]:
-    """The course's firmware body-rate gains (SEED-NOTES) converted to SI torque gains.
+    """The course's firmware body-rate gains (docs/sources.md) converted to SI torque gains.
 
     Firmware gains map deg/s (and deg, deg/s²) to motor-command units (0…65535). One roll
     command unit changes two motors by +½ and two by −½ unit, so

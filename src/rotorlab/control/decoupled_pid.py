@@ -20,10 +20,11 @@ model, eqs. 16–17 and 26) and asks for a simple tuning rule. rotorlab's concre
   the position loops in acceleration units, I_ii for attitude); the PID places a triple
   closed-loop pole at −ω: s³ + (k_d/J)s² + (k_p/J)s + k_i/J = (s + ω)³, i.e.
   k_p = 3Jω², k_i = Jω³, k_d = 3Jω. Attitude and yaw use ω_att = min(1/(4 τ_motor),
-  2π inner_hz/20) unless given; position and altitude use ω_pos = ω_att / bandwidth_ratio with
-  the ratio 5 by default (the lower end of S2's 5–10 time-scale separation). Integrators are
-  clamped to ±integral_limit (anti-windup).
-* **NLPID** (after Najm & Ibraheem 2019, whose text we do not have, SEED-NOTES): every term of
+  2π inner_hz/20, bandwidth_ratio · 2π outer_hz/20) unless given (each loop within a
+  twentieth of its sample rate, also without a motor lag); position and altitude use
+  ω_pos = ω_att / bandwidth_ratio with the ratio 5 by default (the lower end of S2's 5–10
+  time-scale separation). Integrators are clamped to ±integral_limit (anti-windup).
+* **NLPID** (after Najm & Ibraheem 2019, whose text we do not have, docs/sources.md): every term of
   every PID of a group (position: x, y, z; attitude: φ, θ, ψ) passes through a pluggable
   nonlinear gain:
 
@@ -212,7 +213,8 @@ class DecoupledPIDSpec(StrictModel):
     """``[controller.pid]``: S0's decoupled (N)LPID. Gains left out follow the tuning rule."""
 
     attitude_bandwidth_rad_s: Pos | None = None
-    """ω_att of the tuning rule; default min(1/(4 τ_motor), 2π inner_hz / 20)."""
+    """ω_att of the tuning rule; default min(1/(4 τ_motor), 2π inner_hz / 20,
+    bandwidth_ratio · 2π outer_hz / 20)."""
     bandwidth_ratio: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 5.0
     """ω_att / ω_pos (time-scale separation of the cascade)."""
     max_tilt_deg: Annotated[float, Field(gt=0, le=80, allow_inf_nan=False)] = 30.0
@@ -225,20 +227,31 @@ class DecoupledPIDSpec(StrictModel):
     nonlinear: NonlinearSpec = Field(default_factory=NonlinearSpec)
 
 
-def bandwidths(spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float) -> tuple[float, float]:
-    """(ω_att, ω_pos) [rad/s] of the tuning rule."""
+def bandwidths(
+    spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float, outer_hz: float | None = None
+) -> tuple[float, float]:
+    """(ω_att, ω_pos) [rad/s] of the tuning rule.
+
+    Default ω_att = min(1/(4 τ_motor), 2π inner_hz/20, ratio · 2π outer_hz/20): each loop's
+    bandwidth stays within a twentieth of its own sample rate, also when the vehicle has no
+    motor lag (then the sample rates alone bound it).
+    """
     w_att = spec.attitude_bandwidth_rad_s
     if w_att is None:
         w_att = 2.0 * math.pi * inner_hz / 20.0
+        if outer_hz is not None:
+            w_att = min(w_att, spec.bandwidth_ratio * 2.0 * math.pi * outer_hz / 20.0)
         tau = max(vehicle.motor_tau_s)
         if tau > 0.0:
             w_att = min(w_att, 1.0 / (4.0 * tau))
     return w_att, w_att / spec.bandwidth_ratio
 
 
-def tuning_rule(spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float) -> dict[str, PIDAxis]:
+def tuning_rule(
+    spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float, outer_hz: float | None = None
+) -> dict[str, PIDAxis]:
     """Every loop's gains: the scenario's where given, else the triple-pole rule."""
-    w_att, w_pos = bandwidths(spec, vehicle, inner_hz)
+    w_att, w_pos = bandwidths(spec, vehicle, inner_hz, outer_hz)
     J = vehicle.J
     scale = {
         "x": (1.0, w_pos), "y": (1.0, w_pos), "z": (1.0, w_pos),
@@ -267,7 +280,7 @@ def pack_decoupled_pid(
             f"the decoupled (N)LPID of S0 is for quadrotors; the vehicle has {vehicle.n_rotors} "
             "rotors"
         )
-    gains = tuning_rule(spec, vehicle, inner_hz)
+    gains = tuning_rule(spec, vehicle, inner_hz, outer_hz)
     alloc = pack_allocation(vehicle)
     cp = np.zeros(CP_ALLOC + len(alloc))
     for k, name in enumerate(LOOPS):
@@ -306,8 +319,8 @@ def _build(spec: DecoupledPIDControllerSpec, ctx: BuildContext, *, nonlinear: bo
         )
     except ValueError as exc:
         raise ValueError(f"controller.pid: {exc}") from None
-    w_att, _ = bandwidths(pid, vehicle, rates.inner_hz)
-    gains = tuning_rule(pid, vehicle, rates.inner_hz)
+    w_att, _ = bandwidths(pid, vehicle, rates.inner_hz, rates.outer_hz)
+    gains = tuning_rule(pid, vehicle, rates.inner_hz, rates.outer_hz)
     resolved: dict[str, object] = {
         "attitude_bandwidth_rad_s": w_att,
         "bandwidth_ratio": pid.bandwidth_ratio,

@@ -11,7 +11,7 @@ in which S3's equations hold for a real rigid body.
   the input is ``u = [Ü1, U2, U3, U4]``. U1 is integrated exactly over each controller period
   with Ü1 held (U1 += U̇1 Δt + ½ Ü1 Δt², U̇1 += Ü1 Δt). *Erratum/gap:* S3 starts "all other
   states at zero", which makes β singular (eq. 44 at U1 = 0); rotorlab starts at U1 = m g,
-  U̇1 = 0 (SEED-NOTES).
+  U̇1 = 0 (docs/sources.md).
 * **New state** w = h(x) (S3 eq. 34–35): position, velocity, nominal acceleration and jerk per
   axis, then ψ and r. With p_n = c_ψo p − s_ψo q, q_n = s_ψo p + c_ψo q (eq. 26), φ̇ ≈ p_n,
   θ̇ ≈ q_n (eq. 24):
@@ -187,7 +187,7 @@ def s3_view(y: FloatArray, r: FloatArray, ys: FloatArray, rs: FloatArray) -> Non
 
     S3's kinematics (eq. 2) are those of R_WB = Rx(φ) Ry(θ) Rz(ψ), whose thrust axis is
     [sθ, −sφ cθ, cφ cθ]; S3's eq. (5) has [−sθ, sφ cθ, cφ cθ] (its mirrored conventions,
-    SEED-NOTES). Both hold for a physical rigid body with x_S3 = −x, y_S3 = −y: positions,
+    docs/sources.md). Both hold for a physical rigid body with x_S3 = −x, y_S3 = −y: positions,
     velocities and the reference's x, y chains are negated, the attitude is re-expressed in the
     x-y′-z″ sequence, body rates are unchanged.
     """

@@ -1,4 +1,4 @@
-"""LQR controllers for the engine (S2 §4.3 with LQR in place of PID; SEED-NOTES designs).
+"""LQR controllers for the engine (S2 §4.3 with LQR in place of PID; docs/sources.md designs).
 
 * ``lqr-full`` — the 12-state hover model (S2 eq. 4.8, actuator form) on [f_total, τx, τy, τz]:
   u = u0 − K Δx with Δx = [Δp, Δṗ, ψ − ψ_ref, ψ̇], u0 = [m g, 0, 0, 0], then the thrust

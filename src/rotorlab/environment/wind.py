@@ -17,9 +17,9 @@ Scale lengths and intensities at low altitude (S3 eq. 15–16):
 
 * ``form = "standard"`` (default): MIL-F-8785C states these with h in **feet** (10 ft < h <
   1000 ft) and L in feet; rotorlab converts h [m] → ft, evaluates, and converts L back to m.
-* ``form = "paper"``: S3's literal use of z in metres inside the same formulas (SEED-NOTES).
+* ``form = "paper"``: S3's literal use of z in metres inside the same formulas (docs/sources.md).
 
-Noise scaling (SEED-NOTES trap): driving these filters with white noise of unit two-sided PSD
+Noise scaling (docs/sources.md trap): driving these filters with white noise of unit two-sided PSD
 gives an output variance σ²/π, not σ². rotorlab discretises each filter exactly at the physics
 step (Van Loan: Φ = e^{Ah}, Q_d = ∫ e^{Aτ} B Bᵀ e^{Aᵀτ} dτ) and scales its output so the
 *stationary* standard deviation is exactly σ; the spectrum keeps the forming filter's shape.
@@ -345,6 +345,18 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
         dryden=dryden, h=1.0 / ctx.rates.physics_hz,
     )  # fmt: skip
     turbulent = dp[10] != 0.0
+    duration = getattr(ctx.scenario, "duration_s", math.inf)
+    late = [
+        f"disturbance.gusts.{k}: starts at t1_s = {g.t1_s:g} s, at or after the run's end "
+        f"(duration_s = {duration:g} s); it never acts"
+        for k, g in enumerate(spec.gusts)
+        if g.t1_s >= duration
+    ]
+    moving_air = (
+        any(spec.wind_W_m_s)
+        or any(any(g.v1_m_s) or any(g.v2_m_s) for g in spec.gusts)
+        or (spec.dryden is not None and spec.dryden.w20_m_s > 0.0)
+    )
     return Block(
         # the lean kernel where turbulence is off (a loop without it is ~2x faster)
         kernels={"dist": wind_disturbance if turbulent else wind_no_turbulence},
@@ -361,4 +373,6 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
                 description="turbulence intensity: wind speed at 20 ft",
             ),
         ),
+        info={"moving_air": moving_air},
+        warnings=tuple(late),
     )

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -63,8 +63,11 @@ class RunRecord:
         return self.variant.title if self.variant is not None else "run"
 
 
-def run_comparison(scn: Scenario, *, progress: bool = False) -> list[RunRecord]:
-    """Simulate every case × variant of ``scn`` (single runs, compiled engine)."""
+def run_comparison(
+    scn: Scenario, *, progress: bool = False, notify: Callable[[str], None] | None = None
+) -> list[RunRecord]:
+    """Simulate every case × variant of ``scn`` (single runs, compiled engine); ``notify``
+    receives a line before and after each compilation."""
     from rotorlab.experiments.runner import simulate
 
     pairs = scn.comparison_runs()
@@ -77,7 +80,7 @@ def run_comparison(scn: Scenario, *, progress: bool = False) -> list[RunRecord]:
     try:
         for case, variant in pairs:
             sub = scn.run_of(case, variant)
-            records.append(RunRecord(case, variant, sub, simulate(sub)))
+            records.append(RunRecord(case, variant, sub, simulate(sub, notify=notify)))
             if bar is not None:
                 bar.update(1)
     finally:

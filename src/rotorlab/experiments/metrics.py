@@ -8,10 +8,13 @@ integrals use the rectangle rule at the log period Δt. A run with no valid samp
 
 Errors: e = p_ref − p per axis [m], its norm ‖e‖, and the heading error wrapped to [−π, π).
 
-``metrics.json`` / ``metrics.csv`` report :data:`RUN_METRICS` over the whole run; comparison
-tables report :data:`TABLE_METRICS` per window. Every run of a batch gets its metrics, also
-the runs whose time histories are not kept; they are stored in the Dataset as
-``metric_<name>`` (run).
+``metrics.json`` / ``metrics.csv`` report :data:`RUN_METRICS` over the whole run, computed
+from the loop's running accumulators (:class:`Totals`, :mod:`rotorlab.sim.accumulate`),
+sampled at ``rates.metrics_hz`` (default: the outer-loop rate) whatever the log rate, so run 0
+of a batch logged at 10 Hz equals the single run. Every run of a batch gets them, also the
+runs whose time histories are not kept; they are stored in the Dataset as ``metric_<name>``
+(run). Comparison tables report :data:`TABLE_METRICS` per window from the logged samples;
+on a log at the metric rate both forms agree to rounding (tested).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab.sim.accumulate import ACC
 from rotorlab.sim.result import SimulationResult
 from rotorlab.status import Status
 
@@ -111,31 +115,80 @@ class Window:
 
 
 @dataclass(frozen=True)
+class Totals:
+    """The loop's running accumulators of B runs (:mod:`rotorlab.sim.accumulate`), sampled
+    every ``dt`` [s] over the whole run, and the engine's stop and saturation times [s]."""
+
+    acc: FloatArray
+    dt: float
+    stop_time: FloatArray
+    saturation_time: FloatArray
+    rotor_b: float | None = None
+
+    def __getitem__(self, name: str) -> FloatArray:
+        return np.asarray(self.acc[:, ACC[name]])
+
+    @property
+    def count(self) -> FloatArray:
+        return self["count"]
+
+
+@dataclass(frozen=True)
 class Metric:
-    """One metric: name, unit, one-line meaning, table label and its function."""
+    """One metric: name, unit, one-line meaning, table label, its function of the logged
+    signals in a window and (whole-run metrics) its function of the loop's accumulators."""
 
     name: str
     unit: str
     meaning: str
     fn: Callable[[Signals, Window], FloatArray]
     label: str = ""
+    from_totals: Callable[[Totals], FloatArray] | None = None
 
 
 METRICS: dict[str, Metric] = {}
 
 
-def metric(name: str, unit: str, meaning: str, label: str = "") -> Callable[..., Any]:
-    """Decorator: register a metric ``fn(signals, window) -> (B,)``."""
+def metric(
+    name: str,
+    unit: str,
+    meaning: str,
+    label: str = "",
+    totals: Callable[[Totals], FloatArray] | None = None,
+) -> Callable[..., Any]:
+    """Decorator: register a metric ``fn(signals, window) -> (B,)`` (and its accumulator
+    form ``totals(Totals) -> (B,)``, NaN where a run has no sample)."""
 
     def deco(
         fn: Callable[[Signals, Window], FloatArray],
     ) -> Callable[[Signals, Window], FloatArray]:
         if name in METRICS:
             raise ValueError(f"metric {name!r} is defined twice")
-        METRICS[name] = Metric(name, unit, meaning, fn, label or name)
+        wrapped = None
+        if totals is not None:
+            tot_fn = totals
+
+            def wrapped(t: Totals) -> FloatArray:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    return np.where(t.count == 0, np.nan, tot_fn(t))
+
+        METRICS[name] = Metric(name, unit, meaning, fn, label or name, wrapped)
         return fn
 
     return deco
+
+
+def _tot_rms(key: str, scale: float = 1.0) -> Callable[[Totals], FloatArray]:
+    return lambda t: scale * np.sqrt(t[key] / t.count)
+
+
+def _tot_max(key: str, scale: float = 1.0) -> Callable[[Totals], FloatArray]:
+    return lambda t: scale * t[key]
+
+
+def _tot_peak(t: Totals) -> FloatArray:
+    top = t["max_cmd"]
+    return np.sqrt(np.maximum(top, 0.0) / t.rotor_b) if t.rotor_b else top
 
 
 # ------------------------------------------------------------------ helpers
@@ -187,44 +240,86 @@ def _axis_max(i: int) -> Callable[[Signals, Window], FloatArray]:
 
 
 for _i, _ax in enumerate("xyz"):
-    metric(f"rmse_{_ax}_m", "m", f"RMS of the {_ax} position error", f"RMS {_ax} [m]")(
-        _none_to_nan(_axis_rms(_i))
-    )
+    metric(
+        f"rmse_{_ax}_m",
+        "m",
+        f"RMS of the {_ax} position error",
+        f"RMS {_ax} [m]",
+        totals=_tot_rms(f"sum_e{_ax}2"),
+    )(_none_to_nan(_axis_rms(_i)))
 for _i, _ax in enumerate("xyz"):
-    metric(f"max_abs_error_{_ax}_m", "m", f"largest |{_ax} position error|", f"max |e{_ax}| [m]")(
-        _none_to_nan(_axis_max(_i))
-    )
+    metric(
+        f"max_abs_error_{_ax}_m",
+        "m",
+        f"largest |{_ax} position error|",
+        f"max |e{_ax}| [m]",
+        totals=_tot_max(f"max_e{_ax}"),
+    )(_none_to_nan(_axis_max(_i)))
 
-metric("rmse_yaw_rad", "rad", "RMS of the wrapped yaw error", "RMS ψ [rad]")(
-    _none_to_nan(lambda s, w: _rms(_eyaw(s, w), w))
-)
-metric("max_abs_error_yaw_rad", "rad", "largest |wrapped yaw error|", "max |eψ| [rad]")(
-    _none_to_nan(lambda s, w: _max(_eyaw(s, w), w))
-)
-metric("rmse_heading_deg", "deg", "RMS of the wrapped heading error", "RMS ψ [°]")(
-    _none_to_nan(lambda s, w: np.degrees(_rms(_eyaw(s, w), w)))
-)
-metric("max_abs_error_heading_deg", "deg", "largest |wrapped heading error|", "max |eψ| [°]")(
-    _none_to_nan(lambda s, w: np.degrees(_max(_eyaw(s, w), w)))
-)
-metric("rmse_position_m", "m", "RMS of the position-error norm ‖e‖", "RMS ‖e‖ [m]")(
-    _none_to_nan(lambda s, w: _rms(_norm(s, w), w))
-)
-metric("max_abs_error_m", "m", "largest position-error norm ‖e‖", "max ‖e‖ [m]")(
-    _none_to_nan(lambda s, w: _max(_norm(s, w), w))
-)
-metric("ise_m2_s", "m² s", "integral of ‖e‖² dt", "ISE [m² s]")(
-    _none_to_nan(lambda s, w: np.sum(_norm(s, w) ** 2, axis=1) * w.dt)
-)
-metric("iae_m_s", "m s", "integral of ‖e‖ dt", "IAE [m s]")(
+metric(
+    "rmse_yaw_rad",
+    "rad",
+    "RMS of the wrapped yaw error",
+    "RMS ψ [rad]",
+    totals=_tot_rms("sum_eyaw2"),
+)(_none_to_nan(lambda s, w: _rms(_eyaw(s, w), w)))
+metric(
+    "max_abs_error_yaw_rad",
+    "rad",
+    "largest |wrapped yaw error|",
+    "max |eψ| [rad]",
+    totals=_tot_max("max_eyaw"),
+)(_none_to_nan(lambda s, w: _max(_eyaw(s, w), w)))
+metric(
+    "rmse_heading_deg",
+    "deg",
+    "RMS of the wrapped heading error",
+    "RMS ψ [°]",
+    totals=_tot_rms("sum_eyaw2", 180.0 / np.pi),
+)(_none_to_nan(lambda s, w: np.degrees(_rms(_eyaw(s, w), w))))
+metric(
+    "max_abs_error_heading_deg",
+    "deg",
+    "largest |wrapped heading error|",
+    "max |eψ| [°]",
+    totals=_tot_max("max_eyaw", 180.0 / np.pi),
+)(_none_to_nan(lambda s, w: np.degrees(_max(_eyaw(s, w), w))))
+metric(
+    "rmse_position_m",
+    "m",
+    "RMS of the position-error norm ‖e‖",
+    "RMS ‖e‖ [m]",
+    totals=_tot_rms("sum_norm2"),
+)(_none_to_nan(lambda s, w: _rms(_norm(s, w), w)))
+metric(
+    "max_abs_error_m",
+    "m",
+    "largest position-error norm ‖e‖",
+    "max ‖e‖ [m]",
+    totals=_tot_max("max_norm"),
+)(_none_to_nan(lambda s, w: _max(_norm(s, w), w)))
+metric(
+    "ise_m2_s", "m² s", "integral of ‖e‖² dt", "ISE [m² s]", totals=lambda t: t["sum_norm2"] * t.dt
+)(_none_to_nan(lambda s, w: np.sum(_norm(s, w) ** 2, axis=1) * w.dt))
+metric("iae_m_s", "m s", "integral of ‖e‖ dt", "IAE [m s]", totals=lambda t: t["sum_norm"] * t.dt)(
     _none_to_nan(lambda s, w: np.sum(_norm(s, w), axis=1) * w.dt)
 )
-metric("itae_m_s2", "m s²", "integral of (t − t0) ‖e‖ dt", "ITAE [m s²]")(
-    _none_to_nan(lambda s, w: np.sum((s.t[None] - w.t0) * _norm(s, w), axis=1) * w.dt)
+metric(
+    "itae_m_s2",
+    "m s²",
+    "integral of (t − t0) ‖e‖ dt",
+    "ITAE [m s²]",
+    totals=lambda t: t["sum_t_norm"] * t.dt,
+)(_none_to_nan(lambda s, w: np.sum((s.t[None] - w.t0) * _norm(s, w), axis=1) * w.dt))
+
+
+@metric(
+    "effort_N2_s",
+    "N² s",
+    "integral of Σ(f_cmd,i − f_hover,i)² dt",
+    "effort [N² s]",
+    totals=lambda t: t["sum_effort"] * t.dt,
 )
-
-
-@metric("effort_N2_s", "N² s", "integral of Σ(f_cmd,i − f_hover,i)² dt", "effort [N² s]")
 @_none_to_nan
 def _effort(s: Signals, w: Window) -> FloatArray:
     with np.errstate(invalid="ignore"):
@@ -237,6 +332,7 @@ def _effort(s: Signals, w: Window) -> FloatArray:
     "rad/s or N",
     "peak commanded rotor speed √(f_cmd/b) (rotor-speed vehicles) or peak thrust command",
     "peak Ω [rad/s] / f [N]",
+    totals=_tot_peak,
 )
 @_none_to_nan
 def _peak(s: Signals, w: Window) -> FloatArray:
@@ -247,18 +343,27 @@ def _peak(s: Signals, w: Window) -> FloatArray:
     return np.asarray(peak)
 
 
-metric("saturation_s", "s", "log samples with a clipped rotor × the log period", "sat. [s]")(
-    _none_to_nan(lambda s, w: np.sum(w.mask & (s.clipped > 0), axis=1) * w.dt)
-)
+metric(
+    "saturation_s",
+    "s",
+    "samples with a clipped rotor × the sample period",
+    "sat. [s]",
+    totals=lambda t: t["sat_samples"] * t.dt,
+)(_none_to_nan(lambda s, w: np.sum(w.mask & (s.clipped > 0), axis=1) * w.dt))
 metric(
     "saturation_time_s",
     "s",
     "time with at least one rotor clipped (the engine's exact count at the inner rate, whole run)",
     "sat. time [s]",
+    totals=lambda t: np.asarray(t.saturation_time, dtype=float),
 )(lambda s, w: np.asarray(s.saturation_time, dtype=float))
-metric("stop_time_s", "s", "when the run ended", "stop [s]")(
-    lambda s, w: np.asarray(s.stop_time, dtype=float)
-)
+metric(
+    "stop_time_s",
+    "s",
+    "when the run ended",
+    "stop [s]",
+    totals=lambda t: np.asarray(t.stop_time, dtype=float),
+)(lambda s, w: np.asarray(s.stop_time, dtype=float))
 
 RUN_METRICS = (
     "rmse_x_m",
@@ -295,22 +400,34 @@ TABLE_METRICS = (
 def evaluate(
     s: Signals, names: tuple[str, ...] | list[str], t0: float = 0.0, t1: float = np.inf
 ) -> dict[str, FloatArray]:
-    """The named metrics of every run of ``s`` over [t0, t1)."""
+    """The named metrics of every run of ``s`` over [t0, t1) (from the logged samples)."""
     w = Window.of(s, t0, t1)
     return {n: np.asarray(METRICS[n].fn(s, w), dtype=float) for n in names}
+
+
+def evaluate_totals(t: Totals, names: tuple[str, ...] | list[str]) -> dict[str, FloatArray]:
+    """The named whole-run metrics of every run from the loop's accumulators."""
+    out = {}
+    for n in names:
+        fn = METRICS[n].from_totals
+        if fn is None:
+            raise ValueError(f"metric {n!r} has no accumulator form (windowed metrics only)")
+        out[n] = np.asarray(fn(t), dtype=float)
+    return out
 
 
 def run_metrics(result: SimulationResult, run: int = 0) -> dict[str, float]:
     """The metrics of one run."""
     ds = result.dataset
-    return {k: float(ds[f"metric_{k}"].sel(run=run)) for k in RUN_METRICS}
+    return {k: float(ds[f"metric_{k}"].values[run]) for k in RUN_METRICS}
 
 
 def summary(result: SimulationResult) -> dict[str, Any]:
-    """``{"status", "message", "seed", "metrics": {flat}}`` for ``metrics.json``.
+    """``{"status", "message", "seed", "warnings", "metrics": {flat}}`` for ``metrics.json``.
 
     A single run gives its metrics. A batch gives, over all runs, the median of each metric
     (same keys), the 95th percentile as ``p95_<key>``, ``n_runs`` and ``n_complete``.
+    Metrics of runs that stopped before their first sample are NaN (null in JSON).
     """
     ds = result.dataset
     metrics: dict[str, float] = {}
@@ -330,15 +447,18 @@ def summary(result: SimulationResult) -> dict[str, Any]:
         "status": result.status.name.lower(),
         "message": result.message,
         "seed": result.seed,
+        "warnings": list(result.warnings),
         "metrics": metrics,
     }
 
 
-def per_run_table(result: SimulationResult) -> list[dict[str, Any]]:
-    """One row per run: run index, status, metrics (for ``metrics.csv``)."""
-    rows = []
-    for r in range(result.n_runs):
-        row: dict[str, Any] = {"run": r, "status": result.statuses[r].name.lower()}
-        row.update(run_metrics(result, r))
-        rows.append(row)
-    return rows
+def per_run_columns(result: SimulationResult) -> dict[str, Any]:
+    """The columns of ``metrics.csv``: run index, status, every run metric (arrays)."""
+    ds = result.dataset
+    cols: dict[str, Any] = {
+        "run": np.arange(result.n_runs),
+        "status": np.array([s.name.lower() for s in result.statuses]),
+    }
+    for k in RUN_METRICS:
+        cols[k] = ds[f"metric_{k}"].values
+    return cols

@@ -1,21 +1,113 @@
-"""Write a single run's folder: ``scenario.toml``, ``log.nc``, ``metrics.json``, ``metrics.csv``.
+"""Result folders: written whole into a staging folder, then renamed into place.
 
-The figures are drawn by the caller (:mod:`rotorlab.viz`, imports run experiments → viz) and
-listed in the returned paths.
+Every command that writes a folder (``rotorlab run``, ``rotorlab validity``) goes through
+:func:`staged_output`:
+
+* before any simulation, the location is checked: ``--out`` must be a folder (or not exist),
+  its parent creatable and writable, and a non-empty folder must be an earlier rotorlab
+  result (it holds :data:`MARKER`); anything else is refused with one line;
+* the files are written into ``<out>.partial-<pid>`` beside it; only when all are written is
+  the previous result (if any) moved aside and the new folder renamed to ``<out>``, then the
+  old one removed. An interrupted run (Ctrl-C, an error) removes its staging folder and leaves
+  the previous result untouched; a killed one leaves at most ``<out>.partial-<pid>``, which
+  the next run into ``<out>`` removes once that process is gone. A finished folder holds only
+  the files of its own run.
+
+:func:`write_run` writes a single run's files: ``scenario.toml``, ``log.nc``,
+``metrics.json``, ``metrics.csv`` (the figures are drawn by the caller, :mod:`rotorlab.viz`).
 """
 
 from __future__ import annotations
 
-import csv
+import contextlib
 import json
 import math
-from collections.abc import Sequence
+import os
+import shutil
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from rotorlab.experiments.metrics import per_run_table, summary
-from rotorlab.experiments.scenario import dumps_toml
+import numpy as np
+
+from rotorlab.experiments.metrics import per_run_columns, summary
+from rotorlab.experiments.scenario import ScenarioError, dumps_toml
 from rotorlab.sim.result import SimulationResult
+
+MARKER = ".rotorlab-result"
+"""The file every finished rotorlab result folder holds (JSON: what wrote it)."""
+
+
+class OutputError(ScenarioError):
+    """An output location was refused (the message names ``--out`` and the reason)."""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def check_output(out: Path) -> None:
+    """Refuse an output location that cannot take a result (before anything runs)."""
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out: {out} exists and is not a folder")
+    for parent in out.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"--out: {parent} is a file, not a folder")
+            break
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
+        raise OutputError(
+            f"--out: {out} is not empty and is not a rotorlab result folder; "
+            "give a new or empty folder (an earlier rotorlab result is replaced)"
+        )
+
+
+@contextlib.contextmanager
+def staged_output(out: Path, *, what: str) -> Iterator[Path]:
+    """Yield a fresh staging folder; on normal exit it replaces ``out`` (module docstring).
+
+    ``what`` is recorded in the marker (e.g. ``"run beuchat-step"``).
+    """
+    out = Path(out)
+    check_output(out)
+    for stale in out.parent.glob(f"{out.name}.partial-*") if out.parent.exists() else ():
+        pid = stale.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    stage = out.parent / f"{out.name}.partial-{os.getpid()}"
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        if stage.exists():
+            shutil.rmtree(stage)
+        stage.mkdir()
+        (stage / MARKER).write_text(json.dumps({"written_by": what}) + "\n")
+    except OSError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise OutputError(f"--out: cannot write into {out.parent}: {exc.strerror or exc}") from None
+    try:
+        yield stage
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    old = out.parent / f"{out.name}.old-{os.getpid()}"
+    try:
+        if out.exists():
+            out.replace(old)
+        stage.replace(out)
+    except OSError as exc:
+        if old.exists() and not out.exists():
+            old.replace(out)
+        raise OutputError(
+            f"--out: could not move the result into {out}: {exc.strerror or exc} "
+            f"(it is complete in {stage})"
+        ) from None
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def json_safe(obj: Any) -> Any:
@@ -29,16 +121,26 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def _csv_cell(v: Any) -> str:
+    if isinstance(v, float | np.floating):
+        return repr(float(v)) if math.isfinite(v) else ""
+    return str(v)
+
+
 def write_run(result: SimulationResult, out: Path, *, figures: Sequence[Path] = ()) -> list[Path]:
-    """Write the run's folder (module docstring); returns the files written."""
+    """Write the run's files into ``out`` (module docstring); returns the files written.
+
+    ``metrics.csv`` has one row per run; a metric without a value (a run that stopped before
+    its first sample) is an empty cell, null in ``metrics.json``.
+    """
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "scenario.toml", out / "log.nc", out / "metrics.json", out / "metrics.csv"]
     paths[0].write_text(dumps_toml(result.scenario))
     result.to_netcdf(paths[1])
     paths[2].write_text(json.dumps(json_safe(summary(result)), indent=2) + "\n")
-    rows = per_run_table(result)
-    with paths[3].open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    cols = per_run_columns(result)
+    names = list(cols)
+    columns = [[_csv_cell(v) for v in cols[n].tolist()] for n in names]
+    lines = [",".join(names)] + [",".join(row) for row in zip(*columns)]
+    paths[3].write_text("\n".join(lines) + "\n")
     return [*paths, *figures]

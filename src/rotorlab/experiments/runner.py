@@ -22,6 +22,7 @@ the batch, the thread count or the driver.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -35,10 +36,17 @@ from rotorlab.actuators.allocation import hover_thrusts
 from rotorlab.blocks import REGISTRIES, Block, BlockError, BuildContext
 from rotorlab.control.base import AbstractController, KernelController
 from rotorlab.conventions import MEASUREMENT, N_MEAS
-from rotorlab.experiments.metrics import METRICS, RUN_METRICS, Signals, speed_coefficient
-from rotorlab.experiments.metrics import evaluate as evaluate_metrics
+from rotorlab.experiments.metrics import (
+    METRICS,
+    RUN_METRICS,
+    Signals,
+    Totals,
+    evaluate_totals,
+    speed_coefficient,
+)
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.references import evaluate
+from rotorlab.sim import accumulate
 from rotorlab.sim.engine import Bindings, Engine, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
@@ -179,9 +187,14 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     per_sample = nxf + 2 * N_MEAS + 2 * n + 1 + len(ctrl.logs) + (n if act.logs else 0)
     log_bytes = size * n_log * per_sample * 8
     if log_bytes > MAX_LOG_BYTES:
+        fix = (
+            "lower rates.log_hz or duration_s"
+            if size == 1
+            else "lower batch.log_hz, batch.size or duration_s"
+        )
         raise ScenarioError(
-            f"batch.log_hz: the logs would take {log_bytes / 1024**3:.1f} GiB "
-            f"(bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); lower batch.log_hz or batch.size"
+            f"{'rates' if size == 1 else 'batch'}.log_hz: the logs would take "
+            f"{log_bytes / 1024**3:.1f} GiB (bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); {fix}"
         )
     init = scn.initial
     pert = scn.batch.perturb
@@ -264,8 +277,17 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             r_log=r_log,
             r_sa=int(r_sa),
             r_sb=int(r_sb),
+            r_metric=rates.ratio("metrics_hz"),
         ),
-        limits=Limits(scn.limits.max_distance_m, math.radians(scn.limits.max_body_rate_deg_s)),
+        limits=Limits(
+            max_distance=scn.limits.max_distance_m,
+            max_rate=math.radians(scn.limits.max_body_rate_deg_s),
+            min_tilt_cos=-2.0
+            if scn.limits.max_tilt_deg >= 180.0
+            else math.cos(math.radians(scn.limits.max_tilt_deg)),
+            ground_z=-math.inf if scn.world.ground_z_m is None else scn.world.ground_z_m,
+            hover=np.asarray(hover.thrusts_N, dtype=float),
+        ),
         hover_N=hover.thrusts_N,
     )
 
@@ -295,6 +317,7 @@ class RunLogs:
                 cs=np.full((size, nl, len(s.controller.logs)), np.nan),
                 act=np.full((size, nl, n_act), np.nan),
                 stats=np.zeros((size, 3)),
+                acc=accumulate.empty(size),
             ),
             status=np.zeros(size, dtype=np.int64),
             xf_final=np.zeros((size, nxf)),
@@ -306,9 +329,17 @@ def _slice(rec: Any, lo: int, hi: int, copy: bool = False) -> Any:
 
 
 def run_compiled(
-    s: Setup, *, progress: Callable[[int], None] | None = None, chunk: int = CHUNK
+    s: Setup,
+    *,
+    progress: Callable[[int], None] | None = None,
+    chunk: int = CHUNK,
+    notify: Callable[[str], None] | None = None,
 ) -> RunLogs:
-    """Run every vehicle of the setup through the compiled engine."""
+    """Run every vehicle of the setup through the compiled engine.
+
+    ``notify`` receives one line before a compilation (the first run of a block combination)
+    and one with its measured time after.
+    """
     if s.scenario.plant.integrator == "dop853":
         raise ScenarioError(
             "plant.integrator: dop853 is the adaptive reference path of the Python driver; "
@@ -316,6 +347,19 @@ def run_compiled(
         )
     out = RunLogs.empty(s, s.batch)
     engine = compile_engine(s.bindings)
+    if notify is not None and engine.needs_compile(s.batch):
+        notify(
+            "compiling the closed loop for these blocks (first run only; ~20-60 s, then cached)..."
+        )
+        t0 = time.perf_counter()
+        # one run of zero steps compiles the same specialisation the batch uses
+        one = 1 if s.batch == 1 else 2
+        probe = RunLogs.empty(s, one)
+        engine.run(
+            _slice(s.params, 0, one), _slice(s.state0, 0, one, copy=True),
+            s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
+        )  # fmt: skip
+        notify(f"compiled in {time.perf_counter() - t0:.1f} s")
     for lo in range(0, s.batch, chunk):
         hi = min(lo + chunk, s.batch)
         state = _slice(s.state0, lo, hi, copy=True)
@@ -450,7 +494,11 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
         saturation_time=logs.stats[:, 1], hover=s.hover_N,
         rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
     )  # fmt: skip
-    mets = evaluate_metrics(sig, RUN_METRICS)
+    totals = Totals(
+        acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],
+        saturation_time=logs.stats[:, 1], rotor_b=sig.rotor_b,
+    )  # fmt: skip
+    mets = evaluate_totals(totals, RUN_METRICS)
     metric_vars = {
         f"metric_{k}": (("run",), v, {"units": METRICS[k].unit, "long_name": METRICS[k].meaning})
         for k, v in mets.items()
@@ -546,7 +594,24 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
         versions=versions(),
         statuses=statuses,
         messages=messages,
+        warnings=setup_warnings(s),
     )
+
+
+def setup_warnings(s: Setup) -> tuple[str, ...]:
+    """What in the scenario cannot act on this vehicle in this run (blocks' own warnings, and
+    wind on a plant whose drag terms are all zero for this vehicle)."""
+    out: list[str] = []
+    for family in FAMILIES:
+        out += s.blocks[family].warnings
+    acts = s.blocks["plant"].info.get("wind_acts")
+    if s.blocks["disturbance"].info.get("moving_air") and acts is not None and not acts(s.vehicle):
+        out.append(
+            f"disturbance: the wind cannot act: plant {s.scenario.plant.model!r} feels wind only "
+            "through aerodynamic drag, and this vehicle's drag terms are zero (give "
+            "vehicle.body_drag_N_s2_m2, or drag_areas_m2 and drag_coefficients)"
+        )
+    return tuple(out)
 
 
 def simulate(
@@ -558,6 +623,7 @@ def simulate(
     controller: AbstractController | None = None,
     keep_runs: int | None = None,
     progress: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> SimulationResult:
     """Run a scenario and return its :class:`SimulationResult`.
 
@@ -578,6 +644,8 @@ def simulate(
         scenario's ``batch.save_runs`` for a batch).
     progress : bool
         Show a progress bar (tqdm) over the runs.
+    notify : callable, optional
+        Receives a line before a compilation (first run of a block combination) and after.
     """
     if seed is not None:
         scenario = scenario.with_changes(seed=seed)
@@ -601,7 +669,7 @@ def simulate(
     step = bar.update if bar is not None else None
     try:
         if engine == "compiled":
-            logs = run_compiled(s, progress=step)
+            logs = run_compiled(s, progress=step, notify=notify)
         elif engine == "python":
             logs = run_python(s, controller, progress=step)
         else:

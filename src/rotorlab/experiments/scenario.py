@@ -11,6 +11,7 @@ See ``docs/scenarios.md`` for every key, with units and defaults.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self
 
@@ -131,14 +132,24 @@ class Rates(StrictModel):
     """``[rates]`` [Hz]. inner, outer and log rates must divide the physics rate."""
 
     physics_hz: Pos = 1000.0
+    """The integrator's fixed step is 1 / physics_hz."""
     inner_hz: Pos = 500.0
+    """The controller's inner (attitude/rate) loop and the actuator commands."""
     outer_hz: Pos = 200.0
+    """The controller's outer (position) loop; the reference is sampled at this rate."""
     log_hz: Pos = 100.0
+    """The time histories of a single run (a batch uses ``batch.log_hz``)."""
+    metrics_hz: Pos | None = None
+    """Where the run metrics are accumulated inside the loop (default: outer_hz, the rate the
+    controller samples the reference; up to physics_hz, measured ~17 % slower there).
+    Independent of the log rate, so a batch's run 0 has the metrics of the single run."""
 
     @model_validator(mode="after")
     def _integer_ratios(self) -> Self:
-        for name in ("inner_hz", "outer_hz", "log_hz"):
+        for name in ("inner_hz", "outer_hz", "log_hz", "metrics_hz"):
             rate = getattr(self, name)
+            if rate is None:
+                continue
             ratio = self.physics_hz / rate
             if ratio < 1.0 - RATE_TOL:
                 raise ValueError(
@@ -152,7 +163,9 @@ class Rates(StrictModel):
         return self
 
     def ratio(self, name: str) -> int:
-        return round(self.physics_hz / getattr(self, name))
+        """Physics steps per tick of the named rate (``metrics_hz`` unset: that of outer_hz)."""
+        rate = getattr(self, name)
+        return round(self.physics_hz / (self.outer_hz if rate is None else rate))
 
 
 class InitialState(StrictModel):
@@ -200,7 +213,20 @@ class Limits(StrictModel):
     """``[limits]``: when a run counts as diverged (fly-away)."""
 
     max_distance_m: Pos = 1000.0
+    """Fly-away: stop (``diverged``) when ‖p_W‖ passes this [m]."""
     max_body_rate_deg_s: Pos = 36000.0
+    """Stop (``diverged``) when ‖ω_B‖ passes this [deg/s]."""
+    max_tilt_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 90.0
+    """Stop (``tumbled``) when the tilt (angle between body z and world z) passes this [deg];
+    180 disables the check."""
+
+
+class World(StrictModel):
+    """``[world]``: the environment's fixed geometry."""
+
+    ground_z_m: Finite | None = None
+    """A ground plane at z = ground_z_m [m]: a run stops (``crashed``) when p_z goes below it.
+    Unset: no ground."""
 
 
 class Perturbation(StrictModel):
@@ -296,6 +322,7 @@ class Scenario(StrictModel):
     faults: tuple[FaultSpec, ...] = ()
     sensors: SensorSpec = Field(default_factory=SensorSpec)
     limits: Limits = Field(default_factory=Limits)
+    world: World = Field(default_factory=World)
     batch: BatchSpec = Field(default_factory=BatchSpec)
     cases: tuple[ChangeSet, ...] = ()
     """A comparison's cases (e.g. trajectories); each is run with every variant."""
@@ -348,6 +375,28 @@ class Scenario(StrictModel):
                 raise ValueError(
                     f"batch.log_hz: physics_hz / log_hz = {ratio:.6g} is not an integer ≥ 1"
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _start_within_limits(self) -> Self:
+        ground = self.world.ground_z_m
+        if ground is not None and self.initial.p_W_m[2] < ground:
+            raise ValueError(
+                f"initial.p_W_m: z = {self.initial.p_W_m[2]:g} m starts below "
+                f"world.ground_z_m = {ground:g} m"
+            )
+        if self.initial.q_WB is not None:
+            _w, x, y, _z = self.initial.q_WB
+            cos_tilt = 1.0 - 2.0 * (x * x + y * y)  # R_WB[2, 2]
+        else:
+            roll, pitch = (math.radians(a) for a in self.initial.rpy_deg[:2])
+            cos_tilt = math.cos(roll) * math.cos(pitch)
+        tilt = math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
+        if tilt > self.limits.max_tilt_deg + 1e-9:
+            raise ValueError(
+                f"initial: the start tilt {tilt:.4g}° exceeds limits.max_tilt_deg = "
+                f"{self.limits.max_tilt_deg:g}° (raise the bound to start there)"
+            )
         return self
 
     @model_validator(mode="after")
@@ -447,17 +496,37 @@ def list_builtin() -> list[str]:
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load a built-in scenario by name or a user's TOML file."""
-    path = Path(name_or_path)
-    if path.suffix != ".toml" and not path.exists():
-        builtin = SCENARIO_DIR / f"{name_or_path}.toml"
-        if not builtin.exists():
+BUILTIN_PREFIX = "builtin:"
+
+
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """Where a scenario argument points (one rule, no guessing):
+
+    * ``builtin:NAME`` — the built-in scenario NAME;
+    * a bare name (no ``/``, no ``.toml``), e.g. ``beuchat-step`` — the built-in of that name,
+      even when a file or folder of that name exists here (write ``./NAME`` for that);
+    * anything else (``./x``, ``dir/x.toml``, ``x.toml``) — that file.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path):
+        return name_or_path
+    bare = text.removeprefix(BUILTIN_PREFIX)
+    if text.startswith(BUILTIN_PREFIX) or ("/" not in text and not text.endswith(".toml")):
+        builtin = SCENARIO_DIR / f"{bare}.toml"
+        if not builtin.is_file():
+            hint = f" (for the file or folder here, write ./{bare})" if Path(bare).exists() else ""
             raise ScenarioError(
-                f"no scenario file or built-in scenario named {str(name_or_path)!r}; "
-                f"built-in: {', '.join(list_builtin())}"
+                f"no built-in scenario named {bare!r}{hint}; built-in: {', '.join(list_builtin())}"
             )
-        path = builtin
+        return builtin
+    return Path(text)
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load a built-in scenario (``builtin:NAME`` or a bare name) or a user's TOML file."""
+    path = resolve_scenario_path(name_or_path)
+    if path.is_dir():
+        raise ScenarioError(f"{path} is a folder, not a scenario file (give a .toml file)")
     scn = scenario_from_dict(read_toml(path, ScenarioError), origin=str(path))
     if scn.vehicle.file is not None and not Path(scn.vehicle.file).is_absolute():
         spec = scn.vehicle.model_copy(update={"file": str(path.parent / scn.vehicle.file)})

@@ -61,6 +61,9 @@ class ValidityRow:
     max_attitude_divergence_deg: float
     saturation_time_s: float
     status: str
+    verdict: str = ""
+    """holds (relative divergence ≤ 10 %), degraded (≤ 100 %) or fails (beyond, or the
+    nonlinear run stopped early): whether the hover-linear model describes this offset."""
 
 
 def _initial(kind: str, size: float) -> dict[str, Any]:
@@ -103,7 +106,7 @@ def run(
             },
             "initial": _initial(kind, size),
             "controller": {"kind": "lqr-full", "lqr": {"q": q, "r": r, "design": "discrete"}},
-            "limits": {"max_distance_m": 1e3},
+            "limits": {"max_distance_m": 1e3, "max_tilt_deg": 180.0},
         }
         res = simulate(scenario_from_dict(data))
         ds = res.dataset
@@ -126,6 +129,9 @@ def run(
         dp = np.linalg.norm(p_nl[ok] - lin[ok, 0:3], axis=1)
         datt = np.degrees(np.max(np.abs(rpy_nl[ok] - lin[ok, 6:9]), axis=1))
         scale = size if kind == "position" else 1.0
+        rel = float(dp.max() / size) if kind == "position" else float(datt.max() / size)
+        complete = res.status.name == "COMPLETE"
+        verdict = "holds" if rel <= 0.1 else "degraded" if rel <= 1.0 else "fails"
         rows.append(
             ValidityRow(
                 offset=size,
@@ -135,6 +141,7 @@ def run(
                 max_attitude_divergence_deg=float(datt.max()),
                 saturation_time_s=float(ds["saturation_time"].item()),
                 status=res.status.name.lower(),
+                verdict=verdict if complete else "fails",
             )
         )
         traces["time"] = ds["time"].values
@@ -157,12 +164,15 @@ def write_report(
         for row in rows:
             w.writerow([getattr(row, f) for f in fields])
     md = [f"# {title}", "", "| offset | max ‖p_nl − p_lin‖ [m] | relative | max attitude "
-          "divergence [deg] | saturated [s] | status |", "|---|---|---|---|---|---|"]  # fmt: skip
+          "divergence [deg] | saturated [s] | status | linear model |",
+          "|---|---|---|---|---|---|---|"]  # fmt: skip
     for row in rows:
         md.append(
             f"| {row.offset:g} {row.unit} | {row.max_divergence_m:.3g} | "
             f"{row.relative_divergence:.3g} | {row.max_attitude_divergence_deg:.3g} | "
-            f"{row.saturation_time_s:.3g} | {row.status} |"
+            f"{row.saturation_time_s:.3g} | {row.status} | {row.verdict} |"
         )
+    md += ["", "linear model: holds (divergence ≤ 10 % of the offset), degraded (≤ 100 %), "
+           "fails (beyond, or the nonlinear run stopped early)."]  # fmt: skip
     (out / "validity.md").write_text("\n".join(md) + "\n")
     return [out / "validity.csv", out / "validity.md"]

@@ -40,6 +40,10 @@ class PlantModel:
     output: Any
     make_state: Callable[..., NDArray[np.float64]]
     description: str = ""
+    wind_acts: Callable[[Any], bool] | None = None
+    """Whether wind (the disturbance's air velocity) reaches the given vehicle through this
+    plant's drag terms; None: always (a plant that does not say). Used to warn of wind that
+    cannot act."""
 
     @property
     def n_states(self) -> int:
@@ -77,6 +81,22 @@ def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> ND
     return x
 
 
+def _body_drag(v: Any) -> bool:
+    return any(c > 0.0 for c in v.body_drag_N_s2_m2)
+
+
+def _s3_drag(v: Any) -> bool:
+    return any(a * c > 0.0 for a, c in zip(v.drag_areas_m2, v.drag_coefficients))
+
+
+def _rigid_drag(v: Any) -> bool:
+    return _body_drag(v) or _s3_drag(v)
+
+
+def _no_drag(v: Any) -> bool:
+    return False  # S0's model has no aerodynamic drag
+
+
 RIGID_BODY = PlantModel(
     name="rigid-body",
     state_names=conventions.RIGID_BODY_STATES,
@@ -85,6 +105,7 @@ RIGID_BODY = PlantModel(
     check=rigid_body.check,
     output=rigid_body.output,
     make_state=_rigid_state,
+    wind_acts=_rigid_drag,
     description="quaternion rigid body with full inertia (the truth plant)",
 )
 EULER = PlantModel(
@@ -95,6 +116,7 @@ EULER = PlantModel(
     check=euler_model.check,
     output=euler_model.output,
     make_state=_euler_state,
+    wind_acts=_body_drag,
     description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
 )
 
@@ -126,6 +148,7 @@ MALKOW = PlantModel(
     check=paper_models.malkow_check,
     output=paper_models.malkow_output,
     make_state=_malkow_state,
+    wind_acts=_no_drag,
     description="Malkow S0 eq. (11), literal (Euler rates = body rates, diagonal J)",
 )
 ABOUDONIA = PlantModel(
@@ -136,6 +159,7 @@ ABOUDONIA = PlantModel(
     check=paper_models.aboudonia_check,
     output=paper_models.aboudonia_output,
     make_state=_aboudonia_state,
+    wind_acts=_s3_drag,
     description="Aboudonia S3 eq. (5), (7), (2), literal (its own XYZ/mirror conventions)",
 )
 
@@ -155,6 +179,7 @@ def plant_block(model: PlantModel) -> Block:
         make_state=model.make_state,
         info={
             "description": model.description,
+            "wind_acts": model.wind_acts,
             **({"q_WB_state": (6, 10)} if model.name == "rigid-body" else {}),
         },
     )

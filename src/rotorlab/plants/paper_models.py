@@ -21,7 +21,7 @@ eq. (7) ṗ = ((I_y − I_z) q r − I_p q ω_T + U2)/I_x, q̇ = ((I_z − I_x) 
 eq. (2) φ̇ = (cψ p − sψ q)/cθ, θ̇ = sψ p + cψ q, ψ̇ = −cψ tθ p + sψ tθ q + r (its XYZ sequence);
 drag d_j of eq. (9)–(11) with S3's own R (eq. 1) and R̄ = |R| element-wise, velocities
 relative to the wind ``d[0:3]``; ``d[3:6]`` added as external force.
-*Conventions:* S3's equations (1), (2), (5) mix conventions (SEED-NOTES); to first order at
+*Conventions:* S3's equations (1), (2), (5) mix conventions (docs/sources.md); to first order at
 hover its x and y axes point opposite to rotorlab's for the same torques (ẍ = −gθ where
 rotorlab has ẍ = +gβ, with θ̈ = τ_y/I_y in both) — a world frame turned 180° about z. The
 literal plant is for S3's own controller (which inverts the same model); its measurement

@@ -1,5 +1,5 @@
 """Reference signals: constant, step, sine, saw-tooth, and sums of them (S2 §3, the reference
-generator of the Simulink template; defaults from the course exercise files, SEED-NOTES).
+generator of the Simulink template; defaults from the course exercise files, docs/sources.md).
 
 Each component acts on [x, y, z, yaw] with its own amplitudes and gives the position and yaw
 with their time derivatives. The kernel :func:`reference` evaluates the sum into the

@@ -22,8 +22,9 @@ from numpy.typing import NDArray
 from rotorlab._jit import helper, kernel, loop, parallel_kernel
 from rotorlab.conventions import N_DIST, N_MEAS
 from rotorlab.references import REF_SIZE
+from rotorlab.sim.accumulate import accumulate
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
-from rotorlab.status import DIVERGED, NAN_COMMAND, NAN_STATE
+from rotorlab.status import CRASHED, DIVERGED, NAN_COMMAND, NAN_STATE, TUMBLED
 
 # --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
 from rotorlab.actuators.faults import apply_faults as fault_fn
@@ -136,7 +137,8 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
 
     ``lg.stats`` (3) receives [time of stop or end [s], saturation time [s], steps done];
     ``lg.cs`` (n_log, k) the first k controller-state entries (k may be 0), ``lg.act``
-    (n_log, N or 0) the actuator block's output (e.g. rotor speeds).
+    (n_log, N or 0) the actuator block's output (e.g. rotor speeds), ``lg.acc`` the metric
+    accumulators (:mod:`rotorlab.sim.accumulate`).
     """
     # unpack the records once: taking an array out of a tuple inside the loop costs two
     # atomic reference-count operations per access (measured: the loop ran at half speed)
@@ -144,14 +146,17 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     xf, cs, ds, es, rng_d, rng_s = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s
     nx, h, n_steps = c.nx, c.h, c.n_steps
     r_inner, r_outer, r_log, r_sa, r_sb = c.r_inner, c.r_outer, c.r_log, c.r_sa, c.r_sb
+    r_metric = c.r_metric
     max_distance, max_rate = lim.max_distance, lim.max_rate
+    min_tilt_cos, ground_z, hover = lim.min_tilt_cos, lim.ground_z, lim.hover
     log_x, log_y, log_yc, log_cmd, log_f = lg.x, lg.y, lg.yc, lg.cmd, lg.f
-    log_sat, log_cs, log_act, stats = lg.sat, lg.cs, lg.act, lg.stats
+    log_sat, log_cs, log_act, stats, acc = lg.sat, lg.cs, lg.act, lg.stats, lg.acc
     n_rotor = log_cmd.shape[1]
     nxf = xf.shape[0]
     y = np.zeros(N_MEAS)
     yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
     r = np.zeros(REF_SIZE)
+    rm = np.zeros(REF_SIZE)  # the reference at a metric tick that is not an outer tick
     d = np.zeros(N_DIST)
     cmd = np.zeros(n_rotor)  # the controller's demand
     cmd_lim = np.zeros(n_rotor)  # within the actuators' limits
@@ -167,20 +172,32 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     dt_inner = h * r_inner
     sat_time = 0.0
     last_clip = 0.0
-    status = 0
     k = 0
+    status = plant_check(xf, vp)  # a start at a singular state stops with the plant's status
+    if status != 0:
+        stats[0] = 0.0
+        stats[1] = 0.0
+        stats[2] = 0
+        return status
     for k in range(n_steps + 1):
         t = k * h
         outer_tick = k % r_outer == 0
         inner_tick = k % r_inner == 0
         log_tick = k % r_log == 0
         sense_tick = k % r_sa == 0 or k % r_sb == 0
-        if outer_tick or inner_tick or log_tick or sense_tick:
+        metric_tick = k % r_metric == 0
+        if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
             rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
             if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
                 status = DIVERGED
+                break
+            if y[2] < ground_z:
+                status = CRASHED
+                break
+            if math.cos(y[6]) * math.cos(y[7]) < min_tilt_cos:
+                status = TUMBLED
                 break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         if outer_tick:
@@ -203,6 +220,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             last_clip = float(max(nclip, nlim))
             if last_clip > 0.0:
                 sat_time += dt_inner
+        if metric_tick:  # sampled where the log samples: after this step's inner tick
+            if outer_tick:
+                accumulate(t, y, r, cmd, hover, last_clip, acc)
+            else:
+                ref_fn(t, rp, rm)
+                accumulate(t, y, rm, cmd, hover, last_clip, acc)
         if log_tick:
             j = k // r_log
             for i in range(nxf):
@@ -255,5 +278,5 @@ def run_batch(
             c,
             lim,
             Logs(lg.x[b], lg.y[b], lg.yc[b], lg.cmd[b], lg.f[b], lg.sat[b], lg.cs[b], lg.act[b],
-                 lg.stats[b]),
+                 lg.stats[b], lg.acc[b]),
         )  # fmt: skip

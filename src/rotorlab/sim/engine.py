@@ -215,6 +215,18 @@ class Engine:
     module: ModuleType
 
     # ----------------------------------------------------------- compiled
+    def needs_compile(self, batch: int) -> bool:
+        """Whether the entry point ``run`` takes for ``batch`` runs must still be compiled
+        (not yet compiled in this process, and no numba cache file for it on disk)."""
+        entry = "run_vehicle" if batch == 1 else "run_batch"
+        fn = getattr(self.module, entry)
+        if getattr(fn, "signatures", None):
+            return False
+        if not hasattr(fn, "signatures"):  # NUMBA_DISABLE_JIT: plain Python
+            return False
+        cache = Path(self.module.__file__ or ".").parent / "__pycache__"
+        return not any(cache.glob(f"{self.module.__name__}.{entry}-*.nbi"))
+
     def run(
         self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
     ) -> None:

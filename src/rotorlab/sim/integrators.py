@@ -13,7 +13,7 @@ engine after the step, not inside the stages.
 * ``rk4_step`` — classical 4th-order Runge–Kutta (the default).
 * ``euler_step`` — explicit Euler (1st order), for teaching and convergence tests.
 * :func:`solve_reference` — ``scipy.integrate.solve_ivp`` (DOP853, tight tolerances) over one
-  held interval, the accuracy reference of the tests and of PERFORMANCE.md P4.
+  held interval, the accuracy reference of the tests and of docs/performance.md P4.
 """
 
 from __future__ import annotations

@@ -42,7 +42,7 @@ class State(NamedTuple):
 
 class Clock(NamedTuple):
     """Physics step [s], number of steps, plant state size and the rate ratios (physics steps
-    per inner, outer, log, first and second sensing tick)."""
+    per inner, outer, log, first and second sensing tick, metric tick)."""
 
     h: float
     n_steps: int
@@ -52,18 +52,28 @@ class Clock(NamedTuple):
     r_log: int
     r_sa: int
     r_sb: int
+    r_metric: int
 
 
 class Limits(NamedTuple):
-    """When a run counts as diverged: position norm [m], body-rate norm [rad/s]."""
+    """When a run stops, and the hover thrusts the effort metric is measured from.
+
+    Diverged: position norm > ``max_distance`` [m] or body-rate norm > ``max_rate`` [rad/s];
+    tumbled: cos(roll) cos(pitch) (the body z axis's vertical component) < ``min_tilt_cos``;
+    crashed: p_z < ``ground_z`` [m] (−inf: no ground). ``hover`` (N,) [N].
+    """
 
     max_distance: float
     max_rate: float
+    min_tilt_cos: float
+    ground_z: float
+    hover: FloatArray
 
 
 class Logs(NamedTuple):
     """Log buffers (n_log, ·) per run, filled at log ticks; ``stats`` (3) = [stop time [s],
-    saturation time [s], steps done]."""
+    saturation time [s], steps done]; ``acc`` the metric accumulators
+    (:data:`rotorlab.sim.accumulate.ACC_NAMES`), filled at metric ticks."""
 
     x: FloatArray
     y: FloatArray
@@ -74,3 +84,4 @@ class Logs(NamedTuple):
     cs: FloatArray
     act: FloatArray
     stats: FloatArray
+    acc: FloatArray

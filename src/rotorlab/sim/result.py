@@ -49,6 +49,8 @@ class SimulationResult:
     statuses: tuple[Status, ...]
     messages: tuple[str, ...]
     extras: dict[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+    """Settings that could not act in this run (wind without drag, an event after the end)."""
 
     @property
     def status(self) -> Status:
@@ -84,6 +86,7 @@ class SimulationResult:
         ds.attrs["scenario_json"] = json.dumps(self.scenario)
         ds.attrs["seed"] = int(self.seed)
         ds.attrs["versions_json"] = json.dumps(self.versions)
+        ds.attrs["warnings_json"] = json.dumps(list(self.warnings))
         ds["status_message"] = ("run", np.array(self.messages, dtype=object))
         tmp = path.with_suffix(path.suffix + ".partial")
         try:
@@ -104,6 +107,7 @@ def load_result(path: str | Path) -> SimulationResult:
     scenario = json.loads(ds.attrs.pop("scenario_json"))
     versions = json.loads(ds.attrs.pop("versions_json"))
     seed = int(ds.attrs.pop("seed"))
+    warnings = tuple(json.loads(ds.attrs.pop("warnings_json", "[]")))
     statuses = tuple(Status(int(s)) for s in ds["status"].values)
     return SimulationResult(
         dataset=ds,
@@ -112,6 +116,7 @@ def load_result(path: str | Path) -> SimulationResult:
         versions=versions,
         statuses=statuses,
         messages=messages,
+        warnings=warnings,
     )
 
 

@@ -23,6 +23,7 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -54,6 +55,23 @@ class StrictModel(BaseModel):
     """Frozen pydantic base: unknown keys are refused, floats must be finite."""
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_for_numbers(cls, v: Any, info: ValidationInfo) -> Any:
+        """true/false where a number is expected is refused (pydantic would read 1.0/0.0)."""
+        if info.field_name is None or not _has_bool(v):
+            return v
+        ann = str(cls.model_fields[info.field_name].annotation)
+        if "bool" not in ann and "Any" not in ann:
+            raise ValueError("expected a number, got a boolean (true/false)")
+        return v
+
+
+def _has_bool(v: Any) -> bool:
+    if isinstance(v, bool):
+        return True
+    return isinstance(v, list | tuple) and any(_has_bool(x) for x in v)
 
 
 def _broadcast(name: str, value: Any, n: int) -> tuple[float, ...]:
@@ -92,7 +110,7 @@ class Vehicle(StrictModel):
         Rotor inertia J_r (S0) / I_p (S3) for the gyroscopic terms.
     thrust_map_N : 3 floats, optional
         Command-to-thrust polynomial F = c0 + c1 cmd + c2 cmd² [N] of an integer motor
-        command 0…``thrust_map_cmd_max`` (the Crazyflie's, SEED-NOTES), for
+        command 0…``thrust_map_cmd_max`` (the Crazyflie's, docs/sources.md), for
         ``motor_model = "thrust-command"``.
     motor_model : {"thrust", "rotor-speed", "thrust-command"}
         ``thrust``: first-order lag on thrust (S2, no rotor speeds); ``rotor-speed``: motors

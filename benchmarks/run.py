@@ -1,4 +1,4 @@
-"""Run the PERFORMANCE.md benchmarks and print JSON (same as ``rotorlab bench --json``).
+"""Run the docs/performance.md benchmarks and print JSON (same as ``rotorlab bench --json``).
 
 python benchmarks/run.py [--repeats 5] [--batch-size 10000] [--quick]
 """

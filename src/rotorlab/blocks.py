@@ -71,6 +71,7 @@ class BlockSpec(StrictModel):
     """Base of a block's scenario table: ``kind`` plus the block's own keys."""
 
     kind: str
+    """The registered kind (``rotorlab list``), or ``"package.module:kind"``."""
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ def _fail(msg: str) -> None:
     sys.exit(2)
 
 
-def _one_line(exc: BaseException) -> str:
+def _one_line(exc: BaseException | str) -> str:
     text = " ".join(str(exc).split())
     return text or type(exc).__name__
 
@@ -44,6 +44,9 @@ class _Group(click.Group):
     def invoke(self, ctx: click.Context) -> Any:
         try:
             return super().invoke(ctx)
+        except click.UsageError as exc:
+            where = exc.ctx.command_path if exc.ctx is not None else "rotorlab"
+            _fail(f"{_one_line(exc.format_message())} (see '{where} --help')")
         except USER_ERRORS as exc:
             _fail(_one_line(exc))
         except OSError as exc:

@@ -84,7 +84,11 @@ REFERENCE: Final = (
     "v_W_x", "v_W_y", "v_W_z",
     "a_W_x", "a_W_y", "a_W_z",
     "yaw", "yaw_rate", "yaw_acc",
+    "jerk_W_x", "jerk_W_y", "jerk_W_z",
+    "snap_W_x", "snap_W_y", "snap_W_z",
 )  # fmt: skip
+"""The reference vector (18, ``rotorlab.references.REF_SIZE``); controllers other than the
+feedback-linearising one read the first 12 entries."""
 DISTURBANCE: Final = (
     "wind_W_x", "wind_W_y", "wind_W_z",
     "F_ext_W_x", "F_ext_W_y", "F_ext_W_z",

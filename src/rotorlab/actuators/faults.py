@@ -88,8 +88,12 @@ class FaultSpec(StrictModel):
     """One ``[[faults]]`` event on a rotor (numbered from 1)."""
 
     rotor: Annotated[int, Field(ge=1)]
+    """Which rotor, numbered from 1 (≤ the vehicle's N)."""
     t_s: Annotated[float, Field(ge=0, allow_inf_nan=False)]
+    """When the fault starts [s] (it lasts to the end); at or after duration_s: a warning."""
     kind: Literal["effectiveness", "stuck", "lost"]
+    """effectiveness: delivered thrust × λ; stuck: the rotor keeps being asked for
+    thrust_N; lost: no thrust."""
     effectiveness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
     """λ of S3 eq. (17), for kind = effectiveness (acts on the delivered thrust)."""
     thrust_N: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None

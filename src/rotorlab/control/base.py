@@ -21,7 +21,7 @@ class AbstractController(abc.ABC):
     """A two-rate controller.
 
     ``outer`` runs at the outer rate with the measurement ``y`` (12) and the reference ``r``
-    (18: the 12 entries of :data:`rotorlab.conventions.REFERENCE`, then jerk and snap, see
+    (18: :data:`rotorlab.conventions.REFERENCE`: 12 entries, then jerk and snap, see
     :mod:`rotorlab.references`); ``inner`` runs at the inner rate, writes the per-rotor thrust
     commands [N] and returns the number of rotors it clipped (the actuator block clips to the
     rotors' limits in any case and counts what it clipped). Return a non-zero

@@ -144,12 +144,18 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def md_cell(text: str) -> str:
+    """A Markdown table cell: pipes escaped (GitHub splits cells on unescaped ones)."""
+    return str(text).replace("|", "\\|")
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """The comparison rows as a GitHub Markdown table (every cell escaped)."""
     cols = [("case", "case"), ("variant", "variant"), ("window_s", "window [s]")]
     cols += [*list(TABLE_KEYS), ("status", "status")]
-    lines = ["| " + " | ".join(h for _, h in cols) + " |", "|" + "---|" * len(cols)]
+    lines = ["| " + " | ".join(md_cell(h) for _, h in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(k, "")) for k, _ in cols) + " |")
+        lines.append("| " + " | ".join(md_cell(_fmt(r.get(k, ""))) for k, _ in cols) + " |")
     return "\n".join(lines)
 
 

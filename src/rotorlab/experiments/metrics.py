@@ -155,9 +155,11 @@ def metric(
     meaning: str,
     label: str = "",
     totals: Callable[[Totals], FloatArray] | None = None,
+    per_sample: bool = True,
 ) -> Callable[..., Any]:
     """Decorator: register a metric ``fn(signals, window) -> (B,)`` (and its accumulator
-    form ``totals(Totals) -> (B,)``, NaN where a run has no sample)."""
+    form ``totals(Totals) -> (B,)``, NaN where a run has no sample unless ``per_sample`` is
+    False: the engine's stop and saturation times exist for every run)."""
 
     def deco(
         fn: Callable[[Signals, Window], FloatArray],
@@ -170,7 +172,8 @@ def metric(
 
             def wrapped(t: Totals) -> FloatArray:
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    return np.where(t.count == 0, np.nan, tot_fn(t))
+                    vals = np.asarray(tot_fn(t), dtype=float)
+                    return np.where(t.count == 0, np.nan, vals) if per_sample else vals
 
         METRICS[name] = Metric(name, unit, meaning, fn, label or name, wrapped)
         return fn
@@ -356,6 +359,7 @@ metric(
     "time with at least one rotor clipped (the engine's exact count at the inner rate, whole run)",
     "sat. time [s]",
     totals=lambda t: np.asarray(t.saturation_time, dtype=float),
+    per_sample=False,
 )(lambda s, w: np.asarray(s.saturation_time, dtype=float))
 metric(
     "stop_time_s",
@@ -363,6 +367,7 @@ metric(
     "when the run ended",
     "stop [s]",
     totals=lambda t: np.asarray(t.stop_time, dtype=float),
+    per_sample=False,
 )(lambda s, w: np.asarray(s.stop_time, dtype=float))
 
 RUN_METRICS = (

@@ -172,12 +172,15 @@ class InitialState(StrictModel):
     """``[initial]``: the state at t = 0."""
 
     p_W_m: Vec3 = (0.0, 0.0, 0.0)
+    """Position p_W [m] (z up)."""
     v_W_m_s: Vec3 = (0.0, 0.0, 0.0)
+    """Velocity v_W [m/s]."""
     rpy_deg: Vec3 = (0.0, 0.0, 0.0)
     """Attitude as z-y'-x'' Euler angles (roll, pitch, yaw) [deg]; or give ``q_WB``."""
     q_WB: tuple[Finite, Finite, Finite, Finite] | None = None
     """Attitude as a unit quaternion [w, x, y, z] (scalar first); replaces ``rpy_deg``."""
     w_B_deg_s: Vec3 = (0.0, 0.0, 0.0)
+    """Body rates ω_B [deg/s]."""
     rotor_speeds_rad_s: tuple[NonNeg, ...] | None = None
     """Initial rotor speeds Ω_i [rad/s] (rotor-speed motors); default: hover."""
     thrusts_N: tuple[NonNeg, ...] | None = None
@@ -233,20 +236,30 @@ class Perturbation(StrictModel):
     """``[batch.perturb]``: standard deviations of Gaussian perturbations per run."""
 
     p_W_m: NonNegVec3 = (0.0, 0.0, 0.0)
+    """Std of the initial position per axis [m]."""
     v_W_m_s: NonNegVec3 = (0.0, 0.0, 0.0)
+    """Std of the initial velocity per axis [m/s]."""
     rpy_deg: NonNegVec3 = (0.0, 0.0, 0.0)
+    """Std of the initial roll, pitch, yaw [deg]."""
     w_B_deg_s: NonNegVec3 = (0.0, 0.0, 0.0)
+    """Std of the initial body rates [deg/s]."""
     mass_rel: Annotated[float, Field(ge=0, le=0.3, allow_inf_nan=False)] = 0.0
+    """Relative std of the mass (m · (1 + σ n))."""
     inertia_rel: Annotated[float, Field(ge=0, le=0.3, allow_inf_nan=False)] = 0.0
+    """Relative std of the inertia (J · (1 + σ n), one draw)."""
 
 
 class BatchSpec(StrictModel):
     """``[batch]``: how many perturbed copies, how densely to log them, how many to save."""
 
     size: Annotated[int, Field(ge=1, le=1_000_000)] = 1
+    """Runs: run 0 nominal, runs 1… perturbed (`rotorlab run --batch N`)."""
     log_hz: Pos = 10.0
+    """Log rate of a batch's time histories [Hz] (metrics do not depend on it)."""
     save_runs: Annotated[int, Field(ge=0)] = 10
+    """How many runs keep their full time histories (all keep metrics)."""
     perturb: Perturbation = Field(default_factory=Perturbation)
+    """`[batch.perturb]`: Gaussian perturbations of runs 1…."""
 
 
 class ChangeSet(StrictModel):
@@ -257,10 +270,13 @@ class ChangeSet(StrictModel):
     """
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=60)]
+    """Identifier (letters, digits, `_.-`), used in `runs/<case>--<variant>/`."""
     label: str = ""
     """Legend text (default: the name)."""
     description: str = ""
+    """Free text for the report."""
     set: dict[str, Any] = Field(default_factory=dict)
+    """Dotted keys → values applied to the scenario for this case/variant."""
 
     @property
     def title(self) -> str:
@@ -271,6 +287,7 @@ class ReportSpec(StrictModel):
     """``[report]``: how a comparison (cases × variants) is summarised."""
 
     title: str = ""
+    """Heading of report.md and comparison.md (default: the scenario name)."""
     windows_s: tuple[tuple[NonNeg, NonNeg], ...] = ()
     """Time windows [t0, t1) [s] of the comparison table; none: the whole run."""
     primary_metric: str = "rmse_position_m"
@@ -303,14 +320,23 @@ class Scenario(StrictModel):
     """A complete, validated scenario (see ``docs/scenarios.md``)."""
 
     name: str = "custom"
+    """Shown in outputs and reports."""
     description: str = ""
-    duration_s: Pos
+    """Free text (the first line shows in `rotorlab list`)."""
+    duration_s: Annotated[float, Field(gt=0, le=1e6, allow_inf_nan=False)]
+    """Simulated time [s]: a whole number of physics steps."""
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    """The root of every random stream of the run (same scenario + seed → same numbers)."""
     vehicle: VehicleSpec
+    """`[vehicle]`: a preset or file plus overrides (fields below)."""
     plant: PlantSpec = Field(default_factory=PlantSpec)
+    """`[plant]`: the equations of motion and the integrator."""
     rates: Rates = Field(default_factory=Rates)
+    """`[rates]`: physics, controller, log and metric rates."""
     initial: InitialState = Field(default_factory=InitialState)
+    """`[initial]`: the state at t = 0."""
     reference: tuple[ReferenceComponent, ...] = ()
+    """`[[reference]]`: components summed into the position/yaw reference."""
     controller: ControllerTable = Field(
         default_factory=lambda: validate_spec("controller", None, "cascaded-pid")
     )
@@ -320,22 +346,21 @@ class Scenario(StrictModel):
     )
     """``[disturbance]``: ``kind`` (default wind) and that kind's own keys."""
     faults: tuple[FaultSpec, ...] = ()
+    """`[[faults]]`: scheduled rotor faults."""
     sensors: SensorSpec = Field(default_factory=SensorSpec)
+    """`[sensors]`: measurement noise and the estimator (off by default)."""
     limits: Limits = Field(default_factory=Limits)
+    """`[limits]`: when a run stops as diverged or tumbled."""
     world: World = Field(default_factory=World)
+    """`[world]`: an optional ground plane."""
     batch: BatchSpec = Field(default_factory=BatchSpec)
+    """`[batch]`: perturbed copies, their log rate and how many to keep."""
     cases: tuple[ChangeSet, ...] = ()
     """A comparison's cases (e.g. trajectories); each is run with every variant."""
     variants: tuple[ChangeSet, ...] = ()
     """A comparison's variants (e.g. controllers); ``rotorlab run`` then writes comparison.*."""
     report: ReportSpec = Field(default_factory=ReportSpec)
-
-    @field_validator("duration_s")
-    @classmethod
-    def _duration(cls, v: float) -> float:
-        if v > 1e6:
-            raise ValueError(f"duration_s = {v:g} s exceeds the bound 1e6 s")
-        return v
+    """`[report]`: how a comparison is summarised."""
 
     @model_validator(mode="before")
     @classmethod

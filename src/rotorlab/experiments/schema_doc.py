@@ -5,10 +5,14 @@ python -m rotorlab.experiments.schema_doc > docs/scenarios.md
 
 from __future__ import annotations
 
+import inspect
+import re
+import types
 import typing
 from typing import Any
 
 from pydantic import BaseModel
+from pydantic.fields import FieldInfo
 
 from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES
@@ -25,8 +29,29 @@ their bounds and rates that do not divide the physics rate are refused with one 
 the field. Units are in the key names. The resolved scenario that `rotorlab run` writes
 (`scenario.toml`) has every value explicit and re-runs to the same numbers.
 
-Rates: `physics_hz / inner_hz`, `physics_hz / outer_hz`, `physics_hz / log_hz` (and
-`batch.log_hz`) must be integers; `duration_s · physics_hz` must be a whole number of steps.
+Rates: `physics_hz / inner_hz`, `physics_hz / outer_hz`, `physics_hz / log_hz`,
+`physics_hz / metrics_hz` (and `batch.log_hz`) must be integers; `duration_s · physics_hz`
+must be a whole number of steps. Every value that is a number refuses `true`/`false`.
+
+Metrics: the run metrics (`metrics.json`, `metrics.csv`) are accumulated inside the loop at
+`rates.metrics_hz` (default: the outer-loop rate), whatever the log rate, so run 0 of a batch
+has the metrics of the same scenario run alone. A run that stops before its first sample has
+no metrics (null, an empty CSV cell).
+
+Statuses: a run stops as `diverged` beyond `limits.max_distance_m` or
+`limits.max_body_rate_deg_s`, `tumbled` when its tilt passes `limits.max_tilt_deg` (default
+90°), `crashed` below `world.ground_z_m` (if set), or with the plant's or controller's own
+status (`euler_singular`, `controller_singular`, `nan_state`, `nan_command`).
+
+Settings that cannot act are reported, not silent: a fault on a rotor the vehicle lacks is
+refused; wind on a plant whose drag terms are all zero for the vehicle, and a fault or gust
+at or after the end of the run, are warnings in the result (`metrics.json` → `warnings`,
+printed by `rotorlab run`).
+
+Reference components (`[[reference]]`, summed): `constant` holds A; `step` is A during
+[delay + 2kP, delay + (2k+1)P) and 0 otherwise (S2's toggle every P); `sine` is
+A sin(2π(t − delay)/P); `ramp` rises from 0 to A over P seconds from `delay`, then holds;
+`sawtooth` rises from 0 to A over each period P from `delay`, then drops back to 0.
 
 Batches: run 0 is the nominal scenario; runs 1… are perturbed by `batch.perturb` (Gaussian
 standard deviations; `mass_rel`, `inertia_rel` relative), each from its own seeded stream. A
@@ -65,6 +90,7 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ("[[cases]], [[variants]] (a comparison's runs)", S.ChangeSet, "variants[]."),
     ("[report] (how a comparison is summarised)", S.ReportSpec, "report."),
     ("[limits]", S.Limits, "limits."),
+    ("[world]", S.World, "world."),
     ("[batch]", S.BatchSpec, "batch."),
     ("[batch.perturb]", S.Perturbation, "batch.perturb."),
     ("[vehicle] fields", Vehicle, "vehicle."),
@@ -74,36 +100,152 @@ registries (one section per registered kind, with its own sub-tables)."""
 KIND_TABLES = (("controller", "controller"), ("disturbance", "disturbance"))
 
 
+_NUMBER_BOUNDS = (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤"))
+
+
+def _num(v: Any) -> str:
+    if isinstance(v, int | float) and not isinstance(v, bool) and abs(v) >= 1e5:
+        return f"{v:.0e}".replace("e+0", "e").replace("e+", "e")
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 def _bounds(meta: list[Any]) -> str:
     parts = []
     for m in meta:
-        for attr, sym in (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤")):
+        if isinstance(m, FieldInfo):  # Field(...) inside Annotated keeps its constraints here
+            inner = _bounds(list(m.metadata))
+            if inner:
+                parts.append(inner)
+            continue
+        for attr, sym in _NUMBER_BOUNDS:
             v = getattr(m, attr, None)
             if v is not None:
-                parts.append(f"{sym} {v}")
-        if getattr(m, "allow_inf_nan", None) is False:
-            parts.append("finite")
+                parts.append(f"{sym} {_num(v)}")
+        for attr, text in (("min_length", "at least {} long"), ("max_length", "at most {} long"),
+                           ("pattern", "matches `{}`")):  # fmt: skip
+            v = getattr(m, attr, None)
+            if v is not None:
+                parts.append(text.format(v))
     return ", ".join(parts)
 
 
-def _type(ann: Any) -> str:
-    name = getattr(ann, "__name__", None)
-    return name if name else str(ann).replace("typing.", "").replace("Annotated", "")
+def _unwrap(ann: Any) -> tuple[Any, list[Any]]:
+    """(type, metadata) through Annotated."""
+    meta: list[Any] = []
+    while typing.get_origin(ann) is typing.Annotated:
+        args = typing.get_args(ann)
+        ann, meta = args[0], [*meta, *args[1:]]
+    return ann, meta
+
+
+def _type(ann: Any) -> tuple[str, str]:
+    """A readable type and the bounds hidden inside it (tuple elements, optional values)."""
+    ann, meta = _unwrap(ann)
+    bounds = _bounds(meta)
+    origin, args = typing.get_origin(ann), typing.get_args(ann)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        if len(inner) == 1:
+            text, b = _type(inner[0])
+        else:
+            text, b = " or ".join(_type(a)[0] for a in inner), ""
+        return (f"{text} (optional)" if len(inner) < len(args) else text), bounds or b
+    if origin is typing.Literal:
+        return "one of " + ", ".join(f"`{a}`" for a in args), bounds
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            text, b = _type(args[0])
+            return f"list of {_plural(text)}", bounds or b
+        texts = [_type(a) for a in args]
+        if all(t == texts[0] for t in texts):
+            return f"{len(args)} {_plural(texts[0][0])}", bounds or texts[0][1]
+        return "[" + ", ".join(t for t, _ in texts) + "]", bounds
+    if origin is dict:
+        return "table of key = value", bounds
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return "table", bounds
+    if ann is typing.Any:
+        return "any", bounds
+    names = {float: "number", int: "integer", str: "text", bool: "true/false"}
+    return names.get(ann, getattr(ann, "__name__", str(ann))), bounds
+
+
+def _plural(text: str) -> str:
+    if text.startswith("one of") or text.startswith("["):
+        return f"({text})"
+    return {"number": "numbers", "integer": "integers", "table": "tables", "text": "texts",
+            "true/false": "true/false values"}.get(text, text)  # fmt: skip
+
+
+def _numpy_doc(model: type[BaseModel]) -> dict[str, str]:
+    """Descriptions from a numpy-style ``Parameters`` section of the class docstring."""
+    out: dict[str, str] = {}
+    doc = inspect.cleandoc(model.__doc__ or "")
+    for m in re.finditer(r"^([\w, ]+) : [^\n]*\n((?:    [^\n]*\n?)+)", doc, re.M):
+        text = " ".join(m.group(2).split())
+        for name in m.group(1).split(","):
+            out[name.strip()] = text
+    return out
+
+
+def _describe(model: type[BaseModel], name: str, f: Any, numpy: dict[str, str]) -> str:
+    text = f.description or numpy.get(name, "")
+    for base in model.__mro__[1:]:  # a subclass that re-declares a field (e.g. kind)
+        if text:
+            break
+        inherited = getattr(base, "model_fields", {}).get(name)
+        text = inherited.description or "" if inherited is not None else ""
+    return " ".join(text.split()).replace("|", "\\|")
+
+
+def _extra(f: Any, key: str) -> str | None:
+    extra = f.json_schema_extra
+    return extra.get(key) if isinstance(extra, dict) else None
+
+
+def _default(f: Any) -> str:
+    filled = _extra(f, "doc_default")
+    if filled:
+        return str(filled)
+    if f.is_required():
+        return "required"
+    if f.default_factory is not None:
+        return "(table)"
+    if f.default is None:
+        return "unset"
+    v = f.default
+    if isinstance(v, tuple):
+        v = list(v)
+    if isinstance(v, bool):
+        return f"`{str(v).lower()}`"
+    if isinstance(v, str):
+        return f'`"{v}"`' if v else '`""`'
+    return f"`{v!r}`"
 
 
 def table(model: type[BaseModel], prefix: str) -> str:
-    rows = ["| key | type | default | bounds |", "|---|---|---|---|"]
+    """One Markdown table: key, type, default, bounds, meaning."""
+    rows = ["| key | type | default | bounds | meaning |", "|---|---|---|---|---|"]
+    numpy = _numpy_doc(model)
     for name, f in model.model_fields.items():
-        if f.is_required():
-            default = "required"
-        elif f.default_factory is not None:
-            default = "(table)"
-        else:
-            default = f"`{f.default!r}`"
+        text, inner = _type(f.annotation)
+        text = _extra(f, "doc_type") or text
+        bounds = ", ".join(b for b in (_bounds(f.metadata), inner) if b)
         rows.append(
-            f"| `{prefix}{name}` | {_type(f.annotation)} | {default} | {_bounds(f.metadata)} |"
+            f"| `{prefix}{name}` | {text} | {_default(f)} | {bounds} | "
+            f"{_describe(model, name, f, numpy)} |"
         )
     return "\n".join(rows)
+
+
+def undocumented() -> list[str]:
+    """Keys of the documented tables that have no description (a test keeps this empty)."""
+    missing = []
+    for _title, model, prefix in SECTIONS:
+        numpy = _numpy_doc(model)
+        missing += [f"{prefix}{n}" for n, f in model.model_fields.items()
+                    if not _describe(model, n, f, numpy)]  # fmt: skip
+    return missing
 
 
 def _submodels(ann: Any) -> list[type[BaseModel]]:

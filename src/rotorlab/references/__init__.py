@@ -121,14 +121,21 @@ class ReferenceComponent(StrictModel):
     """One ``[[reference]]`` component (summed with the others)."""
 
     kind: Literal["constant", "step", "sine", "sawtooth", "ramp"]
+    """constant: A; step: A on [delay + 2kP, delay + (2k+1)P), else 0; sine:
+    A sin(2π(t − delay)/P); ramp: 0 → A over P from delay, then A; sawtooth: 0 → A over each
+    period P from delay, then back to 0."""
     period_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
+    """P [s] of step, sine, ramp and sawtooth."""
     delay_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """Start time [s] of the component (0 before it; constant ignores it)."""
     xyz_m: tuple[
         Annotated[float, Field(allow_inf_nan=False)],
         Annotated[float, Field(allow_inf_nan=False)],
         Annotated[float, Field(allow_inf_nan=False)],
     ] = (0.0, 0.0, 0.0)
+    """Amplitude A of x, y, z [m]."""
     yaw_deg: Annotated[float, Field(allow_inf_nan=False)] = 0.0
+    """Amplitude A of the yaw [deg]."""
 
 
 def reference_rows(components: tuple[ReferenceComponent, ...]) -> FloatArray:

@@ -278,11 +278,17 @@ class SensorSpec(StrictModel):
     """``[sensors]``: motion capture + gyro with S2's noise levels, and the estimator."""
 
     enabled: bool = False
+    """Measure with noise (true) or give the controller the true state (false)."""
     mocap_hz: Pos = 200.0
+    """Motion-capture rate [Hz] (position and attitude), divides physics_hz."""
     gyro_hz: Pos = 500.0
+    """Gyro rate [Hz], divides physics_hz."""
     position_noise_m: NonNegVec3 = (0.005, 0.005, 0.010)
+    """Std of the position noise per axis [m] (S2)."""
     angle_noise_deg: NonNegVec3 = (0.1, 0.1, 0.2)
+    """Std of the roll, pitch, yaw noise [deg] (S2)."""
     gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
+    """Std of the gyro noise per axis [deg/s] (S2)."""
     use_estimate: bool = True
     """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
     estimator: Literal["per-axis", "hover-kf"] = "per-axis"
@@ -292,6 +298,7 @@ class SensorSpec(StrictModel):
     gyro_delay_s: NonNeg = 0.0
     """Gyro delay [s], a whole number of gyro periods (< 32 of them)."""
     kalman: KalmanSpec = Field(default_factory=KalmanSpec)
+    """`[sensors.kalman]`: the filter's noise models."""
 
     def delay_samples(self, name: str) -> int:
         rate = self.mocap_hz if name == "mocap" else self.gyro_hz

@@ -54,7 +54,13 @@ class InertiaWarning(UserWarning):
 class StrictModel(BaseModel):
     """Frozen pydantic base: unknown keys are refused, floats must be finite."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False, strict=False)
+    model_config = ConfigDict(
+        frozen=True,
+        extra="forbid",
+        allow_inf_nan=False,
+        strict=False,
+        use_attribute_docstrings=True,  # a field's docstring is its description (docs)
+    )
 
     @field_validator("*", mode="before")
     @classmethod
@@ -135,8 +141,11 @@ class Vehicle(StrictModel):
     """
 
     name: str = "custom"
+    """Identifier (preset name or the user's own)."""
     description: str = ""
+    """Free text."""
     source: str = ""
+    """Where the values come from (document and table)."""
     mass_kg: PositiveFloat
     inertia_kg_m2: tuple[
         tuple[FiniteFloat, FiniteFloat, FiniteFloat],
@@ -146,15 +155,22 @@ class Vehicle(StrictModel):
     rotor_x_m: tuple[FiniteFloat, ...]
     rotor_y_m: tuple[FiniteFloat, ...]
     rotor_c_m: tuple[FiniteFloat, ...]
-    thrust_min_N: tuple[NonNegFloat, ...]
-    thrust_max_N: tuple[PositiveFloat, ...]
-    motor_tau_s: tuple[NonNegFloat, ...]
+    thrust_min_N: tuple[NonNegFloat, ...] = Field(
+        json_schema_extra={"doc_default": "`0.0` for every rotor", "doc_type": "number or list"}
+    )
+    thrust_max_N: tuple[PositiveFloat, ...] = Field(
+        json_schema_extra={"doc_type": "number or list (one per rotor)"}
+    )
+    motor_tau_s: tuple[NonNegFloat, ...] = Field(
+        json_schema_extra={"doc_default": "`0.0` for every rotor", "doc_type": "number or list"}
+    )
     rotor_b_N_s2: PositiveFloat | None = None
     rotor_d_N_m_s2: PositiveFloat | None = None
     rotor_inertia_kg_m2: PositiveFloat | None = None
     motor_model: Literal["thrust", "rotor-speed", "thrust-command"] = "thrust"
     thrust_map_N: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     thrust_map_cmd_max: PositiveFloat = 65535.0
+    """Largest integer motor command of thrust_map_N (the Crazyflie's 65535)."""
     omega_min_rad_s: tuple[NonNegFloat, ...] | None = None
     omega_max_rad_s: tuple[PositiveFloat, ...] | None = None
     gravity_m_s2: PositiveFloat = GRAVITY_M_S2

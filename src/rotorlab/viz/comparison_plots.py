@@ -21,6 +21,7 @@ import numpy as np
 
 from rotorlab.experiments.comparison import RunRecord
 from rotorlab.experiments.scenario import Scenario
+from rotorlab.viz.plots import rotor_style
 
 DIST_SHOWN = (("dhat_x2", "x accel. [m/s²]"), ("dhat_y2", "y accel. [m/s²]"),
               ("dhat_z2", "z accel. [m/s²]"), ("dhat_psi", "heading rate [rad/s]"),
@@ -53,8 +54,17 @@ def _limits(ax: Any, series: list[np.ndarray]) -> None:
     ax.set_ylim(lo - pad, hi + pad)
 
 
+def _legend(fig: Any, ax: Any, ncol: int = 3) -> None:
+    """The axes' legend above all axes, outside the data (constrained layout)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        fig.legend(handles, labels, loc="outside upper center", fontsize=8,
+                   ncol=min(ncol, len(handles)))  # fmt: skip
+
+
 def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -65,7 +75,7 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
     for case, recs in _by_case(records).items():
         ds0 = recs[0].result.dataset
         t = ds0.time.values
-        fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, layout="constrained")
         ok = [r for r in recs if r.result.ok]
         for i, ax in enumerate(axes):
             ax.plot(t, ds0.p_ref_W.values[:, i], "k--", lw=1.2, label="reference")
@@ -77,12 +87,12 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                         + [r.result.dataset.p_W.values[0, :, i] for r in ok])  # fmt: skip
             ax.set_ylabel(f"{'xyz'[i]} [m]")
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8, ncol=2)
-        axes[0].set_title(f"{scn.name} · {case}: position")
+        _legend(fig, axes[0])
+        fig.suptitle(f"{scn.name} · {case}: position")
         axes[-1].set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{case}-position.png"))
 
-        fig, ax = plt.subplots(figsize=(9, 4))
+        fig, ax = plt.subplots(figsize=(9, 4.5), layout="constrained")
         for rec in recs:
             ds = rec.result.dataset
             err = np.linalg.norm(ds.p_ref_W.values - ds.p_W.values[0], axis=1)
@@ -93,11 +103,11 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
         ax.set_ylabel("‖p_ref − p‖ [m]")
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, ncol=2)
-        ax.set_title(f"{scn.name} · {case}: position error")
+        _legend(fig, ax)
+        fig.suptitle(f"{scn.name} · {case}: position error")
         paths.append(_save(fig, out / f"{case}-error.png"))
 
-        fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, layout="constrained")
         for i, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
             if i == 2:
                 ax.plot(t, np.degrees(ds0.yaw_ref.values), "k--", lw=1.2, label="reference")
@@ -109,13 +119,15 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                 _limits(ax, [np.degrees(r.result.dataset.rpy.values[0, :, i]) for r in ok])
             ax.set_ylabel(f"{name} [deg]")
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8, ncol=2)
-        axes[0].set_title(f"{scn.name} · {case}: attitude")
+        handles, labels = axes[2].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside upper center", fontsize=8,
+                   ncol=min(3, len(handles)))  # fmt: skip
+        fig.suptitle(f"{scn.name} · {case}: attitude")
         axes[-1].set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{case}-attitude.png"))
 
-        fig, axes = plt.subplots(len(recs), 1, figsize=(9, 2.2 * len(recs) + 1), sharex=True,
-                                 squeeze=False)  # fmt: skip
+        fig, axes = plt.subplots(len(recs), 1, figsize=(9, 2.2 * len(recs) + 1.4), sharex=True,
+                                 squeeze=False, layout="constrained")  # fmt: skip
         for ax, rec in zip(axes[:, 0], recs, strict=True):
             ds = rec.result.dataset
             veh = rec.result.scenario["vehicle"]
@@ -124,16 +136,20 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                 vals, unit = np.sqrt(np.maximum(cmd, 0.0) / veh["rotor_b_N_s2"]), "Ω_cmd [rad/s]"
             else:
                 vals, unit = cmd, "f_cmd [N]"
+            every = max(1, len(ds.time.values) // 12)
             for j in range(vals.shape[1]):
-                ax.plot(ds.time.values, vals[:, j], lw=0.9, label=f"rotor {j + 1}")
+                st = rotor_style(j)
+                ax.plot(ds.time.values, vals[:, j], lw=0.9, color=st["color"], ls=st["ls"],
+                        marker=st["marker"], markevery=every, ms=3.5,
+                        label=f"rotor {j + 1}")  # fmt: skip
             ax.set_ylabel(unit)
             ax.set_title(_label(rec), fontsize=9)
             ax.grid(alpha=0.3)
-        axes[0, 0].legend(fontsize=7, ncol=4)
+        _legend(fig, axes[0, 0], ncol=8)
         axes[-1, 0].set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{case}-actuators.png"))
 
-        fig = plt.figure(figsize=(7, 6))
+        fig = plt.figure(figsize=(7, 6.5), layout="constrained")
         ax3 = fig.add_subplot(projection="3d")
         ref = ds0.p_ref_W.values
         ax3.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=1.2, label="reference")
@@ -143,8 +159,8 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
         ax3.set_xlabel("x [m]")
         ax3.set_ylabel("y [m]")
         ax3.set_zlabel("z [m]")
-        ax3.legend(fontsize=7)
-        ax3.set_title(f"{scn.name} · {case}: path")
+        _legend(fig, ax3)
+        fig.suptitle(f"{scn.name} · {case}: path")
         paths.append(_save(fig, out / f"{case}-path.png"))
 
         if scn.report.disturbance_plot:
@@ -160,7 +176,9 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
     fl_recs = [r for r in recs if "disturbance_true" in r.result.dataset]
     if not fl_recs:
         return None
-    fig, axes = plt.subplots(len(DIST_SHOWN), 1, figsize=(9, 10), sharex=True)
+    fig, axes = plt.subplots(
+        len(DIST_SHOWN), 1, figsize=(9, 10.5), sharex=True, layout="constrained"
+    )
     for rec in fl_recs:
         ds = rec.result.dataset
         t = ds.time.values
@@ -175,7 +193,7 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
                     label=f"true (eq. 58), {rec.variant_title}")  # fmt: skip
             ax.set_ylabel(label, fontsize=8)
             ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7, ncol=2)
-    axes[0].set_title(f"{scn.name} · {case}: disturbance observer")
+    _legend(fig, axes[0], ncol=2)
+    fig.suptitle(f"{scn.name} · {case}: disturbance observer")
     axes[-1].set_xlabel("t [s]")
     return _save(fig, out / f"{case}-disturbance.png")

@@ -229,6 +229,8 @@ def test_validity_divergence_is_second_order_then_breaks():
     assert rows[1].max_divergence_m / rows[0].max_divergence_m == pytest.approx(4.0, rel=0.1)
     assert rows[2].relative_divergence > 1.0  # 2 m: saturation, the linear prediction fails
     assert rows[2].saturation_time_s > 0.5
+    # each row says whether the linear model holds; a failed prediction is never "holds"
+    assert rows[0].verdict == "holds" and rows[2].verdict == "fails"
 
 
 def test_cli_analysis_json():

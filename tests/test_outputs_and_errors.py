@@ -328,11 +328,38 @@ def test_lpid_rule_keeps_each_loop_within_its_sample_rate():
 
     v = rl.load_vehicle("aboudonia")  # no motor lag
     assert max(v.motor_tau_s) == 0.0
-    w_att, w_pos = bandwidths(DecoupledPIDSpec(), v, inner_hz=1000.0, outer_hz=100.0)
-    assert w_pos == pytest.approx(2 * math.pi * 100.0 / 20.0)
-    assert w_att == pytest.approx(5.0 * w_pos)
+    w_att, w_pos = bandwidths(DecoupledPIDSpec(), v, inner_hz=1000.0, outer_hz=1000.0)
+    assert w_att == pytest.approx(2 * math.pi * 1000.0 / 60.0)  # crossover 3ω = 2π f/20
+    assert w_pos == pytest.approx(w_att / 5.0)
+    w_att, w_pos = bandwidths(DecoupledPIDSpec(), v, inner_hz=1000.0, outer_hz=50.0)
+    assert w_pos == pytest.approx(2 * math.pi * 50.0 / 60.0)
     lagged = v.replace(motor_tau_s=[0.05] * 4)
     assert bandwidths(DecoupledPIDSpec(), lagged, 1000.0, 100.0)[0] == pytest.approx(5.0)
+    # and each attitude loop within its rotors' torque room: 3 J ω² · 5° = τ_max at hover
+    # (S3's vehicle: 4 rotors at 5.52 N hover, 0…15 N, arm 0.2 m, c = d/b = 0.0251 m)
+    from rotorlab.control.decoupled_pid import loop_bandwidths
+
+    w = loop_bandwidths(DecoupledPIDSpec(), v, 1000.0, 1000.0)
+    f_h = v.mass_kg * v.gravity_m_s2 / 4
+    tau_yaw = 4 * abs(v.rotor_c_m[0]) * f_h
+    assert w["yaw"] == pytest.approx(math.sqrt(tau_yaw / (3 * v.J[2, 2] * math.radians(5))))
+    assert w["yaw"] < w["roll"] < 2 * math.pi * 1000.0 / 60.0
+    assert w["x"] == pytest.approx(min(w["roll"], w["pitch"]) / 5.0)
+
+
+@pytest.mark.slow
+def test_lpid_default_rule_flies_the_s3_vehicle_without_a_motor_lag():
+    """The case that tumbled under the former rule (ω_att 314 rad/s at 1 kHz)."""
+    scn = load_scenario("aboudonia-s1")
+    case = next(c for c in scn.cases if c.name == "rigid-body")
+    run = scn.run_of(case, scn.variants[0]).with_changes(
+        duration_s=40.0, **{"controller.kind": "lpid"}, faults=[]
+    )
+    res = rl.simulate(run)
+    assert res.ok, res.message
+    rpy = res.dataset.rpy.values[0]
+    assert np.degrees(np.abs(rpy[:, :2])).max() < 30.0
+    assert res.dataset.metric_rmse_position_m.item() < 0.5
 
 
 def test_comparison_tables_render_as_markdown():

@@ -41,8 +41,8 @@ _DESCRIPTIONS = {
         "(det T = cos β); use the quaternion rigid-body plant for such manoeuvres"
     ),
     Status.CONTROLLER_SINGULAR: "the controller reported a singular operating point",
-    Status.TUMBLED: "tumbled: the tilt passed limits.max_tilt_deg",
-    Status.CRASHED: "crashed: the vehicle reached the ground plane (world.ground_z_m)",
+    Status.TUMBLED: "the tilt passed limits.max_tilt_deg",
+    Status.CRASHED: "the vehicle reached the ground plane (world.ground_z_m)",
 }
 
 # integer codes for kernels (numba reads module-level ints as compile-time constants)

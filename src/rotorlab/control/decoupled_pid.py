@@ -20,9 +20,11 @@ model, eqs. 16–17 and 26) and asks for a simple tuning rule. rotorlab's concre
   the position loops in acceleration units, I_ii for attitude); the PID places a triple
   closed-loop pole at −ω: s³ + (k_d/J)s² + (k_p/J)s + k_i/J = (s + ω)³, i.e.
   k_p = 3Jω², k_i = Jω³, k_d = 3Jω. Attitude and yaw use ω_att = min(1/(4 τ_motor),
-  2π inner_hz/20, bandwidth_ratio · 2π outer_hz/20) unless given (each loop within a
-  twentieth of its sample rate, also without a motor lag); position and altitude use
-  ω_pos = ω_att / bandwidth_ratio with the ratio 5 by default (the lower end of S2's 5–10
+  2π inner_hz/60, bandwidth_ratio · 2π outer_hz/60) unless given (each loop's crossover,
+  ≈ 3ω, within a twentieth of its sample rate, also without a motor lag), and each attitude
+  axis further within what its rotors can carry (``authority_bandwidths``: the proportional
+  torque of a 5° error fits the torque room at hover); position and altitude use
+  ω_pos = min(ω_roll, ω_pitch) / bandwidth_ratio with the ratio 5 by default (the lower end of S2's 5–10
   time-scale separation). Integrators are clamped to ±integral_limit (anti-windup).
 * **NLPID** (after Najm & Ibraheem 2019, whose text we do not have, docs/sources.md): every term of
   every PID of a group (position: x, y, z; attitude: φ, θ, ψ) passes through a pluggable
@@ -54,7 +56,7 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import helper, kernel
-from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.actuators.allocation import allocate, hover_thrusts, pack_allocation
 from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.math.rotations import wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
@@ -213,8 +215,8 @@ class DecoupledPIDSpec(StrictModel):
     """``[controller.pid]``: S0's decoupled (N)LPID. Gains left out follow the tuning rule."""
 
     attitude_bandwidth_rad_s: Pos | None = None
-    """ω_att of the tuning rule; default min(1/(4 τ_motor), 2π inner_hz / 20,
-    bandwidth_ratio · 2π outer_hz / 20)."""
+    """ω_att of the tuning rule; default min(1/(4 τ_motor), 2π inner_hz / 60,
+    bandwidth_ratio · 2π outer_hz / 60)."""
     bandwidth_ratio: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 5.0
     """ω_att / ω_pos (time-scale separation of the cascade)."""
     max_tilt_deg: Annotated[float, Field(gt=0, le=80, allow_inf_nan=False)] = 30.0
@@ -227,35 +229,80 @@ class DecoupledPIDSpec(StrictModel):
     nonlinear: NonlinearSpec = Field(default_factory=NonlinearSpec)
 
 
+SAMPLE_RATIO = 60.0
+"""Sample rate / closed-loop bandwidth (rad/s per 2π Hz) of the default tuning rule."""
+
+
 def bandwidths(
     spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float, outer_hz: float | None = None
 ) -> tuple[float, float]:
     """(ω_att, ω_pos) [rad/s] of the tuning rule.
 
-    Default ω_att = min(1/(4 τ_motor), 2π inner_hz/20, ratio · 2π outer_hz/20): each loop's
-    bandwidth stays within a twentieth of its own sample rate, also when the vehicle has no
-    motor lag (then the sample rates alone bound it).
+    Default ω_att = min(1/(4 τ_motor), 2π inner_hz/SAMPLE_RATIO, ratio · 2π outer_hz /
+    SAMPLE_RATIO). A triple-pole PID crosses over near 3ω (the loop gain tends to k_d/(J s)
+    = 3ω/s), and the sample-and-hold plus the one-tick command delay cost ≈ 1.5 ω_c T of
+    phase there; SAMPLE_RATIO = 60 keeps that below ~15°, so each loop stays within what its
+    own sample rate allows — also when the vehicle has no motor lag and the sample rates alone
+    bound it (at 1 kHz without it, the former 2π f/20 rule put ω_att at 314 rad/s and
+    tumbled the S3 vehicle).
     """
     w_att = spec.attitude_bandwidth_rad_s
     if w_att is None:
-        w_att = 2.0 * math.pi * inner_hz / 20.0
+        w_att = 2.0 * math.pi * inner_hz / SAMPLE_RATIO
         if outer_hz is not None:
-            w_att = min(w_att, spec.bandwidth_ratio * 2.0 * math.pi * outer_hz / 20.0)
+            w_att = min(w_att, spec.bandwidth_ratio * 2.0 * math.pi * outer_hz / SAMPLE_RATIO)
         tau = max(vehicle.motor_tau_s)
         if tau > 0.0:
             w_att = min(w_att, 1.0 / (4.0 * tau))
     return w_att, w_att / spec.bandwidth_ratio
 
 
+AUTHORITY_ERROR_RAD = math.radians(5.0)
+"""The attitude error whose proportional torque may use all the rotors' room at hover."""
+
+
+def authority_bandwidths(vehicle: Vehicle) -> tuple[float, float, float]:
+    """(ω_roll, ω_pitch, ω_yaw) [rad/s] the rotors can carry: k_p e = 3 J ω² e ≤ τ_max at
+    e = 5°, where τ_max = Σ_i |M_layout[axis, i]| · min(f_max − f_hover, f_hover − f_min)_i is
+    the torque about that axis with every rotor moved as far as its limits allow from hover.
+
+    Without it a vehicle with little torque room (S3's: ±0.55 N m of yaw) saturates its
+    rotors at the first error, the clipping couples the axes and the vehicle tumbles
+    whatever the sample rate (measured: S3's vehicle on the rigid body tumbles at ω_att ≥ 20
+    rad/s and flies at 10 rad/s).
+    """
+    hover = hover_thrusts(vehicle).thrusts_N
+    room = np.minimum(np.asarray(vehicle.thrust_max_N) - hover,
+                      hover - np.asarray(vehicle.thrust_min_N))  # fmt: skip
+    rows = np.vstack([vehicle.rotor_y_m, -np.asarray(vehicle.rotor_x_m), vehicle.rotor_c_m])
+    tau = np.abs(rows) @ np.maximum(room, 0.0)
+    w = np.sqrt(tau / (3.0 * np.diag(vehicle.J) * AUTHORITY_ERROR_RAD))
+    return float(w[0]), float(w[1]), float(w[2])
+
+
+def loop_bandwidths(
+    spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float, outer_hz: float | None = None
+) -> dict[str, float]:
+    """ω [rad/s] of every loop: attitude loops min(ω_att, the axis's authority bound) unless
+    ``attitude_bandwidth_rad_s`` is given; position loops ω_pos = min(ω_roll, ω_pitch) / ratio."""
+    w_att, _ = bandwidths(spec, vehicle, inner_hz, outer_hz)
+    if spec.attitude_bandwidth_rad_s is None:
+        roll, pitch, yaw = (min(w_att, w) for w in authority_bandwidths(vehicle))
+    else:
+        roll = pitch = yaw = w_att
+    w_pos = min(roll, pitch) / spec.bandwidth_ratio
+    return {"x": w_pos, "y": w_pos, "z": w_pos, "roll": roll, "pitch": pitch, "yaw": yaw}
+
+
 def tuning_rule(
     spec: DecoupledPIDSpec, vehicle: Vehicle, inner_hz: float, outer_hz: float | None = None
 ) -> dict[str, PIDAxis]:
     """Every loop's gains: the scenario's where given, else the triple-pole rule."""
-    w_att, w_pos = bandwidths(spec, vehicle, inner_hz, outer_hz)
+    w = loop_bandwidths(spec, vehicle, inner_hz, outer_hz)
     J = vehicle.J
     scale = {
-        "x": (1.0, w_pos), "y": (1.0, w_pos), "z": (1.0, w_pos),
-        "roll": (J[0, 0], w_att), "pitch": (J[1, 1], w_att), "yaw": (J[2, 2], w_att),
+        "x": (1.0, w["x"]), "y": (1.0, w["y"]), "z": (1.0, w["z"]),
+        "roll": (J[0, 0], w["roll"]), "pitch": (J[1, 1], w["pitch"]), "yaw": (J[2, 2], w["yaw"]),
     }  # fmt: skip
     out = {}
     for name in LOOPS:

@@ -22,6 +22,7 @@ the batch, the thread count or the driver.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -360,8 +361,11 @@ def run_compiled(
             s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
         )  # fmt: skip
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")
-    for lo in range(0, s.batch, chunk):
-        hi = min(lo + chunk, s.batch)
+    bounds = [(lo, min(lo + chunk, s.batch)) for lo in range(0, s.batch, chunk)]
+    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
+        # a last chunk of one run would take the single-vehicle entry point: a second compile
+        bounds[-2:] = [(bounds[-2][0], bounds[-1][1])]
+    for lo, hi in bounds:
         state = _slice(s.state0, lo, hi, copy=True)
         engine.run(
             _slice(s.params, lo, hi), state, s.clock, s.limits, _slice(out.logs, lo, hi),
@@ -667,9 +671,18 @@ def simulate(
 
         bar = tqdm(total=s.batch, unit="run", desc=scenario.name, leave=False)
     step = bar.update if bar is not None else None
+    say = notify
+    if bar is not None and notify is not None:
+        shown = bar
+
+        def say(msg: str) -> None:  # above the bar, and in its label while compiling
+            shown.write(msg, file=sys.stderr)
+            shown.set_description(f"{scenario.name} (compiling)" if msg.startswith("compiling")
+                                  else scenario.name)  # fmt: skip
+
     try:
         if engine == "compiled":
-            logs = run_compiled(s, progress=step, notify=notify)
+            logs = run_compiled(s, progress=step, notify=say)
         elif engine == "python":
             logs = run_python(s, controller, progress=step)
         else:

@@ -283,9 +283,7 @@ def test_metrics_csv_of_many_runs_is_vectorised(tmp_path):
         scenario={}, seed=0, versions={}, statuses=(Status.COMPLETE,) * n, messages=("",) * n,
     )  # fmt: skip
     cols = output.per_run_columns(res)
-    lines = ["x"] + [
-        ",".join(output._csv_cell(v) for v in row) for row in zip(*[cols[c].tolist() for c in cols])
-    ]
+    lines = ["x", *map(",".join, zip(*[output.csv_column(c) for c in cols.values()]))]
     assert len(lines) == n + 1
     cells = lines[8].split(",")
     assert cells[0] == "7" and cells[2] == ""

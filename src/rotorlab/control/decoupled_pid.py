@@ -24,8 +24,8 @@ model, eqs. 16–17 and 26) and asks for a simple tuning rule. rotorlab's concre
   ≈ 3ω, within a twentieth of its sample rate, also without a motor lag), and each attitude
   axis further within what its rotors can carry (``authority_bandwidths``: the proportional
   torque of a 5° error fits the torque room at hover); position and altitude use
-  ω_pos = min(ω_roll, ω_pitch) / bandwidth_ratio with the ratio 5 by default (the lower end of S2's 5–10
-  time-scale separation). Integrators are clamped to ±integral_limit (anti-windup).
+  ω_pos = min(ω_roll, ω_pitch) / bandwidth_ratio with the ratio 5 by default (the lower
+  end of S2's 5–10 time-scale separation). Integrators are clamped to ±integral_limit (anti-windup).
 * **NLPID** (after Najm & Ibraheem 2019, whose text we do not have, docs/sources.md): every term of
   every PID of a group (position: x, y, z; attitude: φ, θ, ψ) passes through a pluggable
   nonlinear gain:

@@ -121,10 +121,16 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
-def _csv_cell(v: Any) -> str:
-    if isinstance(v, float | np.floating):
-        return repr(float(v)) if math.isfinite(v) else ""
-    return str(v)
+def csv_column(values: Any) -> list[str]:
+    """CSV cells of one column: floats at full precision, an empty cell where there is no
+    value (NaN/inf); one pass per column, not per cell (20,000 runs in well under a second)."""
+    arr = np.asarray(values)
+    if arr.dtype.kind != "f":
+        return [str(v) for v in arr.tolist()]
+    cells = [repr(v) for v in arr.tolist()]
+    for i in np.flatnonzero(~np.isfinite(arr)).tolist():
+        cells[i] = ""
+    return cells
 
 
 def write_run(result: SimulationResult, out: Path, *, figures: Sequence[Path] = ()) -> list[Path]:
@@ -139,8 +145,7 @@ def write_run(result: SimulationResult, out: Path, *, figures: Sequence[Path] = 
     result.to_netcdf(paths[1])
     paths[2].write_text(json.dumps(json_safe(summary(result)), indent=2) + "\n")
     cols = per_run_columns(result)
-    names = list(cols)
-    columns = [[_csv_cell(v) for v in cols[n].tolist()] for n in names]
-    lines = [",".join(names)] + [",".join(row) for row in zip(*columns)]
+    columns = [csv_column(c) for c in cols.values()]
+    lines = [",".join(cols), *map(",".join, zip(*columns, strict=True))]
     paths[3].write_text("\n".join(lines) + "\n")
     return [*paths, *figures]

@@ -195,7 +195,7 @@ def test_gust_scenario_deterministic_batch_vs_single_and_drivers():
 
 def test_hexa_rotor_loss_without_reallocation_is_reported():
     res = rl.simulate(rl.load_scenario("hexa-rotor-loss"))
-    assert res.status == rl.Status.DIVERGED
+    assert res.status == rl.Status.TUMBLED  # it flips over before it flies away
     ds = res.dataset
     # the lost rotor spins down with its motor time constant (0.03 s): ~0 after 10 τ
     late = (ds["time"].values > 5.3) & np.isfinite(ds["thrust"].values[0, :, 0])
@@ -339,7 +339,7 @@ def test_reallocation_record_balances_the_faulty_model():
 def test_known_fault_switches_allocation_and_keeps_the_hexa_flying():
     unknown = rl.simulate(rl.load_scenario("hexa-rotor-loss"))
     known = rl.simulate(rl.load_scenario("hexa-rotor-loss-realloc"))
-    assert unknown.status == rl.Status.DIVERGED
+    assert unknown.status == rl.Status.TUMBLED
     assert known.ok
     ds = known.dataset
     after = ds["time"].values > 5.1

@@ -106,6 +106,7 @@ def test_flip_through_90_deg_pitch(step_scenario):
         duration_s=1.5,
         reference=[],
         **{"vehicle.inertia_kg_m2": [[16.57e-6, 0, 0], [0, 16.66e-6, 0], [0, 0, 29.26e-6]]},
+        **{"limits.max_tilt_deg": 180.0},  # the flip is the point: no tumbled stop
     )
     vehicle = scn.vehicle.resolve()
     ctrl = _user_controller(vehicle, 5e-5)  # ẇ_y ≈ 3 rad/s²: pitch passes 90° near t = 1 s

@@ -159,7 +159,11 @@ def test_cli_metrics_match_recomputation(run_dir):
     ds = res.dataset
     err = ds["p_ref_W"].values[:, 0] - ds["p_W"].values[0, :, 0]
     summary = json.loads((run_dir / "metrics.json").read_text())
-    assert summary["metrics"]["rmse_x_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=1e-12)
+    # metrics.json comes from the loop's accumulators at the outer rate (200 Hz), the log is at
+    # 100 Hz: the same RMS to sampling accuracy (exact agreement at equal rates is tested in
+    # test_outputs_and_errors)
+    assert summary["metrics"]["rmse_x_m"] == pytest.approx(np.sqrt(np.mean(err**2)), rel=2e-2)
+    assert summary["metrics"]["rmse_x_m"] != np.sqrt(np.mean(err**2))
 
 
 def test_cli_bad_file_one_line_and_exit_code(tmp_path):

@@ -310,9 +310,9 @@ def tuning_rule(
         if given is not None:
             out[name] = given
             continue
-        j, w = scale[name]
+        j, om = scale[name]
         out[name] = PIDAxis(
-            kp=3.0 * j * w * w, ki=j * w**3, kd=3.0 * j * w,
+            kp=3.0 * j * om * om, ki=j * om**3, kd=3.0 * j * om,
             integral_limit=1.0 if name in ("x", "y", "z") else 0.5,
         )  # fmt: skip
     return out

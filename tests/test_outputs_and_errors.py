@@ -133,6 +133,13 @@ def test_foreign_or_unwritable_out_refused_before_running(tmp_path):
     a_file.write_text("x")
     one_line_error(invoke("run", src, "--out", a_file / "sub"), "is a file, not a folder")
     one_line_error(invoke("run", src, "--out", a_file), "is a file", "--out")
+    cwd = os.getcwd()
+    try:
+        os.chdir(foreign)
+        one_line_error(invoke("run", src, "--out", "."), "the current folder")
+        one_line_error(invoke("run", src, "--out", ".."), "the current folder or one above")
+    finally:
+        os.chdir(cwd)
     if os.geteuid() != 0:  # root writes anywhere
         ro = tmp_path / "ro"
         ro.mkdir()

@@ -54,6 +54,12 @@ def _alive(pid: int) -> bool:
 
 def check_output(out: Path) -> None:
     """Refuse an output location that cannot take a result (before anything runs)."""
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise OutputError(
+            f"--out: {out} is the current folder or one above it; the result folder is "
+            "replaced whole, so give a folder of its own (e.g. out/run1)"
+        )
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out: {out} exists and is not a folder")
     for parent in out.absolute().parents:

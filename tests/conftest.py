@@ -52,15 +52,6 @@ COMPILE_HEAVY = (
     "tests/test_analysis.py::test_lqr_flies_the_step",
     "tests/test_outputs_and_errors.py::test_singular_start_of_the_euler_plant",
     "tests/test_paper_models.py::test_malkow_plant_flies_in_the_engine",
-    # second round (the compile cost moved to these once the first ones left the default run)
-    "tests/test_reproductions.py::test_s1_writes_the_folder",
-    "tests/test_reproductions.py::test_s1_reproduces_the_papers_claims",
-    "tests/test_reproductions.py::test_s1_observer_estimate_matches_the_true_terms",
-    "tests/test_sensors.py::test_hover_kf_flies_and_estimates",
-    "tests/test_feedback_linearization.py::test_full_feedforward_removes_the_lag",
-    "tests/test_decoupled_pid.py::test_nonlinear_gain_changes_the_flight",
-    "tests/test_analysis.py::test_lqr_batch",
-    "tests/test_engine.py::test_compiled_and_python_agree_on_user_kernels",
 )
 """Tests that each compile a block combination of their own (60-120 s apiece on a cold 2-core
 machine, measured with ``--durations``): they run in the slow step (``-m slow``, also in

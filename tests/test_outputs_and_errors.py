@@ -396,7 +396,7 @@ def test_thrust_figure_tells_the_rotors_apart():
     assert len(styles) == 8
     labels = [ln.get_label() for ax in panels for ln in ax.get_lines()]
     assert {f"rotor {i} delivered" for i in range(1, 5)} <= set(labels)
-    assert fig.legends and all(not ax.get_legend() for ax in panels)  # legend above the axes
+    assert fig.legends and all(not ax.get_legend() for ax in panels)  # legend below the axes
 
 
 def test_scenario_docs_are_readable():

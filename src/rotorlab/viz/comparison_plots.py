@@ -55,10 +55,10 @@ def _limits(ax: Any, series: list[np.ndarray]) -> None:
 
 
 def _legend(fig: Any, ax: Any, ncol: int = 3) -> None:
-    """The axes' legend above all axes, outside the data (constrained layout)."""
+    """The axes' legend below all axes, outside the data (constrained layout)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside upper center", fontsize=8,
+        fig.legend(handles, labels, loc="outside lower center", fontsize=8,
                    ncol=min(ncol, len(handles)))  # fmt: skip
 
 
@@ -120,7 +120,7 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
             ax.set_ylabel(f"{name} [deg]")
             ax.grid(alpha=0.3)
         handles, labels = axes[2].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside upper center", fontsize=8,
+        fig.legend(handles, labels, loc="outside lower center", fontsize=8,
                    ncol=min(3, len(handles)))  # fmt: skip
         fig.suptitle(f"{scn.name} · {case}: attitude")
         axes[-1].set_xlabel("t [s]")

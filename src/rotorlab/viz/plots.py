@@ -5,7 +5,7 @@
 * ``thrust.png`` — one panel per rotor: delivered thrust, command dashed, limits dotted.
 
 For a batch, up to ``max_runs`` logged runs are drawn faintly with run 0 (the nominal) on
-top; the legend says which is which. Legends sit above the axes, never over the data.
+top; the legend says which is which. Legends sit below the axes, never over the data.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def plot_position(result: SimulationResult, path: Path, *, max_runs: int = 20) -
     axes[3].grid(alpha=0.3)
     handles = [*_batch_handles(result, runs, "C0"),
                Line2D([], [], color="k", ls="--", lw=1.0, label="reference")]  # fmt: skip
-    fig.legend(handles=handles, loc="outside upper center", ncol=len(handles), fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle(
         f"{result.scenario.get('name', '')}: position and yaw vs reference "
         f"({result.status.name.lower()})"
@@ -101,7 +101,7 @@ def plot_attitude(result: SimulationResult, path: Path, *, max_runs: int = 20) -
         axes[i].grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
     handles = _batch_handles(result, runs, "C1")
-    fig.legend(handles=handles, loc="outside upper center", ncol=len(handles), fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle("attitude (intrinsic z-y'-x'' Euler angles)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -142,7 +142,7 @@ def thrust_figure(result: SimulationResult) -> Figure:
     handles = [Line2D([], [], color="C0", lw=1.2, label="delivered (rotor's colour)"),
                Line2D([], [], color="0.45", lw=0.8, ls="--", label="command"),
                Line2D([], [], color="k", lw=0.8, ls=":", label="limits")]  # fmt: skip
-    fig.legend(handles=handles, loc="outside upper center", ncol=3, fontsize=8)
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
     fig.suptitle("per-rotor thrust [N] (run 0)")
     return fig
 

@@ -26,7 +26,12 @@ from rotorlab.experiments.metrics import (
     Signals,
     evaluate,
 )
-from rotorlab.experiments.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from rotorlab.experiments.scenario import (
+    SCENARIO_DIR,
+    ScenarioError,
+    load_scenario,
+    set_dotted,
+)
 from rotorlab.status import Status
 
 BASE = tomllib.loads((SCENARIO_DIR / "beuchat-step.toml").read_text())
@@ -37,11 +42,7 @@ def scenario_file(tmp_path, name="s.toml", **changes):
     data = json.loads(json.dumps(BASE))
     data["duration_s"] = 2.0
     for key, value in changes.items():
-        target = data
-        parts = key.split(".")
-        for p in parts[:-1]:
-            target = target.setdefault(p, {})
-        target[parts[-1]] = value
+        set_dotted(data, key, value)
     path = tmp_path / name
     path.write_text(tomli_w.dumps(data))
     return path

@@ -20,6 +20,7 @@ from rotorlab.experiments.scenario import (
     list_builtin,
     load_scenario,
     scenario_from_dict,
+    set_dotted,
 )
 
 BASE = tomllib.loads((SCENARIO_DIR / "beuchat-step.toml").read_text())
@@ -27,11 +28,7 @@ BASE = tomllib.loads((SCENARIO_DIR / "beuchat-step.toml").read_text())
 
 def with_(path: str, value):
     data = json.loads(json.dumps(BASE))
-    target = data
-    keys = path.split(".")
-    for k in keys[:-1]:
-        target = target.setdefault(k, {})
-    target[keys[-1]] = value
+    set_dotted(data, path, value)
     return data
 
 

@@ -37,6 +37,7 @@ kind ``my-ctrl`` it registered.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -110,6 +111,11 @@ class BuildContext:
     scenario: Any = None
     info: Mapping[str, Any] = field(default_factory=dict)
     """Facts earlier blocks produced (``reference_at_0``: the reference vector at t = 0)."""
+
+    @property
+    def duration_s(self) -> float:
+        """The run's length [s] (inf without a scenario): an event at or after it never acts."""
+        return float(getattr(self.scenario, "duration_s", math.inf))
 
 
 @dataclass(frozen=True)

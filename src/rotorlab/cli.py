@@ -127,7 +127,7 @@ def run_cmd(
 ) -> None:
     """Run SCENARIO (a built-in name, builtin:NAME, or a TOML file) and write its folder."""
     from rotorlab.experiments.metrics import summary
-    from rotorlab.experiments.output import check_output, staged_output, write_run
+    from rotorlab.experiments.output import staged_output, write_run
     from rotorlab.experiments.runner import simulate
     from rotorlab.experiments.scenario import load_scenario
 
@@ -137,7 +137,6 @@ def run_cmd(
         raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
     if batch is not None and batch < 1:
         raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
-    check_output(out)  # before anything runs
     if scn.is_comparison:
         if batch is not None or engine != "compiled":
             raise ScenarioError(
@@ -424,13 +423,12 @@ def validity_cmd(
     from dataclasses import asdict
 
     from rotorlab.experiments import validity
-    from rotorlab.experiments.output import check_output, staged_output
+    from rotorlab.experiments.output import staged_output
     from rotorlab.viz.validity_plots import validity_figure
 
     if not (math.isfinite(duration_s) and 0 < duration_s <= MAX_VALIDITY_S):
         raise ValueError(f"--duration-s: must be in (0, {MAX_VALIDITY_S:g}] s, got {duration_s}")
     out = Path(out_dir)
-    check_output(out)
     title = f"{vehicle_name}: nonlinear vs hover-linear closed loop ({kind} offsets, LQR)"
     with staged_output(out, what=f"rotorlab validity {vehicle_name}") as stage:
         rows, traces = validity.run(vehicle_name, kind=kind, duration_s=duration_s)  # type: ignore[arg-type]

@@ -19,7 +19,6 @@ Parameter vector ``fp``: ``[n, (t_s, rotor index from 0, kind code, value) × n]
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal, Self
 
 import numpy as np
@@ -127,7 +126,7 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
           (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
          for f in spec]
     )  # fmt: skip
-    duration = getattr(ctx.scenario, "duration_s", math.inf)
+    duration = ctx.duration_s
     late = tuple(
         f"faults.{k}: at t_s = {f.t_s:g} s, at or after the run's end (duration_s = "
         f"{duration:g} s); it never acts"

@@ -345,7 +345,7 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
         dryden=dryden, h=1.0 / ctx.rates.physics_hz,
     )  # fmt: skip
     turbulent = dp[10] != 0.0
-    duration = getattr(ctx.scenario, "duration_s", math.inf)
+    duration = ctx.duration_s
     late = [
         f"disturbance.gusts.{k}: starts at t1_s = {g.t1_s:g} s, at or after the run's end "
         f"(duration_s = {duration:g} s); it never acts"

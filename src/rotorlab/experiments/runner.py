@@ -82,7 +82,11 @@ class Setup:
     state0: State
     clock: Clock
     limits: Limits
-    hover_N: FloatArray
+
+    @property
+    def hover_N(self) -> FloatArray:
+        """The nominal vehicle's hover thrusts [N] (the effort metric's zero)."""
+        return self.limits.hover
 
     @property
     def batch(self) -> int:
@@ -289,7 +293,6 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
             ground_z=-math.inf if scn.world.ground_z_m is None else scn.world.ground_z_m,
             hover=np.asarray(hover.thrusts_N, dtype=float),
         ),
-        hover_N=hover.thrusts_N,
     )
 
 

@@ -492,12 +492,17 @@ class Scenario(StrictModel):
             fields = set((entry.spec or BlockSpec).model_fields)
             data[table] = {k: v for k, v in data[table].items() if k in fields}
         for key, value in changes.items():
-            target = data
-            parts = key.split(".")
-            for p in parts[:-1]:
-                target = target.setdefault(p, {})
-            target[parts[-1]] = value
+            set_dotted(data, key, value)
         return scenario_from_dict(data, origin=self.name)
+
+
+def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """``data["a"]["b"] = value`` for ``key = "a.b"`` (tables created where missing)."""
+    target = data
+    parts = key.split(".")
+    for p in parts[:-1]:
+        target = target.setdefault(p, {})
+    target[parts[-1]] = value
 
 
 def _jsonable(obj: Any) -> Any:

@@ -194,7 +194,7 @@ def _describe(model: type[BaseModel], name: str, f: Any, numpy: dict[str, str]) 
         if text:
             break
         inherited = getattr(base, "model_fields", {}).get(name)
-        text = inherited.description or "" if inherited is not None else ""
+        text = (inherited.description or "") if inherited is not None else ""
     return " ".join(text.split()).replace("|", "\\|")
 
 

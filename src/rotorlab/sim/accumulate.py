@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper
+from rotorlab.math.rotations import wrap_pi
 
 FloatArray = NDArray[np.float64]
 
@@ -41,7 +42,6 @@ ACC_NAMES = (
 )  # fmt: skip
 N_ACC = len(ACC_NAMES)
 ACC = {name: i for i, name in enumerate(ACC_NAMES)}
-TWO_PI = 2.0 * math.pi
 
 
 def empty(size: int) -> FloatArray:
@@ -61,8 +61,7 @@ def accumulate(
     ex = r[0] - y[0]
     ey = r[1] - y[1]
     ez = r[2] - y[2]
-    a = r[9] - y[8] + math.pi
-    eyaw = a - TWO_PI * math.floor(a / TWO_PI) - math.pi  # wrapped to [−π, π)
+    eyaw = wrap_pi(r[9] - y[8])
     n2 = ex * ex + ey * ey + ez * ez
     nrm = math.sqrt(n2)
     acc[0] += 1.0

@@ -7,6 +7,7 @@ debugger.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 from collections.abc import Callable, Iterable
@@ -36,6 +37,74 @@ def _package_hash() -> Any:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h
+
+
+def _imports(path: Path, name: str) -> list[str]:
+    """The rotorlab modules a module's source imports (anywhere in it), by static reading.
+
+    ``from M import n`` names the submodule ``M.n`` when that is a module, else ``M`` (a
+    package's ``__init__`` is read only when a name is taken from it)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: list[str] = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
+                mod = f"{base}.{node.module}" if node.module else base
+            else:
+                mod = node.module or ""
+            for a in node.names:
+                sub = f"{mod}.{a.name}"
+                out.append(sub if _module_file(sub) is not None else mod)
+    return [m for m in out if m == "rotorlab" or m.startswith("rotorlab.")]
+
+
+def _module_file(name: str) -> Path | None:
+    """The source file of a rotorlab module, without importing it (None if not a module)."""
+    if not (name == "rotorlab" or name.startswith("rotorlab.")):
+        return None
+    rel = Path(*name.split(".")[1:])
+    for cand in (_PACKAGE / rel / "__init__.py", (_PACKAGE / rel).with_suffix(".py")):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def module_closure(modules: Iterable[str]) -> list[Path]:
+    """The source files of ``modules`` and of every rotorlab module they import, transitively:
+    all the code a compiled loop of these modules can contain."""
+    seen: dict[str, Path] = {}
+    stack = list(modules)
+    while stack:
+        name = stack.pop()
+        if name in seen:
+            continue
+        path = _module_file(name)
+        if path is None:
+            continue
+        seen[name] = path
+        stack += _imports(path, name)
+    return sorted(set(seen.values()))
+
+
+def loop_digest(source: str, modules: Iterable[str], files: Iterable[Path] = ()) -> str:
+    """The cache key of a generated loop: numba's version, the loop's ``source``, every
+    rotorlab file in the import closure of ``modules`` (the kernels' modules and what the
+    source imports) and ``files`` (a user's kernel modules). An edit of a rotorlab module the
+    loop cannot contain (the CLI, the campaign runner, …) leaves its compiled code valid."""
+    h = hashlib.sha256(numba.__version__.encode())
+    h.update(source.encode())
+    for f in module_closure(modules):
+        h.update(str(f.relative_to(_PACKAGE)).encode())
+        h.update(f.read_bytes())
+    for f in sorted(set(files)):
+        if f.resolve().is_relative_to(_PACKAGE.resolve()):
+            continue  # in the closure
+        h.update(str(f.name).encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def sources_digest(extra: str = "", files: Iterable[Path] = ()) -> str:

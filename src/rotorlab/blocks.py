@@ -94,6 +94,13 @@ class Dispersible:
     upper: float
     per_rotor: bool = False
     description: str = ""
+    joint: bool = False
+    """One draw for the whole value (e.g. the inertia matrix scaled as one), not one per
+    component."""
+    default: Any = None
+    """The nominal value where the scenario has none (e.g. a zero centre-of-mass offset)."""
+    apply: Callable[[dict[str, Any], Any], None] | None = None
+    """How a drawn value enters the scenario mapping (default: set at ``name``)."""
 
 
 @dataclass(frozen=True)

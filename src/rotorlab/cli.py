@@ -122,10 +122,26 @@ def list_cmd() -> None:
     help="Compiled engine or the Python loop driver.",
 )
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
+@click.option("--runs", type=int, default=None, help="Campaigns: runs per cell (campaign.runs).")
+@click.option(
+    "--resume", is_flag=True,
+    help="Campaigns: continue the campaign already in --out (finished chunks are kept).",
+)  # fmt: skip
+@click.option(
+    "--scheduler", default=None, metavar="ADDR",
+    help="Campaigns: run the chunks on a dask.distributed scheduler (tcp://HOST:PORT).",
+)  # fmt: skip
+@click.option("--quiet", is_flag=True, help="No progress bar or compile notes (for scripts).")
 def run_cmd(
-    scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool
-) -> None:
-    """Run SCENARIO (a built-in name, builtin:NAME, or a TOML file) and write its folder."""
+    scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool,
+    runs: int | None, resume: bool, scheduler: str | None, quiet: bool,
+) -> None:  # fmt: skip
+    """Run SCENARIO (a built-in name, builtin:NAME, or a TOML file) and write its folder.
+
+    A scenario with a [campaign] table is a campaign: every case × variant flown
+    campaign.runs times with dispersions, stored chunk by chunk (--resume continues a killed
+    one), summarised with confidence intervals in report.md.
+    """
     from rotorlab.experiments.metrics import summary
     from rotorlab.experiments.output import staged_output, write_run
     from rotorlab.experiments.runner import simulate
@@ -137,6 +153,23 @@ def run_cmd(
         raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
     if batch is not None and batch < 1:
         raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
+    notify = None if quiet else _notify
+    bar = sys.stderr.isatty() and not quiet
+    if scn.campaign is not None:
+        if batch is not None or engine != "compiled":
+            raise ScenarioError(
+                f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "
+                "from [campaign]; --runs sets how many)"
+            )
+        _run_campaign(scn.with_changes(seed=seed) if seed is not None else scn, out,
+                      runs=runs, resume=resume, scheduler=scheduler, plots=not no_plots,
+                      bar=bar, notify=notify)  # fmt: skip
+        return
+    for name, given in (("--runs", runs), ("--scheduler", scheduler)):
+        if given is not None:
+            raise ScenarioError(f"{name}: applies to campaigns (a scenario with [campaign])")
+    if resume:
+        raise ScenarioError("--resume: applies to campaigns (a scenario with [campaign])")
     if scn.is_comparison:
         if batch is not None or engine != "compiled":
             raise ScenarioError(
@@ -146,7 +179,7 @@ def run_cmd(
         with staged_output(out, what=f"rotorlab run {scenario}") as stage:
             lines = _run_comparison(
                 scn.with_changes(seed=seed) if seed is not None else scn, stage,
-                plots=not no_plots,
+                plots=not no_plots, bar=bar, notify=notify,
             )  # fmt: skip
         for line in lines:
             click.echo(line.replace("{out}", str(out)))
@@ -157,11 +190,11 @@ def run_cmd(
             seed=seed,
             batch=batch,
             engine=engine,  # type: ignore[arg-type]
-            progress=sys.stderr.isatty(),
-            notify=_notify,
+            progress=bar,
+            notify=notify,
         )
-        if result.n_runs > 1000:
-            _notify(f"writing {result.n_runs} runs' metrics and logs...")
+        if result.n_runs > 1000 and notify is not None:
+            notify(f"writing {result.n_runs} runs' metrics and logs...")
         figures = []
         if not no_plots:
             from rotorlab.viz.plots import write_plots
@@ -189,7 +222,30 @@ def run_cmd(
         sys.exit(1)
 
 
-def _run_comparison(scn: Any, out: Path, *, plots: bool) -> list[str]:
+def _run_campaign(
+    scn: Any, out: Path, *, runs: int | None, resume: bool, scheduler: str | None, plots: bool,
+    bar: bool, notify: Any,
+) -> None:  # fmt: skip
+    """A campaign into ``out`` (in place, chunk by chunk; see rotorlab.experiments.campaign)."""
+    from rotorlab.experiments.campaign import run_campaign
+    from rotorlab.experiments.campaign_report import verdict_lines
+
+    o = run_campaign(scn, out, runs=runs, resume=resume, scheduler=scheduler, progress=bar,
+                     notify=notify, plots=plots)  # fmt: skip
+    p = o.plan
+    kept = f", {o.kept_chunks} kept from before" if o.kept_chunks else ""
+    click.echo(
+        f"{p.scenario.name}: {len(p.cells)} cells × {p.runs} runs, {o.flown_chunks} chunks "
+        f"flown{kept} in {o.seconds:.1f} s" + (f" on {scheduler}" if scheduler else "")
+    )
+    for line in verdict_lines(o):
+        click.echo("  " + line)
+    click.echo(f"  wrote {out}/: " + " ".join(f.name for f in o.files) + " logs.zarr worst/")
+
+
+def _run_comparison(
+    scn: Any, out: Path, *, plots: bool, bar: bool = False, notify: Any = None
+) -> list[str]:
     """Every case × variant into ``out``; returns the lines to print once it is in place."""
     from rotorlab.experiments.comparison import (
         comparison_rows,
@@ -198,7 +254,7 @@ def _run_comparison(scn: Any, out: Path, *, plots: bool) -> list[str]:
         write_comparison,
     )
 
-    records = run_comparison(scn, progress=sys.stderr.isatty(), notify=_notify)
+    records = run_comparison(scn, progress=bar, notify=notify)
     figures = []
     if plots:
         from rotorlab.viz.comparison_plots import comparison_figures

@@ -216,6 +216,8 @@ MOTOR_DISPERSIBLE = (
                 description="motor time constant"),
     Dispersible("vehicle.thrust_max_N", "N", 1e-6, 1e4, per_rotor=True,
                 description="rotor thrust limit"),
+    Dispersible("vehicle.rotor_c_m", "m", -1.0, 1.0, per_rotor=True,
+                description="torque-to-thrust ratio c_i (sign = spin direction)"),
 )  # fmt: skip
 SPEED_DISPERSIBLE = (
     *MOTOR_DISPERSIBLE,

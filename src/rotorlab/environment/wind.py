@@ -372,6 +372,8 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
                 50.0,
                 description="turbulence intensity: wind speed at 20 ft",
             ),
+            Dispersible("disturbance.gusts.t1_s", "s", 0.0, 1e6, description="gust start"),
+            Dispersible("disturbance.gusts.t2_s", "s", 0.0, 1e6, description="gust end"),
         ),
         info={"moving_air": moving_air},
         warnings=tuple(late),

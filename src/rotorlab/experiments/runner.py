@@ -122,20 +122,49 @@ def _build_block(family: str, spec: Any, ctx: BuildContext, kind: str | None = N
         raise ScenarioError(str(exc)) from None
 
 
-def build_blocks(scn: Scenario, vehicle: Vehicle) -> dict[str, Block]:
-    """Every block of ``scn``, built on the nominal ``vehicle`` (reference before controller)."""
+_NOT_READ_BY_CONTROLLERS = ("vehicle", "initial", "run_index", "name", "description", "batch",
+                            "campaign", "cases", "variants", "report")  # fmt: skip
+
+
+def build_blocks(
+    scn: Scenario, vehicle: Vehicle, cache: dict[Any, Block] | None = None
+) -> dict[str, Block]:
+    """Every block of ``scn``, built on the nominal ``vehicle`` (reference before controller).
+
+    ``cache`` (campaigns): blocks already built for equal inputs are reused — a block's inputs
+    are its own table and the design vehicle; a controller's also every other table it may
+    read (faults it is told of, the plant, the rates, the reference).
+    """
     ctx = BuildContext(vehicle=vehicle, rates=scn.rates, seed=scn.seed, scenario=scn)
+    dump: dict[str, Any] | None = None
+
+    def get(family: str, spec: Any, c: BuildContext, kind: str | None, table: str) -> Block:
+        nonlocal dump
+        if cache is None:
+            return _build_block(family, spec, c, kind=kind)
+        if dump is None:
+            dump = scn.model_dump(mode="json")
+        if family == "controller":
+            inputs = {k: v for k, v in dump.items() if k not in _NOT_READ_BY_CONTROLLERS}
+        else:
+            inputs = {"table": dump.get(table), "rates": dump["rates"], "seed": dump["seed"],
+                      "duration_s": dump["duration_s"]}  # fmt: skip
+        key = (family, kind, id(vehicle), repr(sorted(inputs.items())))
+        if key not in cache:
+            cache[key] = _build_block(family, spec, c, kind=kind)
+        return cache[key]
+
     blocks = {
-        "plant": _build_block("plant", scn.plant, ctx, kind=scn.plant.model),
-        "actuator": _build_block("actuator", None, ctx, kind=vehicle.motor_model),
-        "reference": _build_block("reference", scn.reference, ctx, kind="components"),
+        "plant": get("plant", scn.plant, ctx, scn.plant.model, "plant"),
+        "actuator": get("actuator", None, ctx, vehicle.motor_model, "plant"),
+        "reference": get("reference", scn.reference, ctx, "components", "reference"),
     }
     r0 = evaluate(blocks["reference"].params, np.array([0.0]))[0]
     ctx_c = replace(ctx, info={"reference_at_0": r0})
-    blocks["controller"] = _build_block("controller", scn.controller, ctx_c)
-    blocks["disturbance"] = _build_block("disturbance", scn.disturbance, ctx)
-    blocks["fault"] = _build_block("fault", scn.faults, ctx, kind="scheduled")
-    blocks["sensing"] = _build_block("sensing", scn.sensors, ctx, kind="mocap-gyro")
+    blocks["controller"] = get("controller", scn.controller, ctx_c, None, "controller")
+    blocks["disturbance"] = get("disturbance", scn.disturbance, ctx, None, "disturbance")
+    blocks["fault"] = get("fault", scn.faults, ctx, "scheduled", "faults")
+    blocks["sensing"] = get("sensing", scn.sensors, ctx, "mocap-gyro", "sensors")
     return blocks
 
 
@@ -162,27 +191,66 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
     return act.make_state(hover, vehicle)
 
 
-def _streams(seed: int, size: int, key: int) -> NDArray[np.uint64]:
+def _streams(seed: int, size: int, key: int, first: int = 0) -> NDArray[np.uint64]:
     return np.stack([
         np.random.SeedSequence(seed, spawn_key=(b, key)).generate_state(RNG_WORDS, np.uint64)
-        for b in range(size)
+        for b in range(first, first + size)
     ]).astype(np.uint64)  # fmt: skip
 
 
-def build(scn: Scenario, *, batch: int | None = None) -> Setup:
-    """Validate the combination and build the blocks and records for ``batch`` runs."""
+@dataclass
+class Design:
+    """What a campaign's runs share: the nominal vehicle the blocks are designed for, its
+    hover, and the blocks built so far (reused where their inputs are equal)."""
+
+    vehicle: Vehicle
+    hover: Any
+    cache: dict[Any, Block]
+
+    @classmethod
+    def of(cls, scn: Scenario) -> Design:
+        spec = scn.vehicle if scn.design_vehicle is None else scn.design_vehicle
+        vehicle = spec.resolve()
+        return cls(vehicle, _hover(vehicle), {})
+
+
+def _hover(vehicle: Vehicle) -> Any:
+    try:
+        return hover_thrusts(vehicle)
+    except ValueError as exc:
+        raise ScenarioError(f"vehicle: {exc}") from None
+
+
+def build(
+    scn: Scenario,
+    *,
+    batch: int | None = None,
+    design: Design | None = None,
+    log_hz: float | None = None,
+) -> Setup:
+    """Validate the combination and build the blocks and records for ``batch`` runs.
+
+    Run b of the batch is run ``scn.run_index + b`` of its streams (a campaign builds each run
+    alone with its own ``run_index``). ``design`` (campaigns): the blocks are built on the
+    design's nominal vehicle and the physics on this scenario's (dispersed) vehicle, as a
+    real controller keeps its nominal model. ``log_hz`` overrides the log rate.
+    """
     vehicle = scn.vehicle.resolve()
     rates = scn.rates
     size = scn.batch.size if batch is None else batch
     if size < 1:
         raise ScenarioError(f"batch.size: must be ≥ 1, got {size}")
-    try:
-        hover = hover_thrusts(vehicle)
-    except ValueError as exc:
-        raise ScenarioError(f"vehicle: {exc}") from None
-    blocks = build_blocks(scn, vehicle)
+    if design is None:
+        designed = vehicle if scn.design_vehicle is None else scn.design_vehicle.resolve()
+        hover = _hover(designed)
+        blocks = build_blocks(scn, designed)
+    else:
+        hover = design.hover
+        blocks = build_blocks(scn, design.vehicle, design.cache)
+    first = scn.run_index
     plant, act, ctrl = blocks["plant"], blocks["actuator"], blocks["controller"]
-    log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
+    if log_hz is None:
+        log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
     r_log = round(rates.physics_hz / log_hz)
     n_steps = scn.n_steps
     n_log = n_steps // r_log + 1
@@ -211,8 +279,9 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
     dist = blocks["disturbance"]
     for b in range(size):
         # run 0 is the nominal scenario; runs b >= 1 are perturbed copies (batch.perturb)
-        rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(b, PERTURB_KEY)))
-        gain = 0.0 if b == 0 else 1.0
+        run = first + b
+        rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(run, PERTURB_KEY)))
+        gain = 0.0 if run == 0 else 1.0
         p = np.array(init.p_W_m) + gain * np.array(pert.p_W_m) * rng.standard_normal(3)
         v = np.array(init.v_W_m_s) + gain * np.array(pert.v_W_m_s) * rng.standard_normal(3)
         rpy = np.radians(
@@ -228,13 +297,13 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
                 dq = Rotation.from_euler("ZYX", rpy[::-1]).as_quat(scalar_first=True)
                 rot = Rotation.from_quat(q, scalar_first=True)
                 q = (rot * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)
-        vb = vehicle if b == 0 else _perturbed_vehicle(vehicle, rng, scn)
+        vb = vehicle if run == 0 else _perturbed_vehicle(vehicle, rng, scn)
         vp[b] = pack_vehicle(vb)
         xf0[b, :nx] = plant.make_state(p, v, rpy, w, q)
         xf0[b, nx:] = actuator_start
         if dist.init_state is not None:
             start = np.random.default_rng(
-                np.random.SeedSequence(scn.seed, spawn_key=(b, WIND_START_KEY))
+                np.random.SeedSequence(scn.seed, spawn_key=(run, WIND_START_KEY))
             )
             ds0[b] = dist.init_state(start)
         else:
@@ -257,8 +326,8 @@ def build(scn: Scenario, *, batch: int | None = None) -> Setup:
         cs=tile(ctrl.state0),
         ds=ds0,
         es=tile(blocks["sensing"].state0),
-        rng_d=_streams(scn.seed, size, STREAM_KEY),
-        rng_s=_streams(scn.seed, size, SENSOR_KEY),
+        rng_d=_streams(scn.seed, size, STREAM_KEY, first),
+        rng_s=_streams(scn.seed, size, SENSOR_KEY, first),
     )
     integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
     bindings = Bindings(

@@ -29,6 +29,7 @@ from rotorlab._io import read_toml
 from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES, BlockError, BlockSpec, validate_spec
 from rotorlab.experiments import builtin_blocks  # noqa: F401  (registers the built-in blocks)
+from rotorlab.experiments.dispersion import DispersionSpec
 from rotorlab.experiments.metrics import METRICS
 from rotorlab.references import ReferenceComponent
 from rotorlab.sensors import SensorSpec
@@ -283,6 +284,55 @@ class ChangeSet(StrictModel):
         return self.label or self.name
 
 
+DEFAULT_CAMPAIGN_METRICS = (
+    "rmse_position_m", "max_abs_error_m", "rmse_heading_deg", "itae_m_s2", "effort_N2_s",
+    "saturation_s",
+)  # fmt: skip
+
+
+class CampaignSpec(StrictModel):
+    """``[campaign]``: many dispersed runs per case × variant, with statistics.
+
+    Every case × variant (a *cell*) flies ``runs`` runs; run 0 is the nominal scenario, runs
+    1… draw the ``[campaign.dispersions]``. Run i of every cell sees the same draws, wind and
+    sensor streams (common random numbers), so variants are compared run by run.
+    """
+
+    runs: Annotated[int, Field(ge=1, le=1_000_000)] = 100
+    """Runs per cell (run 0 nominal); `rotorlab run --runs N` overrides it."""
+    chunk_runs: Annotated[int, Field(ge=1, le=100_000)] = 100
+    """Runs per chunk: the unit that is run, stored and resumed (numbers do not depend on
+    it; memory grows with it)."""
+    baseline: str | None = None
+    """The variant the others are compared with, run by run (default: the first)."""
+    metrics: tuple[str, ...] = DEFAULT_CAMPAIGN_METRICS
+    """The metrics summarised (any registered metric with an in-loop form); lower is better
+    for every one."""
+    log_hz: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)] = 10.0
+    """Rate of the decimated logs in `logs.zarr` [Hz] (position error, its envelope plot);
+    the metrics do not depend on it."""
+    bootstrap_resamples: Annotated[int, Field(ge=100, le=100_000)] = 2000
+    """Bootstrap resamples of each confidence interval."""
+    confidence: Annotated[float, Field(gt=0.5, lt=1.0, allow_inf_nan=False)] = 0.95
+    """Confidence level of the intervals."""
+    keep_worst: bool = True
+    """Re-run the worst run of each cell with full logs (`worst/<cell>/`)."""
+    dispersions: dict[str, DispersionSpec] = Field(default_factory=dict)
+    """Dotted key → distribution (see docs/campaigns.md); keys a block declares dispersible."""
+
+    @field_validator("metrics")
+    @classmethod
+    def _known_metrics(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        ok = [m.name for m in METRICS.values() if m.from_totals is not None]
+        for name in v:
+            if name not in ok:
+                raise ValueError(f"unknown or windowed-only metric {name!r}; choose from "
+                                 f"{', '.join(ok)}")  # fmt: skip
+        if not v:
+            raise ValueError("name at least one metric")
+        return v
+
+
 class ReportSpec(StrictModel):
     """``[report]``: how a comparison (cases × variants) is summarised."""
 
@@ -361,6 +411,16 @@ class Scenario(StrictModel):
     """A comparison's variants (e.g. controllers); ``rotorlab run`` then writes comparison.*."""
     report: ReportSpec = Field(default_factory=ReportSpec)
     """`[report]`: how a comparison is summarised."""
+    campaign: CampaignSpec | None = None
+    """`[campaign]`: fly every case × variant many times with dispersions (a campaign)."""
+    design_vehicle: VehicleSpec | None = None
+    """`[design_vehicle]`: the vehicle the blocks (controller, estimator) are designed for,
+    when it differs from the one that flies (`[vehicle]`). A campaign's dispersed run sets it
+    to the nominal vehicle: a real controller keeps its nominal model. Unset: `[vehicle]`."""
+    run_index: Annotated[int, Field(ge=0, lt=2**31)] = 0
+    """This run's index in its campaign: selects its random streams (wind, sensors,
+    perturbations). 0 for a plain scenario; a campaign's worst-run scenario sets it so the
+    run replays exactly."""
 
     @model_validator(mode="before")
     @classmethod
@@ -457,7 +517,7 @@ class Scenario(StrictModel):
     def run_of(self, case: ChangeSet | None, variant: ChangeSet | None) -> Scenario:
         """The plain scenario of one comparison run (changes of the case, then the variant)."""
         data = self.model_dump(mode="python")
-        for key in ("cases", "variants", "report"):
+        for key in ("cases", "variants", "report", "campaign"):
             data.pop(key)
         label = "/".join(c.name for c in (case, variant) if c is not None)
         data["name"] = f"{self.name}/{label}" if label else self.name
@@ -557,11 +617,39 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = resolve_scenario_path(name_or_path)
     if path.is_dir():
         raise ScenarioError(f"{path} is a folder, not a scenario file (give a .toml file)")
-    scn = scenario_from_dict(read_toml(path, ScenarioError), origin=str(path))
+    scn = scenario_from_dict(_read_with_base(path), origin=str(path))
     if scn.vehicle.file is not None and not Path(scn.vehicle.file).is_absolute():
         spec = scn.vehicle.model_copy(update={"file": str(path.parent / scn.vehicle.file)})
         scn = scn.model_copy(update={"vehicle": spec})
     return scn
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` on top of ``base``: tables merge key by key, anything else is replaced."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _read_with_base(path: Path, depth: int = 0) -> dict[str, Any]:
+    """A scenario file's mapping; ``extends = "NAME-or-path"`` starts from that scenario and
+    merges this file's tables over it (arrays such as ``[[cases]]`` are replaced whole)."""
+    data = read_toml(path, ScenarioError)
+    base = data.pop("extends", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ScenarioError(f"{path}: extends: must be a scenario name or path, got {base!r}")
+    if depth >= 5:
+        raise ScenarioError(f"{path}: extends: more than 5 levels (a loop?)")
+    target = resolve_scenario_path(base)
+    if not target.is_absolute() and not (base.startswith(BUILTIN_PREFIX) or target.parent
+                                          == SCENARIO_DIR):  # fmt: skip
+        target = path.parent / target
+    if not target.is_file():
+        raise ScenarioError(f"{path}: extends: no scenario file {target}")
+    return _merge(_read_with_base(target, depth + 1), data)
 
 
 def resolved_dict(scn: Scenario, vehicle: Vehicle, controller: dict[str, Any]) -> dict[str, Any]:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab import conventions
-from rotorlab.blocks import Block, BuildContext, plants
+from rotorlab.blocks import Block, BuildContext, Dispersible, plants
 from rotorlab.math.rotations import euler_from_quat, quat_from_euler, t_inv_matrix
 from rotorlab.plants import euler_model, paper_models, rigid_body
 
@@ -166,6 +166,30 @@ ABOUDONIA = PlantModel(
 PLANTS: dict[str, PlantModel] = {p.name: p for p in (RIGID_BODY, EULER, MALKOW, ABOUDONIA)}
 
 
+def _shift_com(data: dict[str, Any], offset: Any) -> None:
+    """A centre-of-mass offset (dx, dy) [m] in the body frame moves every rotor arm by
+    (−dx, −dy) about the new centre of mass (the inertia about it is left unchanged, a
+    second-order effect — stated in docs/campaigns.md)."""
+    veh = data["vehicle"]
+    veh["rotor_x_m"] = [x - offset[0] for x in veh["rotor_x_m"]]
+    veh["rotor_y_m"] = [y - offset[1] for y in veh["rotor_y_m"]]
+
+
+VEHICLE_DISPERSIBLE = (
+    Dispersible("vehicle.mass_kg", "kg", 1e-6, 1e4, description="mass m"),
+    Dispersible("vehicle.inertia_kg_m2", "kg m²", -1e3, 1e3, joint=True,
+                description="inertia J (one draw scales the whole matrix)"),
+    Dispersible("vehicle.com_offset_m", "m", -1.0, 1.0, default=(0.0, 0.0), apply=_shift_com,
+                description="centre-of-mass offset (dx, dy) in the body frame"),
+    Dispersible("vehicle.body_drag_N_s2_m2", "N s²/m²", 0.0, 1e3, description="body drag"),
+    Dispersible("initial.p_W_m", "m", -1e5, 1e5, description="initial position"),
+    Dispersible("initial.v_W_m_s", "m/s", -1e3, 1e3, description="initial velocity"),
+    Dispersible("initial.rpy_deg", "deg", -180.0, 180.0, description="initial roll, pitch, yaw"),
+    Dispersible("initial.w_B_deg_s", "deg/s", -1e4, 1e4, description="initial body rates"),
+)  # fmt: skip
+"""What every plant lets a campaign disperse: the rigid body's parameters and its start."""
+
+
 def plant_block(model: PlantModel) -> Block:
     """A :class:`PlantModel` as a plant block (how a user's plant module registers too)."""
     return Block(
@@ -177,6 +201,7 @@ def plant_block(model: PlantModel) -> Block:
         },
         state_names=model.state_names,
         make_state=model.make_state,
+        dispersible=VEHICLE_DISPERSIBLE,
         info={
             "description": model.description,
             "wind_acts": model.wind_acts,

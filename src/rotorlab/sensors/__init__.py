@@ -23,7 +23,7 @@ Sensing kernel (runs at every physics step the engine marks as a sensing step)::
   ``[p̂, v̂, angles from the filter, latest (delayed) gyro sample]``.
 
 Parameter vector ``ep``: ``[enabled, use_estimate, r_mocap, r_gyro, σ_p (3), σ_angle (3),
-σ_gyro (3), K_pos (3×2), K_angle (3×2), –, –, –, T_mocap, estimator kind, mocap delay, gyro
+σ_gyro (3), K_pos (3×2), K_angle (3×2), gyro bias (3), T_mocap, estimator kind, mocap delay, gyro
 delay, A_d (12×12), B_d (12×4), K (12×9), M_layout (4×N), u_eq (4)]``. State ``es``:
 ``[per-axis filters (12), gyro (3), initialised, hover-KF state (12), ring indices (2), delay
 lines]``. With ``enabled = 0`` the block copies the truth and draws nothing.
@@ -50,6 +50,7 @@ from rotorlab.vehicles.model import StrictModel
 Pos = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
+Bias = Annotated[float, Field(ge=-100, le=100, allow_inf_nan=False)]
 RATE_TOL = 1e-9
 
 FloatArray = NDArray[np.float64]
@@ -141,7 +142,7 @@ def sense_update(
         # gyro sample into its delay line; the one d_g samples old is what the filter sees
         i = int(es[29])
         for a in range(3):
-            es[g_ring + 3 * i + a] = y[9 + a] + ep[10 + a] * normal(rng)
+            es[g_ring + 3 * i + a] = y[9 + a] + ep[25 + a] + ep[10 + a] * normal(rng)
         old = (i - d_g) % DMAX
         for a in range(3):
             es[12 + a] = es[g_ring + 3 * old + a]
@@ -225,6 +226,7 @@ def pack_sensing(
     angle_std_rad: tuple[float, float, float],
     gyro_std_rad_s: tuple[float, float, float],
     accel_std_m_s2: float,
+    gyro_bias_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
     angular_accel_std_rad_s2: float,
     mocap_delay_samples: int = 0,
     gyro_delay_samples: int = 0,
@@ -252,6 +254,7 @@ def pack_sensing(
     T = r_mocap / physics_hz
     ep[0], ep[1], ep[2], ep[3] = 1.0, float(use_estimate), r_mocap, r_gyro
     ep[4:7], ep[7:10], ep[10:13] = position_std_m, angle_std_rad, gyro_std_rad_s
+    ep[25:28] = gyro_bias_rad_s
     for a in range(3):
         # a noise-free sensor still needs R > 0 for the Riccati equation; 1e-6 (µm, µrad) keeps
         # it well conditioned and gives near-unit (deadbeat) gains
@@ -289,6 +292,9 @@ class SensorSpec(StrictModel):
     """Std of the roll, pitch, yaw noise [deg] (S2)."""
     gyro_noise_deg_s: NonNegVec3 = (1.0, 1.0, 1.0)
     """Std of the gyro noise per axis [deg/s] (S2)."""
+    gyro_bias_deg_s: tuple[Bias, Bias, Bias] = (0.0, 0.0, 0.0)
+    """Constant gyro bias per axis [deg/s], added to every gyro sample (S2 has none; the
+    filters do not estimate it)."""
     use_estimate: bool = True
     """True: the controller reads the Kalman estimate (and the gyro); False: the truth."""
     estimator: Literal["per-axis", "hover-kf"] = "per-axis"
@@ -372,6 +378,7 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
             angle_std_rad=tuple(math.radians(a) for a in spec.angle_noise_deg),  # type: ignore[arg-type]
             gyro_std_rad_s=tuple(math.radians(a) for a in spec.gyro_noise_deg_s),  # type: ignore[arg-type]
             accel_std_m_s2=spec.kalman.accel_noise_m_s2,
+            gyro_bias_rad_s=tuple(math.radians(a) for a in spec.gyro_bias_deg_s),  # type: ignore[arg-type]
             angular_accel_std_rad_s2=spec.kalman.angular_accel_noise_rad_s2,
         )  # fmt: skip
     except ValueError as exc:
@@ -384,6 +391,14 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
         dispersible=(
             Dispersible("sensors.position_noise_m", "m", 0.0, 1.0, description="mocap noise σ"),
             Dispersible("sensors.gyro_noise_deg_s", "deg/s", 0.0, 100.0, description="gyro σ"),
+            Dispersible(
+                "sensors.gyro_bias_deg_s",
+                "deg/s",
+                -100.0,
+                100.0,
+                description="gyro bias (constant, per axis)",
+            ),
+            Dispersible("sensors.angle_noise_deg", "deg", 0.0, 10.0, description="angle noise σ"),
         ),
     )
 

@@ -66,7 +66,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import cache_root, sources_digest
+from rotorlab._jit import cache_root, loop_digest
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
@@ -202,6 +202,19 @@ def _user_files(b: Bindings) -> list[Path]:
     return files
 
 
+def _imported_modules(source: str) -> list[str]:
+    """The modules a generated loop's source imports (its template's and its kernels')."""
+    import ast
+
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out.append(node.module)
+        elif isinstance(node, ast.Import):
+            out += [a.name for a in node.names]
+    return out
+
+
 def cache_dir() -> Path:
     """Where generated loops live: ``$ROTORLAB_CACHE_DIR/engines`` or ``~/.cache/rotorlab``."""
     return cache_root() / "engines"
@@ -283,16 +296,17 @@ def compile_engine(bindings: Bindings) -> Engine:
 
     The module has ``run_vehicle``, ``run_batch``, ``step`` (one integrator step) and
     ``derivative``; numba compiles them on first call and caches the machine code next to
-    the generated file. The file's name hashes its source, numba's version and every source
-    file its kernels come from (:func:`rotorlab._jit.sources_digest`, the one invalidation
-    path), so an edit anywhere gives a new loop.
+    the generated file. The file's name hashes its source, numba's version and every rotorlab
+    source file in the import closure of its kernels and template
+    (:func:`rotorlab._jit.loop_digest`, the one invalidation path): an edit of code the loop
+    can contain gives a new loop; an edit elsewhere (CLI, runner, campaigns) keeps it.
     """
     key = bindings.key()
     with _LOCK:
         if key in _BY_KEY:
             return _BY_KEY[key]
     source = _source(bindings)
-    digest = sources_digest(source, _user_files(bindings))
+    digest = loop_digest(source, _imported_modules(source), _user_files(bindings))
     name = f"rotorlab_loop_{digest}"
     with _LOCK:
         if name not in _LOADED:

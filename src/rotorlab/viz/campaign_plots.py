@@ -1,0 +1,182 @@
+"""Figures of a campaign (see :mod:`rotorlab.experiments.campaign`):
+
+* ``box.png`` — one panel per metric, a box per cell (median, quartiles, whiskers at
+  p5/p95, the mean as a white dot), completed runs only;
+* ``ecdf.png`` — per case, the empirical CDF of the primary metric per variant;
+* ``envelope.png`` — per case, the median and the p5–p95 band over the runs of the position
+  error norm over time, per variant (from the decimated logs in ``logs.zarr``);
+* ``failures.png`` — failure and saturation rates per cell with their Wilson intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from rotorlab.experiments.metrics import METRICS
+
+
+def _col(rows: list[dict[str, str]], name: str) -> np.ndarray:
+    return np.array([float(r[name]) if r[name] != "" else math.nan for r in rows])
+
+
+def _cases(plan: Any) -> list[str]:
+    return list(dict.fromkeys(c.case_name for c in plan.cells))
+
+
+def _colors(plan: Any) -> dict[str, Any]:
+    names = list(dict.fromkeys(c.variant_name for c in plan.cells))
+    cmap = plt.get_cmap("tab10")
+    return {n: cmap(i % 10) for i, n in enumerate(names)}
+
+
+def _legend(fig: Any, handles: list[Any], labels: list[str]) -> None:
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)),
+                   frameon=False)  # fmt: skip
+
+
+def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
+    metrics = list(plan.spec.metrics)
+    colors = _colors(plan)
+    ncol = min(3, len(metrics))
+    nrow = math.ceil(len(metrics) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow + 0.6),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for ax, m in zip(axes.ravel(), metrics):
+        data, labels, cols = [], [], []
+        for c in plan.cells:
+            rs = [r for r in rows if r["cell"] == c.key and r["status"] == "complete"]
+            v = _col(rs, m)
+            data.append(v[np.isfinite(v)])
+            labels.append(c.case_name if len(_cases(plan)) > 1 else c.variant_name)
+            cols.append(colors[c.variant_name])
+        bp = ax.boxplot(data, whis=(5, 95), showfliers=False, patch_artist=True, showmeans=True,
+                        meanprops={"marker": "o", "markerfacecolor": "white",
+                                   "markeredgecolor": "black", "markersize": 4})  # fmt: skip
+        for patch, col in zip(bp["boxes"], cols):
+            patch.set_facecolor(col)
+            patch.set_alpha(0.6)
+        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
+        ax.set_title(f"{m} [{METRICS[m].unit}]", fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+    for ax in axes.ravel()[len(metrics) :]:
+        ax.set_visible(False)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.6) for c in colors.values()]
+    _legend(fig, handles, list(colors))
+    fig.suptitle(f"{plan.scenario.name}: completed runs per cell (whiskers p5–p95, ○ mean)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
+    m = plan.primary
+    cases = _cases(plan)
+    colors = _colors(plan)
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.6 * len(cases), 3.8),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for ax, case in zip(axes[0], cases):
+        for c in plan.cells:
+            if c.case_name != case:
+                continue
+            rs = [r for r in rows if r["cell"] == c.key]
+            v = np.where([r["status"] == "complete" for r in rs], _col(rs, m), np.inf)
+            v = np.sort(v)
+            y = np.arange(1, v.size + 1) / v.size
+            ax.step(v[np.isfinite(v)], y[np.isfinite(v)], where="post",
+                    color=colors[c.variant_name], label=c.variant_name)  # fmt: skip
+        ax.set_xlabel(f"{m} [{METRICS[m].unit}]")
+        ax.set_ylabel("fraction of runs ≤ x")
+        ax.set_title(case, fontsize=9)
+        ax.set_ylim(0, 1.02)
+        ax.grid(True, alpha=0.3)
+    h, lab = axes[0][0].get_legend_handles_labels()
+    _legend(fig, h, lab)
+    fig.suptitle(f"{plan.scenario.name}: empirical CDF of {m} (failed runs never reach 1)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
+    import xarray as xr
+
+    ds = xr.open_zarr(zarr_path, consolidated=False)
+    t = ds["time"].values
+    cases = _cases(plan)
+    colors = _colors(plan)
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.6 * len(cases), 3.8),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for ax, case in zip(axes[0], cases):
+        for c in plan.cells:
+            if c.case_name != case:
+                continue
+            # one cell at a time (bounded memory): runs × time of float32
+            e = ds["position_error_m"].isel(cell=c.index).values.astype(float)
+            with np.errstate(all="ignore"):
+                lo, med, hi = (np.nanpercentile(e, q, axis=0) if np.isfinite(e).any() else
+                               np.full(t.shape, np.nan) for q in (5, 50, 95))  # fmt: skip
+            col = colors[c.variant_name]
+            ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
+            ax.plot(t, med, color=col, label=f"{c.variant_name} (median, p5–p95)")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("‖p − p_ref‖ [m]")
+        ax.set_title(case, fontsize=9)
+        ax.grid(True, alpha=0.3)
+    h, lab = axes[0][0].get_legend_handles_labels()
+    _legend(fig, h, lab)
+    fig.suptitle(f"{plan.scenario.name}: position error over time across the runs")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
+    cells = stats["cells"]
+    x = np.arange(len(cells))
+    fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(cells) + 2), 3.8), layout="constrained")
+    for off, key, lo, hi, label in (
+        (-0.2, "failure_rate", "failure_rate_ci_low", "failure_rate_ci_high", "failed"),
+        (0.2, "saturated_rate", None, None, "saturated"),
+    ):
+        vals = np.array([100 * c[key] for c in cells])
+        if lo is not None:
+            err = np.array([[100 * (c[key] - c[lo]) for c in cells],
+                            [100 * (c[hi] - c[key]) for c in cells]])  # fmt: skip
+        else:
+            ci = np.array([c["saturated_rate_ci"] for c in cells]) * 100
+            err = np.array([vals - ci[:, 0], ci[:, 1] - vals])
+        ax.bar(x + off, vals, width=0.4, yerr=np.maximum(err, 0), capsize=3, label=label)
+    ax.set_xticks(x, [c["key"] for c in cells], rotation=30, ha="right", fontsize=7)
+    ax.set_ylabel("runs [%]")
+    ax.set_ylim(0, 105)
+    ax.grid(True, axis="y", alpha=0.3)
+    h, lab = ax.get_legend_handles_labels()
+    _legend(fig, h, lab)
+    fig.suptitle(f"{plan.scenario.name}: failure and saturation rates (Wilson intervals)")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def campaign_figures(
+    plan: Any, rows: list[dict[str, str]], stats: dict[str, Any], zarr_path: Path, out: Path
+) -> list[Path]:
+    """Every campaign figure into ``out``."""
+    return [
+        box_figure(plan, rows, out / "box.png"),
+        ecdf_figure(plan, rows, out / "ecdf.png"),
+        envelope_figure(plan, zarr_path, out / "envelope.png"),
+        failures_figure(plan, stats, out / "failures.png"),
+    ]
+
+
+__all__ = ["campaign_figures"]

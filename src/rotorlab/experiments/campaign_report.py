@@ -76,6 +76,7 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
             )  # fmt: skip
         cells.append(entry)
     pairs = []
+    survival: list[dict[str, Any]] = []
     base = plan.baseline
     for case in dict.fromkeys(c.case_name for c in plan.cells):
         ref = next((c for c in plan.cells if c.case_name == case and c.variant_name == base),
@@ -89,6 +90,13 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
                 continue
             rv = by_cell[c.key]
             ok_v = np.array([r["status"] == "complete" for r in rv])
+            survival.append({
+                "case": case, "variant": c.variant_name, "baseline": base,
+                "both_completed": int(np.sum(ok_v & ok_b)),
+                "only_variant_completed": int(np.sum(ok_v & ~ok_b)),
+                "only_baseline_completed": int(np.sum(~ok_v & ok_b)),
+                "both_failed": int(np.sum(~ok_v & ~ok_b)),
+            })  # fmt: skip
             for m in spec.metrics:
                 pairs.append({
                     "case": case, "variant": c.variant_name, "baseline": base, "metric": m,
@@ -96,7 +104,7 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
                                 label=f"{c.key}/{m}", resamples=spec.bootstrap_resamples,
                                 confidence=spec.confidence),
                 })  # fmt: skip
-    return {"cells": cells, "paired": pairs}
+    return {"cells": cells, "paired": pairs, "survival": survival}
 
 
 def _worst_run(plan: Any, rows: list[dict[str, str]], key: str) -> tuple[int, str]:
@@ -176,11 +184,18 @@ def _verdict(plan: Any, stats: dict[str, Any]) -> list[str]:
     for c in stats["cells"]:
         if c["failures"]:
             reasons = ", ".join(f"{k} {v}" for k, v in c["reasons"].items())
+            lo, hi = c["failure_rate_ci_low"], c["failure_rate_ci_high"]
             lines.append(
-                f"- {c['key']}: {c['failures']} of {c['runs']} runs failed "
-                f"({_pct(c['failure_rate'])} "
-                f"{_ci(100 * c['failure_rate_ci_low'], 100 * c['failure_rate_ci_high'], 3)} %; "
-                f"{reasons})."
+                f"- {c['key']}: {c['failures']} of {c['runs']} runs failed, "
+                f"{_pct(c['failure_rate'])} ({level} CI {_pct(lo)} – {_pct(hi)}; {reasons})."
+            )
+    for s in stats.get("survival", []):
+        if s["only_variant_completed"] or s["only_baseline_completed"]:
+            lines.append(
+                f"- {s['case']}: on the same runs, {s['variant']} completed "
+                f"{s['only_variant_completed']} that {s['baseline']} failed, and failed "
+                f"{s['only_baseline_completed']} that {s['baseline']} completed "
+                f"({s['both_failed']} failed with both)."
             )
     if not any(c["failures"] for c in stats["cells"]):
         lines.append("- No run of any cell failed.")

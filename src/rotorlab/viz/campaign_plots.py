@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -121,7 +122,8 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
                 continue
             # one cell at a time (bounded memory): runs × time of float32
             e = ds["position_error_m"].isel(cell=c.index).values.astype(float)
-            with np.errstate(all="ignore"):
+            with warnings.catch_warnings():  # times after every run stopped: all NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
                 lo, med, hi = (np.nanpercentile(e, q, axis=0) if np.isfinite(e).any() else
                                np.full(t.shape, np.nan) for q in (5, 50, 95))  # fmt: skip
             col = colors[c.variant_name]

@@ -79,22 +79,29 @@ def test_each_distribution_matches_its_law():
     assert abs(x.mean() - 1.0) < 4 * 0.2 / math.sqrt(n)
     assert abs(x.std(ddof=1) - 0.2) < 0.01
     # a normal whose support crosses the declared bounds is the normal conditioned on them
-    tn = Dispersion("k", DispersionSpec(dist="normal", mean=0.0, std=1.0),
-                    _decl(lower=0.0, upper=1.0), 0.0, 4)  # fmt: skip
+    tn = Dispersion(
+        "k", DispersionSpec(dist="normal", mean=0.0, std=1.0), _decl(lower=0.0, upper=1.0), 0.0, 4
+    )
     assert tn.truncated
     y = _draws(tn, n)
     assert y.min() >= 0.0 and y.max() <= 1.0
     law = sps.truncnorm(0.0, 1.0)
     assert sps.kstest(y, law.cdf).pvalue > 1e-3
-    u = _draws(Dispersion("k", DispersionSpec(dist="uniform", low=2.0, high=3.0), _decl(), 1.0,
-                          4), n)  # fmt: skip
+    u = _draws(
+        Dispersion("k", DispersionSpec(dist="uniform", low=2.0, high=3.0), _decl(), 1.0, 4), n
+    )
     assert sps.kstest(u, sps.uniform(2.0, 1.0).cdf).pvalue > 1e-3
-    lu = _draws(Dispersion("k", DispersionSpec(dist="loguniform", low=0.5, high=2.0),
-                           _decl(), 1.0, 4), n)  # fmt: skip
+    lu = _draws(
+        Dispersion("k", DispersionSpec(dist="loguniform", low=0.5, high=2.0), _decl(), 1.0, 4), n
+    )
     assert sps.kstest(lu, sps.loguniform(0.5, 2.0).cdf).pvalue > 1e-3
-    ch = Dispersion("faults.0.rotor", DispersionSpec(dist="choice", values=(1, 2, 3),
-                                                     weights=(1, 1, 2)),
-                    _decl(name="faults.rotor", unit="1", lower=1, upper=6), 1, 6)  # fmt: skip
+    ch = Dispersion(
+        "faults.0.rotor",
+        DispersionSpec(dist="choice", values=(1, 2, 3), weights=(1, 1, 2)),
+        _decl(name="faults.rotor", unit="1", lower=1, upper=6),
+        1,
+        6,
+    )
     picks = [ch.draw(0, r) for r in range(1, n + 1)]
     assert all(isinstance(p, int) for p in picks)
     freq = np.bincount(picks, minlength=4)[1:] / n
@@ -103,58 +110,111 @@ def test_each_distribution_matches_its_law():
 
 def test_modes_per_rotor_and_joint_values():
     nominal = 0.032
-    rel = Dispersion("vehicle.mass_kg", DispersionSpec(dist="uniform", low=-0.1, high=0.1,
-                                                       mode="relative"), _decl(), nominal, 4)  # fmt: skip
+    rel = Dispersion(
+        "vehicle.mass_kg",
+        DispersionSpec(dist="uniform", low=-0.1, high=0.1, mode="relative"),
+        _decl(),
+        nominal,
+        4,
+    )
     v = _draws(rel, 500)
     assert v.min() >= 0.9 * nominal - 1e-15 and v.max() <= 1.1 * nominal + 1e-15
-    tau = Dispersion("vehicle.motor_tau_s", DispersionSpec(dist="uniform", low=0.01, high=0.02),
-                     _decl(name="vehicle.motor_tau_s", unit="s", lower=0, upper=1,
-                           per_rotor=True), [0.005] * 6, 6)  # fmt: skip
+    tau = Dispersion(
+        "vehicle.motor_tau_s",
+        DispersionSpec(dist="uniform", low=0.01, high=0.02),
+        _decl(name="vehicle.motor_tau_s", unit="s", lower=0, upper=1, per_rotor=True),
+        [0.005] * 6,
+        6,
+    )
     taus = np.array(tau.draw(0, 1))
     assert taus.shape == (6,) and len(set(taus.tolist())) == 6  # one draw per rotor
     J = [[1.0, 0.1, 0.0], [0.1, 2.0, 0.0], [0.0, 0.0, 3.0]]
-    joint = Dispersion("vehicle.inertia_kg_m2", DispersionSpec(dist="uniform", low=-0.1,
-                                                               high=0.1, mode="relative"),
-                       _decl(name="vehicle.inertia_kg_m2", lower=-1e3, upper=1e3, joint=True),
-                       J, 4)  # fmt: skip
+    joint = Dispersion(
+        "vehicle.inertia_kg_m2",
+        DispersionSpec(dist="uniform", low=-0.1, high=0.1, mode="relative"),
+        _decl(name="vehicle.inertia_kg_m2", lower=-1e3, upper=1e3, joint=True),
+        J,
+        4,
+    )
     Jd = np.array(joint.draw(0, 1))
     ratio = Jd[np.array(J) != 0] / np.array(J)[np.array(J) != 0]
     np.testing.assert_allclose(ratio, ratio[0])  # one factor: symmetric, still physical
-    off = Dispersion("initial.p_W_m", DispersionSpec(dist="normal", std=0.1, mode="offset"),
-                     _decl(name="initial.p_W_m", unit="m", lower=-1e5, upper=1e5),
-                     [0.0, 0.0, 1.0], 4)  # fmt: skip
+    off = Dispersion(
+        "initial.p_W_m",
+        DispersionSpec(dist="normal", std=0.1, mode="offset"),
+        _decl(name="initial.p_W_m", unit="m", lower=-1e5, upper=1e5),
+        [0.0, 0.0, 1.0],
+        4,
+    )
     p = np.array([off.draw(0, r) for r in range(1, 2001)])
     np.testing.assert_allclose(p.mean(axis=0), [0.0, 0.0, 1.0], atol=0.01)
 
 
 def test_dispersions_refused_at_the_boundary():
     with pytest.raises(ValueError, match="outside the bounds"):
-        Dispersion("vehicle.mass_kg", DispersionSpec(dist="uniform", low=-2.0, high=0.1,
-                                                     mode="relative"), _decl(), 1.0, 4)  # fmt: skip
+        Dispersion(
+            "vehicle.mass_kg",
+            DispersionSpec(dist="uniform", low=-2.0, high=0.1, mode="relative"),
+            _decl(),
+            1.0,
+            4,
+        )
     with pytest.raises(ValueError, match="needs low and high"):
         DispersionSpec(dist="uniform", low=1.0)
     with pytest.raises(ValueError, match="low > 0"):
         DispersionSpec(dist="loguniform", low=0.0, high=1.0)
     with pytest.raises(ValueError, match="declares it dispersible"):
-        check_dispersions({"vehicle.rotor_x_m": DispersionSpec(dist="normal", std=1.0)},
-                          [_decl()], {"vehicle": {"mass_kg": 1.0}}, 4)  # fmt: skip
+        check_dispersions(
+            {"vehicle.rotor_x_m": DispersionSpec(dist="normal", std=1.0)},
+            [_decl()],
+            {"vehicle": {"mass_kg": 1.0}},
+            4,
+        )
     base = load_scenario("beuchat-step").model_dump(mode="json")
     base.pop("batch")
     # a fault rotor beyond the vehicle's four is refused by the fault block's declaration
-    data = {**base, "faults": [{"rotor": 1, "t_s": 0.5, "kind": "lost"}],
-            "variants": [{"name": "a"}],
-            "campaign": {"runs": 3, "dispersions": {
-                "faults.0.rotor": {"dist": "choice", "values": [1, 5]}}}}  # fmt: skip
+    data = {
+        **base,
+        "faults": [{"rotor": 1, "t_s": 0.5, "kind": "lost"}],
+        "variants": [{"name": "a"}],
+        "campaign": {
+            "runs": 3,
+            "dispersions": {"faults.0.rotor": {"dist": "choice", "values": [1, 5]}},
+        },
+    }
     from rotorlab.experiments.campaign import plan_campaign
 
     with pytest.raises(ScenarioError, match=r"faults.0.rotor.*outside the bounds \[1, 4\]"):
         plan_campaign(scenario_from_dict(data))
     data["campaign"] = {"runs": 3, "baseline": "zz"}
-    with pytest.raises(ScenarioError, match="campaign.baseline"):
+    with pytest.raises(ScenarioError, match=r"campaign\.baseline"):
         plan_campaign(scenario_from_dict(data))
     data["campaign"] = {"runs": 3, "log_hz": 300.0}
-    with pytest.raises(ScenarioError, match="campaign.log_hz"):
+    with pytest.raises(ScenarioError, match=r"campaign\.log_hz"):
         plan_campaign(scenario_from_dict(data))
+
+
+def test_dispersion_that_can_break_a_run_is_refused(campaign_file: Path):
+    from rotorlab.experiments.campaign import plan_campaign
+
+    data = load_scenario(campaign_file).model_dump(mode="json")
+    disp = data["campaign"]["dispersions"]
+    # an unbounded normal on the inertia reaches a non-physical J at the end of its support
+    disp["vehicle.inertia_kg_m2"] = {"dist": "normal", "std": 0.05, "mode": "relative"}
+    with pytest.raises(ScenarioError, match=r"inertia_kg_m2: at the end of its support"):
+        plan_campaign(scenario_from_dict(data))
+    disp["vehicle.inertia_kg_m2"] = {
+        "dist": "truncnormal",
+        "std": 0.05,
+        "low": -0.2,
+        "high": 0.2,
+        "mode": "relative",
+    }
+    plan = plan_campaign(scenario_from_dict(data))
+    J = np.array([plan.draws(0, r)["vehicle.inertia_kg_m2"] for r in range(1, 200)])
+    J0 = np.array(plan.cells[0].nominal["vehicle"]["inertia_kg_m2"])
+    scale = J[:, 0, 0] / J0[0, 0]
+    assert scale.min() >= 0.8 and scale.max() <= 1.2
 
 
 def test_common_random_numbers_and_independent_keys(campaign_file: Path):
@@ -248,8 +308,9 @@ def test_chunks_do_not_change_numbers_and_worst_run_replays(campaign_file: Path)
     for name, vals in whole.metrics.items():
         joined = np.concatenate([p.metrics[name] for p in parts])
         np.testing.assert_array_equal(joined, vals, err_msg=name)
-    np.testing.assert_array_equal(np.concatenate([p.position_error for p in parts]),
-                                  whole.position_error)  # fmt: skip
+    np.testing.assert_array_equal(
+        np.concatenate([p.position_error for p in parts]), whole.position_error
+    )
     # a dispersed run replays on its own (re-runnable worst-run scenario) with equal numbers
     alone = simulate(plan.run_scenario(1, 4))
     for name in ("rmse_position_m", "max_abs_error_x_m", "saturation_time_s"):
@@ -257,13 +318,25 @@ def test_chunks_do_not_change_numbers_and_worst_run_replays(campaign_file: Path)
     # the dispersions act: the runs differ, and run 0 is the nominal flight
     assert len(set(whole.metrics["rmse_position_m"].tolist())) == 6
     nominal = simulate(plan.run_scenario(1, 0))
-    assert float(nominal.dataset.metric_rmse_position_m.values[0]) == whole.metrics[
-        "rmse_position_m"][0]  # fmt: skip
+    assert (
+        float(nominal.dataset.metric_rmse_position_m.values[0])
+        == whole.metrics["rmse_position_m"][0]
+    )
 
 
 def _campaign_cmd(path: Path, out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "rotorlab.cli", "run", str(path), "--out", str(out),
-            "--no-plots", "--quiet", *extra]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "rotorlab.cli",
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--no-plots",
+        "--quiet",
+        *extra,
+    ]
 
 
 def _zarr(path: Path) -> dict[str, np.ndarray]:
@@ -298,8 +371,9 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(campaign_file: Path, tm
     # smaller chunks than the reference's: the numbers must not depend on the chunking
     small = campaign_file.with_name("small-chunks.toml")
     small.write_text(CAMPAIGN.replace("chunk_runs = 4", "chunk_runs = 2"))
-    proc = subprocess.Popen(_campaign_cmd(small, out), env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = subprocess.Popen(
+        _campaign_cmd(small, out), env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and proc.poll() is None:
         if (out / "chunks").is_dir() and list((out / "chunks").glob("*.csv")):
@@ -311,16 +385,18 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(campaign_file: Path, tm
     n_chunks = len(list((out / "chunks").glob("*.csv")))
     assert 1 <= n_chunks < 8, n_chunks  # killed mid-campaign
     assert not (out / "runs.csv").exists()
-    res = subprocess.run(_campaign_cmd(small, out, "--resume"), env=env,
-                         capture_output=True, text=True)  # fmt: skip
+    res = subprocess.run(
+        _campaign_cmd(small, out, "--resume"), env=env, capture_output=True, text=True
+    )
     assert res.returncode == 0, res.stderr
     assert "kept from before" in res.stdout
     _same_results(ref, out)
     # --resume into a folder of another campaign is refused
     other = campaign_file.with_name("other.toml")
     other.write_text(CAMPAIGN.replace("runs = 9", "runs = 8"))
-    res = subprocess.run(_campaign_cmd(other, out, "--resume"), env=env, capture_output=True,
-                         text=True)  # fmt: skip
+    res = subprocess.run(
+        _campaign_cmd(other, out, "--resume"), env=env, capture_output=True, text=True
+    )
     assert res.returncode == 2 and "holds a different campaign" in res.stderr
 
 
@@ -330,14 +406,22 @@ def test_report_statistics_and_worst_runs(campaign_file: Path, tmp_path: Path):
     out = tmp_path / "c"
     o = run_campaign(load_scenario(campaign_file), out, plots=True)
     names = {f.name for f in o.files}
-    assert {"runs.csv", "statistics.csv", "report.md", "box.png", "ecdf.png", "envelope.png",
-            "failures.png"} <= names  # fmt: skip
+    assert {
+        "runs.csv",
+        "statistics.csv",
+        "report.md",
+        "box.png",
+        "ecdf.png",
+        "envelope.png",
+        "failures.png",
+    } <= names
     rows = (out / "runs.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 9
     stats = json.loads((out / "statistics.json").read_text())
     cell = stats["cells"][0]
-    vals = np.array([float(r.split(",")[rows[0].split(",").index("rmse_position_m")])
-                     for r in rows[1:10]])  # fmt: skip
+    vals = np.array(
+        [float(r.split(",")[rows[0].split(",").index("rmse_position_m")]) for r in rows[1:10]]
+    )
     assert cell["metrics"]["rmse_position_m"]["mean"] == pytest.approx(vals.mean())
     assert stats["paired"][0]["variant"] == "soft" and stats["paired"][0]["pairs"] == 9
     report = (out / "report.md").read_text()
@@ -362,9 +446,14 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     dask = shutil.which("dask")
     assert dask is not None
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)]  # fmt: skip
+    procs = [
+        subprocess.Popen(
+            [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
     try:
         time.sleep(3)
         workers = [
@@ -373,7 +462,7 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
                 env=env,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
-            )  # fmt: skip
+            )
             for _ in range(2)
         ]
         procs += workers
@@ -382,8 +471,13 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
         with Client(addr, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         out = tmp_path / "dask"
-        proc = subprocess.Popen(_campaign_cmd(campaign_file, out, "--scheduler", addr), env=env,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        proc = subprocess.Popen(
+            _campaign_cmd(campaign_file, out, "--scheduler", addr),
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline and proc.poll() is None:
             if (out / "chunks").is_dir() and list((out / "chunks").glob("*.csv")):

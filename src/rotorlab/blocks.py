@@ -101,6 +101,8 @@ class Dispersible:
     """The nominal value where the scenario has none (e.g. a zero centre-of-mass offset)."""
     apply: Callable[[dict[str, Any], Any], None] | None = None
     """How a drawn value enters the scenario mapping (default: set at ``name``)."""
+    bounds_doc: str = ""
+    """The bounds as the docs state them, where they depend on the vehicle (e.g. ``1 … N``)."""
 
 
 @dataclass(frozen=True)

@@ -139,7 +139,14 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
         params=fp,
         info={"effectiveness": any(f.kind == "effectiveness" for f in spec)},
         dispersible=(
-            Dispersible("faults.rotor", "1", 1, n, description="which rotor (numbered from 1)"),
+            Dispersible(
+                "faults.rotor",
+                "1",
+                1,
+                n,
+                description="which rotor (numbered from 1)",
+                bounds_doc="[1, N] (the vehicle's rotors)",
+            ),
             Dispersible("faults.t_s", "s", 0.0, 1e6, description="fault time"),
             Dispersible("faults.effectiveness", "1", 0.0, 1.0, description="λ of S3 eq. (17)"),
         ),

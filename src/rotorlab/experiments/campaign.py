@@ -218,8 +218,24 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
 
     fp = hashlib.sha256(f"{rotorlab.__version__}\n{text}".encode()).hexdigest()
     plan = Plan(scn, spec, cells, fp)
-    for k in range(len(cells)):  # every draw of run 1 validates (a dispersion that breaks
-        if spec.runs > 1:  # the scenario is refused before anything flies)
+    for c in cells:  # a dispersion that can break a run is refused before anything flies
+        for d in c.dispersions:
+            for value in d.extremes():
+                data = copy.deepcopy(c.nominal)
+                if d.decl.apply is not None:
+                    d.decl.apply(data, value)
+                else:
+                    set_dotted_any(data, d.key, value)
+                try:
+                    scenario_from_dict(data, origin=c.key).vehicle.resolve()
+                except ScenarioError as exc:
+                    raise ScenarioError(
+                        f"campaign.dispersions.{d.key}: at the end of its support ({value}) "
+                        f"the run is invalid — {exc}; narrow it (a normal is unbounded: use "
+                        "truncnormal with low/high)"
+                    ) from None
+    if spec.runs > 1:
+        for k in range(len(cells)):
             plan.run_scenario(k, 1)
     return plan
 

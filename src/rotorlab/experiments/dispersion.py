@@ -266,6 +266,36 @@ class Dispersion:
             return round(float(v)) if _int_choice(s) else float(v)
         return v.tolist()
 
+    def extremes(self) -> list[Any]:
+        """The values at the two ends of the distribution's support (after truncation at the
+        declared bounds), every component at once: a campaign validates the scenario at both
+        before anything flies, so a dispersion that could make a run non-physical is refused."""
+        s = self.spec
+        if s.dist == "choice":
+            if not all(_is_number(v) for v in s.values):
+                return [s.values[0], s.values[-1]]
+            nums = sorted(float(v) for v in s.values)
+            ends = [np.full(self.shape, nums[0]), np.full(self.shape, nums[-1])]
+        elif s.dist in ("normal", "truncnormal"):
+            a, b = self._x_bounds() if self.truncated or s.dist == "truncnormal" else (
+                np.full(self.shape, -np.inf), np.full(self.shape, np.inf))  # fmt: skip
+            if self.decl.joint:
+                a, b = np.full(self.shape, np.max(a)), np.full(self.shape, np.min(b))
+            ends = [np.asarray(a, dtype=float), np.asarray(b, dtype=float)]
+        else:
+            assert s.low is not None and s.high is not None
+            ends = [np.full(self.shape, s.low), np.full(self.shape, s.high)]
+        out = []
+        for x in ends:
+            with np.errstate(invalid="ignore"):
+                v = np.clip(self._apply(np.asarray(x, dtype=float)), self.decl.lower,
+                            self.decl.upper)  # fmt: skip
+            if self.shape == ():
+                out.append(round(float(v)) if _int_choice(s) else float(v))
+            else:
+                out.append(v.tolist())
+        return out
+
     def describe(self) -> dict[str, Any]:
         """The resolved entry (for the campaign's report and ``campaign.json``)."""
         out: dict[str, Any] = {"key": self.key, "unit": self.decl.unit}

@@ -17,6 +17,7 @@ from pydantic.fields import FieldInfo
 from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES
 from rotorlab.experiments import scenario as S
+from rotorlab.experiments.dispersion import DispersionSpec
 from rotorlab.experiments.metrics import METRICS
 from rotorlab.references import ReferenceComponent
 from rotorlab.sensors import KalmanSpec, SensorSpec
@@ -89,6 +90,16 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ("[sensors.kalman] (S2's per-axis point-mass filter)", KalmanSpec, "sensors.kalman."),
     ("[[cases]], [[variants]] (a comparison's runs)", S.ChangeSet, "variants[]."),
     ("[report] (how a comparison is summarised)", S.ReportSpec, "report."),
+    (
+        "[campaign] (many dispersed runs per case × variant; docs/campaigns.md)",
+        S.CampaignSpec,
+        "campaign.",
+    ),
+    (
+        '[campaign.dispersions] entries (`"dotted.key" = { dist = …, … }`)',
+        DispersionSpec,
+        "campaign.dispersions.KEY.",
+    ),
     ("[limits]", S.Limits, "limits."),
     ("[world]", S.World, "world."),
     ("[batch]", S.BatchSpec, "batch."),
@@ -279,6 +290,32 @@ def blocks_table() -> str:
     return "\n".join(rows)
 
 
+DISPERSIBLE_FROM = ("beuchat-step", "aboudonia-s2", "hexa-rotor-loss")
+"""Built-in scenarios whose blocks' declarations make the dispersible table (every family)."""
+
+
+def dispersible_table() -> str:
+    """What the built-in blocks let a campaign disperse (each block declares its own)."""
+    from rotorlab.experiments.runner import build_blocks
+
+    rows = ["| key | unit | bounds | per rotor / joint | declared by | meaning |",
+            "|---|---|---|---|---|---|"]  # fmt: skip
+    seen: set[str] = set()
+    for name in DISPERSIBLE_FROM:
+        scn = S.load_scenario(name)
+        blocks = build_blocks(scn, scn.vehicle.resolve())
+        for family, block in blocks.items():
+            for d in block.dispersible:
+                if d.name in seen:
+                    continue
+                seen.add(d.name)
+                bounds = d.bounds_doc or f"[{_num(d.lower)}, {_num(d.upper)}]"
+                shape = "per rotor" if d.per_rotor else "joint" if d.joint else ""
+                rows.append(f"| `{d.name}` | {d.unit} | {bounds} | {shape} | {family} | "
+                            f"{d.description} |")  # fmt: skip
+    return "\n".join(rows)
+
+
 def metrics_table() -> str:
     rows = ["| metric | unit | meaning |", "|---|---|---|"]
     rows += [f"| `{m.name}` | {m.unit} | {m.meaning} |" for m in METRICS.values()]
@@ -288,6 +325,9 @@ def metrics_table() -> str:
 def render() -> str:
     out = [INTRO, "## Registered blocks", "", blocks_table(), ""]
     out += ["## Metrics (`report.primary_metric` takes any of them)", "", metrics_table(), ""]
+    out += ["## Dispersible parameters (`[campaign.dispersions]` keys)", "",
+            "List entries take their index: `faults.0.t_s`, `disturbance.gusts.1.t1_s`.", "",
+            dispersible_table(), ""]  # fmt: skip
     for title, model, prefix in SECTIONS:
         out += [f"## {title}", "", table(model, prefix), ""]
     for table_name, family in KIND_TABLES:

@@ -494,3 +494,106 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
             if p.poll() is None:
                 p.kill()
             p.wait()
+
+
+# --------------------------------------------------------------------------- around campaigns
+def test_extends_merges_tables_and_replaces_arrays(tmp_path: Path):
+    f = tmp_path / "child.toml"
+    f.write_text(
+        'extends = "beuchat-step"\nname = "child"\n[controller.gains]\nkp_xy_1_s2 = 2.5\n'
+        '[[reference]]\nkind = "constant"\nxyz_m = [0.0, 0.0, 1.0]\n'
+    )
+    child = load_scenario(f)
+    base = load_scenario("beuchat-step")
+    assert child.name == "child" and child.duration_s == base.duration_s
+    gains = child.controller.model_dump()["gains"]
+    assert gains["kp_xy_1_s2"] == 2.5
+    assert gains["kd_xy_1_s"] == base.controller.model_dump()["gains"]["kd_xy_1_s"]  # merged
+    assert len(child.reference) == 1 and child.reference[0].kind == "constant"  # replaced
+    g = tmp_path / "grandchild.toml"
+    g.write_text('extends = "child.toml"\nduration_s = 2.0\n')  # relative to the file
+    assert load_scenario(g).controller.model_dump()["gains"]["kp_xy_1_s2"] == 2.5
+    bad = tmp_path / "bad.toml"
+    bad.write_text('extends = "missing.toml"\n')
+    with pytest.raises(ScenarioError, match="extends: no scenario file"):
+        load_scenario(bad)
+    loop = tmp_path / "loop.toml"
+    loop.write_text('extends = "loop.toml"\n')
+    with pytest.raises(ScenarioError, match="more than 5 levels"):
+        load_scenario(loop)
+
+
+def test_loop_cache_key_covers_exactly_the_code_a_loop_can_contain(tmp_path: Path):
+    from rotorlab._jit import loop_digest, module_closure
+
+    files = {
+        str(p.relative_to(ROOT / "src"))
+        for p in module_closure(["rotorlab.plants.rigid_body", "rotorlab.control.cascaded_pid"])
+    }
+    assert "rotorlab/plants/rigid_body.py" in files
+    assert "rotorlab/math/rotations.py" in files  # imported by rigid_body: inlined into the loop
+    assert "rotorlab/vehicles/kernel.py" in files
+    for outside in (
+        "rotorlab/cli.py",
+        "rotorlab/experiments/campaign.py",
+        "rotorlab/experiments/runner.py",
+        "rotorlab/viz/plots.py",
+    ):
+        assert outside not in files, outside
+    user = tmp_path / "mine.py"
+    user.write_text("x = 1\n")
+    a = loop_digest("src", ["rotorlab.plants.rigid_body"], [user])
+    user.write_text("x = 2\n")
+    assert loop_digest("src", ["rotorlab.plants.rigid_body"], [user]) != a  # a user's kernel edit
+    assert loop_digest("src2", ["rotorlab.plants.rigid_body"], [user]) != loop_digest(
+        "src", ["rotorlab.plants.rigid_body"], [user]
+    )
+
+
+def test_cli_campaign_options_refused_where_they_do_not_apply(campaign_file: Path):
+    from click.testing import CliRunner
+
+    from rotorlab.cli import main
+
+    r = CliRunner().invoke(main, ["run", "beuchat-step", "--out", "x", "--runs", "3"])
+    assert r.exit_code == 2 and "--runs: applies to campaigns" in r.output
+    r = CliRunner().invoke(main, ["run", "beuchat-step", "--out", "x", "--resume"])
+    assert r.exit_code == 2 and "--resume: applies to campaigns" in r.output
+    r = CliRunner().invoke(main, ["run", str(campaign_file), "--out", "x", "--batch", "3"])
+    assert r.exit_code == 2 and "is a campaign" in r.output
+    r = CliRunner().invoke(main, ["run", str(campaign_file), "--out", "x", "--runs", "0"])
+    assert r.exit_code == 2 and "--runs: must be in [1, 1000000]" in r.output
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name", ["hexa-fault-campaign", "beuchat-robustness", "aboudonia-s2-campaign"]
+)
+def test_builtin_campaigns_end_to_end_shortened(name: str, tmp_path: Path):
+    """Each built-in from the CLI with 4 runs per cell (full size: docs/campaigns.md)."""
+    out = tmp_path / name
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rotorlab.cli",
+            "run",
+            name,
+            "--out",
+            str(out),
+            "--runs",
+            "4",
+            "--quiet",
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    stats = json.loads((out / "statistics.json").read_text())
+    plan_cells = json.loads((out / "campaign.json").read_text())["cells"]
+    assert len(stats["cells"]) == len(plan_cells) and all(c["runs"] == 4 for c in stats["cells"])
+    assert (out / "report.md").read_text().count("### Case") >= 1
+    for c in plan_cells:
+        assert (out / "worst" / c["key"] / "scenario.toml").is_file()

@@ -95,7 +95,10 @@ def list_cmd() -> None:
         s = load_scenario(name)
         text = " ".join((s.report.title or s.description).split())
         first = text if len(text) <= 100 else text[:99] + "…"
-        runs = f", {len(s.comparison_runs())} runs" if s.is_comparison else ""
+        cells = len(s.comparison_runs())
+        runs = f", {cells} runs" if s.is_comparison else ""
+        if s.campaign is not None:
+            runs = f", campaign {cells} × {s.campaign.runs} runs"
         click.echo(f"  {name:24s} {s.duration_s:g} s{runs}  {first}")
 
 

@@ -49,7 +49,7 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     colors = _colors(plan)
     ncol = min(3, len(metrics))
     nrow = math.ceil(len(metrics) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow + 0.6),
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(7.0, 4.2 * ncol), 3.4 * nrow + 0.8),
                              layout="constrained", squeeze=False)  # fmt: skip
     for ax, m in zip(axes.ravel(), metrics):
         data, labels, cols = [], [], []
@@ -72,7 +72,9 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
         ax.set_visible(False)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.6) for c in colors.values()]
     _legend(fig, handles, list(colors))
-    fig.suptitle(f"{plan.scenario.name}: completed runs per cell (whiskers p5–p95, ○ mean)")
+    fig.suptitle(
+        f"{plan.scenario.name}: completed runs per cell (whiskers p5–p95, ○ mean)", fontsize=10
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -82,7 +84,7 @@ def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     m = plan.primary
     cases = _cases(plan)
     colors = _colors(plan)
-    fig, axes = plt.subplots(1, len(cases), figsize=(4.6 * len(cases), 3.8),
+    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
                              layout="constrained", squeeze=False)  # fmt: skip
     for ax, case in zip(axes[0], cases):
         for c in plan.cells:
@@ -101,7 +103,9 @@ def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
         ax.grid(True, alpha=0.3)
     h, lab = axes[0][0].get_legend_handles_labels()
     _legend(fig, h, lab)
-    fig.suptitle(f"{plan.scenario.name}: empirical CDF of {m} (failed runs never reach 1)")
+    fig.suptitle(
+        f"{plan.scenario.name}: empirical CDF of {m} (failed runs never reach 1)", fontsize=10
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -114,7 +118,7 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
     t = ds["time"].values
     cases = _cases(plan)
     colors = _colors(plan)
-    fig, axes = plt.subplots(1, len(cases), figsize=(4.6 * len(cases), 3.8),
+    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
                              layout="constrained", squeeze=False)  # fmt: skip
     for ax, case in zip(axes[0], cases):
         for c in plan.cells:
@@ -135,7 +139,7 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
         ax.grid(True, alpha=0.3)
     h, lab = axes[0][0].get_legend_handles_labels()
     _legend(fig, h, lab)
-    fig.suptitle(f"{plan.scenario.name}: position error over time across the runs")
+    fig.suptitle(f"{plan.scenario.name}: position error over time across the runs", fontsize=10)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -144,7 +148,7 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
 def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
     cells = stats["cells"]
     x = np.arange(len(cells))
-    fig, ax = plt.subplots(figsize=(max(5.0, 0.9 * len(cells) + 2), 3.8), layout="constrained")
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(cells) + 2), 4.2), layout="constrained")
     for off, key, lo, hi, label in (
         (-0.2, "failure_rate", "failure_rate_ci_low", "failure_rate_ci_high", "failed"),
         (0.2, "saturated_rate", None, None, "saturated"),
@@ -163,7 +167,9 @@ def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
     ax.grid(True, axis="y", alpha=0.3)
     h, lab = ax.get_legend_handles_labels()
     _legend(fig, h, lab)
-    fig.suptitle(f"{plan.scenario.name}: failure and saturation rates (Wilson intervals)")
+    fig.suptitle(
+        f"{plan.scenario.name}: failure and saturation rates (Wilson intervals)", fontsize=10
+    )
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -565,9 +565,13 @@ def test_cli_campaign_options_refused_where_they_do_not_apply(campaign_file: Pat
     assert r.exit_code == 2 and "--runs: must be in [1, 1000000]" in r.output
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
-    "name", ["hexa-fault-campaign", "beuchat-robustness", "aboudonia-s2-campaign"]
+    "name",
+    [
+        "hexa-fault-campaign",  # one loop: in the default suite
+        pytest.param("beuchat-robustness", marks=pytest.mark.slow),  # three loops of its own
+        pytest.param("aboudonia-s2-campaign", marks=pytest.mark.slow),  # 100 s flights
+    ],
 )
 def test_builtin_campaigns_end_to_end_shortened(name: str, tmp_path: Path):
     """Each built-in from the CLI with 4 runs per cell (full size: docs/campaigns.md)."""

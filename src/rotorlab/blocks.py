@@ -112,6 +112,11 @@ class BuildContext:
     ``vehicle`` (the nominal, validated vehicle), ``rates`` (the scenario's ``[rates]``),
     ``seed``, and ``scenario`` (the whole validated scenario, for the few facts that cross
     blocks: the reference at t = 0, faults the controller is told of, the plant model).
+
+    A controller's builder reads only its own table, the vehicle and the scenario's
+    ``plant``, ``rates``, ``reference``, ``faults``, ``duration_s`` and ``seed``: a campaign
+    builds it once for all runs whose tables these are equal in (dispersed wind, sensors or
+    initial states do not rebuild it).
     """
 
     vehicle: Any

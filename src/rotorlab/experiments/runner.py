@@ -122,8 +122,10 @@ def _build_block(family: str, spec: Any, ctx: BuildContext, kind: str | None = N
         raise ScenarioError(str(exc)) from None
 
 
-_NOT_READ_BY_CONTROLLERS = ("vehicle", "initial", "run_index", "name", "description", "batch",
-                            "campaign", "cases", "variants", "report")  # fmt: skip
+CONTROLLER_INPUTS = ("controller", "plant", "rates", "reference", "faults", "duration_s", "seed")
+"""The scenario tables a controller's builder may read besides the design vehicle (the
+contract of :class:`rotorlab.blocks.BuildContext`): a campaign reuses a built controller for
+every run whose tables these are equal in."""
 
 
 def build_blocks(
@@ -132,8 +134,8 @@ def build_blocks(
     """Every block of ``scn``, built on the nominal ``vehicle`` (reference before controller).
 
     ``cache`` (campaigns): blocks already built for equal inputs are reused — a block's inputs
-    are its own table and the design vehicle; a controller's also every other table it may
-    read (faults it is told of, the plant, the rates, the reference).
+    are its own table and the design vehicle; a controller's also the tables of
+    :data:`CONTROLLER_INPUTS` (faults it is told of, the plant, the rates, the reference).
     """
     ctx = BuildContext(vehicle=vehicle, rates=scn.rates, seed=scn.seed, scenario=scn)
     dump: dict[str, Any] | None = None
@@ -145,7 +147,7 @@ def build_blocks(
         if dump is None:
             dump = scn.model_dump(mode="json")
         if family == "controller":
-            inputs = {k: v for k, v in dump.items() if k not in _NOT_READ_BY_CONTROLLERS}
+            inputs = {k: dump.get(k) for k in CONTROLLER_INPUTS}
         else:
             inputs = {"table": dump.get(table), "rates": dump["rates"], "seed": dump["seed"],
                       "duration_s": dump["duration_s"]}  # fmt: skip

@@ -53,8 +53,10 @@ class _Group(click.Group):
             where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
             _fail(f"{exc.strerror or _one_line(exc)}{where}")
         except MemoryError:
-            _fail("out of memory: the request is too large for this machine (shorten the run, "
-                  "lower the log rate or the batch size)")  # fmt: skip
+            _fail(
+                "out of memory: the request is too large for this machine (shorten the run, "
+                "lower the log rate or the batch size)"
+            )
         except KeyboardInterrupt:
             click.echo("interrupted (no result was replaced)", err=True)
             sys.exit(130)
@@ -127,13 +129,16 @@ def list_cmd() -> None:
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
 @click.option("--runs", type=int, default=None, help="Campaigns: runs per cell (campaign.runs).")
 @click.option(
-    "--resume", is_flag=True,
+    "--resume",
+    is_flag=True,
     help="Campaigns: continue the campaign already in --out (finished chunks are kept).",
-)  # fmt: skip
+)
 @click.option(
-    "--scheduler", default=None, metavar="ADDR",
+    "--scheduler",
+    default=None,
+    metavar="ADDR",
     help="Campaigns: run the chunks on a dask.distributed scheduler (tcp://HOST:PORT).",
-)  # fmt: skip
+)
 @click.option("--quiet", is_flag=True, help="No progress bar or compile notes (for scripts).")
 def run_cmd(
     scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool,
@@ -164,9 +169,16 @@ def run_cmd(
                 f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "
                 "from [campaign]; --runs sets how many)"
             )
-        _run_campaign(scn.with_changes(seed=seed) if seed is not None else scn, out,
-                      runs=runs, resume=resume, scheduler=scheduler, plots=not no_plots,
-                      bar=bar, notify=notify)  # fmt: skip
+        _run_campaign(
+            scn.with_changes(seed=seed) if seed is not None else scn,
+            out,
+            runs=runs,
+            resume=resume,
+            scheduler=scheduler,
+            plots=not no_plots,
+            bar=bar,
+            notify=notify,
+        )
         return
     for name, given in (("--runs", runs), ("--scheduler", scheduler)):
         if given is not None:
@@ -181,9 +193,12 @@ def run_cmd(
             )
         with staged_output(out, what=f"rotorlab run {scenario}") as stage:
             lines = _run_comparison(
-                scn.with_changes(seed=seed) if seed is not None else scn, stage,
-                plots=not no_plots, bar=bar, notify=notify,
-            )  # fmt: skip
+                scn.with_changes(seed=seed) if seed is not None else scn,
+                stage,
+                plots=not no_plots,
+                bar=bar,
+                notify=notify,
+            )
         for line in lines:
             click.echo(line.replace("{out}", str(out)))
         return
@@ -233,8 +248,16 @@ def _run_campaign(
     from rotorlab.experiments.campaign import run_campaign
     from rotorlab.experiments.campaign_report import verdict_lines
 
-    o = run_campaign(scn, out, runs=runs, resume=resume, scheduler=scheduler, progress=bar,
-                     notify=notify, plots=plots)  # fmt: skip
+    o = run_campaign(
+        scn,
+        out,
+        runs=runs,
+        resume=resume,
+        scheduler=scheduler,
+        progress=bar,
+        notify=notify,
+        plots=plots,
+    )
     p = o.plan
     kept = f", {o.kept_chunks} kept from before" if o.kept_chunks else ""
     click.echo(
@@ -244,6 +267,65 @@ def _run_campaign(
     for line in verdict_lines(o):
         click.echo("  " + line)
     click.echo(f"  wrote {out}/: " + " ".join(f.name for f in o.files) + " logs.zarr worst/")
+
+
+@main.command("tune")
+@click.argument("scenario")
+@click.option(
+    "--out",
+    "out_dir",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="Study folder (created; rerun the same command to continue a killed study).",
+)
+@click.option(
+    "--storage",
+    default=None,
+    metavar="URL",
+    help="Optuna storage URL (default: sqlite:///OUT/study.db).",
+)
+@click.option("--trials", type=int, default=None, help="Trials per variant (tuning.trials).")
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDR",
+    help="Fly each generation's batches on a dask.distributed scheduler.",
+)
+@click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
+@click.option("--quiet", is_flag=True, help="No progress bar or compile notes (for scripts).")
+def tune_cmd(
+    scenario: str, out_dir: str, storage: str | None, trials: int | None,
+    scheduler: str | None, no_plots: bool, quiet: bool,
+) -> None:  # fmt: skip
+    """Tune the gains of SCENARIO's [tuning] table: one Optuna study per variant, same budget
+    and objective, each generation flown as one batch; then the best gains on held-out runs.
+
+    Kill it and run the same command again: finished trials are kept, the study continues.
+    """
+    from rotorlab.experiments.scenario import load_scenario
+    from rotorlab.experiments.tuning import run_tuning
+
+    scn = load_scenario(scenario)
+    o = run_tuning(
+        scn,
+        Path(out_dir),
+        storage=storage,
+        trials=trials,
+        scheduler=scheduler,
+        progress=sys.stderr.isatty() and not quiet,
+        notify=None if quiet else _notify,
+        plots=not no_plots,
+    )
+    kept = f", {o.kept} kept from before" if o.kept else ""
+    click.echo(f"{scn.name}: {o.flown} trials flown{kept} in {o.seconds:.1f} s")
+    for v, e in o.report.get("variants", {}).items():
+        test = e.get("test", [])
+        t = "; ".join(
+            f"{x['case']} {x['mean']:.4g} [{x['mean_ci_low']:.4g}, {x['mean_ci_high']:.4g}]"
+            for x in test
+        )
+        click.echo(f"  {v}: best J (train) {e['best_value']:.4g}; test mean {t}")
+    click.echo(f"  wrote {out_dir}/: " + " ".join(f.name for f in o.files) + " test/")
 
 
 def _run_comparison(

@@ -133,20 +133,30 @@ class Plan:
             out += [(c.index, lo, hi) for lo, hi in bounds]
         return out
 
-    def run_scenario(self, cell: int, run: int) -> Scenario:
+    def run_index(self, run: int) -> int:
+        """The stream index of the cell's run ``run`` (``campaign.first_run`` + run)."""
+        return self.spec.first_run + run
+
+    def run_scenario(
+        self, cell: int, run: int, changes: dict[str, Any] | None = None
+    ) -> Scenario:
         """The plain scenario of run ``run`` of ``cell``: the draws applied, ``run_index``
-        set (re-runnable on its own with the same numbers)."""
+        set (re-runnable on its own with the same numbers). ``changes`` (dotted keys, e.g. a
+        tuning trial's gains) are applied to the nominal before the draws."""
         c = self.cells[cell]
         data = copy.deepcopy(c.nominal)
-        if run > 0:
+        for key, value in (changes or {}).items():
+            set_dotted_any(data, key, value)
+        idx = self.run_index(run)
+        if idx > 0:
             for d in c.dispersions:
-                value = d.draw(self.scenario.seed, run)
+                value = d.draw(self.scenario.seed, idx)
                 if d.decl.apply is not None:
                     d.decl.apply(data, value)
                 else:
                     set_dotted_any(data, d.key, value)
-        data["run_index"] = run
-        data["name"] = f"{c.scenario.name}#{run}"
+        data["run_index"] = idx
+        data["name"] = f"{c.scenario.name}#{idx}"
         try:
             return scenario_from_dict(data, origin=f"campaign run {run} of {c.key}")
         except ScenarioError as exc:
@@ -159,6 +169,7 @@ class Plan:
         c = self.cells[cell]
         from rotorlab.experiments.dispersion import get_dotted
 
+        run = self.run_index(run)
         if run == 0:
             return {
                 d.key: _plain(get_dotted(c.nominal, d.key) if get_dotted(c.nominal, d.key)
@@ -181,6 +192,8 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
     if scn.campaign is None:
         raise ScenarioError(f"{scn.name}: no [campaign] table (not a campaign)")
     spec = scn.campaign
+    if spec.first_run + spec.runs > 2**31:
+        raise ScenarioError("campaign.first_run + campaign.runs: must stay below 2^31")
     if runs is not None:
         if not 1 <= runs <= 1_000_000:
             raise ScenarioError(f"--runs: must be in [1, 1000000], got {runs}")
@@ -491,6 +504,7 @@ def _rows_csv(plan: Plan, res: ChunkResult) -> str:
         "case": [c.case_name] * n,
         "variant": [c.variant_name] * n,
         "run": [str(i) for i in range(res.lo, res.hi)],
+        "run_index": [str(plan.run_index(i)) for i in range(res.lo, res.hi)],
         "status": [Status(int(s)).name.lower() for s in res.status],
         "stop_time_s": csv_column(res.stop_time),
     }

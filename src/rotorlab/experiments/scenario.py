@@ -300,6 +300,10 @@ class CampaignSpec(StrictModel):
 
     runs: Annotated[int, Field(ge=1, le=1_000_000)] = 100
     """Runs per cell (run 0 nominal); `rotorlab run --runs N` overrides it."""
+    first_run: Annotated[int, Field(ge=0, lt=2**31)] = 0
+    """The stream index of each cell's first run (run i uses `first_run + i`; only index 0
+    is the nominal scenario). A tuning's held-out runs start at 1,000,000 so they never see
+    a training run's draws."""
     chunk_runs: Annotated[int, Field(ge=1, le=100_000)] = 100
     """Runs per chunk: the unit that is run, stored and resumed (numbers do not depend on
     it; memory grows with it)."""
@@ -330,6 +334,76 @@ class CampaignSpec(StrictModel):
                                  f"{', '.join(ok)}")  # fmt: skip
         if not v:
             raise ValueError("name at least one metric")
+        return v
+
+
+class TuneParameter(StrictModel):
+    """One ``[tuning.parameters]`` entry: the search range of a dotted scenario key."""
+
+    low: Annotated[float, Field(allow_inf_nan=False)]
+    """Lower end of the range (in the key's own unit)."""
+    high: Annotated[float, Field(allow_inf_nan=False)]
+    """Upper end of the range."""
+    log: bool = False
+    """Search on a log scale (low > 0)."""
+
+    @model_validator(mode="after")
+    def _range(self) -> Self:
+        if not self.high > self.low:
+            raise ValueError(f"high = {self.high:g} must be > low = {self.low:g}")
+        if self.log and self.low <= 0:
+            raise ValueError(f"log = true needs low > 0, got {self.low:g}")
+        return self
+
+
+class TuningSpec(StrictModel):
+    """``[tuning]``: tune gains (dotted keys) of every variant with the same budget and
+    objective (see docs/tuning.md)."""
+
+    parameters: dict[str, TuneParameter]
+    """Dotted key → search range, e.g. ``"controller.pid.position_bandwidth_rad_s" =
+    { low = 0.5, high = 5, log = true }``."""
+    sampler: Literal["tpe", "cmaes", "nsga2", "random"] = "tpe"
+    """Optuna's TPE, CMA-ES (`cmaes`), NSGA-II (a genetic algorithm) or random search."""
+    trials: Annotated[int, Field(ge=1, le=100_000)] = 48
+    """Budget: trials per variant (`rotorlab tune --trials N` overrides it)."""
+    batch: Annotated[int, Field(ge=1, le=1000)] = 8
+    """Trials asked per generation and flown together as one compiled batch (CMA-ES's
+    population, NSGA-II's generation)."""
+    seed: Annotated[int, Field(ge=0, lt=2**31)] = 0
+    """Seed of the sampler (each generation re-seeds from it, so a resumed study asks what
+    an uninterrupted one would)."""
+    metric: str = "itae_m_s2"
+    """The metric of the objective (any metric with an in-loop form; lower is better)."""
+    statistic: Literal["mean", "median", "p95", "max"] = "mean"
+    """How the metric is summarised over the training runs (cases × train_runs)."""
+    effort_weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """Added: weight × mean `effort_N2_s` over the training runs."""
+    saturation_weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
+    """Added: weight × mean `saturation_s` [s] over the training runs."""
+    failure_penalty: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1000.0
+    """Added: penalty × the fraction of training runs that failed (stopped early)."""
+    train_runs: Annotated[int, Field(ge=1, le=10_000)] = 1
+    """Runs per training case (run 0 nominal, runs 1… with `[campaign.dispersions]`)."""
+    test_runs: Annotated[int, Field(ge=0, le=100_000)] = 20
+    """Held-out runs per test case for the best trial (stream indices from 1,000,000: draws
+    and seeds no training run saw)."""
+    test_cases: tuple[ChangeSet, ...] = ()
+    """Held-out conditions (e.g. other trajectories); default: the training cases."""
+
+    @field_validator("metric")
+    @classmethod
+    def _known_metric(cls, v: str) -> str:
+        ok = [m.name for m in METRICS.values() if m.from_totals is not None]
+        if v not in ok:
+            raise ValueError(f"unknown or windowed-only metric {v!r}; choose from {', '.join(ok)}")
+        return v
+
+    @field_validator("parameters")
+    @classmethod
+    def _some(cls, v: dict[str, TuneParameter]) -> dict[str, TuneParameter]:
+        if not v:
+            raise ValueError("name at least one parameter")
         return v
 
 
@@ -411,6 +485,8 @@ class Scenario(StrictModel):
     """A comparison's variants (e.g. controllers); ``rotorlab run`` then writes comparison.*."""
     report: ReportSpec = Field(default_factory=ReportSpec)
     """`[report]`: how a comparison is summarised."""
+    tuning: TuningSpec | None = None
+    """`[tuning]`: tune gains with Optuna (`rotorlab tune`)."""
     campaign: CampaignSpec | None = None
     """`[campaign]`: fly every case × variant many times with dispersions (a campaign)."""
     design_vehicle: VehicleSpec | None = None
@@ -517,7 +593,7 @@ class Scenario(StrictModel):
     def run_of(self, case: ChangeSet | None, variant: ChangeSet | None) -> Scenario:
         """The plain scenario of one comparison run (changes of the case, then the variant)."""
         data = self.model_dump(mode="python")
-        for key in ("cases", "variants", "report", "campaign"):
+        for key in ("cases", "variants", "report", "campaign", "tuning"):
             data.pop(key)
         label = "/".join(c.name for c in (case, variant) if c is not None)
         data["name"] = f"{self.name}/{label}" if label else self.name

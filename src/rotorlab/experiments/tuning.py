@@ -1,0 +1,656 @@
+"""Gain tuning with Optuna: every variant tuned with the same budget and objective, each
+generation of trials flown as one compiled batch, studies that survive a kill.
+
+A scenario with a ``[tuning]`` table (:class:`~rotorlab.experiments.scenario.TuningSpec`)
+names the gains to tune (dotted keys with ranges), the sampler, the budget and the
+objective. ``rotorlab tune FILE --out DIR`` runs one Optuna study per variant (all in one
+RDB storage, SQLite ``DIR/study.db`` by default):
+
+* **training set**: the scenario's cases × ``tuning.train_runs`` runs (run 0 nominal, runs 1…
+  with ``[campaign.dispersions]`` if the file has them), the same for every trial (common
+  random numbers);
+* **objective** J = statistic of ``tuning.metric`` over the training runs that completed
+  + ``failure_penalty`` × (fraction of training runs that failed)
+  + ``effort_weight`` × mean ``effort_N2_s`` + ``saturation_weight`` × mean ``saturation_s``;
+  a trial whose every run fails scores :data:`ALL_FAILED`;
+* **generations**: ``tuning.batch`` trials are asked at once and flown as one batch per case
+  (each run carries its own controller parameters); with ``scheduler`` the cases go to Dask;
+* **resume**: run the same command again — finished trials are kept, trials asked but not
+  told when the process died are flown again with the parameters they were given, and the
+  sampler of generation g is seeded from (seed, g), so a resumed study asks exactly what an
+  uninterrupted one would (tested for TPE and random search; CMA-ES and NSGA-II keep their
+  state in the storage too);
+* **held-out test**: the best trial of each variant is flown on ``tuning.test_cases`` (default:
+  the training cases) × ``tuning.test_runs`` runs with stream indices from 1,000,000 — a
+  campaign in ``DIR/test/`` with statistics and paired differences between the tuned
+  variants — and both train and test numbers are reported (overfitting visible).
+
+Outputs: ``best.toml`` (per variant, the tuned values), ``tuned-scenario.toml`` (the
+held-out campaign with the tuned gains: ``rotorlab run`` replays it), ``trials.csv``,
+``history.png`` / ``importance-<variant>.png`` / ``parallel-<variant>.png`` (Optuna's
+matplotlib plots), ``report.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import os
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rotorlab.experiments.output import OutputError, json_safe
+from rotorlab.experiments.scenario import (
+    CampaignSpec,
+    Scenario,
+    ScenarioError,
+    TuningSpec,
+    dumps_toml,
+    scenario_from_dict,
+)
+from rotorlab.status import Status
+
+TEST_FIRST_RUN = 1_000_000
+"""Held-out runs start at this stream index."""
+ALL_FAILED = 1e9
+"""The objective of a trial whose every training run failed."""
+TUNE_LOG_HZ = 1.0
+"""Log rate while tuning (the objective comes from the in-loop accumulators)."""
+
+
+def _campaign_view(
+    scn: Scenario,
+    *,
+    runs: int,
+    first_run: int,
+    cases: Sequence[Any] | None = None,
+    changes: dict[str, dict[str, Any]] | None = None,
+) -> Scenario:
+    """The scenario as a campaign of ``runs`` runs per cell from stream ``first_run``."""
+    data = scn.model_dump(mode="json")
+    data.pop("tuning", None)
+    spec = (scn.campaign or CampaignSpec()).model_dump(mode="json")
+    spec.update(
+        runs=runs,
+        first_run=first_run,
+        log_hz=TUNE_LOG_HZ,
+        keep_worst=False,
+        metrics=[scn.tuning.metric] if scn.tuning else spec["metrics"],
+        chunk_runs=max(runs, 1),
+    )
+    if scn.tuning is not None and scn.tuning.metric not in spec["metrics"]:
+        spec["metrics"] = [scn.tuning.metric, *spec["metrics"]]
+    data["campaign"] = spec
+    if cases is not None:
+        data["cases"] = [c.model_dump(mode="json") for c in cases]
+    if changes:
+        if not data.get("variants"):
+            data["variants"] = [{"name": "tuned", "set": {}}]
+        for v in data["variants"]:
+            v["set"] = {**v.get("set", {}), **changes.get(v["name"], {})}
+    return scenario_from_dict(data, origin=f"{scn.name} (tuning view)")
+
+
+def _variants(scn: Scenario) -> list[str]:
+    return [v.name for v in scn.variants] or ["tuned"]
+
+
+@dataclass
+class Trial:
+    """One evaluated trial."""
+
+    value: float
+    metric_stat: float
+    failure_rate: float
+    runs: int
+
+
+def objective(
+    spec: TuningSpec,
+    metric: np.ndarray,
+    ok: np.ndarray,
+    effort: np.ndarray,
+    saturation: np.ndarray,
+) -> Trial:
+    """J of module docstring from the training runs' metric, completion, effort, saturation."""
+    n = int(metric.size)
+    done = metric[ok & np.isfinite(metric)]
+    fail = 1.0 - float(np.mean(ok)) if n else 1.0
+    if done.size == 0:
+        return Trial(ALL_FAILED, math.nan, fail, n)
+    q = {"mean": None, "median": 50.0, "max": 100.0, "p95": 95.0}[spec.statistic]
+    stat = np.mean(done) if q is None else np.percentile(done, q)
+    value = float(stat) + spec.failure_penalty * fail
+    value += spec.effort_weight * float(np.nanmean(effort)) if spec.effort_weight else 0.0
+    value += (
+        spec.saturation_weight * float(np.nanmean(saturation)) if spec.saturation_weight else 0.0
+    )
+    return Trial(value, float(stat), fail, n)
+
+
+def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
+    """Fly every trial's training runs of one cell as one batch: per trial × run, the
+    objective's inputs."""
+    from rotorlab.experiments.campaign import _stack
+    from rotorlab.experiments.metrics import Totals, evaluate_totals, speed_coefficient
+    from rotorlab.experiments.runner import Design, build, run_compiled
+
+    c = plan.cells[cell]
+    if c.design is None:
+        c.design = Design.of(c.scenario)
+    setups = [
+        build(plan.run_scenario(cell, r, ch), batch=1, design=c.design, log_hz=TUNE_LOG_HZ)
+        for ch in changes
+        for r in range(plan.runs)
+    ]
+    s = _stack(setups)
+    raw = run_compiled(s, chunk=len(setups))
+    logs = raw.logs
+    totals = Totals(
+        acc=logs.acc,
+        dt=s.clock.h * s.clock.r_metric,
+        stop_time=logs.stats[:, 0],
+        saturation_time=logs.stats[:, 1],
+        rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
+    )
+    metric = plan.scenario.tuning.metric if plan.scenario.tuning else plan.spec.metrics[0]
+    m = evaluate_totals(totals, (metric, "effort_N2_s", "saturation_s"))
+    shape = (len(changes), plan.runs)
+    return {
+        "metric": m[metric].reshape(shape),
+        "ok": (raw.status == int(Status.COMPLETE)).reshape(shape),
+        "effort": m["effort_N2_s"].reshape(shape),
+        "saturation": m["saturation_s"].reshape(shape),
+    }
+
+
+def evaluate_task(payload: dict[str, Any], cell: int, changes: list[dict[str, Any]]) -> Any:
+    """:func:`evaluate_cell` from a self-contained payload (what a Dask worker runs)."""
+    from rotorlab.experiments.campaign import _PLANS, plan_campaign
+
+    fp = payload["fingerprint"]
+    plan = _PLANS.get(fp)
+    if plan is None:
+        plan = plan_campaign(scenario_from_dict(payload["scenario"], origin="tuning payload"))
+        _PLANS[fp] = plan
+    return evaluate_cell(plan, cell, changes)
+
+
+def _sampler(spec: TuningSpec, generation: int) -> Any:
+    import optuna
+
+    seed = (spec.seed * 1_000_003 + generation) % 2**31
+    if spec.sampler == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=max(10, spec.batch))
+    if spec.sampler == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if spec.sampler == "cmaes":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return optuna.samplers.CmaEsSampler(
+                seed=seed, popsize=spec.batch, warn_independent_sampling=False
+            )
+    return optuna.samplers.NSGAIISampler(seed=seed, population_size=max(2, spec.batch))
+
+
+def _distributions(spec: TuningSpec) -> dict[str, Any]:
+    import optuna
+
+    return {
+        k: optuna.distributions.FloatDistribution(p.low, p.high, log=p.log)
+        for k, p in spec.parameters.items()
+    }
+
+
+@dataclass
+class TuneOutcome:
+    """What :func:`run_tuning` did."""
+
+    out: Path
+    studies: dict[str, Any]
+    flown: int
+    kept: int
+    seconds: float
+    files: list[Path]
+    best: dict[str, dict[str, Any]]
+    report: dict[str, Any]
+
+
+def _fingerprint(scn: Scenario) -> str:
+    import rotorlab
+
+    data = scn.model_dump(mode="json")
+    data["tuning"].pop("trials", None)  # more trials continue the same study
+    text = json.dumps(data, sort_keys=True)
+    return hashlib.sha256(f"{rotorlab.__version__}\n{text}".encode()).hexdigest()
+
+
+def _open(out: Path, scn: Scenario, storage: str | None) -> str:
+    """Create the folder or check it holds this tuning; the storage URL."""
+    fp = _fingerprint(scn)
+    meta = out / "tuning.json"
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise OutputError(f"--out: {out} is the current folder or one above it")
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out: {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not meta.is_file():
+            raise OutputError(f"--out: {out} is not empty and holds no tuning (no tuning.json)")
+        old = json.loads(meta.read_text())
+        if old.get("fingerprint") != fp:
+            raise OutputError(
+                f"--out: {out} holds a different tuning ({old.get('name')!r}: other settings or "
+                "rotorlab version; only tuning.trials may change); give a new folder"
+            )
+        return str(old["storage"]) if storage is None else storage
+    out.mkdir(parents=True, exist_ok=True)
+    url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
+    tmp = out / f".tuning.json.tmp-{os.getpid()}"
+    tmp.write_text(json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
+    tmp.replace(meta)
+    return url
+
+
+def run_tuning(
+    scn: Scenario,
+    out: Path,
+    *,
+    storage: str | None = None,
+    trials: int | None = None,
+    scheduler: str | None = None,
+    progress: bool = False,
+    notify: Callable[[str], None] | None = None,
+    plots: bool = True,
+    max_generations: int | None = None,
+) -> TuneOutcome:
+    """Run (or continue) every variant's study, then the held-out test and the outputs.
+
+    ``max_generations`` stops after flying that many generations (tests of resuming)."""
+    import optuna
+
+    from rotorlab.experiments.campaign import plan_campaign
+
+    if scn.tuning is None:
+        raise ScenarioError(f"{scn.name}: no [tuning] table (nothing to tune)")
+    spec = scn.tuning
+    if trials is not None:
+        if not 1 <= trials <= 100_000:
+            raise ScenarioError(f"--trials: must be in [1, 100000], got {trials}")
+        spec = spec.model_copy(update={"trials": trials})
+        scn = scn.model_copy(update={"tuning": spec})
+    for key in spec.parameters:
+        try:  # a key the scenario does not accept is refused before anything flies
+            scn.run_of(
+                scn.cases[0] if scn.cases else None, scn.variants[0] if scn.variants else None
+            ).with_changes(**{key: spec.parameters[key].low})
+        except ScenarioError as exc:
+            raise ScenarioError(f"tuning.parameters.{key}: {exc}") from None
+    out = Path(out)
+    url = _open(out, scn, storage)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    t0 = time.perf_counter()
+    train = plan_campaign(_campaign_view(scn, runs=spec.train_runs, first_run=0))
+    variants = _variants(scn)
+    studies = {}
+    flown = kept = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=spec.trials * len(variants), unit="trial", desc=f"tune {scn.name}", leave=False
+        )
+    client = _client(scheduler) if scheduler else None
+    payload = {"scenario": train.scenario.model_dump(mode="json"), "fingerprint": train.fingerprint}
+    dists = _distributions(spec)
+    generations = 0
+    try:
+        for v in variants:
+            study = optuna.create_study(
+                study_name=f"{scn.name}/{v}", storage=url, direction="minimize", load_if_exists=True
+            )
+            studies[v] = study
+            cells = [c.index for c in train.cells if c.variant_name == v]
+            done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+            kept += len(done)
+            if bar is not None:
+                bar.update(len(done))
+            while True:
+                running = [
+                    t
+                    for t in study.get_trials(deepcopy=False)
+                    if t.state == optuna.trial.TrialState.RUNNING
+                ]
+                n_all = len(study.get_trials(deepcopy=False))
+                n_complete = n_all - len(running)
+                if running:  # asked before a kill, never told: fly them with their params
+                    asked = [
+                        (optuna.trial.Trial(study, t._trial_id), dict(t.params)) for t in running
+                    ]
+                elif n_complete < spec.trials:
+                    if max_generations is not None and generations >= max_generations:
+                        break
+                    k = min(spec.batch, spec.trials - n_complete)
+                    study.sampler = _sampler(spec, n_all // spec.batch)
+                    asked = []
+                    for _ in range(k):
+                        t = study.ask(dists)
+                        asked.append((t, dict(t.params)))
+                else:
+                    break
+                results = _evaluate(train, cells, [p for _n, p in asked], client, payload)
+                for i, (trial, _params) in enumerate(asked):
+                    parts = (
+                        np.concatenate([r[k][i] for r in results])
+                        for k in ("metric", "ok", "effort", "saturation")
+                    )
+                    tr = objective(spec, *parts)
+                    trial.set_user_attr(
+                        "train",
+                        {
+                            "metric_stat": tr.metric_stat,
+                            "failure_rate": tr.failure_rate,
+                            "runs": tr.runs,
+                        },
+                    )
+                    study.tell(trial, tr.value)
+                    flown += 1
+                    if bar is not None:
+                        bar.update(1)
+                generations += 1
+    finally:
+        if bar is not None:
+            bar.close()
+        if client is not None:
+            client.close()
+    complete = all(
+        sum(t.state == optuna.trial.TrialState.COMPLETE for t in s.trials) >= spec.trials
+        for s in studies.values()
+    )
+    best: dict[str, dict[str, Any]] = {}
+    files: list[Path] = []
+    report: dict[str, Any] = {}
+    if complete:
+        best = {v: dict(s.best_params) for v, s in studies.items()}
+        files, report = write_outputs(
+            scn, out, studies, best, plots=plots, notify=notify, scheduler=scheduler
+        )
+    return TuneOutcome(out, studies, flown, kept, time.perf_counter() - t0, files, best, report)
+
+
+def _client(address: str) -> Any:
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ScenarioError(
+            "--scheduler needs dask.distributed: pip install 'rotorlab[dask]'"
+        ) from None
+    try:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise ScenarioError(f"--scheduler: cannot reach {address} ({exc})") from None
+
+
+def _evaluate(
+    plan: Any, cells: list[int], changes: list[dict[str, Any]], client: Any, payload: Any
+) -> list[dict[str, np.ndarray]]:
+    if client is None:
+        return [evaluate_cell(plan, c, changes) for c in cells]
+    futures = [
+        client.submit(evaluate_task, payload, c, changes, pure=False, retries=3) for c in cells
+    ]
+    return [f.result() for f in futures]
+
+
+# --------------------------------------------------------------------------- outputs
+def _trials_csv(studies: dict[str, Any], spec: TuningSpec) -> str:
+    keys = list(spec.parameters)
+    lines = [
+        ",".join(
+            [
+                "variant",
+                "number",
+                "state",
+                "value",
+                "train_metric_stat",
+                "train_failure_rate",
+                *keys,
+            ]
+        )
+    ]
+    for v, s in studies.items():
+        for t in s.trials:
+            tr = t.user_attrs.get("train", {})
+            cells = [
+                v,
+                str(t.number),
+                t.state.name.lower(),
+                "" if t.value is None else repr(float(t.value)),
+                repr(tr["metric_stat"]) if tr.get("metric_stat") is not None else "",
+                repr(tr["failure_rate"]) if "failure_rate" in tr else "",
+                *(repr(float(t.params[k])) if k in t.params else "" for k in keys),
+            ]
+            lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"
+
+
+def _nested(changes: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in changes.items():
+        cur = out
+        parts = key.split(".")
+        for p in parts[:-1]:
+            cur = cur.setdefault(p, {})
+        cur[parts[-1]] = value
+    return out
+
+
+def _figures(studies: dict[str, Any], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import optuna
+    from optuna.visualization import matplotlib as ovm
+
+    paths = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna marks its matplotlib backend experimental
+        fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+        for v, s in studies.items():
+            vals = [t.value for t in s.trials if t.state == optuna.trial.TrialState.COMPLETE]
+            ax.plot(np.arange(len(vals)), np.minimum.accumulate(vals), label=f"{v} (best so far)")
+            ax.plot(np.arange(len(vals)), vals, ".", alpha=0.35, color=ax.lines[-1].get_color())
+        ax.set_xlabel("trial")
+        ax.set_ylabel("objective J (training)")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        fig.legend(loc="outside lower center", ncol=min(4, len(studies)), frameon=False)
+        fig.suptitle("optimisation history per variant (same budget, same objective)", fontsize=10)
+        paths.append(out / "history.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+        for v, s in studies.items():
+            n_params = len(s.best_params)
+            for name, fn in (
+                ("importance", ovm.plot_param_importances),
+                ("parallel", ovm.plot_parallel_coordinate),
+            ):
+                if name == "importance" and n_params < 2:
+                    continue
+                axes: Any = fn(s)
+                f2: Any = axes.figure if hasattr(axes, "figure") else axes[0].figure
+                f2.set_size_inches(7.5, 4.2)
+                f2.suptitle(f"{v}: {name}", fontsize=10)
+                p = out / f"{name}-{v}.png"
+                f2.savefig(p, dpi=110, bbox_inches="tight")
+                plt.close(f2)
+                paths.append(p)
+    return paths
+
+
+def write_outputs(
+    scn: Scenario,
+    out: Path,
+    studies: dict[str, Any],
+    best: dict[str, dict[str, Any]],
+    *,
+    plots: bool,
+    notify: Callable[[str], None] | None,
+    scheduler: str | None,
+) -> tuple[list[Path], dict[str, Any]]:
+    """best.toml, tuned-scenario.toml, trials.csv, the held-out campaign, figures, report."""
+    from rotorlab.experiments.campaign import run_campaign
+
+    spec = scn.tuning
+    assert spec is not None
+    files = []
+    (out / "best.toml").write_text(
+        "# the tuned values per variant (dotted keys of the scenario)\n"
+        + dumps_toml({v: _nested(p) for v, p in best.items()})
+    )
+    files.append(out / "best.toml")
+    test_cases = list(spec.test_cases) or None
+    tuned = _campaign_view(
+        scn, runs=max(spec.test_runs, 1), first_run=TEST_FIRST_RUN, cases=test_cases, changes=best
+    )
+    tuned_data = copy.deepcopy(tuned.model_dump(mode="json"))
+    tuned_data["campaign"]["log_hz"] = 10.0
+    tuned_data["campaign"]["keep_worst"] = True
+    from rotorlab.experiments.scenario import _jsonable
+
+    (out / "tuned-scenario.toml").write_text(dumps_toml(_jsonable(tuned_data)))
+    files.append(out / "tuned-scenario.toml")
+    (out / "trials.csv").write_text(_trials_csv(studies, spec))
+    files.append(out / "trials.csv")
+    report: dict[str, Any] = {"variants": {}}
+    test_stats = None
+    if spec.test_runs > 0:
+        test_dir = out / "test"
+        test_scn = scenario_from_dict(tuned_data, origin="tuned-scenario.toml")
+        if test_dir.exists():
+            import shutil
+
+            shutil.rmtree(test_dir)
+        run_campaign(test_scn, test_dir, scheduler=scheduler, plots=plots, notify=notify)
+        test_stats = json.loads((test_dir / "statistics.json").read_text())
+    for v, s in studies.items():
+        bt = s.best_trial
+        entry = {
+            "best_value": bt.value,
+            "best_params": dict(bt.params),
+            "trial": bt.number,
+            "train": bt.user_attrs.get("train", {}),
+        }
+        if test_stats is not None:
+            cells = [c for c in test_stats["cells"] if c["variant"] == v]
+            entry["test"] = [
+                {
+                    "case": c["case"],
+                    "failure_rate": c["failure_rate"],
+                    **{
+                        k: c["metrics"][spec.metric][k]
+                        for k in ("n", "mean", "mean_ci_low", "mean_ci_high", "median")
+                    },
+                }
+                for c in cells
+            ]
+        report["variants"][v] = entry
+    report["paired"] = [
+        p for p in (test_stats or {}).get("paired", []) if p["metric"] == spec.metric
+    ]
+    (out / "tuning-summary.json").write_text(json.dumps(json_safe(report), indent=2) + "\n")
+    figs = _figures(studies, out) if plots else []
+    (out / "report.md").write_text(_report_md(scn, report, figs))
+    files += [out / "tuning-summary.json", *figs, out / "report.md"]
+    return files, report
+
+
+def _f(v: Any) -> str:
+    return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
+
+
+def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
+    spec = scn.tuning
+    assert spec is not None
+    terms = [
+        f"{spec.statistic} of `{spec.metric}` over the completed training runs",
+        f"{spec.failure_penalty:g} × failed fraction",
+    ]
+    if spec.effort_weight:
+        terms.append(f"{spec.effort_weight:g} × mean `effort_N2_s`")
+    if spec.saturation_weight:
+        terms.append(f"{spec.saturation_weight:g} × mean `saturation_s`")
+    out = [f"# Tuning: {scn.report.title or scn.name}", ""]
+    if scn.description:
+        out += [" ".join(scn.description.split()), ""]
+    n_cases = max(1, len(scn.cases))
+    out += [
+        f"Every variant tuned with the same budget ({spec.trials} trials, sampler "
+        f"`{spec.sampler}`, generations of {spec.batch}, seed {spec.seed}) on the same "
+        f"objective J = {' + '.join(terms)}, over {n_cases} training case(s) × "
+        f"{spec.train_runs} run(s). The best trial of each variant is re-flown on "
+        f"{len(spec.test_cases) or n_cases} held-out case(s) × {spec.test_runs} runs "
+        f"(streams from {TEST_FIRST_RUN:,}, never seen in training): `test/`.",
+        "",
+        "## Results",
+        "",
+        f"| variant | best J (train) | train {spec.statistic} {spec.metric} | train failed | "
+        f"test case | test mean {spec.metric} [95 % CI] | test median | test failed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for v, e in report["variants"].items():
+        tr = e.get("train", {})
+        for k, t in enumerate(e.get("test", [{}])):
+            head = (
+                (
+                    f"| {v} | {_f(e['best_value'])} | {_f(tr.get('metric_stat'))} | "
+                    f"{_f(100 * tr.get('failure_rate', math.nan))} % |"
+                )
+                if k == 0
+                else "| | | | |"
+            )
+            out.append(
+                f"{head} {t.get('case', '—')} | {_f(t.get('mean'))} "
+                f"[{_f(t.get('mean_ci_low'))}, {_f(t.get('mean_ci_high'))}] | "
+                f"{_f(t.get('median'))} | {_f(100 * t.get('failure_rate', math.nan))} % |"
+            )
+    if report.get("paired"):
+        out += ["", "## Held-out comparison (paired, same runs)", ""]
+        for p in report["paired"]:
+            lo, hi = p["mean_diff_ci_low"], p["mean_diff_ci_high"]
+            verdict = (
+                ("better" if hi < 0 else "worse" if lo > 0 else "no significant difference")
+                if math.isfinite(lo) and math.isfinite(hi)
+                else "not comparable"
+            )
+            out.append(
+                f"- {p['case']}: {p['variant']} − {p['baseline']}: mean {spec.metric} "
+                f"difference {_f(p['mean_diff'])} [{_f(lo)}, {_f(hi)}] (95 % CI, {p['pairs']} "
+                f"pairs), {p['variant']} lower in {_f(100 * p['win_rate'])} % → **{verdict}**."
+            )
+    out += ["", "## Tuned values", ""]
+    for v, e in report["variants"].items():
+        vals = ", ".join(f"`{k}` = {_f(x)}" for k, x in e["best_params"].items())
+        out.append(f"- {v} (trial {e['trial']}): {vals}")
+    out += ["", "## Search space", "", "| key | low | high | log |", "|---|---|---|---|"]
+    out += [
+        f"| `{k}` | {p.low:g} | {p.high:g} | {'yes' if p.log else 'no'} |"
+        for k, p in spec.parameters.items()
+    ]
+    out += ["", "## Figures", "", *(f"![{f.stem}]({f.name})" for f in figs)]
+    if scn.report.assumptions:
+        out += ["", "## Assumptions", "", *(f"- {a}" for a in scn.report.assumptions)]
+    return "\n".join(out) + "\n"
+
+
+__all__ = ["ALL_FAILED", "TEST_FIRST_RUN", "TuneOutcome", "objective", "run_tuning"]

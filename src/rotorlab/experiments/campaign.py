@@ -137,9 +137,7 @@ class Plan:
         """The stream index of the cell's run ``run`` (``campaign.first_run`` + run)."""
         return self.spec.first_run + run
 
-    def run_scenario(
-        self, cell: int, run: int, changes: dict[str, Any] | None = None
-    ) -> Scenario:
+    def run_scenario(self, cell: int, run: int, changes: dict[str, Any] | None = None) -> Scenario:
         """The plain scenario of run ``run`` of ``cell``: the draws applied, ``run_index``
         set (re-runnable on its own with the same numbers). ``changes`` (dotted keys, e.g. a
         tuning trial's gains) are applied to the nominal before the draws."""

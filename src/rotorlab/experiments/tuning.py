@@ -15,11 +15,13 @@ RDB storage, SQLite ``DIR/study.db`` by default):
   a trial whose every run fails scores :data:`ALL_FAILED`;
 * **generations**: ``tuning.batch`` trials are asked at once and flown as one batch per case
   (each run carries its own controller parameters); with ``scheduler`` the cases go to Dask;
-* **resume**: run the same command again — finished trials are kept, trials asked but not
-  told when the process died are flown again with the parameters they were given, and the
-  sampler of generation g is seeded from (seed, g), so a resumed study asks exactly what an
-  uninterrupted one would (tested for TPE and random search; CMA-ES and NSGA-II keep their
-  state in the storage too);
+* **resume**: run the same command again — finished trials are kept; a generation that was
+  asked (wholly or partly) but not told when the process died is completed first — its
+  missing trials asked, all of it flown with the parameters given, then told — and trial n
+  is asked by a sampler seeded from (seed, n), so a resumed study asks and finds exactly what
+  an uninterrupted one would (tested for TPE; random search is history-free; CMA-ES and
+  NSGA-II keep their state in the storage). Not exact: raising ``--trials`` on a study whose
+  budget ended mid-generation (the rest of that generation is asked with a longer history);
 * **held-out test**: the best trial of each variant is flown on ``tuning.test_cases`` (default:
   the training cases) × ``tuning.test_runs`` runs with stream indices from 1,000,000 — a
   campaign in ``DIR/test/`` with statistics and paired differences between the tuned
@@ -184,10 +186,12 @@ def evaluate_task(payload: dict[str, Any], cell: int, changes: list[dict[str, An
     return evaluate_cell(plan, cell, changes)
 
 
-def _sampler(spec: TuningSpec, generation: int) -> Any:
+def _sampler(spec: TuningSpec, number: int) -> Any:
+    """The sampler that asks trial ``number``, seeded from (seed, number): a resumed study
+    asks each trial with the seed an uninterrupted one used."""
     import optuna
 
-    seed = (spec.seed * 1_000_003 + generation) % 2**31
+    seed = (spec.seed * 1_000_003 + number) % 2**31
     if spec.sampler == "tpe":
         return optuna.samplers.TPESampler(seed=seed, n_startup_trials=max(10, spec.batch))
     if spec.sampler == "random":
@@ -196,9 +200,28 @@ def _sampler(spec: TuningSpec, generation: int) -> Any:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return optuna.samplers.CmaEsSampler(
-                seed=seed, popsize=spec.batch, warn_independent_sampling=False
+                seed=seed, popsize=max(4, spec.batch), warn_independent_sampling=False
             )
     return optuna.samplers.NSGAIISampler(seed=seed, population_size=max(2, spec.batch))
+
+
+def _resume_trial(study: Any, frozen: Any, spec: TuningSpec, dists: dict[str, Any]) -> Any:
+    """A trial asked before a kill, as (Trial, params). A kill inside Optuna's ``ask`` can
+    leave it without some parameters: those are drawn now by the sampler seeded for its
+    number, every parameter drawn in order (the stored ones kept), which repeats the original
+    draws for samplers that draw parameters independently (random, TPE's start-up trials)."""
+    import optuna
+
+    missing = [k for k in dists if k not in frozen.params]
+    if missing:
+        sampler = _sampler(spec, frozen.number)
+        drawn = {k: sampler.sample_independent(study, frozen, k, d) for k, d in dists.items()}
+        study.sampler = optuna.samplers.PartialFixedSampler({k: drawn[k] for k in missing}, sampler)
+    trial = optuna.trial.Trial(study, frozen._trial_id)
+    for k in missing:
+        d = dists[k]
+        trial.suggest_float(k, d.low, d.high, log=d.log)
+    return trial, {**frozen.params, **{k: trial.params[k] for k in missing}}
 
 
 def _distributions(spec: TuningSpec) -> dict[str, Any]:
@@ -275,7 +298,10 @@ def run_tuning(
     """Run (or continue) every variant's study, then the held-out test and the outputs.
 
     ``max_generations`` stops after flying that many generations (tests of resuming)."""
-    import optuna
+    try:
+        import optuna
+    except ImportError:
+        raise ScenarioError("rotorlab tune needs Optuna: pip install 'rotorlab[tune]'") from None
 
     from rotorlab.experiments.campaign import plan_campaign
 
@@ -325,28 +351,22 @@ def run_tuning(
             if bar is not None:
                 bar.update(len(done))
             while True:
-                running = [
-                    t
-                    for t in study.get_trials(deepcopy=False)
-                    if t.state == optuna.trial.TrialState.RUNNING
-                ]
-                n_all = len(study.get_trials(deepcopy=False))
-                n_complete = n_all - len(running)
-                if running:  # asked before a kill, never told: fly them with their params
-                    asked = [
-                        (optuna.trial.Trial(study, t._trial_id), dict(t.params)) for t in running
-                    ]
-                elif n_complete < spec.trials:
+                every = study.get_trials(deepcopy=False)
+                running = [t for t in every if t.state == optuna.trial.TrialState.RUNNING]
+                if running:  # a generation asked (perhaps partly) before a kill, never told
+                    g = running[0].number // spec.batch
+                elif len(every) < spec.trials:
                     if max_generations is not None and generations >= max_generations:
                         break
-                    k = min(spec.batch, spec.trials - n_complete)
-                    study.sampler = _sampler(spec, n_all // spec.batch)
-                    asked = []
-                    for _ in range(k):
-                        t = study.ask(dists)
-                        asked.append((t, dict(t.params)))
+                    g = len(every) // spec.batch
                 else:
                     break
+                end = min((g + 1) * spec.batch, spec.trials)
+                asked = [_resume_trial(study, t, spec, dists) for t in running]
+                for number in range(len(every), end):  # the generation's missing asks
+                    study.sampler = _sampler(spec, number)
+                    t = study.ask(dists)
+                    asked.append((t, dict(t.params)))
                 results = _evaluate(train, cells, [p for _n, p in asked], client, payload)
                 for i, (trial, _params) in enumerate(asked):
                     parts = (

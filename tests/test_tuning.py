@@ -1,0 +1,176 @@
+"""Tuning: objective, samplers, resume after SIGKILL, held-out test, outputs."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rotorlab.experiments.scenario import ScenarioError, TuningSpec, load_scenario
+from rotorlab.experiments.tuning import ALL_FAILED, objective, run_tuning
+
+optuna = pytest.importorskip("optuna")
+ROOT = Path(__file__).resolve().parents[1]
+
+# beuchat-step's loop (shared with the other tests), two variants that differ in a gain
+TUNE = """
+extends = "beuchat-step"
+name = "test-tune"
+duration_s = 1.0
+
+[[variants]]
+name = "a"
+[variants.set]
+"controller.gains.k_att_1_s" = 12.0
+
+[[variants]]
+name = "b"
+[variants.set]
+"controller.gains.k_att_1_s" = 8.0
+
+[campaign.dispersions]
+"initial.p_W_m" = { dist = "normal", std = 0.05, mode = "offset" }
+
+[tuning]
+sampler = "SAMPLER"
+trials = 6
+batch = 2
+train_runs = 2
+test_runs = 3
+metric = "rmse_position_m"
+effort_weight = 10.0
+
+[tuning.parameters]
+"controller.gains.kp_xy_1_s2" = { low = 1.0, high = 8.0, log = true }
+"controller.gains.kd_xy_1_s" = { low = 1.0, high = 6.0 }
+"""
+
+
+def _file(tmp_path: Path, sampler: str = "tpe", **repl: str) -> Path:
+    text = TUNE.replace("SAMPLER", sampler)
+    for a, b in repl.items():
+        text = text.replace(a, b)
+    path = tmp_path / f"tune-{sampler}.toml"
+    path.write_text(text)
+    return path
+
+
+def _trials(out: Path) -> list[dict[str, str]]:
+    with (out / "trials.csv").open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_objective_terms():
+    spec = TuningSpec.model_validate({
+        "parameters": {"a": {"low": 0, "high": 1}}, "statistic": "median",
+        "failure_penalty": 10.0, "effort_weight": 2.0, "saturation_weight": 3.0,
+    })  # fmt: skip
+    metric = np.array([1.0, 2.0, 3.0, 100.0])
+    ok = np.array([True, True, True, False])
+    t = objective(spec, metric, ok, np.full(4, 0.5), np.full(4, 0.1))
+    assert t.metric_stat == 2.0  # the median of the completed runs; the failed one is out
+    assert t.failure_rate == 0.25
+    assert t.value == pytest.approx(2.0 + 10.0 * 0.25 + 2.0 * 0.5 + 3.0 * 0.1)
+    assert objective(spec, metric, np.zeros(4, bool), metric, metric).value == ALL_FAILED
+    with pytest.raises(ValueError, match="log = true needs low > 0"):
+        TuningSpec.model_validate({"parameters": {"a": {"low": 0, "high": 1, "log": True}}})
+    with pytest.raises(ValueError, match="windowed-only metric"):
+        TuningSpec.model_validate({"parameters": {"a": {"low": 0, "high": 1}}, "metric": "x"})
+
+
+def test_unknown_key_refused_before_anything_flies(tmp_path: Path):
+    path = _file(tmp_path, **{'"controller.gains.kd_xy_1_s"': '"controller.gains.nope"'})
+    with pytest.raises(ScenarioError, match=r"tuning\.parameters\.controller\.gains\.nope"):
+        run_tuning(load_scenario(path), tmp_path / "o")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("sampler", ["tpe", "random", "cmaes", "nsga2"])
+def test_each_sampler_tunes_and_writes_its_outputs(sampler: str, tmp_path: Path):
+    out = tmp_path / "o"
+    o = run_tuning(load_scenario(_file(tmp_path, sampler)), out, plots=sampler == "tpe")
+    assert o.flown == 12 and set(o.best) == {"a", "b"}
+    rows = _trials(out)
+    assert len(rows) == 12 and all(r["state"] == "complete" for r in rows)
+    for v in ("a", "b"):
+        vals = [float(r["value"]) for r in rows if r["variant"] == v]
+        best = o.report["variants"][v]
+        assert best["best_value"] == min(vals)  # the best trial is the minimum of J
+        kp = best["best_params"]["controller.gains.kp_xy_1_s2"]
+        assert 1.0 <= kp <= 8.0
+        assert best["test"][0]["n"] == 3
+    best_toml = (out / "best.toml").read_text()
+    assert "kp_xy_1_s2" in best_toml
+    tuned = load_scenario(out / "tuned-scenario.toml")  # runnable: a held-out campaign
+    assert tuned.campaign is not None and tuned.campaign.first_run == 1_000_000
+    sets = {v.name: v.set for v in tuned.variants}
+    assert sets["a"]["controller.gains.kp_xy_1_s2"] == o.best["a"]["controller.gains.kp_xy_1_s2"]
+    if sampler == "tpe":
+        assert {"history.png", "report.md"} <= {f.name for f in o.files}
+        assert "held-out" in (out / "report.md").read_text()
+
+
+def test_train_and_test_see_different_runs(tmp_path: Path):
+    from rotorlab.experiments.campaign import plan_campaign
+    from rotorlab.experiments.tuning import TEST_FIRST_RUN, _campaign_view
+
+    scn = load_scenario(_file(tmp_path))
+    train = plan_campaign(_campaign_view(scn, runs=2, first_run=0))
+    test = plan_campaign(_campaign_view(scn, runs=3, first_run=TEST_FIRST_RUN))
+    train_draws = [train.draws(0, r)["initial.p_W_m"] for r in range(2)]
+    test_draws = [test.draws(0, r)["initial.p_W_m"] for r in range(3)]
+    assert train_draws[0] == [0.0, 0.0, 0.0]  # run 0: the nominal start
+    assert not any(d == t for d in train_draws for t in test_draws)
+    assert test.run_scenario(0, 0).run_index == TEST_FIRST_RUN
+
+
+def test_sigkill_then_rerun_continues_and_reaches_the_uninterrupted_best(tmp_path: Path):
+    ref_out = tmp_path / "ref"
+    path = _file(tmp_path, "tpe", **{"trials = 6": "trials = 10"})
+    ref = run_tuning(load_scenario(path), ref_out, plots=False)
+    out = tmp_path / "killed"
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    cmd = [sys.executable, "-m", "rotorlab.cli", "tune", str(path), "--out", str(out),
+           "--quiet", "--no-plots"]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = out / "study.db"
+    deadline = time.monotonic() + 300
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if db.is_file():
+            try:
+                s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
+                done = sum(t.state.name == "COMPLETE" for t in s.trials)
+            except Exception:  # the study may not exist yet
+                done = 0
+            if done >= 3:
+                break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the study ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
+    kept = [t for t in s.trials if t.state.name == "COMPLETE"]
+    assert 3 <= len(kept) < 10
+    res = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "kept from before" in res.stdout
+    s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
+    assert len(s.trials) == 10 and all(t.state.name == "COMPLETE" for t in s.trials)
+    for t in kept:  # no finished trial lost or repeated
+        assert s.trials[t.number].value == t.value and s.trials[t.number].params == t.params
+    # seeded per generation: the interrupted study asked and found what the uninterrupted did
+    a, b = _trials(ref_out), _trials(out)
+    assert [r["value"] for r in a] == [r["value"] for r in b]
+    assert ref.report["variants"]["a"]["best_value"] == s.best_value
+    # another tuning into the same folder is refused
+    other = _file(tmp_path, "random")
+    with pytest.raises(ScenarioError, match="holds a different tuning"):
+        run_tuning(load_scenario(other), out)

@@ -130,10 +130,13 @@ def set_dotted_any(data: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
     cur: Any = data
     for p in parts[:-1]:
-        if isinstance(cur, list):
+        if isinstance(cur, list | tuple):
             cur = cur[int(p)]
         else:
-            cur = cur.setdefault(p, {})
+            nxt = cur.setdefault(p, {})
+            if isinstance(nxt, tuple):  # a model dump keeps tuples: make it settable
+                nxt = cur[p] = list(nxt)
+            cur = nxt
     last = parts[-1]
     if isinstance(cur, list):
         cur[int(last)] = value

@@ -29,7 +29,7 @@ from rotorlab._io import read_toml
 from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES, BlockError, BlockSpec, validate_spec
 from rotorlab.experiments import builtin_blocks  # noqa: F401  (registers the built-in blocks)
-from rotorlab.experiments.dispersion import DispersionSpec
+from rotorlab.experiments.dispersion import DispersionSpec, set_dotted_any
 from rotorlab.experiments.metrics import METRICS
 from rotorlab.references import ReferenceComponent
 from rotorlab.sensors import SensorSpec
@@ -360,9 +360,12 @@ class TuningSpec(StrictModel):
     """``[tuning]``: tune gains (dotted keys) of every variant with the same budget and
     objective (see docs/tuning.md)."""
 
-    parameters: dict[str, TuneParameter]
-    """Dotted key → search range, e.g. ``"controller.pid.position_bandwidth_rad_s" =
-    { low = 0.5, high = 5, log = true }``."""
+    parameters: dict[str, TuneParameter] = Field(default_factory=dict)
+    """Dotted key → search range, tuned in every variant, e.g.
+    ``"controller.pid.attitude_bandwidth_rad_s" = { low = 2, high = 40, log = true }``."""
+    variant_parameters: dict[str, dict[str, TuneParameter]] = Field(default_factory=dict)
+    """Variant name → extra keys tuned in that variant only (e.g. a nonlinear family's
+    own parameters); list entries by index (``fal_alpha.0``)."""
     sampler: Literal["tpe", "cmaes", "nsga2", "random"] = "tpe"
     """Optuna's TPE, CMA-ES (`cmaes`), NSGA-II (a genetic algorithm) or random search."""
     trials: Annotated[int, Field(ge=1, le=100_000)] = 48
@@ -399,12 +402,15 @@ class TuningSpec(StrictModel):
             raise ValueError(f"unknown or windowed-only metric {v!r}; choose from {', '.join(ok)}")
         return v
 
-    @field_validator("parameters")
-    @classmethod
-    def _some(cls, v: dict[str, TuneParameter]) -> dict[str, TuneParameter]:
-        if not v:
-            raise ValueError("name at least one parameter")
-        return v
+    @model_validator(mode="after")
+    def _some(self) -> Self:
+        if not self.parameters and not self.variant_parameters:
+            raise ValueError("parameters: name at least one")
+        return self
+
+    def space(self, variant: str) -> dict[str, TuneParameter]:
+        """The keys tuned in ``variant``: the common ones, then its own."""
+        return {**self.parameters, **self.variant_parameters.get(variant, {})}
 
 
 class ReportSpec(StrictModel):
@@ -633,12 +639,9 @@ class Scenario(StrictModel):
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """``data["a"]["b"] = value`` for ``key = "a.b"`` (tables created where missing)."""
-    target = data
-    parts = key.split(".")
-    for p in parts[:-1]:
-        target = target.setdefault(p, {})
-    target[parts[-1]] = value
+    """``data["a"]["b"] = value`` for ``key = "a.b"`` (tables created where missing, list
+    entries by index: ``faults.0.t_s``, ``controller.pid.nonlinear.position.fal_alpha.0``)."""
+    set_dotted_any(data, key, value)
 
 
 def _jsonable(obj: Any) -> Any:

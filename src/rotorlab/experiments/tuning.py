@@ -224,12 +224,12 @@ def _resume_trial(study: Any, frozen: Any, spec: TuningSpec, dists: dict[str, An
     return trial, {**frozen.params, **{k: trial.params[k] for k in missing}}
 
 
-def _distributions(spec: TuningSpec) -> dict[str, Any]:
+def _distributions(spec: TuningSpec, variant: str) -> dict[str, Any]:
     import optuna
 
     return {
         k: optuna.distributions.FloatDistribution(p.low, p.high, log=p.log)
-        for k, p in spec.parameters.items()
+        for k, p in spec.space(variant).items()
     }
 
 
@@ -313,13 +313,21 @@ def run_tuning(
             raise ScenarioError(f"--trials: must be in [1, 100000], got {trials}")
         spec = spec.model_copy(update={"trials": trials})
         scn = scn.model_copy(update={"tuning": spec})
-    for key in spec.parameters:
-        try:  # a key the scenario does not accept is refused before anything flies
-            scn.run_of(
-                scn.cases[0] if scn.cases else None, scn.variants[0] if scn.variants else None
-            ).with_changes(**{key: spec.parameters[key].low})
-        except ScenarioError as exc:
-            raise ScenarioError(f"tuning.parameters.{key}: {exc}") from None
+    names = _variants(scn)
+    for v in spec.variant_parameters:
+        if v not in names:
+            raise ScenarioError(
+                f"tuning.variant_parameters.{v}: not a variant ({', '.join(names)})"
+            )
+    for vs in scn.variants or [None]:
+        name = vs.name if vs is not None else "tuned"
+        for key, rng in spec.space(name).items():
+            where = "parameters" if key in spec.parameters else f"variant_parameters.{name}"
+            try:  # a key the scenario does not accept is refused before anything flies
+                base = scn.run_of(scn.cases[0] if scn.cases else None, vs)
+                base.with_changes(**{key: rng.low}).vehicle.resolve()
+            except ScenarioError as exc:
+                raise ScenarioError(f"tuning.{where}.{key}: {exc}") from None
     out = Path(out)
     url = _open(out, scn, storage)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -337,10 +345,12 @@ def run_tuning(
         )
     client = _client(scheduler) if scheduler else None
     payload = {"scenario": train.scenario.model_dump(mode="json"), "fingerprint": train.fingerprint}
-    dists = _distributions(spec)
     generations = 0
     try:
         for v in variants:
+            dists = _distributions(spec, v)
+            if not dists:  # a reference variant (e.g. published gains): flown, not tuned
+                continue
             study = optuna.create_study(
                 study_name=f"{scn.name}/{v}", storage=url, direction="minimize", load_if_exists=True
             )
@@ -396,13 +406,15 @@ def run_tuning(
         sum(t.state == optuna.trial.TrialState.COMPLETE for t in s.trials) >= spec.trials
         for s in studies.values()
     )
+    if not studies:
+        raise ScenarioError("tuning: no variant has a parameter to tune")
     best: dict[str, dict[str, Any]] = {}
     files: list[Path] = []
     report: dict[str, Any] = {}
     if complete:
-        best = {v: dict(s.best_params) for v, s in studies.items()}
+        best = {v: dict(studies[v].best_params) if v in studies else {} for v in variants}
         files, report = write_outputs(
-            scn, out, studies, best, plots=plots, notify=notify, scheduler=scheduler
+            scn, out, studies, best, train, plots=plots, notify=notify, scheduler=scheduler
         )
     return TuneOutcome(out, studies, flown, kept, time.perf_counter() - t0, files, best, report)
 
@@ -433,7 +445,7 @@ def _evaluate(
 
 # --------------------------------------------------------------------------- outputs
 def _trials_csv(studies: dict[str, Any], spec: TuningSpec) -> str:
-    keys = list(spec.parameters)
+    keys = list(dict.fromkeys(k for v in studies for k in spec.space(v)))
     lines = [
         ",".join(
             [
@@ -523,6 +535,7 @@ def write_outputs(
     out: Path,
     studies: dict[str, Any],
     best: dict[str, dict[str, Any]],
+    train: Any,
     *,
     plots: bool,
     notify: Callable[[str], None] | None,
@@ -563,14 +576,35 @@ def write_outputs(
             shutil.rmtree(test_dir)
         run_campaign(test_scn, test_dir, scheduler=scheduler, plots=plots, notify=notify)
         test_stats = json.loads((test_dir / "statistics.json").read_text())
-    for v, s in studies.items():
-        bt = s.best_trial
-        entry = {
-            "best_value": bt.value,
-            "best_params": dict(bt.params),
-            "trial": bt.number,
-            "train": bt.user_attrs.get("train", {}),
-        }
+    for v in best:
+        if v in studies:
+            bt = studies[v].best_trial
+            entry = {
+                "best_value": bt.value,
+                "best_params": dict(bt.params),
+                "trial": bt.number,
+                "train": bt.user_attrs.get("train", {}),
+            }
+        else:  # not tuned: its J on the same training runs, for comparison
+            cells = [c.index for c in train.cells if c.variant_name == v]
+            res = [evaluate_cell(train, c, [{}]) for c in cells]
+            tr = objective(
+                spec,
+                *(
+                    np.concatenate([r[k][0] for r in res])
+                    for k in ("metric", "ok", "effort", "saturation")
+                ),
+            )
+            entry = {
+                "best_value": tr.value,
+                "best_params": {},
+                "trial": None,
+                "train": {
+                    "metric_stat": tr.metric_stat,
+                    "failure_rate": tr.failure_rate,
+                    "runs": tr.runs,
+                },
+            }
         if test_stats is not None:
             cells = [c for c in test_stats["cells"] if c["variant"] == v]
             entry["test"] = [
@@ -661,11 +695,15 @@ def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
     out += ["", "## Tuned values", ""]
     for v, e in report["variants"].items():
         vals = ", ".join(f"`{k}` = {_f(x)}" for k, x in e["best_params"].items())
-        out.append(f"- {v} (trial {e['trial']}): {vals}")
+        out.append(
+            f"- {v} (trial {e['trial']}): {vals}"
+            if e["trial"] is not None
+            else f"- {v}: not tuned (its own gains)"
+        )
     out += ["", "## Search space", "", "| key | low | high | log |", "|---|---|---|---|"]
     out += [
         f"| `{k}` | {p.low:g} | {p.high:g} | {'yes' if p.log else 'no'} |"
-        for k, p in spec.parameters.items()
+        for k, p in {k: p for v in report["variants"] for k, p in spec.space(v).items()}.items()
     ]
     out += ["", "## Figures", "", *(f"![{f.stem}]({f.name})" for f in figs)]
     if scn.report.assumptions:

@@ -174,3 +174,45 @@ def test_sigkill_then_rerun_continues_and_reaches_the_uninterrupted_best(tmp_pat
     other = _file(tmp_path, "random")
     with pytest.raises(ScenarioError, match="holds a different tuning"):
         run_tuning(load_scenario(other), out)
+
+
+def test_per_variant_spaces_and_an_untuned_reference(tmp_path: Path):
+    text = TUNE.replace("SAMPLER", "random").replace(
+        "[tuning.parameters]\n"
+        '"controller.gains.kp_xy_1_s2" = { low = 1.0, high = 8.0, log = true }\n'
+        '"controller.gains.kd_xy_1_s" = { low = 1.0, high = 6.0 }\n',
+        "[tuning.variant_parameters.b]\n"
+        '"controller.gains.kp_xy_1_s2" = { low = 1.0, high = 8.0, log = true }\n',
+    )
+    path = tmp_path / "ref.toml"
+    path.write_text(text)
+    o = run_tuning(load_scenario(path), tmp_path / "o", plots=False)
+    assert o.best["a"] == {} and set(o.best["b"]) == {"controller.gains.kp_xy_1_s2"}
+    rows = _trials(tmp_path / "o")
+    assert {r["variant"] for r in rows} == {"b"}  # only b has a study
+    a = o.report["variants"]["a"]
+    assert a["trial"] is None and a["train"]["runs"] == 2  # flown on the same training runs
+    assert o.report["variants"]["b"]["best_value"] <= max(float(r["value"]) for r in rows)
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[tuning.variant_parameters.b]", "[tuning.variant_parameters.zz]"))
+    with pytest.raises(ScenarioError, match=r"variant_parameters\.zz: not a variant"):
+        run_tuning(load_scenario(bad), tmp_path / "o2")
+
+
+@pytest.mark.parametrize(
+    "name", ["beuchat-tuned", pytest.param("malkow-tuned", marks=pytest.mark.slow)]
+)
+def test_builtin_tunings_end_to_end_shortened(name: str, tmp_path: Path):
+    """Each built-in from the CLI with 2 trials per variant (full size: docs/tuning.md)."""
+    out = tmp_path / name
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    res = subprocess.run([sys.executable, "-m", "rotorlab.cli", "tune", name, "--out", str(out),
+                          "--trials", "2", "--quiet", "--no-plots"], env=env,
+                         capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    scn = load_scenario(name)
+    summary = (out / "report.md").read_text()
+    for v in scn.variants:
+        assert f"| {v.name} |" in summary
+    tuned = load_scenario(out / "tuned-scenario.toml")
+    assert tuned.campaign is not None and len(tuned.cases) == len(scn.tuning.test_cases)

@@ -368,19 +368,9 @@ def verdict_lines(outcome: Any) -> list[str]:
     path = outcome.out / "statistics.json"
     if not path.is_file():
         return ["(unfinished: rerun with --resume)"]
-    stats = json.loads(path.read_text(), parse_constant=lambda _c: math.nan)
-    for c in stats["cells"]:
-        for d in c["metrics"].values():
-            for k, v in d.items():
-                if v is None:
-                    d[k] = math.nan
-        for k in ("failure_rate_ci_low", "failure_rate_ci_high"):
-            if c[k] is None:
-                c[k] = math.nan
-    for p in stats["paired"]:
-        for k, v in p.items():
-            if v is None:
-                p[k] = math.nan
+    from rotorlab.experiments.tuning import _nulls_to_nan
+
+    stats = _nulls_to_nan(json.loads(path.read_text()))
     return [line.lstrip("- ").replace("**", "") for line in _verdict(outcome.plan, stats)]
 
 

@@ -575,7 +575,7 @@ def write_outputs(
 
             shutil.rmtree(test_dir)
         run_campaign(test_scn, test_dir, scheduler=scheduler, plots=plots, notify=notify)
-        test_stats = json.loads((test_dir / "statistics.json").read_text())
+        test_stats = _nulls_to_nan(json.loads((test_dir / "statistics.json").read_text()))
     for v in best:
         if v in studies:
             bt = studies[v].best_trial
@@ -627,6 +627,15 @@ def write_outputs(
     (out / "report.md").write_text(_report_md(scn, report, figs))
     files += [out / "tuning-summary.json", *figs, out / "report.md"]
     return files, report
+
+
+def _nulls_to_nan(obj: Any) -> Any:
+    """JSON's null (how NaN is stored) back to NaN."""
+    if isinstance(obj, dict):
+        return {k: _nulls_to_nan(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_nulls_to_nan(v) for v in obj]
+    return math.nan if obj is None else obj
 
 
 def _f(v: Any) -> str:
@@ -687,10 +696,17 @@ def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
                 if math.isfinite(lo) and math.isfinite(hi)
                 else "not comparable"
             )
+            fails = {
+                v: next((t["failure_rate"] for t in report["variants"][v].get("test", [])
+                         if t["case"] == p["case"]), math.nan)
+                for v in (p["variant"], p["baseline"])
+            }  # fmt: skip
+            failed = "; failed: " + ", ".join(f"{v} {_f(100 * f)} %" for v, f in fails.items())
             out.append(
                 f"- {p['case']}: {p['variant']} − {p['baseline']}: mean {spec.metric} "
                 f"difference {_f(p['mean_diff'])} [{_f(lo)}, {_f(hi)}] (95 % CI, {p['pairs']} "
-                f"pairs), {p['variant']} lower in {_f(100 * p['win_rate'])} % → **{verdict}**."
+                f"pairs both completed), {p['variant']} lower in {_f(100 * p['win_rate'])} % → "
+                f"**{verdict}**{failed}."
             )
     out += ["", "## Tuned values", ""]
     for v, e in report["variants"].items():

@@ -109,6 +109,12 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
         DispersionSpec,
         "campaign.dispersions.KEY.",
     ),
+    ("[tuning] (Optuna studies per variant; docs/tuning.md)", S.TuningSpec, "tuning."),
+    (
+        '[tuning.parameters] entries (`"dotted.key" = { low = …, high = …, log = … }`)',
+        S.TuneParameter,
+        "tuning.parameters.KEY.",
+    ),
     ("[limits]", S.Limits, "limits."),
     ("[world]", S.World, "world."),
     ("[batch]", S.BatchSpec, "batch."),

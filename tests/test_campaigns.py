@@ -21,6 +21,7 @@ from rotorlab.blocks import Dispersible
 from rotorlab.experiments import statistics as st
 from rotorlab.experiments.dispersion import Dispersion, DispersionSpec, check_dispersions
 from rotorlab.experiments.scenario import ScenarioError, load_scenario, scenario_from_dict
+from rotorlab.viz import campaign_plots
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -358,12 +359,12 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(campaign_file: Path, tm
     from rotorlab.experiments.campaign import run_campaign
 
     ref = tmp_path / "ref"
-    run_campaign(load_scenario(campaign_file), ref, plots=False)
+    run_campaign(load_scenario(campaign_file), ref, plots=None)
     assert np.isfinite(_zarr(ref / "logs.zarr")["position_error_m"]).all()
     # a second run into the finished folder without --resume is refused, nothing is touched
     before = (ref / "runs.csv").read_bytes()
     with pytest.raises(ScenarioError, match="not empty; add --resume"):
-        run_campaign(load_scenario(campaign_file), ref, plots=False)
+        run_campaign(load_scenario(campaign_file), ref, plots=None)
     assert (ref / "runs.csv").read_bytes() == before
     # kill a campaign process once its first chunk is stored, then resume it
     out = tmp_path / "killed"
@@ -404,7 +405,7 @@ def test_report_statistics_and_worst_runs(campaign_file: Path, tmp_path: Path):
     from rotorlab.experiments.campaign import run_campaign
 
     out = tmp_path / "c"
-    o = run_campaign(load_scenario(campaign_file), out, plots=True)
+    o = run_campaign(load_scenario(campaign_file), out, plots=campaign_plots)
     names = {f.name for f in o.files}
     assert {
         "runs.csv",
@@ -438,7 +439,7 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
     from rotorlab.experiments.campaign import run_campaign
 
     local = tmp_path / "local"
-    run_campaign(load_scenario(campaign_file), local, plots=False)
+    run_campaign(load_scenario(campaign_file), local, plots=None)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]

@@ -15,6 +15,7 @@ import pytest
 
 from rotorlab.experiments.scenario import ScenarioError, TuningSpec, load_scenario
 from rotorlab.experiments.tuning import ALL_FAILED, objective, run_tuning
+from rotorlab.viz import campaign_plots
 
 optuna = pytest.importorskip("optuna")
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,7 +96,11 @@ def test_unknown_key_refused_before_anything_flies(tmp_path: Path):
 @pytest.mark.parametrize("sampler", ["tpe", "random", "cmaes", "nsga2"])
 def test_each_sampler_tunes_and_writes_its_outputs(sampler: str, tmp_path: Path):
     out = tmp_path / "o"
-    o = run_tuning(load_scenario(_file(tmp_path, sampler)), out, plots=sampler == "tpe")
+    o = run_tuning(
+        load_scenario(_file(tmp_path, sampler)),
+        out,
+        plots=campaign_plots if sampler == "tpe" else None,
+    )
     assert o.flown == 12 and set(o.best) == {"a", "b"}
     rows = _trials(out)
     assert len(rows) == 12 and all(r["state"] == "complete" for r in rows)
@@ -134,7 +139,7 @@ def test_train_and_test_see_different_runs(tmp_path: Path):
 def test_sigkill_then_rerun_continues_and_reaches_the_uninterrupted_best(tmp_path: Path):
     ref_out = tmp_path / "ref"
     path = _file(tmp_path, "tpe", **{"trials = 6": "trials = 10"})
-    ref = run_tuning(load_scenario(path), ref_out, plots=False)
+    ref = run_tuning(load_scenario(path), ref_out, plots=None)
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     cmd = [sys.executable, "-m", "rotorlab.cli", "tune", str(path), "--out", str(out),
@@ -186,7 +191,7 @@ def test_per_variant_spaces_and_an_untuned_reference(tmp_path: Path):
     )
     path = tmp_path / "ref.toml"
     path.write_text(text)
-    o = run_tuning(load_scenario(path), tmp_path / "o", plots=False)
+    o = run_tuning(load_scenario(path), tmp_path / "o", plots=None)
     assert o.best["a"] == {} and set(o.best["b"]) == {"controller.gains.kp_xy_1_s2"}
     rows = _trials(tmp_path / "o")
     assert {r["variant"] for r in rows} == {"b"}  # only b has a study

@@ -240,6 +240,13 @@ def run_cmd(
         sys.exit(1)
 
 
+def _campaign_plots() -> Any:
+    """The figure module campaigns and tunings draw with (the CLI joins the layers)."""
+    from rotorlab.viz import campaign_plots
+
+    return campaign_plots
+
+
 def _run_campaign(
     scn: Any, out: Path, *, runs: int | None, resume: bool, scheduler: str | None, plots: bool,
     bar: bool, notify: Any,
@@ -256,7 +263,7 @@ def _run_campaign(
         scheduler=scheduler,
         progress=bar,
         notify=notify,
-        plots=plots,
+        plots=_campaign_plots() if plots else None,
     )
     p = o.plan
     kept = f", {o.kept_chunks} kept from before" if o.kept_chunks else ""
@@ -314,7 +321,7 @@ def tune_cmd(
         scheduler=scheduler,
         progress=sys.stderr.isatty() and not quiet,
         notify=None if quiet else _notify,
-        plots=not no_plots,
+        plots=None if no_plots else _campaign_plots(),
     )
     kept = f", {o.kept} kept from before" if o.kept else ""
     click.echo(f"{scn.name}: {o.flown} trials flown{kept} in {o.seconds:.1f} s")

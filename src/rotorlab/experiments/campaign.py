@@ -565,14 +565,15 @@ def run_campaign(
     scheduler: str | None = None,
     progress: bool = False,
     notify: Callable[[str], None] | None = None,
-    plots: bool = True,
+    plots: Any = None,
     max_chunks: int | None = None,
 ) -> Outcome:
     """Fly (or finish) a campaign into ``out`` and write its statistics and report.
 
     ``scheduler``: a ``dask.distributed`` scheduler address (``tcp://HOST:PORT``); the chunks
-    run on its workers, the results are written here. ``max_chunks`` stops after flying that
-    many chunks (tests of resuming), leaving the campaign unfinished.
+    run on its workers, the results are written here. ``plots``: the figure module
+    (:mod:`rotorlab.viz.campaign_plots`) or None for no figures. ``max_chunks`` stops after
+    flying that many chunks (tests of resuming), leaving the campaign unfinished.
     """
     t0 = time.perf_counter()
     plan = plan_campaign(scn, runs=runs)
@@ -655,7 +656,7 @@ def _run_dask(
 
 # --------------------------------------------------------------------------- results
 def finish(
-    plan: Plan, store: Store, *, plots: bool = True, notify: Callable[[str], None] | None = None
+    plan: Plan, store: Store, *, plots: Any = None, notify: Callable[[str], None] | None = None
 ) -> list[Path]:
     """All chunks are in: runs.csv, statistics, paired differences, worst runs, report."""
     from rotorlab.experiments.campaign_report import write_results

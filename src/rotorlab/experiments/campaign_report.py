@@ -18,7 +18,7 @@ import numpy as np
 
 from rotorlab.experiments import statistics as st
 from rotorlab.experiments.metrics import METRICS
-from rotorlab.experiments.output import json_safe
+from rotorlab.experiments.output import json_nan, json_safe
 
 SATURATED = "saturation_s"
 """The metric whose being > 0 marks a run that hit an actuator limit (rotor speed/thrust)."""
@@ -326,7 +326,7 @@ def report_text(
 
 
 def write_results(
-    plan: Any, store: Any, *, plots: bool = True, notify: Callable[[str], None] | None = None,
+    plan: Any, store: Any, *, plots: Any = None, notify: Callable[[str], None] | None = None,
     warnings: list[str] | None = None,
 ) -> list[Path]:  # fmt: skip
     """Every final file of a finished campaign (each written whole, then renamed)."""
@@ -351,10 +351,8 @@ def write_results(
     files.append(_write(out / "paired.csv", _csv(stats["paired"])))
     worst = write_worst(plan, rows, out, notify) if plan.spec.keep_worst else []
     figures: list[Path] = []
-    if plots:
-        from rotorlab.viz.campaign_plots import campaign_figures
-
-        figures = campaign_figures(plan, rows, stats, store.zarr, out)
+    if plots is not None:  # the figure module (rotorlab.viz.campaign_plots)
+        figures = plots.campaign_figures(plan, rows, stats, store.zarr, out)
     files.append(_write(out / "report.md", report_text(plan, stats, worst, figures,
                                                        warnings or [])))  # fmt: skip
     from rotorlab.experiments.output import MARKER
@@ -368,9 +366,7 @@ def verdict_lines(outcome: Any) -> list[str]:
     path = outcome.out / "statistics.json"
     if not path.is_file():
         return ["(unfinished: rerun with --resume)"]
-    from rotorlab.experiments.tuning import _nulls_to_nan
-
-    stats = _nulls_to_nan(json.loads(path.read_text()))
+    stats = json_nan(json.loads(path.read_text()))
     return [line.lstrip("- ").replace("**", "") for line in _verdict(outcome.plan, stats)]
 
 

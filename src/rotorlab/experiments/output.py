@@ -127,6 +127,15 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def json_nan(obj: Any) -> Any:
+    """The inverse of :func:`json_safe` on reading: null back to NaN."""
+    if isinstance(obj, dict):
+        return {k: json_nan(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [json_nan(v) for v in obj]
+    return math.nan if obj is None else obj
+
+
 def csv_column(values: Any) -> list[str]:
     """CSV cells of one column: floats at full precision, an empty cell where there is no
     value (NaN/inf); one pass per column, not per cell (20,000 runs in well under a second)."""

@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from rotorlab.experiments.output import OutputError, json_safe
+from rotorlab.experiments.output import OutputError, json_nan, json_safe
 from rotorlab.experiments.scenario import (
     CampaignSpec,
     Scenario,
@@ -292,11 +292,12 @@ def run_tuning(
     scheduler: str | None = None,
     progress: bool = False,
     notify: Callable[[str], None] | None = None,
-    plots: bool = True,
+    plots: Any = None,
     max_generations: int | None = None,
 ) -> TuneOutcome:
     """Run (or continue) every variant's study, then the held-out test and the outputs.
 
+    ``plots``: the figure module (:mod:`rotorlab.viz.campaign_plots`) or None for no figures.
     ``max_generations`` stops after flying that many generations (tests of resuming)."""
     try:
         import optuna
@@ -486,50 +487,6 @@ def _nested(changes: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _figures(studies: dict[str, Any], out: Path) -> list[Path]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import optuna
-    from optuna.visualization import matplotlib as ovm
-
-    paths = []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # Optuna marks its matplotlib backend experimental
-        fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
-        for v, s in studies.items():
-            vals = [t.value for t in s.trials if t.state == optuna.trial.TrialState.COMPLETE]
-            ax.plot(np.arange(len(vals)), np.minimum.accumulate(vals), label=f"{v} (best so far)")
-            ax.plot(np.arange(len(vals)), vals, ".", alpha=0.35, color=ax.lines[-1].get_color())
-        ax.set_xlabel("trial")
-        ax.set_ylabel("objective J (training)")
-        ax.set_yscale("log")
-        ax.grid(True, alpha=0.3)
-        fig.legend(loc="outside lower center", ncol=min(4, len(studies)), frameon=False)
-        fig.suptitle("optimisation history per variant (same budget, same objective)", fontsize=10)
-        paths.append(out / "history.png")
-        fig.savefig(paths[-1], dpi=110)
-        plt.close(fig)
-        for v, s in studies.items():
-            n_params = len(s.best_params)
-            for name, fn in (
-                ("importance", ovm.plot_param_importances),
-                ("parallel", ovm.plot_parallel_coordinate),
-            ):
-                if name == "importance" and n_params < 2:
-                    continue
-                axes: Any = fn(s)
-                f2: Any = axes.figure if hasattr(axes, "figure") else axes[0].figure
-                f2.set_size_inches(7.5, 4.2)
-                f2.suptitle(f"{v}: {name}", fontsize=10)
-                p = out / f"{name}-{v}.png"
-                f2.savefig(p, dpi=110, bbox_inches="tight")
-                plt.close(f2)
-                paths.append(p)
-    return paths
-
-
 def write_outputs(
     scn: Scenario,
     out: Path,
@@ -537,7 +494,7 @@ def write_outputs(
     best: dict[str, dict[str, Any]],
     train: Any,
     *,
-    plots: bool,
+    plots: Any,
     notify: Callable[[str], None] | None,
     scheduler: str | None,
 ) -> tuple[list[Path], dict[str, Any]]:
@@ -575,7 +532,7 @@ def write_outputs(
 
             shutil.rmtree(test_dir)
         run_campaign(test_scn, test_dir, scheduler=scheduler, plots=plots, notify=notify)
-        test_stats = _nulls_to_nan(json.loads((test_dir / "statistics.json").read_text()))
+        test_stats = json_nan(json.loads((test_dir / "statistics.json").read_text()))
     for v in best:
         if v in studies:
             bt = studies[v].best_trial
@@ -623,19 +580,10 @@ def write_outputs(
         p for p in (test_stats or {}).get("paired", []) if p["metric"] == spec.metric
     ]
     (out / "tuning-summary.json").write_text(json.dumps(json_safe(report), indent=2) + "\n")
-    figs = _figures(studies, out) if plots else []
+    figs = plots.study_figures(studies, out) if plots is not None else []
     (out / "report.md").write_text(_report_md(scn, report, figs))
     files += [out / "tuning-summary.json", *figs, out / "report.md"]
     return files, report
-
-
-def _nulls_to_nan(obj: Any) -> Any:
-    """JSON's null (how NaN is stored) back to NaN."""
-    if isinstance(obj, dict):
-        return {k: _nulls_to_nan(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_nulls_to_nan(v) for v in obj]
-    return math.nan if obj is None else obj
 
 
 def _f(v: Any) -> str:

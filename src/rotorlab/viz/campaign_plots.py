@@ -5,7 +5,11 @@
 * ``ecdf.png`` — per case, the empirical CDF of the primary metric per variant;
 * ``envelope.png`` — per case, the median and the p5–p95 band over the runs of the position
   error norm over time, per variant (from the decimated logs in ``logs.zarr``);
-* ``failures.png`` — failure and saturation rates per cell with their Wilson intervals.
+* ``failures.png`` — failure and saturation rates per cell with their Wilson intervals;
+
+and a tuning's (:mod:`rotorlab.experiments.tuning`) ``history.png``, ``importance-<v>.png``,
+``parallel-<v>.png``. The experiments take this module as their ``plots`` argument (they do
+not import the figures layer).
 """
 
 from __future__ import annotations
@@ -187,4 +191,46 @@ def campaign_figures(
     ]
 
 
-__all__ = ["campaign_figures"]
+def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
+    """A tuning's figures: ``history.png`` (J per trial and best so far, every variant),
+    ``importance-<v>.png`` and ``parallel-<v>.png`` (Optuna's matplotlib plots)."""
+    import optuna
+    from optuna.visualization import matplotlib as ovm
+
+    paths = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna marks its matplotlib backend experimental
+        fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+        for v, s in studies.items():
+            vals = [t.value for t in s.trials if t.state == optuna.trial.TrialState.COMPLETE]
+            ax.plot(np.arange(len(vals)), np.minimum.accumulate(vals), label=f"{v} (best so far)")
+            ax.plot(np.arange(len(vals)), vals, ".", alpha=0.35, color=ax.lines[-1].get_color())
+        ax.set_xlabel("trial")
+        ax.set_ylabel("objective J (training)")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        fig.legend(loc="outside lower center", ncol=min(4, len(studies)), frameon=False)
+        fig.suptitle("optimisation history per variant (same budget, same objective)", fontsize=10)
+        paths.append(out / "history.png")
+        fig.savefig(paths[-1], dpi=110)
+        plt.close(fig)
+        for v, s in studies.items():
+            n_params = len(s.best_params)
+            for name, fn in (
+                ("importance", ovm.plot_param_importances),
+                ("parallel", ovm.plot_parallel_coordinate),
+            ):
+                if name == "importance" and n_params < 2:
+                    continue
+                axes: Any = fn(s)
+                f2: Any = axes.figure if hasattr(axes, "figure") else axes[0].figure
+                f2.set_size_inches(7.5, 4.2)
+                f2.suptitle(f"{v}: {name}", fontsize=10)
+                p = out / f"{name}-{v}.png"
+                f2.savefig(p, dpi=110, bbox_inches="tight")
+                plt.close(f2)
+                paths.append(p)
+    return paths
+
+
+__all__ = ["campaign_figures", "study_figures"]

@@ -490,6 +490,26 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
         assert proc.returncode == 0, stderr
         assert f"on {addr}" in stdout
         _same_results(local, out)
+        # a tuning's generations on the surviving worker: the same trials as a local tuning
+        pytest.importorskip("optuna")
+        from rotorlab.experiments.tuning import run_tuning
+
+        tune = campaign_file.with_name("tune.toml")
+        tune.write_text(
+            CAMPAIGN.split("[campaign]")[0]
+            + '[tuning]\nsampler = "random"\ntrials = 4\nbatch = 2\ntest_runs = 2\n'
+            '[tuning.parameters]\n"controller.gains.kd_xy_1_s" = { low = 1.0, high = 6.0 }\n'
+        )
+        here = run_tuning(load_scenario(tune), tmp_path / "tune-local")
+        there = run_tuning(load_scenario(tune), tmp_path / "tune-dask", scheduler=addr)
+        for v in here.best:
+            assert (
+                here.report["variants"][v]["best_value"]
+                == there.report["variants"][v]["best_value"]
+            )
+        assert (tmp_path / "tune-local" / "trials.csv").read_text() == (
+            tmp_path / "tune-dask" / "trials.csv"
+        ).read_text()
     finally:
         for p in procs:
             if p.poll() is None:

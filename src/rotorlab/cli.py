@@ -99,8 +99,10 @@ def list_cmd() -> None:
         first = text if len(text) <= 100 else text[:99] + "…"
         cells = len(s.comparison_runs())
         runs = f", {cells} runs" if s.is_comparison else ""
-        if s.campaign is not None:
+        if s.campaign is not None and s.tuning is None:
             runs = f", campaign {cells} × {s.campaign.runs} runs"
+        if s.tuning is not None:
+            runs = f", tuning (rotorlab tune) {len(s.variants) or 1} × {s.tuning.trials} trials"
         click.echo(f"  {name:24s} {s.duration_s:g} s{runs}  {first}")
 
 

@@ -257,6 +257,8 @@ class Dispersion:
             x = s.mean + s.std * rng.standard_normal(n)
         else:  # normal conditioned on the bounds, or truncnormal: inverse CDF of one uniform
             a, b = self._x_bounds()
+            if self.decl.joint:  # one draw for every component: the tightest bounds
+                a, b = np.array([np.max(a)]), np.array([np.min(b)])
             a = np.broadcast_to(a, self.shape).ravel()[:n] if self.shape else np.array([a])
             b = np.broadcast_to(b, self.shape).ravel()[:n] if self.shape else np.array([b])
             u = rng.uniform(size=n)

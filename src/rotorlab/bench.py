@@ -8,6 +8,12 @@
 * **P3** — compilation: a fresh Python process with empty caches runs the scenario once
   (``compile_s``, wall time of that first ``simulate`` call); a second fresh process with the
   caches kept does the same (``cached_compile_s``).
+* **P6** — realistic batches of ``batch_size`` vehicles: ``beuchat-gust`` (Crazyflie with
+  drag, a 1−cos gust and Dryden turbulence) plus motion capture + gyro noise with the per-axis
+  Kalman filter and a scheduled rotor fault (λ = 0.8 on rotor 1 at half time)
+  (``realistic_batch_vehicle_steps_per_s``), and S3's feedback linearisation with the
+  disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
+  (``fl_batch_vehicle_steps_per_s``).
 * **Peer** — when ``rotorpy`` is installed, RotorPy's ``Environment.run`` flies its Crazyflie
   with its SE3 controller on a circle in the same process; ``ratio_vs_rotorpy`` is P1 over it.
 
@@ -84,6 +90,39 @@ def measure_rotorpy(repeats: int, t_final: float) -> list[float] | None:
     return out
 
 
+def realistic_scenarios(quick: bool) -> dict[str, Any]:
+    """The P6 scenarios (module docstring), as batches of perturbed copies."""
+    import rotorlab as rl
+
+    duration = 0.5 if quick else 2.0
+    gust = rl.load_scenario("beuchat-gust").with_changes(
+        duration_s=duration,
+        **{"sensors.enabled": True, "batch.perturb.mass_rel": 0.05,
+           "batch.perturb.p_W_m": [0.05, 0.05, 0.05]},
+        faults=[{"rotor": 1, "t_s": duration / 2, "kind": "effectiveness",
+                 "effectiveness": 0.8}],
+    )  # fmt: skip
+    s2 = rl.load_scenario("aboudonia-s2")
+    fl = s2.run_of(s2.cases[0], next(v for v in s2.variants if v.name == "dob")).with_changes(
+        duration_s=duration, **{"batch.perturb.mass_rel": 0.05}
+    )
+    return {"realistic": gust, "fl": fl}
+
+
+def batch_rate(scn: Any, batch_size: int, repeats: int) -> list[float]:
+    """Vehicle-steps/s of ``batch_size`` perturbed copies of ``scn`` (compiled first)."""
+    from rotorlab.experiments import runner
+
+    runner.run_compiled(runner.build(scn, batch=2))  # warm-up: compile or load the loop
+    batch = runner.build(scn, batch=batch_size)
+    out = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        runner.run_compiled(batch, chunk=batch_size)
+        out.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
+    return out
+
+
 def run_benchmarks(
     *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False
 ) -> dict[str, Any]:
@@ -113,6 +152,8 @@ def run_benchmarks(
         t = time.perf_counter()
         runner.run_compiled(batch, chunk=batch_size)
         p2.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
+    p6 = {k: _stats(batch_rate(v, batch_size, max(1, min(repeats, 3))))
+          for k, v in realistic_scenarios(quick).items()}  # fmt: skip
     cold, warm = measure_compile()
     peer = measure_rotorpy(max(1, min(repeats, 3)), 1.0 if quick else 2.0)
     p1s, p2s = _stats(p1), _stats(p2)
@@ -122,8 +163,14 @@ def run_benchmarks(
         "batch_vehicle_steps_per_s": p2s["median"],
         "batch_stats": p2s,
         "batch_size": batch_size,
+        "realistic_batch_vehicle_steps_per_s": p6["realistic"]["median"],
+        "realistic_batch_stats": p6["realistic"],
+        "fl_batch_vehicle_steps_per_s": p6["fl"]["median"],
+        "fl_batch_stats": p6["fl"],
         "compile_s": cold,
         "cached_compile_s": warm,
+        "compile_cold_s": cold,
+        "compile_warm_s": warm,
         "repeats": repeats,
         "scenario": scn.name,
         "targets": {
@@ -131,6 +178,8 @@ def run_benchmarks(
             "P2_vehicle_steps_per_s": 1e7,
             "P3_first_s": 15.0,
             "P3_cached_s": 2.0,
+            "P6_realistic_vehicle_steps_per_s": 3e6,
+            "P6_fl_vehicle_steps_per_s": 3e6,
         },
         "rotorpy_steps_per_s": None,
         "ratio_vs_rotorpy": None,

@@ -693,7 +693,8 @@ def wind_cmd(
 @click.option("--batch-size", type=int, default=10_000, show_default=True)
 @click.option("--quick", is_flag=True, help="Short runs (for smoke tests; numbers are noisier).")
 def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None:
-    """Measure P1 (single vehicle), P2 (batch) and P3 (compilation) of docs/performance.md."""
+    """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
+    of docs/performance.md."""
     from rotorlab.bench import run_benchmarks
 
     try:
@@ -708,6 +709,8 @@ def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None
     for key, label in (
         ("single", "P1 single vehicle [steps/s]"),
         ("batch", f"P2 batch of {res['batch_size']} [vehicle-steps/s]"),
+        ("realistic_batch", "P6 wind+sensors+fault [vehicle-steps/s]"),
+        ("fl_batch", "P6 FL + DOB, S3 plant [vehicle-steps/s]"),
     ):
         st = res[f"{key}_stats"]
         click.echo(f"{label:38s} {st['median']:14,.0f} {st['min']:14,.0f} {st['max']:14,.0f}")

@@ -36,11 +36,9 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
-import os
 import sys
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,7 +48,7 @@ from numpy.typing import NDArray
 
 from rotorlab.experiments.dispersion import Dispersion, check_dispersions, set_dotted_any
 from rotorlab.experiments.metrics import METRICS, Totals, evaluate_totals, speed_coefficient
-from rotorlab.experiments.output import OutputError, csv_column, json_safe
+from rotorlab.experiments.output import OutputError, csv_column, json_safe, write_atomic
 from rotorlab.experiments.scenario import (
     CampaignSpec,
     ChangeSet,
@@ -354,12 +352,6 @@ def chunk_task(payload: dict[str, Any], cell: int, lo: int, hi: int) -> ChunkRes
 
 
 # --------------------------------------------------------------------------- the store
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 class Store:
     """The campaign folder: chunk rows as CSV files, decimated logs in a Zarr store."""
 
@@ -403,8 +395,8 @@ class Store:
         except OSError as exc:
             raise OutputError(f"--out: cannot write into {out}: {exc.strerror or exc}") from None
         self._create_zarr()
-        _atomic_write(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
-        _atomic_write(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
+        write_atomic(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
+        write_atomic(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
 
     def _create_zarr(self) -> None:
         import xarray as xr
@@ -468,7 +460,7 @@ class Store:
                                "axis": slice(None)},
             consolidated=False,
         )  # fmt: skip
-        _atomic_write(self.chunk_path(res.cell, res.lo), _rows_csv(self.plan, res))
+        write_atomic(self.chunk_path(res.cell, res.lo), _rows_csv(self.plan, res))
 
     def rows(self) -> list[dict[str, str]]:
         """Every run's row, in cell then run order (whatever order chunks finished in)."""
@@ -673,10 +665,6 @@ def load_rows(path: Path) -> list[dict[str, str]]:
 
     with Path(path).open(newline="") as fh:
         return list(csv.DictReader(fh))
-
-
-def column(rows: Iterable[dict[str, str]], name: str) -> FloatArray:
-    return np.array([float(r[name]) if r[name] != "" else math.nan for r in rows])
 
 
 __all__ = [

@@ -18,17 +18,10 @@ import numpy as np
 
 from rotorlab.experiments import statistics as st
 from rotorlab.experiments.metrics import METRICS
-from rotorlab.experiments.output import json_nan, json_safe
+from rotorlab.experiments.output import json_nan, json_safe, rows_column, write_atomic
 
 SATURATED = "saturation_s"
 """The metric whose being > 0 marks a run that hit an actuator limit (rotor speed/thrust)."""
-
-
-def _write(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
 
 
 def _csv(rows: list[dict[str, Any]]) -> str:
@@ -40,10 +33,6 @@ def _csv(rows: list[dict[str, Any]]) -> str:
             w.writerow({k: (repr(v) if isinstance(v, float) and math.isfinite(v) else
                             "" if isinstance(v, float) else v) for k, v in r.items()})  # fmt: skip
     return buf.getvalue()
-
-
-def _col(rows: list[dict[str, str]], name: str) -> np.ndarray:
-    return np.array([float(r[name]) if r[name] != "" else math.nan for r in rows])
 
 
 def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
@@ -59,7 +48,7 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
         rs = by_cell[c.key]
         status = [r["status"] for r in rs]
         ok = np.array([s == "complete" for s in status])
-        sat = _col(rs, SATURATED) > 0 if SATURATED in rs[0] else np.zeros(len(rs), bool)
+        sat = rows_column(rs, SATURATED) > 0 if SATURATED in rs[0] else np.zeros(len(rs), bool)
         k_sat = int(np.sum(sat))
         entry: dict[str, Any] = {
             "key": c.key, "case": c.case_name, "variant": c.variant_name,
@@ -69,7 +58,7 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
         }  # fmt: skip
         entry["saturated_rate_ci"] = list(st.wilson(k_sat, len(rs), spec.confidence))
         for m in spec.metrics:
-            vals = _col(rs, m)[ok]
+            vals = rows_column(rs, m)[ok]
             entry["metrics"][m] = st.describe(
                 vals, seed=seed, label=f"{c.key}/{m}", resamples=spec.bootstrap_resamples,
                 confidence=spec.confidence,
@@ -100,7 +89,7 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
             for m in spec.metrics:
                 pairs.append({
                     "case": case, "variant": c.variant_name, "baseline": base, "metric": m,
-                    **st.paired(_col(rv, m), _col(rb, m), ok_v & ok_b, seed=seed,
+                    **st.paired(rows_column(rv, m), rows_column(rb, m), ok_v & ok_b, seed=seed,
                                 label=f"{c.key}/{m}", resamples=spec.bootstrap_resamples,
                                 confidence=spec.confidence),
                 })  # fmt: skip
@@ -113,7 +102,7 @@ def _worst_run(plan: Any, rows: list[dict[str, str]], key: str) -> tuple[int, st
     for r in rs:
         if r["status"] != "complete":
             return int(r["run"]), f"{r['status']} (first failed run)"
-    vals = _col(rs, plan.primary)
+    vals = rows_column(rs, plan.primary)
     if not np.any(np.isfinite(vals)):
         return int(rs[0]["run"]), "no finite metric"
     i = int(np.nanargmax(vals))
@@ -337,7 +326,7 @@ def write_results(
     w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    files = [_write(out / "runs.csv", buf.getvalue())]
+    files = [write_atomic(out / "runs.csv", buf.getvalue())]
     stats = cell_statistics(plan, rows)
     flat = []
     for c in stats["cells"]:
@@ -346,18 +335,20 @@ def write_results(
                                   "saturated_runs", "saturated_rate")}  # fmt: skip
         for name, d in c["metrics"].items():
             flat.append({**base, "metric": name, "unit": METRICS[name].unit, **d})
-    files.append(_write(out / "statistics.csv", _csv(flat)))
-    files.append(_write(out / "statistics.json", json.dumps(json_safe(stats), indent=2) + "\n"))
-    files.append(_write(out / "paired.csv", _csv(stats["paired"])))
+    files.append(write_atomic(out / "statistics.csv", _csv(flat)))
+    files.append(
+        write_atomic(out / "statistics.json", json.dumps(json_safe(stats), indent=2) + "\n")
+    )
+    files.append(write_atomic(out / "paired.csv", _csv(stats["paired"])))
     worst = write_worst(plan, rows, out, notify) if plan.spec.keep_worst else []
     figures: list[Path] = []
     if plots is not None:  # the figure module (rotorlab.viz.campaign_plots)
         figures = plots.campaign_figures(plan, rows, stats, store.zarr, out)
-    files.append(_write(out / "report.md", report_text(plan, stats, worst, figures,
+    files.append(write_atomic(out / "report.md", report_text(plan, stats, worst, figures,
                                                        warnings or [])))  # fmt: skip
     from rotorlab.experiments.output import MARKER
 
-    _write(out / MARKER, json.dumps({"written_by": f"campaign {plan.scenario.name}"}) + "\n")
+    write_atomic(out / MARKER, json.dumps({"written_by": f"campaign {plan.scenario.name}"}) + "\n")
     return [*files, *figures]
 
 

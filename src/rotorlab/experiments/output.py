@@ -127,6 +127,19 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, renamed)."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
+def rows_column(rows: Any, name: str) -> Any:
+    """The floats of one CSV column read as dicts (an empty cell is NaN)."""
+    return np.array([float(r[name]) if r[name] != "" else math.nan for r in rows])
+
+
 def json_nan(obj: Any) -> Any:
     """The inverse of :func:`json_safe` on reading: null back to NaN."""
     if isinstance(obj, dict):

@@ -39,7 +39,6 @@ import copy
 import hashlib
 import json
 import math
-import os
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -49,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from rotorlab.experiments.output import OutputError, json_nan, json_safe
+from rotorlab.experiments.output import OutputError, json_nan, json_safe, write_atomic
 from rotorlab.experiments.scenario import (
     CampaignSpec,
     Scenario,
@@ -277,9 +276,7 @@ def _open(out: Path, scn: Scenario, storage: str | None) -> str:
         return str(old["storage"]) if storage is None else storage
     out.mkdir(parents=True, exist_ok=True)
     url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
-    tmp = out / f".tuning.json.tmp-{os.getpid()}"
-    tmp.write_text(json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
-    tmp.replace(meta)
+    write_atomic(meta, json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
     return url
 
 

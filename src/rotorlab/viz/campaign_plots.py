@@ -26,10 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from rotorlab.experiments.metrics import METRICS
-
-
-def _col(rows: list[dict[str, str]], name: str) -> np.ndarray:
-    return np.array([float(r[name]) if r[name] != "" else math.nan for r in rows])
+from rotorlab.experiments.output import rows_column
 
 
 def _cases(plan: Any) -> list[str]:
@@ -59,7 +56,7 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
         data, labels, cols = [], [], []
         for c in plan.cells:
             rs = [r for r in rows if r["cell"] == c.key and r["status"] == "complete"]
-            v = _col(rs, m)
+            v = rows_column(rs, m)
             data.append(v[np.isfinite(v)])
             labels.append(c.case_name if len(_cases(plan)) > 1 else c.variant_name)
             cols.append(colors[c.variant_name])
@@ -95,7 +92,7 @@ def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
             if c.case_name != case:
                 continue
             rs = [r for r in rows if r["cell"] == c.key]
-            v = np.where([r["status"] == "complete" for r in rs], _col(rs, m), np.inf)
+            v = np.where([r["status"] == "complete" for r in rs], rows_column(rs, m), np.inf)
             v = np.sort(v)
             y = np.arange(1, v.size + 1) / v.size
             ax.step(v[np.isfinite(v)], y[np.isfinite(v)], where="post",

@@ -63,6 +63,28 @@ def _file(tmp_path: Path, sampler: str = "tpe", **repl: str) -> Path:
     return path
 
 
+def _complete(db: Path) -> int:
+    """Finished trials in an Optuna SQLite storage (read directly: fast enough to poll)."""
+    import sqlite3
+
+    if not db.is_file():
+        return 0
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.1) as con:
+            return int(con.execute("SELECT count(*) FROM trials WHERE state = 'COMPLETE'")
+                       .fetchone()[0])  # fmt: skip
+    except sqlite3.Error:  # the schema may not exist yet
+        return 0
+
+
+def _has_study(db: Path, variant: str) -> bool:
+    import sqlite3
+
+    with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
+        rows = con.execute("SELECT study_name FROM studies").fetchall()
+    return (f"test-tune/{variant}",) in rows
+
+
 def _trials(out: Path) -> list[dict[str, str]]:
     with (out / "trials.csv").open() as fh:
         return list(csv.DictReader(fh))
@@ -147,34 +169,35 @@ def test_sigkill_then_rerun_continues_and_reaches_the_uninterrupted_best(tmp_pat
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = out / "study.db"
     deadline = time.monotonic() + 300
-    done = 0
     while time.monotonic() < deadline and proc.poll() is None:
-        if db.is_file():
-            try:
-                s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
-                done = sum(t.state.name == "COMPLETE" for t in s.trials)
-            except Exception:  # the study may not exist yet
-                done = 0
-            if done >= 3:
-                break
-        time.sleep(0.05)
+        if _complete(db) >= 3:
+            break
+        time.sleep(0.02)
     assert proc.poll() is None, "the study ended before it could be killed"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
-    kept = [t for t in s.trials if t.state.name == "COMPLETE"]
-    assert 3 <= len(kept) < 10
+    storage = f"sqlite:///{db}"
+    kept: dict[str, list] = {}
+    for v in "ab":
+        trials = (optuna.load_study(study_name=f"test-tune/{v}", storage=storage).trials
+                  if _has_study(db, v) else [])  # fmt: skip
+        kept[v] = [t for t in trials if t.state.name == "COMPLETE"]
+    n_kept = sum(map(len, kept.values()))
+    assert 3 <= n_kept < 20, n_kept  # killed mid-way through the two studies
     res = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert "kept from before" in res.stdout
-    s = optuna.load_study(study_name="test-tune/a", storage=f"sqlite:///{db}")
-    assert len(s.trials) == 10 and all(t.state.name == "COMPLETE" for t in s.trials)
-    for t in kept:  # no finished trial lost or repeated
-        assert s.trials[t.number].value == t.value and s.trials[t.number].params == t.params
+    for v in "ab":
+        s = optuna.load_study(study_name=f"test-tune/{v}", storage=storage)
+        assert len(s.trials) == 10 and all(t.state.name == "COMPLETE" for t in s.trials)
+        for t in kept[v]:  # no finished trial lost or repeated
+            assert s.trials[t.number].value == t.value and s.trials[t.number].params == t.params
     # seeded per generation: the interrupted study asked and found what the uninterrupted did
     a, b = _trials(ref_out), _trials(out)
     assert [r["value"] for r in a] == [r["value"] for r in b]
-    assert ref.report["variants"]["a"]["best_value"] == s.best_value
+    for v in "ab":
+        best = optuna.load_study(study_name=f"test-tune/{v}", storage=storage).best_value
+        assert ref.report["variants"][v]["best_value"] == best
     # another tuning into the same folder is refused
     other = _file(tmp_path, "random")
     with pytest.raises(ScenarioError, match="holds a different tuning"):

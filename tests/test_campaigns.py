@@ -472,8 +472,10 @@ def test_dask_cluster_gives_the_local_numbers_and_survives_a_lost_worker(
         with Client(addr, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)
         out = tmp_path / "dask"
+        small = campaign_file.with_name("dask-chunks.toml")  # 8 chunks: work left at the kill
+        small.write_text(CAMPAIGN.replace("chunk_runs = 4", "chunk_runs = 2"))
         proc = subprocess.Popen(
-            _campaign_cmd(campaign_file, out, "--scheduler", addr),
+            _campaign_cmd(small, out, "--scheduler", addr),
             env=env,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

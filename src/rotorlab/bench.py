@@ -123,8 +123,115 @@ def batch_rate(scn: Any, batch_size: int, repeats: int) -> list[float]:
     return out
 
 
+_MEMORY = """
+import json, resource, sys
+import rotorlab as rl
+from rotorlab.experiments import runner
+n, dur = int(sys.argv[1]), float(sys.argv[2])
+scn = rl.load_scenario("beuchat-step").with_changes(duration_s=dur)
+s = runner.build(scn, batch=n)
+runner.run_compiled(s, chunk=n)
+print(json.dumps({"max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def _rate(scn: Any, n: int) -> float:
+    from rotorlab.experiments import runner
+
+    s = runner.build(scn, batch=n)
+    t = time.perf_counter()
+    runner.run_compiled(s, chunk=n)
+    return n * s.clock.n_steps / (time.perf_counter() - t)
+
+
+def measure_scaling(*, quick: bool = False) -> dict[str, Any]:
+    """How throughput and memory grow (``rotorlab bench --scaling``): vehicle-steps/s against
+    batch size, threads and rotor count (``beuchat-step``'s loop, logs at 1 Hz, about the same
+    number of vehicle-steps per point), and the peak memory of a fresh process against batch
+    size and duration (logs at the batch default, 10 Hz)."""
+    import numba
+
+    import rotorlab as rl
+    from rotorlab.experiments import runner
+
+    base = rl.load_scenario("beuchat-step").with_changes(
+        **{"rates.log_hz": 1.0, "batch.log_hz": 1.0}
+    )
+    work = 2e6 if quick else 2e7
+    sizes = [1, 10, 100, 1000] + ([] if quick else [10_000, 100_000])
+    for n in (1, 2):  # compile or load both entry points before timing
+        runner.run_compiled(runner.build(base.with_changes(duration_s=0.01), batch=n))
+
+    def scenario(n: int, scn: Any = base) -> Any:
+        dur = min(1000.0, max(0.2, round(work / (n * 1000.0), 1)))
+        return scn.with_changes(duration_s=dur)
+
+    by_size = [{"batch": n, "vehicle_steps_per_s": _rate(scenario(n), n)} for n in sizes]
+    n_thr = 1000 if quick else 10_000
+    max_threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    threads = []
+    for k in range(1, max_threads + 1):
+        numba.set_num_threads(k)
+        threads.append({"threads": k, "batch": n_thr,
+                        "vehicle_steps_per_s": _rate(scenario(n_thr), n_thr)})  # fmt: skip
+    numba.set_num_threads(max_threads)
+    rotors = []
+    for preset, n_rot in (("crazyflie", 4), ("hexa-x", 6), ("octo-x", 8)):
+        scn = base if preset == "crazyflie" else base.with_changes(
+            **{"vehicle.preset": preset, "controller.gains": {}}
+        )  # fmt: skip
+        runner.run_compiled(runner.build(scn.with_changes(duration_s=0.01), batch=2))
+        rotors.append({"rotors": n_rot, "vehicle": preset, "batch": n_thr,
+                       "vehicle_steps_per_s": _rate(scenario(n_thr, scn), n_thr)})  # fmt: skip
+    grid = [(100, 10.0), (1000, 10.0), (1000, 60.0)] if quick else [
+        (1000, 10.0), (10_000, 10.0), (10_000, 30.0), (100_000, 1.0)]  # fmt: skip
+    memory = []
+    for n, dur in grid:
+        out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(dur)],
+                             capture_output=True, text=True, check=True)  # fmt: skip
+        memory.append({"batch": n, "duration_s": dur,
+                       **json.loads(out.stdout.strip().splitlines()[-1])})  # fmt: skip
+    return {"batch_size": by_size, "threads": threads, "rotors": rotors, "memory": memory,
+            "scenario": "beuchat-step"}  # fmt: skip
+
+
+def scaling_figure(scaling: dict[str, Any], path: str) -> str:
+    """The scaling table as one PNG with log axes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7), layout="constrained")
+    b = scaling["batch_size"]
+    ax[0, 0].loglog([r["batch"] for r in b], [r["vehicle_steps_per_s"] for r in b], "o-")
+    ax[0, 0].set(xlabel="batch size [vehicles]", ylabel="vehicle-steps/s",
+                 title="throughput vs batch size")  # fmt: skip
+    t = scaling["threads"]
+    ax[0, 1].plot([r["threads"] for r in t], [r["vehicle_steps_per_s"] for r in t], "o-")
+    ax[0, 1].set(xlabel="threads", ylabel="vehicle-steps/s", yscale="log",
+                 title=f"threads (batch {t[0]['batch']})")  # fmt: skip
+    r = scaling["rotors"]
+    ax[1, 0].plot([x["rotors"] for x in r], [x["vehicle_steps_per_s"] for x in r], "o-")
+    ax[1, 0].set(xlabel="rotors", ylabel="vehicle-steps/s", yscale="log",
+                 title=f"rotor count (batch {r[0]['batch']})")  # fmt: skip
+    for dur in sorted({m["duration_s"] for m in scaling["memory"]}):
+        pts = [m for m in scaling["memory"] if m["duration_s"] == dur]
+        ax[1, 1].loglog([m["batch"] for m in pts], [m["max_rss_mb"] for m in pts], "o-",
+                        label=f"{dur:g} s")  # fmt: skip
+    ax[1, 1].set(xlabel="batch size [vehicles]", ylabel="peak memory [MB]",
+                 title="peak memory of a fresh process (logs at 10 Hz)")  # fmt: skip
+    ax[1, 1].legend(title="duration")
+    for a in ax.ravel():
+        a.grid(True, which="both", alpha=0.3)
+    fig.suptitle(f"rotorlab scaling ({scaling['scenario']})")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def run_benchmarks(
-    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False
+    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False, scaling: bool = False
 ) -> dict[str, Any]:
     """Measure P1, P2, P3 (and the RotorPy ratio when available); see module docstring."""
     import rotorlab as rl
@@ -184,6 +291,8 @@ def run_benchmarks(
         "rotorpy_steps_per_s": None,
         "ratio_vs_rotorpy": None,
     }
+    if scaling:
+        res["scaling"] = measure_scaling(quick=quick)
     if peer is not None:
         res["rotorpy_steps_per_s"] = statistics.median(peer)
         res["rotorpy_stats"] = _stats(peer)

@@ -692,19 +692,40 @@ def wind_cmd(
 @click.option("--repeats", type=int, default=5, show_default=True, help="Timed repeats.")
 @click.option("--batch-size", type=int, default=10_000, show_default=True)
 @click.option("--quick", is_flag=True, help="Short runs (for smoke tests; numbers are noisier).")
-def bench_cmd(as_json: bool, repeats: int, batch_size: int, quick: bool) -> None:
+@click.option("--scaling", is_flag=True, help="Also measure how throughput and memory grow.")
+@click.option(
+    "--plot",
+    "plot_path",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="With --scaling: write the scaling figure (PNG, log axes) here.",
+)
+def bench_cmd(
+    as_json: bool, repeats: int, batch_size: int, quick: bool, scaling: bool,
+    plot_path: str | None,
+) -> None:  # fmt: skip
     """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
     of docs/performance.md."""
     from rotorlab.bench import run_benchmarks
 
     try:
-        res = run_benchmarks(repeats=repeats, batch_size=batch_size, quick=quick)
+        if plot_path is not None and not scaling:
+            raise ScenarioError("--plot: needs --scaling")
+        res = run_benchmarks(repeats=repeats, batch_size=batch_size, quick=quick,
+                             scaling=scaling)  # fmt: skip
     except USER_ERRORS as exc:
         _fail(str(exc))
         return
+    if plot_path is not None:
+        from rotorlab.bench import scaling_figure
+
+        scaling_figure(res["scaling"], plot_path)
     if as_json:
         click.echo(json.dumps(json_safe(res), indent=2))
         return
+    for row in res.get("scaling", {}).get("batch_size", []):
+        click.echo(f"scaling: batch {row['batch']:>7d}: {row['vehicle_steps_per_s']:14,.0f} "
+                   "vehicle-steps/s")  # fmt: skip
     click.echo(f"{'what':38s} {'median':>14s} {'min':>14s} {'max':>14s}")
     for key, label in (
         ("single", "P1 single vehicle [steps/s]"),

@@ -39,7 +39,7 @@ import json
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -102,7 +102,6 @@ class Plan:
     spec: CampaignSpec
     cells: list[Cell]
     fingerprint: str
-    _setups: dict[int, Any] = field(default_factory=dict)
 
     @property
     def runs(self) -> int:

@@ -275,6 +275,10 @@ def _run_campaign(
     )
     for line in verdict_lines(o):
         click.echo("  " + line)
+    for w in o.warnings[:5]:
+        click.echo(f"  warning: {w}")
+    if len(o.warnings) > 5:
+        click.echo(f"  ({len(o.warnings) - 5} more warnings in report.md)")
     click.echo(f"  wrote {out}/: " + " ".join(f.name for f in o.files) + " logs.zarr worst/")
 
 

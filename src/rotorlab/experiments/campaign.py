@@ -55,6 +55,7 @@ from rotorlab.experiments.scenario import (
     Scenario,
     ScenarioError,
     dumps_toml,
+    pair_key,
     scenario_from_dict,
 )
 from rotorlab.status import Status
@@ -83,7 +84,7 @@ class Cell:
 
     @property
     def key(self) -> str:
-        return "--".join(c.name for c in (self.case, self.variant) if c is not None) or "run"
+        return pair_key(self.case, self.variant)
 
     @property
     def case_name(self) -> str:
@@ -134,33 +135,40 @@ class Plan:
         """The stream index of the cell's run ``run`` (``campaign.first_run`` + run)."""
         return self.spec.first_run + run
 
-    def run_scenario(self, cell: int, run: int, changes: dict[str, Any] | None = None) -> Scenario:
-        """The plain scenario of run ``run`` of ``cell``: the draws applied, ``run_index``
-        set (re-runnable on its own with the same numbers). ``changes`` (dotted keys, e.g. a
-        tuning trial's gains) are applied to the nominal before the draws."""
+    def run(
+        self, cell: int, run: int, changes: dict[str, Any] | None = None
+    ) -> tuple[Scenario, dict[str, Any]]:
+        """The plain scenario of run ``run`` of ``cell`` — the draws applied, ``run_index``
+        set (re-runnable on its own with the same numbers) — and the values drawn (the
+        nominal ones for stream 0). ``changes`` (dotted keys, e.g. a tuning trial's gains)
+        are applied to the nominal before the draws."""
         c = self.cells[cell]
         data = copy.deepcopy(c.nominal)
         for key, value in (changes or {}).items():
             set_dotted_any(data, key, value)
+        values = self.draws(cell, run)
         idx = self.run_index(run)
         if idx > 0:
             for d in c.dispersions:
-                value = d.draw(self.scenario.seed, idx)
                 if d.decl.apply is not None:
-                    d.decl.apply(data, value)
+                    d.decl.apply(data, values[d.key])
                 else:
-                    set_dotted_any(data, d.key, value)
+                    set_dotted_any(data, d.key, values[d.key])
         data["run_index"] = idx
         data["name"] = f"{c.scenario.name}#{idx}"
         try:
-            return scenario_from_dict(data, origin=f"campaign run {run} of {c.key}")
+            return scenario_from_dict(data, origin=f"campaign run {run} of {c.key}"), values
         except ScenarioError as exc:
             raise ScenarioError(
                 f"{exc} (the dispersions made this run invalid; narrow them or truncate)"
             ) from None
 
+    def run_scenario(self, cell: int, run: int, changes: dict[str, Any] | None = None) -> Scenario:
+        """The scenario of :meth:`run` alone."""
+        return self.run(cell, run, changes)[0]
+
     def draws(self, cell: int, run: int) -> dict[str, Any]:
-        """The values the dispersions gave run ``run`` (the nominal for run 0)."""
+        """The values the dispersions give run ``run`` (the nominal for stream 0)."""
         c = self.cells[cell]
         from rotorlab.experiments.dispersion import get_dotted
 
@@ -172,6 +180,10 @@ class Plan:
                 for d in c.dispersions
             }  # fmt: skip
         return {d.key: d.draw(self.scenario.seed, run) for d in c.dispersions}
+
+    def payload(self) -> dict[str, Any]:
+        """What a worker needs to rebuild this plan (:func:`plan_from_payload`)."""
+        return {"scenario": self.scenario.model_dump(mode="json"), "fingerprint": self.fingerprint}
 
 
 def _plain(v: Any) -> Any:
@@ -261,7 +273,6 @@ class ChunkResult:
     saturation_time: FloatArray
     metrics: dict[str, FloatArray]
     draws: list[dict[str, Any]]
-    t: FloatArray
     position_error: NDArray[np.float32]
     p_W: NDArray[np.float32]
     warnings: list[str]
@@ -303,10 +314,8 @@ def run_chunk(
         from rotorlab.experiments.runner import Design
 
         c.design = Design.of(c.scenario)
-    setups = [
-        build(plan.run_scenario(cell, i), batch=1, design=c.design, log_hz=plan.spec.log_hz)
-        for i in range(lo, hi)
-    ]
+    runs = [plan.run(cell, i) for i in range(lo, hi)]
+    setups = [build(scn, batch=1, design=c.design, log_hz=plan.spec.log_hz) for scn, _ in runs]
     s = _stack(setups)
     raw = run_compiled(s, notify=notify, chunk=hi - lo)
     logs = raw.logs
@@ -323,7 +332,7 @@ def run_chunk(
     return ChunkResult(
         cell=cell, lo=lo, hi=hi, status=raw.status.copy(), stop_time=logs.stats[:, 0].copy(),
         saturation_time=logs.stats[:, 1].copy(), metrics=mets,
-        draws=[plan.draws(cell, i) for i in range(lo, hi)], t=t,
+        draws=[values for _, values in runs],
         position_error=np.linalg.norm(err, axis=-1).astype(np.float32),
         p_W=logs.y[:, :, 0:3].astype(np.float32), warnings=warnings,
         seconds=time.perf_counter() - t0,
@@ -333,9 +342,9 @@ def run_chunk(
 _PLANS: dict[str, Plan] = {}
 
 
-def chunk_task(payload: dict[str, Any], cell: int, lo: int, hi: int) -> ChunkResult:
-    """A chunk from a self-contained payload (what a Dask worker runs): the plan is rebuilt
-    once per process and checked against the client's fingerprint."""
+def plan_from_payload(payload: dict[str, Any]) -> Plan:
+    """The plan of :meth:`Plan.payload`, rebuilt once per process (what a Dask worker runs)
+    and checked against the client's fingerprint."""
     fp = payload["fingerprint"]
     plan = _PLANS.get(fp)
     if plan is None:
@@ -347,7 +356,26 @@ def chunk_task(payload: dict[str, Any], cell: int, lo: int, hi: int) -> ChunkRes
                 "(install the client's rotorlab version on every worker)"
             )
         _PLANS[fp] = plan
-    return run_chunk(plan, cell, lo, hi)
+    return plan
+
+
+def chunk_task(payload: dict[str, Any], cell: int, lo: int, hi: int) -> ChunkResult:
+    """A chunk from a self-contained payload (what a Dask worker runs)."""
+    return run_chunk(plan_from_payload(payload), cell, lo, hi)
+
+
+def dask_client(address: str) -> Any:
+    """A ``dask.distributed`` client of the scheduler at ``address`` (one-line errors)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise ScenarioError(
+            "--scheduler needs dask.distributed: pip install 'rotorlab[dask]'"
+        ) from None
+    try:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        raise ScenarioError(f"--scheduler: cannot reach {address} ({exc})") from None
 
 
 # --------------------------------------------------------------------------- the store
@@ -621,17 +649,10 @@ def _run_dask(
     plan: Plan, todo: Sequence[tuple[int, int, int]], address: str,
     take: Callable[[ChunkResult], None],
 ) -> None:  # fmt: skip
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise ScenarioError(
-            "--scheduler needs dask.distributed: pip install 'rotorlab[dask]'"
-        ) from None
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise ScenarioError(f"--scheduler: cannot reach {address} ({exc})") from None
-    payload = {"scenario": plan.scenario.model_dump(mode="json"), "fingerprint": plan.fingerprint}
+    client = dask_client(address)
+    from distributed import as_completed
+
+    payload = plan.payload()
     try:
         futures = [
             client.submit(chunk_task, payload, cell, lo, hi, pure=False, retries=3,
@@ -657,13 +678,6 @@ def finish(
         f"{c.key}: {w}" for c in plan.cells for w in setup_warnings(build(c.scenario))
     })  # fmt: skip
     return write_results(plan, store, plots=plots, notify=notify, warnings=warnings)
-
-
-def load_rows(path: Path) -> list[dict[str, str]]:
-    import csv
-
-    with Path(path).open(newline="") as fh:
-        return list(csv.DictReader(fh))
 
 
 __all__ = [

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from rotorlab.experiments.metrics import METRICS, TABLE_METRICS, Signals
 from rotorlab.experiments.metrics import evaluate as evaluate_metrics
-from rotorlab.experiments.scenario import ChangeSet, Scenario, dumps_toml
+from rotorlab.experiments.scenario import ChangeSet, Scenario, dumps_toml, pair_key
 from rotorlab.sim.result import SimulationResult
 from rotorlab.status import Status
 
@@ -52,7 +52,7 @@ class RunRecord:
 
     @property
     def key(self) -> str:
-        return "--".join(c.name for c in (self.case, self.variant) if c is not None) or "run"
+        return pair_key(self.case, self.variant)
 
     @property
     def case_name(self) -> str:

@@ -638,6 +638,11 @@ class Scenario(StrictModel):
         return scenario_from_dict(data, origin=self.name)
 
 
+def pair_key(case: ChangeSet | None, variant: ChangeSet | None) -> str:
+    """The folder/row key of one case × variant: ``<case>--<variant>`` (``run`` if neither)."""
+    return "--".join(c.name for c in (case, variant) if c is not None) or "run"
+
+
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     """``data["a"]["b"] = value`` for ``key = "a.b"`` (tables created where missing, list
     entries by index: ``faults.0.t_s``, ``controller.pid.nonlinear.position.fal_alpha.0``)."""

@@ -175,14 +175,9 @@ def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> di
 
 def evaluate_task(payload: dict[str, Any], cell: int, changes: list[dict[str, Any]]) -> Any:
     """:func:`evaluate_cell` from a self-contained payload (what a Dask worker runs)."""
-    from rotorlab.experiments.campaign import _PLANS, plan_campaign
+    from rotorlab.experiments.campaign import plan_from_payload
 
-    fp = payload["fingerprint"]
-    plan = _PLANS.get(fp)
-    if plan is None:
-        plan = plan_campaign(scenario_from_dict(payload["scenario"], origin="tuning payload"))
-        _PLANS[fp] = plan
-    return evaluate_cell(plan, cell, changes)
+    return evaluate_cell(plan_from_payload(payload), cell, changes)
 
 
 def _sampler(spec: TuningSpec, number: int) -> Any:
@@ -301,7 +296,7 @@ def run_tuning(
     except ImportError:
         raise ScenarioError("rotorlab tune needs Optuna: pip install 'rotorlab[tune]'") from None
 
-    from rotorlab.experiments.campaign import plan_campaign
+    from rotorlab.experiments.campaign import dask_client, plan_campaign
 
     if scn.tuning is None:
         raise ScenarioError(f"{scn.name}: no [tuning] table (nothing to tune)")
@@ -341,8 +336,8 @@ def run_tuning(
         bar = tqdm(
             total=spec.trials * len(variants), unit="trial", desc=f"tune {scn.name}", leave=False
         )
-    client = _client(scheduler) if scheduler else None
-    payload = {"scenario": train.scenario.model_dump(mode="json"), "fingerprint": train.fingerprint}
+    client = dask_client(scheduler) if scheduler else None
+    payload = train.payload()
     generations = 0
     try:
         for v in variants:
@@ -415,19 +410,6 @@ def run_tuning(
             scn, out, studies, best, train, plots=plots, notify=notify, scheduler=scheduler
         )
     return TuneOutcome(out, studies, flown, kept, time.perf_counter() - t0, files, best, report)
-
-
-def _client(address: str) -> Any:
-    try:
-        from distributed import Client
-    except ImportError:
-        raise ScenarioError(
-            "--scheduler needs dask.distributed: pip install 'rotorlab[dask]'"
-        ) from None
-    try:
-        return Client(address, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise ScenarioError(f"--scheduler: cannot reach {address} ({exc})") from None
 
 
 def _evaluate(

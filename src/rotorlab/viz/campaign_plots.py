@@ -45,6 +45,24 @@ def _legend(fig: Any, handles: list[Any], labels: list[str]) -> None:
                    frameon=False)  # fmt: skip
 
 
+def _case_panels(plan: Any) -> tuple[Any, list[tuple[Any, str]], dict[str, Any]]:
+    """One panel per case, side by side: (figure, [(axes, case)], variant colours)."""
+    cases = _cases(plan)
+    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    return fig, list(zip(axes[0], cases)), _colors(plan)
+
+
+def _save(fig: Any, panels: list[tuple[Any, str]], title: str, path: Path) -> Path:
+    """The first panel's legend below the axes, the title, the PNG."""
+    h, lab = panels[0][0].get_legend_handles_labels()
+    _legend(fig, h, lab)
+    fig.suptitle(title, fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     metrics = list(plan.spec.metrics)
     colors = _colors(plan)
@@ -83,11 +101,8 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
 
 def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     m = plan.primary
-    cases = _cases(plan)
-    colors = _colors(plan)
-    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
-                             layout="constrained", squeeze=False)  # fmt: skip
-    for ax, case in zip(axes[0], cases):
+    fig, panels, colors = _case_panels(plan)
+    for ax, case in panels:
         for c in plan.cells:
             if c.case_name != case:
                 continue
@@ -102,14 +117,8 @@ def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
         ax.set_title(case, fontsize=9)
         ax.set_ylim(0, 1.02)
         ax.grid(True, alpha=0.3)
-    h, lab = axes[0][0].get_legend_handles_labels()
-    _legend(fig, h, lab)
-    fig.suptitle(
-        f"{plan.scenario.name}: empirical CDF of {m} (failed runs never reach 1)", fontsize=10
-    )
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, panels, f"{plan.scenario.name}: empirical CDF of {m} (failed runs never "
+                 "reach 1)", path)  # fmt: skip
 
 
 def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
@@ -117,11 +126,8 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
 
     ds = xr.open_zarr(zarr_path, consolidated=False)
     t = ds["time"].values
-    cases = _cases(plan)
-    colors = _colors(plan)
-    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
-                             layout="constrained", squeeze=False)  # fmt: skip
-    for ax, case in zip(axes[0], cases):
+    fig, panels, colors = _case_panels(plan)
+    for ax, case in panels:
         for c in plan.cells:
             if c.case_name != case:
                 continue
@@ -138,12 +144,8 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
         ax.set_ylabel("‖p − p_ref‖ [m]")
         ax.set_title(case, fontsize=9)
         ax.grid(True, alpha=0.3)
-    h, lab = axes[0][0].get_legend_handles_labels()
-    _legend(fig, h, lab)
-    fig.suptitle(f"{plan.scenario.name}: position error over time across the runs", fontsize=10)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, panels, f"{plan.scenario.name}: position error over time across the runs",
+                 path)  # fmt: skip
 
 
 def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:

@@ -91,16 +91,26 @@ def rigid_body_accel(
     m = vp[VP_MASS]
     g = vp[VP_G]
     ft, tx, ty, tz = body_wrench(f, vp)
-    # air-relative velocity in the body frame, drag of S2 eq. (2.4) (sign-preserving, see doc)
+    # air-relative velocity in the body frame, drag of S2 eq. (2.4) (sign-preserving, see doc);
+    # R_WB f_B with f_B = [f_drag,x, f_drag,y, Σf + f_drag,z]
     vrx = vx - d[0]
     vry = vy - d[1]
     vrz = vz - d[2]
-    vbx = r00 * vrx + r10 * vry + r20 * vrz
-    vby = r01 * vrx + r11 * vry + r21 * vrz
-    vbz = r02 * vrx + r12 * vry + r22 * vrz
-    fbx = -vp[VP_DRAG] * vbx * abs(vbx)
-    fby = -vp[VP_DRAG + 1] * vby * abs(vby)
-    fbz = ft - vp[VP_DRAG + 2] * vbz * abs(vbz)
+    cdx, cdy, cdz = vp[VP_DRAG], vp[VP_DRAG + 1], vp[VP_DRAG + 2]
+    if cdx != 0.0 or cdy != 0.0 or cdz != 0.0:
+        vbx = r00 * vrx + r10 * vry + r20 * vrz
+        vby = r01 * vrx + r11 * vry + r21 * vrz
+        vbz = r02 * vrx + r12 * vry + r22 * vrz
+        fbx = -cdx * vbx * abs(vbx)
+        fby = -cdy * vby * abs(vby)
+        fbz = ft - cdz * vbz * abs(vbz)
+        fwx = r00 * fbx + r01 * fby + r02 * fbz
+        fwy = r10 * fbx + r11 * fby + r12 * fbz
+        fwz = r20 * fbx + r21 * fby + r22 * fbz
+    else:  # no body drag (measured: the zero terms cost a tenth of the loop): the same
+        fwx = r02 * ft  # numbers, since adding the zero drag terms changes no rounding
+        fwy = r12 * ft
+        fwz = r22 * ft
     # inertial-axis drag of S3 eq. (9)–(11): d_j = −½ ρ C_dj A_j (v_j − v_wj)|v_j − v_wj| with
     # A_j = Σ_k |R_WB[j, k]| A_k, the body faces projected onto the planes ⟂ inertial axes.
     # Deviation: S3 prints R̄ as the element-wise |·| of the transpose (its mirrored
@@ -117,9 +127,9 @@ def rigid_body_accel(
         dwx = -half_rho * vp[VP_CD] * ax_ * vrx * abs(vrx)
         dwy = -half_rho * vp[VP_CD + 1] * ay_ * vry * abs(vry)
         dwz = -half_rho * vp[VP_CD + 2] * az_ * vrz * abs(vrz)
-    ax = (r00 * fbx + r01 * fby + r02 * fbz + d[3] + dwx) / m
-    ay = (r10 * fbx + r11 * fby + r12 * fbz + d[4] + dwy) / m
-    az = (r20 * fbx + r21 * fby + r22 * fbz + d[5] + dwz) / m - g
+    ax = (fwx + d[3] + dwx) / m
+    ay = (fwy + d[4] + dwy) / m
+    az = (fwz + d[5] + dwz) / m - g
     # Euler's equation with the full J: J ẇ = τ − w × (J w) (S2 eq. 2.8)
     j = VP_J
     hx = vp[j] * wx + vp[j + 1] * wy + vp[j + 2] * wz

@@ -68,55 +68,52 @@ def rhs(
 
 
 @kernel
-def rk4_step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
-    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
-    xt: FloatArray, fbuf: FloatArray,
-) -> None:  # fmt: skip
-    """Classical RK4 step in place; k1…k4, xt (len(xf)) and fbuf (N + 1) are workspaces.
-
-    Workspaces are separate arrays, not rows of one: slicing in the hot loop costs two atomic
-    reference-count operations per slice (measured ~2× on the whole loop).
-    """
-    n = xf.shape[0]
-    rhs(t, xf, cmd, eff, d, vp, nx, fbuf, k1)
-    for i in range(n):
-        xt[i] = xf[i] + 0.5 * h * k1[i]
-    rhs(t + 0.5 * h, xt, cmd, eff, d, vp, nx, fbuf, k2)
-    for i in range(n):
-        xt[i] = xf[i] + 0.5 * h * k2[i]
-    rhs(t + 0.5 * h, xt, cmd, eff, d, vp, nx, fbuf, k3)
-    for i in range(n):
-        xt[i] = xf[i] + h * k3[i]
-    rhs(t + h, xt, cmd, eff, d, vp, nx, fbuf, k4)
-    h6 = h / 6.0
-    for i in range(n):
-        xf[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-
-
-@kernel
-def euler_step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
-    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
-    xt: FloatArray, fbuf: FloatArray,
-) -> None:  # fmt: skip
-    """Explicit Euler step in place (uses k1 and fbuf only)."""
-    rhs(t, xf, cmd, eff, d, vp, nx, fbuf, k1)
-    for i in range(xf.shape[0]):
-        xf[i] += h * k1[i]
-
-
-@kernel
 def step(
     t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
     vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
     xt: FloatArray, fbuf: FloatArray,
 ) -> None:  # fmt: skip
-    """One step of the bound integrator (the Python driver may bind an adaptive one)."""
-    if INTEGRATOR == 0:
-        rk4_step(t, h, xf, cmd, eff, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
-    else:
-        euler_step(t, h, xf, cmd, eff, d, vp, nx, k1, k2, k3, k4, xt, fbuf)
+    """One step of the bound integrator in place: classical RK4 (``INTEGRATOR = 0``) or
+    explicit Euler (1); k1, k2, xt (len(xf)) and fbuf (N + 1) are workspaces (k3, k4 unused).
+
+    The stages are one loop around one ``rhs`` call: the loop's compile time grows with the
+    number of places a kernel is inlined, and four inlined copies of the plant cost ~1/3 of
+    the first compile for no speed (measured). k1 holds the stage's derivative, k2 the
+    weighted sum k1 + 2 k2 + 2 k3 + k4, added in that order (the same rounding as the sum
+    written out). Workspaces are separate arrays, not rows of one: slicing in the hot loop
+    costs two atomic reference-count operations per slice (measured ~2× on the whole loop).
+    """
+    n = xf.shape[0]
+    for i in range(n):
+        xt[i] = xf[i]
+    n_stages = 4 if INTEGRATOR == 0 else 1
+    for stage in range(n_stages):
+        ts = t
+        if stage == 1 or stage == 2:
+            ts = t + 0.5 * h
+        elif stage == 3:
+            ts = t + h
+        rhs(ts, xt, cmd, eff, d, vp, nx, fbuf, k1)
+        if INTEGRATOR != 0:
+            for i in range(n):
+                xf[i] += h * k1[i]
+            return
+        if stage == 0:
+            for i in range(n):
+                k2[i] = k1[i]
+        elif stage < 3:
+            for i in range(n):
+                k2[i] += 2.0 * k1[i]
+        else:
+            for i in range(n):
+                k2[i] += k1[i]
+        if stage < 3:
+            c = h if stage == 2 else 0.5 * h
+            for i in range(n):
+                xt[i] = xf[i] + c * k1[i]
+    h6 = h / 6.0
+    for i in range(n):
+        xf[i] += h6 * k2[i]
 
 
 @kernel
@@ -156,7 +153,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     y = np.zeros(N_MEAS)
     yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
     r = np.zeros(REF_SIZE)
-    rm = np.zeros(REF_SIZE)  # the reference at a metric tick that is not an outer tick
+    rm = np.zeros(REF_SIZE)  # the reference at this step's outer or metric tick
     d = np.zeros(N_DIST)
     cmd = np.zeros(n_rotor)  # the controller's demand
     cmd_lim = np.zeros(n_rotor)  # within the actuators' limits
@@ -200,8 +197,11 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                 status = TUMBLED
                 break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
+        if outer_tick or metric_tick:  # one call site: each inlined copy costs compile time
+            ref_fn(t, rp, rm)
         if outer_tick:
-            ref_fn(t, rp, r)
+            for i in range(REF_SIZE):
+                r[i] = rm[i]
             st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
                 status = st
@@ -221,11 +221,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             if last_clip > 0.0:
                 sat_time += dt_inner
         if metric_tick:  # sampled where the log samples: after this step's inner tick
-            if outer_tick:
-                accumulate(t, y, r, cmd, hover, last_clip, acc)
-            else:
-                ref_fn(t, rp, rm)
-                accumulate(t, y, rm, cmd, hover, last_clip, acc)
+            accumulate(t, y, rm, cmd, hover, last_clip, acc)
         if log_tick:
             j = k // r_log
             for i in range(nxf):

@@ -13,7 +13,7 @@ plant               ``deriv(t, x, f, d, vp, xdot)``, ``project(x)``,
 actuator            ``thrust(xf, nx, cmd, vp, f)``, ``deriv(xf, nx, cmd, vp, xdot)``,
                     ``limit(cmd, vp, out) -> int`` (clipped count),
                     ``output(xf, nx, cmd, vp, out)`` (logged per-rotor output)
-integrator          ``"rk4"`` or ``"euler"`` (the template's ``rk4_step``/``euler_step``);
+integrator          ``"rk4"`` or ``"euler"`` (the template's ``step``);
                     the Python driver also takes ``"dop853"``
 controller          ``outer(t, y, r, cs, cp) -> int`` (status, 0 = ok),
                     ``inner(t, y, cs, cp, cmd) -> int`` (number of clipped rotors)

@@ -1,17 +1,18 @@
 """Fixed-step integrators and the adaptive reference path.
 
-The fixed-step kernels live in the loop template (:mod:`rotorlab.sim._loop_template`,
-``rk4_step`` and ``euler_step``) so that they call the bound plant directly; a compiled loop
-module exposes the chosen one as ``step(t, h, xf, cmd, d, vp, nx, ws)`` (one vehicle, one
-step of size h, in place).
+The fixed-step integrators live in the loop template (:mod:`rotorlab.sim._loop_template`,
+one ``step`` kernel whose stages are a loop around one right-hand-side call) so that they call
+the bound plant directly; a compiled loop module exposes it as
+``step(t, h, xf, cmd, eff, d, vp, nx, k1, k2, k3, k4, xt, fbuf)`` (one vehicle, one step of
+size h, in place).
 
 ``xf`` is the engine state (plant states then actuator states), ``cmd`` the per-rotor command
-held over the step (zero-order hold), ``d`` the disturbance held over the step; k1…k4, xt and
-fbuf are workspaces. The plant's ``project`` (quaternion renormalisation) is applied by the
-engine after the step, not inside the stages.
+held over the step (zero-order hold), ``eff`` the rotors' effectiveness, ``d`` the disturbance
+held over the step; k1…k4, xt and fbuf are workspaces. The plant's ``project`` (quaternion
+renormalisation) is applied by the engine after the step, not inside the stages.
 
-* ``rk4_step`` — classical 4th-order Runge–Kutta (the default).
-* ``euler_step`` — explicit Euler (1st order), for teaching and convergence tests.
+* ``"rk4"`` — classical 4th-order Runge–Kutta (the default).
+* ``"euler"`` — explicit Euler (1st order), for teaching and convergence tests.
 * :func:`solve_reference` — ``scipy.integrate.solve_ivp`` (DOP853, tight tolerances) over one
   held interval, the accuracy reference of the tests and of docs/performance.md P4.
 """

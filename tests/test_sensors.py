@@ -149,3 +149,21 @@ def test_bad_sensor_delay(step_scenario):
         step_scenario.with_changes(sensors={"enabled": True, "mocap_delay_s": 0.0123})
     with pytest.raises(ScenarioError, match=r"sensors.estimator: Input should be 'per-axis'"):
         step_scenario.with_changes(sensors={"enabled": True, "estimator": "ekf"})
+
+
+def test_runs_kept_without_logs_have_the_same_numbers(step_scenario):
+    """A batch logs only the runs it keeps (``batch.save_runs``); the others fly with a log of
+    one row, and the log rate changes no result: the same metrics, status, times and final
+    states as when every run is logged (sensors with the filter on, perturbed vehicles)."""
+    scn = step_scenario.with_changes(
+        duration_s=1.0, sensors={"enabled": True}, **{"batch.perturb.mass_rel": 0.05}
+    )
+    full = rl.simulate(scn, batch=6, keep_runs=6).dataset
+    assert full.attrs["logged_runs"] == 6
+    for keep in (0, 1, 3):
+        lean = rl.simulate(scn, batch=6, keep_runs=keep).dataset
+        assert lean.attrs["logged_runs"] == keep and lean.sizes["run_logged"] == keep
+        for name in [v for v in full.data_vars if "run" in full[v].dims]:
+            np.testing.assert_array_equal(lean[name].values, full[name].values, err_msg=name)
+        np.testing.assert_array_equal(lean["x"].values, full["x"].values[:keep])
+        np.testing.assert_array_equal(lean["y_ctrl"].values, full["y_ctrl"].values[:keep])

@@ -124,14 +124,17 @@ def batch_rate(scn: Any, batch_size: int, repeats: int) -> list[float]:
 
 
 _MEMORY = """
-import json, resource, sys
+import json, sys
 import rotorlab as rl
 from rotorlab.experiments import runner
-n, dur = int(sys.argv[1]), float(sys.argv[2])
+n, dur, keep = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3]
 scn = rl.load_scenario("beuchat-step").with_changes(duration_s=dur)
 s = runner.build(scn, batch=n)
-runner.run_compiled(s, chunk=n)
-print(json.dumps({"max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+runner.run_compiled(s, keep=None if keep == "all" else int(keep))
+# the peak resident set of this process (VmHWM): getrusage's ru_maxrss would also count the
+# parent's peak, which a child inherits at fork (Linux)
+hwm = [ln for ln in open("/proc/self/status") if ln.startswith("VmHWM:")][0]
+print(json.dumps({"max_rss_mb": int(hwm.split()[1]) / 1024}))
 """
 
 
@@ -148,7 +151,8 @@ def measure_scaling(*, quick: bool = False) -> dict[str, Any]:
     """How throughput and memory grow (``rotorlab bench --scaling``): vehicle-steps/s against
     batch size, threads and rotor count (``beuchat-step``'s loop, logs at 1 Hz, about the same
     number of vehicle-steps per point), and the peak memory of a fresh process against batch
-    size and duration (logs at the batch default, 10 Hz)."""
+    size and duration (logs at the batch default, 10 Hz, every run logged and only the
+    default ``batch.save_runs`` = 10)."""
     import numba
 
     import rotorlab as rl
@@ -183,13 +187,15 @@ def measure_scaling(*, quick: bool = False) -> dict[str, Any]:
         runner.run_compiled(runner.build(scn.with_changes(duration_s=0.01), batch=2))
         rotors.append({"rotors": n_rot, "vehicle": preset, "batch": n_thr,
                        "vehicle_steps_per_s": _rate(scenario(n_thr, scn), n_thr)})  # fmt: skip
-    grid = [(100, 10.0), (1000, 10.0), (1000, 60.0)] if quick else [
-        (1000, 10.0), (10_000, 10.0), (10_000, 30.0), (100_000, 1.0)]  # fmt: skip
+    grid = [(100, 10.0, "all"), (1000, 10.0, "all"), (1000, 10.0, "10")] if quick else [
+        (1000, 10.0, "all"), (10_000, 10.0, "all"), (10_000, 30.0, "all"), (1000, 10.0, "10"),
+        (10_000, 10.0, "10"), (10_000, 60.0, "10"), (100_000, 1.0, "10")]  # fmt: skip
     memory = []
-    for n, dur in grid:
-        out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(dur)],
+    for n, dur, keep in grid:
+        out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(dur), keep],
                              capture_output=True, text=True, check=True)  # fmt: skip
-        memory.append({"batch": n, "duration_s": dur,
+        logged = n if keep == "all" else int(keep)
+        memory.append({"batch": n, "duration_s": dur, "logged_runs": logged,
                        **json.loads(out.stdout.strip().splitlines()[-1])})  # fmt: skip
     return {"batch_size": by_size, "threads": threads, "rotors": rotors, "memory": memory,
             "scenario": "beuchat-step"}  # fmt: skip
@@ -215,13 +221,22 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
     ax[1, 0].plot([x["rotors"] for x in r], [x["vehicle_steps_per_s"] for x in r], "o-")
     ax[1, 0].set(xlabel="rotors", ylabel="vehicle-steps/s", yscale="log",
                  title=f"rotor count (batch {r[0]['batch']})")  # fmt: skip
-    for dur in sorted({m["duration_s"] for m in scaling["memory"]}):
-        pts = [m for m in scaling["memory"] if m["duration_s"] == dur]
-        ax[1, 1].loglog([m["batch"] for m in pts], [m["max_rss_mb"] for m in pts], "o-",
-                        label=f"{dur:g} s")  # fmt: skip
+    mem = scaling["memory"]
+    for every in (True, False):
+        for dur in sorted({m["duration_s"] for m in mem}):
+            pts = [
+                m
+                for m in mem
+                if m["duration_s"] == dur and (m["logged_runs"] == m["batch"]) == every
+            ]
+            if pts:
+                ax[1, 1].loglog([m["batch"] for m in pts], [m["max_rss_mb"] for m in pts],
+                                "o-" if every else "s--",
+                                label=f"{dur:g} s, " + ("every run logged" if every
+                                                         else "10 runs logged"))  # fmt: skip
     ax[1, 1].set(xlabel="batch size [vehicles]", ylabel="peak memory [MB]",
                  title="peak memory of a fresh process (logs at 10 Hz)")  # fmt: skip
-    ax[1, 1].legend(title="duration")
+    ax[1, 1].legend(fontsize="small")
     for a in ax.ravel():
         a.grid(True, which="both", alpha=0.3)
     fig.suptitle(f"rotorlab scaling ({scaling['scenario']})")
@@ -281,10 +296,10 @@ def run_benchmarks(
         "repeats": repeats,
         "scenario": scn.name,
         "targets": {
-            "P1_steps_per_s": 1e6,
+            "P1_steps_per_s": 5e6,
             "P2_vehicle_steps_per_s": 1e7,
-            "P3_first_s": 15.0,
-            "P3_cached_s": 2.0,
+            "P3_first_s": 10.0,
+            "P3_cached_s": 1.0,
             "P6_realistic_vehicle_steps_per_s": 3e6,
             "P6_fl_vehicle_steps_per_s": 3e6,
         },

@@ -255,22 +255,8 @@ def build(
         log_hz = rates.log_hz if size == 1 else scn.batch.log_hz
     r_log = round(rates.physics_hz / log_hz)
     n_steps = scn.n_steps
-    n_log = n_steps // r_log + 1
     nx = len(plant.state_names)
     nxf = nx + len(act.state_names)
-    n = vehicle.n_rotors
-    per_sample = nxf + 2 * N_MEAS + 2 * n + 1 + len(ctrl.logs) + (n if act.logs else 0)
-    log_bytes = size * n_log * per_sample * 8
-    if log_bytes > MAX_LOG_BYTES:
-        fix = (
-            "lower rates.log_hz or duration_s"
-            if size == 1
-            else "lower batch.log_hz, batch.size or duration_s"
-        )
-        raise ScenarioError(
-            f"{'rates' if size == 1 else 'batch'}.log_hz: the logs would take "
-            f"{log_bytes / 1024**3:.1f} GiB (bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); {fix}"
-        )
     init = scn.initial
     pert = scn.batch.perturb
     actuator_start = _actuator_start(scn, vehicle, act, hover.thrusts_N)
@@ -375,22 +361,42 @@ class RunLogs:
     status: NDArray[np.int64]
     xf_final: FloatArray
 
+    @property
+    def logged(self) -> int:
+        """How many runs (the first ones) have time histories; the others have metrics,
+        status and final state only."""
+        return int(self.logs.x.shape[0])
+
     @classmethod
-    def empty(cls, s: Setup, size: int) -> RunLogs:
+    def empty(cls, s: Setup, size: int, *, logged: int | None = None, n_log: int | None = None
+              ) -> RunLogs:  # fmt: skip
+        """Buffers for ``size`` runs, the first ``logged`` (default all) with ``n_log`` (default
+        the setup's) log rows. Refused when the logs would exceed :data:`MAX_LOG_BYTES`."""
         nxf = s.state0.xf.shape[1]
         n = s.n_rotors
-        nl = s.n_log
+        nl = s.n_log if n_log is None else n_log
+        k = size if logged is None else logged
         n_act = n if s.blocks["actuator"].logs else 0
+        per_sample = nxf + 2 * N_MEAS + 2 * n + 1 + len(s.controller.logs) + n_act
+        log_bytes = k * nl * per_sample * 8
+        if log_bytes > MAX_LOG_BYTES:
+            single = s.batch == 1
+            raise ScenarioError(
+                f"{'rates' if single else 'batch'}.log_hz: the logs of {k} run(s) would take "
+                f"{log_bytes / 1024**3:.1f} GiB (bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); "
+                + ("lower rates.log_hz or duration_s" if single else
+                   "lower batch.log_hz, batch.save_runs or duration_s")
+            )  # fmt: skip
         return cls(
             logs=Logs(
-                x=np.full((size, nl, nxf), np.nan),
-                y=np.full((size, nl, N_MEAS), np.nan),
-                yc=np.full((size, nl, N_MEAS), np.nan),
-                cmd=np.full((size, nl, n), np.nan),
-                f=np.full((size, nl, n), np.nan),
-                sat=np.full((size, nl), np.nan),
-                cs=np.full((size, nl, len(s.controller.logs)), np.nan),
-                act=np.full((size, nl, n_act), np.nan),
+                x=np.full((k, nl, nxf), np.nan),
+                y=np.full((k, nl, N_MEAS), np.nan),
+                yc=np.full((k, nl, N_MEAS), np.nan),
+                cmd=np.full((k, nl, n), np.nan),
+                f=np.full((k, nl, n), np.nan),
+                sat=np.full((k, nl), np.nan),
+                cs=np.full((k, nl, len(s.controller.logs)), np.nan),
+                act=np.full((k, nl, n_act), np.nan),
                 stats=np.zeros((size, 3)),
                 acc=accumulate.empty(size),
             ),
@@ -403,24 +409,40 @@ def _slice(rec: Any, lo: int, hi: int, copy: bool = False) -> Any:
     return type(rec)(*((a[lo:hi].copy() if copy else a[lo:hi]) for a in rec))
 
 
+def _chunks(lo: int, hi: int, chunk: int) -> list[tuple[int, int]]:
+    """[lo, hi) in chunks of ``chunk`` runs; a last chunk of one run is merged into the one
+    before (a chunk of one would take the single-vehicle entry point: a second compile)."""
+    bounds = [(a, min(a + chunk, hi)) for a in range(lo, hi, chunk)]
+    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
+        bounds[-2:] = [(bounds[-2][0], bounds[-1][1])]
+    return bounds
+
+
 def run_compiled(
     s: Setup,
     *,
     progress: Callable[[int], None] | None = None,
     chunk: int = CHUNK,
     notify: Callable[[str], None] | None = None,
+    keep: int | None = None,
 ) -> RunLogs:
     """Run every vehicle of the setup through the compiled engine.
 
-    ``notify`` receives one line before a compilation (the first run of a block combination)
-    and one with its measured time after.
+    ``keep``: how many runs (the first) keep their time histories (default all); the others
+    are flown with a log of one row (t = 0) in a buffer reused chunk by chunk, so a batch's
+    memory does not grow with its size beyond its metrics. Their numbers are the same: the
+    log rate changes no result (tested). ``notify`` receives one line before a compilation
+    (the first run of a block combination) and one with its measured time after.
     """
     if s.scenario.plant.integrator == "dop853":
         raise ScenarioError(
             "plant.integrator: dop853 is the adaptive reference path of the Python driver; "
             "use engine='python' (CLI --engine python) or rk4/euler"
         )
-    out = RunLogs.empty(s, s.batch)
+    logged = s.batch if keep is None else max(0, min(keep, s.batch))
+    if s.batch > 1 and logged in (1, s.batch - 1):
+        logged = 2 if logged == 1 else s.batch  # no chunk of one run (a second entry point)
+    out = RunLogs.empty(s, s.batch, logged=logged)
     engine = compile_engine(s.bindings)
     if notify is not None and engine.needs_compile(s.batch):
         notify(
@@ -435,16 +457,20 @@ def run_compiled(
             s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
         )  # fmt: skip
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")
-    bounds = [(lo, min(lo + chunk, s.batch)) for lo in range(0, s.batch, chunk)]
-    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
-        # a last chunk of one run would take the single-vehicle entry point: a second compile
-        bounds[-2:] = [(bounds[-2][0], bounds[-1][1])]
+    bounds = _chunks(0, logged, chunk) + _chunks(logged, s.batch, chunk)
+    scratch: RunLogs | None = None
+    unlogged = s.clock._replace(r_log=s.clock.n_steps + 1)  # one log tick, at t = 0
     for lo, hi in bounds:
         state = _slice(s.state0, lo, hi, copy=True)
-        engine.run(
-            _slice(s.params, lo, hi), state, s.clock, s.limits, _slice(out.logs, lo, hi),
-            out.status[lo:hi],
-        )  # fmt: skip
+        if hi <= logged:
+            clock, logs = s.clock, _slice(out.logs, lo, hi)
+        else:
+            if scratch is None:
+                scratch = RunLogs.empty(s, 0, logged=max(b - a for a, b in bounds), n_log=1)
+            part = _slice(scratch.logs, 0, hi - lo)
+            clock = unlogged
+            logs = part._replace(stats=out.logs.stats[lo:hi], acc=out.logs.acc[lo:hi])
+        engine.run(_slice(s.params, lo, hi), state, clock, s.limits, logs, out.status[lo:hi])
         out.xf_final[lo:hi] = state.xf
         if progress is not None:
             progress(hi - lo)
@@ -561,7 +587,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
     """
     logs = raw.logs
     size = raw.status.shape[0]
-    keep = size if keep_runs is None else min(size, keep_runs)
+    keep = min(raw.logged, size if keep_runs is None else keep_runs)
     t = np.arange(s.n_log, dtype=np.float64) * (s.clock.h * s.clock.r_log)
     ref = evaluate(s.params.rp[0], t)
     runs = np.arange(size)
@@ -655,6 +681,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "integrator": s.scenario.plant.integrator,
             "physics_hz": 1.0 / s.clock.h,
             "log_hz": 1.0 / (s.clock.h * s.clock.r_log),
+            "logged_runs": keep,
             "vehicle": s.vehicle.name,
             "inertia_violation": s.vehicle.inertia_violation,
         },
@@ -719,7 +746,9 @@ def simulate(
         both drivers run (the compiled engine binds them into the loop).
     keep_runs : int, optional
         Runs whose full time histories are kept (default: all for a single run, the
-        scenario's ``batch.save_runs`` for a batch).
+        scenario's ``batch.save_runs`` for a batch; 0 = metrics only). Only those runs are
+        logged, so memory grows with them, not with the batch size; the result records the
+        choice (``attrs["logged_runs"]``, ``attrs["log_hz"]``).
     progress : bool
         Show a progress bar (tqdm) over the runs.
     notify : callable, optional
@@ -754,9 +783,11 @@ def simulate(
             shown.set_description(f"{scenario.name} (compiling)" if msg.startswith("compiling")
                                   else scenario.name)  # fmt: skip
 
+    if keep_runs is None:
+        keep_runs = s.batch if s.batch == 1 else scenario.batch.save_runs
     try:
         if engine == "compiled":
-            logs = run_compiled(s, progress=step, notify=say)
+            logs = run_compiled(s, progress=step, notify=say, keep=keep_runs)
         elif engine == "python":
             logs = run_python(s, controller, progress=step)
         else:
@@ -764,8 +795,6 @@ def simulate(
     finally:
         if bar is not None:
             bar.close()
-    if keep_runs is None:
-        keep_runs = s.batch if s.batch == 1 else scenario.batch.save_runs
     return to_result(s, logs, keep_runs=keep_runs)
 
 

@@ -256,9 +256,11 @@ class BatchSpec(StrictModel):
     size: Annotated[int, Field(ge=1, le=1_000_000)] = 1
     """Runs: run 0 nominal, runs 1… perturbed (`rotorlab run --batch N`)."""
     log_hz: Pos = 10.0
-    """Log rate of a batch's time histories [Hz] (metrics do not depend on it)."""
+    """Log rate of a batch's time histories [Hz] (decimation; metrics do not depend on it)."""
     save_runs: Annotated[int, Field(ge=0)] = 10
-    """How many runs keep their full time histories (all keep metrics)."""
+    """How many runs (the first) keep their full time histories; 0 = metrics only. Only these
+    are logged, so a batch's memory grows with them, not with its size (all runs keep their
+    metrics, status and final state; recorded as `logged_runs` in the result)."""
     perturb: Perturbation = Field(default_factory=Perturbation)
     """`[batch.perturb]`: Gaussian perturbations of runs 1…."""
 

@@ -130,6 +130,26 @@ def test_flip_through_90_deg_pitch(step_scenario):
     )
 
 
+def test_tumbled_stops_at_the_first_tick_past_the_tilt_limit(step_scenario):
+    """With every step a tick (log at the physics rate), a pitch-over stops as ``tumbled`` at
+    the first step where cos γ cos β < cos(max tilt), read off the same flight without the limit
+    (the loop skips the cosines while |γ| + |β| is clearly below the limit)."""
+    scn = step_scenario.with_changes(
+        duration_s=1.5, reference=[],
+        **{"vehicle.inertia_kg_m2": [[16.57e-6, 0, 0], [0, 16.66e-6, 0], [0, 0, 29.26e-6]],
+           "rates.log_hz": 1000.0, "limits.max_tilt_deg": 180.0},
+    )  # fmt: skip
+    ctrl = _user_controller(scn.vehicle.resolve(), 5e-5)
+    free = rl.simulate(scn, controller=ctrl).dataset
+    rpy = free["rpy"].values[0]
+    tilt_cos = np.cos(rpy[:, 0]) * np.cos(rpy[:, 1])
+    limited = rl.simulate(scn.with_changes(**{"limits.max_tilt_deg": 60.0}), controller=ctrl)
+    assert limited.status == rl.Status.TUMBLED
+    first = int(np.argmax(tilt_cos < np.cos(np.radians(60.0))))
+    assert first > 0
+    assert float(limited.dataset["stop_time"].item()) == pytest.approx(free["time"].values[first])
+
+
 def test_compiled_and_python_agree_on_user_kernels(step_scenario):
     scn = step_scenario.with_changes(duration_s=0.5, reference=[])
     ctrl = _user_controller(scn.vehicle.resolve(), 1e-5)

@@ -97,23 +97,20 @@ def step(
         if INTEGRATOR != 0:
             for i in range(n):
                 xf[i] += h * k1[i]
-            return
-        if stage == 0:
+        elif stage == 0:  # one fused loop per stage (measured ~4 % faster than two)
+            c = 0.5 * h
             for i in range(n):
                 k2[i] = k1[i]
+                xt[i] = xf[i] + c * k1[i]
         elif stage < 3:
-            for i in range(n):
-                k2[i] += 2.0 * k1[i]
-        else:
-            for i in range(n):
-                k2[i] += k1[i]
-        if stage < 3:
             c = h if stage == 2 else 0.5 * h
             for i in range(n):
+                k2[i] += 2.0 * k1[i]
                 xt[i] = xf[i] + c * k1[i]
-    h6 = h / 6.0
-    for i in range(n):
-        xf[i] += h6 * k2[i]
+        else:
+            h6 = h / 6.0
+            for i in range(n):
+                xf[i] += h6 * (k2[i] + k1[i])
 
 
 @kernel
@@ -167,6 +164,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     xt = np.zeros(nxf)
     fstage = np.zeros(n_rotor + 1)
     dt_inner = h * r_inner
+    tilt_clear = math.acos(max(-1.0, min(1.0, min_tilt_cos))) - 1e-9
     sat_time = 0.0
     last_clip = 0.0
     k = 0
@@ -193,9 +191,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             if y[2] < ground_z:
                 status = CRASHED
                 break
-            if math.cos(y[6]) * math.cos(y[7]) < min_tilt_cos:
-                status = TUMBLED
-                break
+            # cos γ cos β ≥ cos(|γ| + |β|) (for |γ| + |β| ≤ π): below tilt_clear no cosine is
+            # needed (two per tick were measured at ~5 % of the loop); the margin covers rounding
+            if abs(y[6]) + abs(y[7]) >= tilt_clear:
+                if math.cos(y[6]) * math.cos(y[7]) < min_tilt_cos:
+                    status = TUMBLED
+                    break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         if outer_tick or metric_tick:  # one call site: each inlined copy costs compile time
             ref_fn(t, rp, rm)

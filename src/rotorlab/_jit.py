@@ -175,11 +175,14 @@ def helper(fn: F) -> F:
 
 
 def cold(fn: F) -> F:
-    """Compile a rarely taken path as a separate, *not* inlined function.
+    """Compile a path as a separate, *not* inlined function.
 
-    Measured: inlining the (never executed) Dryden update into the loop halved the loop's speed
-    (register pressure and lost optimisations in the hot path); behind a call it costs nothing
-    when the branch is not taken.
+    For code that is big or rarely taken: inlining the (never executed) Dryden update into the
+    loop once halved the loop's speed (register pressure and lost optimisations in the hot
+    path). A call costs its argument passing and reference counting where it *is* taken at
+    every tick: the enabled sensing update stays a call (inlined: +4 % speed for +10 s of first
+    compile, measured), the Dryden update is inlined since it is bound only where turbulence is
+    on (+14 %).
     """
     return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
 

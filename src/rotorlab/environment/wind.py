@@ -43,7 +43,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from rotorlab._jit import cold, helper, kernel
+from rotorlab._jit import helper, kernel
 from rotorlab.blocks import Block, BlockSpec, BuildContext, Dispersible, disturbances
 from rotorlab.environment.random import normal
 from rotorlab.vehicles.model import StrictModel
@@ -226,9 +226,13 @@ def wind_disturbance(
         dryden_step(ds, dp, rng, d)
 
 
-@cold
+@helper
 def dryden_step(ds: FloatArray, dp: FloatArray, rng: NDArray[np.uint64], d: FloatArray) -> None:
-    """Add the Dryden output to d[0:3] and advance the three forming filters one step."""
+    """Add the Dryden output to d[0:3] and advance the three forming filters one step.
+
+    Inlined: this kernel is bound only where turbulence is on (``wind_no_turbulence`` where it
+    is off), so the update runs at every step; behind a call it cost 14 % of a turbulent loop
+    (measured, ``benchmarks/ab_loop.py realistic``), inlined it costs ~1 s more compile time."""
     for axis in range(3):
         b = 11 + 10 * axis
         s0 = 2 * axis

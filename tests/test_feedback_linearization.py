@@ -39,14 +39,15 @@ def nominal_f(X: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 def w_of(X: np.ndarray) -> np.ndarray:
     w = np.empty(14)
-    fl.transformed_state(X[:12], X[12], X[13], M, G, math.cos(PSI_O), math.sin(PSI_O), w)
+    att = fl._attitude_terms(X[:12], math.cos(PSI_O), math.sin(PSI_O))
+    fl.transformed_state(X[:12], att, X[12], X[13], M, G, w)
     return w
 
 
 def ab_of(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a, b = np.empty(4), np.empty((4, 4))
     c, s = math.cos(PSI_O), math.sin(PSI_O)
-    fl.alpha_beta(X[:12], X[12], X[13], M, IX, IY, IZ, c, s, a, b)
+    fl.alpha_beta(fl._attitude_terms(X[:12], c, s), X[12], X[13], M, IX, IY, IZ, c, s, a, b)
     return a, b
 
 
@@ -206,7 +207,7 @@ def test_s3_view_inverts_the_mirror():
         y[6:9] = rng.uniform(-0.7, 0.7, 3)
         r = rng.normal(size=18)
         ys, rs = np.empty(12), np.empty(18)
-        fl.s3_view(y, r, ys, rs)
+        fl.s3_view(y, r, ys, rs, np.empty((3, 3)), np.empty(3))
         thrust_axis_W = rotmat_from_euler(y[6:9])[:, 2]  # ẍ_W ∝ R_WB e3
         ph, th = ys[6], ys[7]
         s3_axis = np.array(

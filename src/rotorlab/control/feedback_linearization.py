@@ -38,7 +38,8 @@ in which S3's equations hold for a real rigid body.
   the inverse of eq. 8).
 
 Kernel layouts: ``CP_*`` (parameters) and ``CS_*`` (state). The first ``CS_LOGGED`` state
-entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine.
+entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine; from ``CS_WORK`` on, the state
+holds the work arrays of one call (``WK_*`` offsets), overwritten at every call.
 """
 
 from __future__ import annotations
@@ -71,7 +72,8 @@ CP_MIN_COS, CP_MIN_U1 = 24, 25
 CP_LD = 26  # 11 observer gains L_d [1/s]
 CP_KD = 37  # K_d (4 × 11, row-major), eq. (72)
 CP_FRAME = 81  # 0: y is S3's state (literal plant); 1: rotorlab's measurement (rigid body)
-CP_ALLOC = 82  # allocation record (M_layout⁻¹)
+CP_DECAY = 82  # 11 observer decay factors e^(−L_d dt) of the exact ZOH (eq. 62), from CP_LD
+CP_ALLOC = 93  # allocation record (M_layout⁻¹)
 
 CS_U1, CS_U1D = 0, 1
 CS_DHAT = 2  # 11 disturbance estimates, order of eq. (47)
@@ -81,7 +83,12 @@ CS_U = 17  # 4 [U1, U2, U3, U4] sent to the mixer
 CS_Z = 21  # 11 observer states z (eq. 61)
 CS_INIT = 32
 CS_U1DD = 33  # Ü1 of the last call
-CS_SIZE = 34
+# work arrays of one call (not state: no allocation per call; 8 small np.empty per call were
+# measured at ~1/3 of the controller's cost): S3's state (12) and reference (18), w (14), α (4),
+# β (4×4), u (3), R (3×3) and the x-y′-z″ angles (3)
+CS_WORK = 34
+WK_YS, WK_RS, WK_W, WK_ALPHA, WK_BETA, WK_U, WK_R, WK_ANG = 0, 12, 30, 44, 48, 64, 67, 76
+CS_SIZE = CS_WORK + 79
 
 LOG_NAMES = (
     "U1", "U1_dot",
@@ -110,13 +117,17 @@ def _attitude_terms(
     return math.cos(ph), math.sin(ph), math.cos(th), math.sin(th), pn, qn
 
 
+Attitude = tuple[float, float, float, float, float, float]
+
+
 @helper
 def transformed_state(
-    y: FloatArray, U1: float, U1d: float, m: float, g: float, cpo: float, spo: float,
-    w: FloatArray,
-) -> None:  # fmt: skip
-    """w = h(x) of S3 eq. (35) (module docstring) from S3's state ``y`` and U1, U̇1."""
-    cph, sph, cth, sth, pn, qn = _attitude_terms(y, cpo, spo)
+    y: FloatArray, att: Attitude, U1: float, U1d: float, m: float, g: float, w: FloatArray
+) -> None:
+    """w = h(x) of S3 eq. (35) (module docstring) from S3's state ``y``, its attitude terms
+    ``att`` = :func:`_attitude_terms` (computed once per call of the controller: four
+    trigonometric calls) and U1, U̇1."""
+    cph, sph, cth, sth, pn, qn = att
     a = U1 / m
     ad = U1d / m
     w[0], w[1] = y[0], y[3]
@@ -133,11 +144,12 @@ def transformed_state(
 
 @helper
 def alpha_beta(
-    y: FloatArray, U1: float, U1d: float, m: float, Ix: float, Iy: float, Iz: float,
+    att: Attitude, U1: float, U1d: float, m: float, Ix: float, Iy: float, Iz: float,
     cpo: float, spo: float, alpha: FloatArray, beta: FloatArray,
 ) -> None:  # fmt: skip
-    """α(x) (4) and β(x) (4×4) of S3 eq. (37)–(38), α_x corrected (module docstring)."""
-    cph, sph, cth, sth, pn, qn = _attitude_terms(y, cpo, spo)
+    """α(x) (4) and β(x) (4×4) of S3 eq. (37)–(38), α_x corrected (module docstring), from
+    the attitude terms ``att`` = :func:`_attitude_terms`."""
+    cph, sph, cth, sth, pn, qn = att
     a = U1 / m
     ad = U1d / m
     s2 = pn * pn + qn * qn
@@ -182,18 +194,18 @@ def _solve3(beta: FloatArray, b0: float, b1: float, b2: float, out: FloatArray) 
 
 
 @helper
-def s3_view(y: FloatArray, r: FloatArray, ys: FloatArray, rs: FloatArray) -> None:
+def s3_view(
+    y: FloatArray, r: FloatArray, ys: FloatArray, rs: FloatArray, R: FloatArray, ang: FloatArray
+) -> None:
     """rotorlab's measurement ``y`` and reference ``r`` as S3's state and reference.
 
     S3's kinematics (eq. 2) are those of R_WB = Rx(φ) Ry(θ) Rz(ψ), whose thrust axis is
     [sθ, −sφ cθ, cφ cθ]; S3's eq. (5) has [−sθ, sφ cθ, cφ cθ] (its mirrored conventions,
     docs/sources.md). Both hold for a physical rigid body with x_S3 = −x, y_S3 = −y: positions,
     velocities and the reference's x, y chains are negated, the attitude is re-expressed in the
-    x-y′-z″ sequence, body rates are unchanged.
+    x-y′-z″ sequence, body rates are unchanged. ``R`` (3×3) and ``ang`` (3) are work arrays.
     """
-    R = np.empty((3, 3))
     rotmat_from_euler_k(y[6:9], R)
-    ang = np.empty(3)
     xyz_angles_from_rotmat_k(R, ang)
     ys[0], ys[1], ys[2] = -y[0], -y[1], y[2]
     ys[3], ys[4], ys[5] = -y[3], -y[4], y[5]
@@ -219,17 +231,19 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
         cs[CS_U1] = cs[CS_U1] + cs[CS_U1D] * dt + 0.5 * ddu * dt * dt
         cs[CS_U1D] = cs[CS_U1D] + ddu * dt
     U1, U1d = cs[CS_U1], cs[CS_U1D]
-    ys = np.empty(12)  # S3's state and reference
-    rs = np.empty(r.shape[0])
+    work = cs[CS_WORK:]
+    ys = work[WK_YS : WK_YS + 12]  # S3's state and reference
+    rs = work[WK_RS : WK_RS + r.shape[0]]
     if cp[CP_FRAME] != 0.0:  # rotorlab's measurement and reference in S3's frame
-        s3_view(y, r, ys, rs)
+        s3_view(y, r, ys, rs, work[WK_R : WK_R + 9].reshape((3, 3)), work[WK_ANG : WK_ANG + 3])
     else:
         ys[:] = y
         rs[:] = r
     if math.cos(ys[7]) < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:
         return CONTROLLER_SINGULAR
-    w = np.empty(14)
-    transformed_state(ys, U1, U1d, m, g, cpo, spo, w)
+    w = work[WK_W : WK_W + 14]
+    att = _attitude_terms(ys, cpo, spo)
+    transformed_state(ys, att, U1, U1d, m, g, w)
     if cs[CS_INIT] == 0.0:  # d̂(0) = 0: z(0) = −L w(0) (eq. 61)
         for i in range(11):
             cs[CS_Z + i] = -cp[CP_LD + i] * w[W_SEL[i]]
@@ -267,19 +281,19 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
             i = 3 * ax + j
             ld = cp[CP_LD + i]
             target = -(drive[j] + ld * w[W_SEL[i]])
-            a = math.exp(-ld * dt)
+            a = cp[CP_DECAY + i]
             cs[CS_Z + i] = a * cs[CS_Z + i] + (1.0 - a) * target
     for j in range(2):
         i = 9 + j
         ld = cp[CP_LD + i]
         drive_h = w[13] if j == 0 else cs[CS_V + 3]
-        a = math.exp(-ld * dt)
+        a = cp[CP_DECAY + i]
         cs[CS_Z + i] = a * cs[CS_Z + i] + (1.0 - a) * (-(drive_h + ld * w[W_SEL[i]]))
     # u = β⁻¹(−α + v) (eq. 32)
-    alpha = np.empty(4)
-    beta = np.empty((4, 4))
-    alpha_beta(ys, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
-    u = np.empty(3)
+    alpha = work[WK_ALPHA : WK_ALPHA + 4]
+    beta = work[WK_BETA : WK_BETA + 16].reshape((4, 4))
+    alpha_beta(att, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
+    u = work[WK_U : WK_U + 3]
     _solve3(beta, cs[CS_V] - alpha[0], cs[CS_V + 1] - alpha[1], cs[CS_V + 2] - alpha[2], u)
     cs[CS_U] = U1
     cs[CS_U + 1] = u[1]
@@ -409,6 +423,8 @@ def pack_feedback_linearization(
     cp[CP_MIN_COS] = spec.min_cos_theta
     cp[CP_MIN_U1] = spec.min_thrust_ratio * vehicle.weight_N
     cp[CP_LD : CP_LD + 11] = spec.observer_gains()
+    # e^(−L_d dt) once per design, not 11 exponentials per call (the same libm exp: same bits)
+    cp[CP_DECAY : CP_DECAY + 11] = [math.exp(-ld * cp[CP_DT]) for ld in cp[CP_LD : CP_LD + 11]]
     cp[CP_KD : CP_KD + 44] = compensation_gain(K).ravel()
     cp[CP_FRAME] = 0.0 if s3_state else 1.0
     cp[CP_ALLOC:] = alloc
@@ -438,7 +454,8 @@ def true_disturbance(
     cpo, spo = math.cos(psi_o_rad), math.sin(psi_o_rad)
     w = np.empty((len(t), 14))
     for k in range(len(t)):
-        transformed_state(y[k], cs_log[k, CS_U1], cs_log[k, CS_U1D], mass_kg, g, cpo, spo, w[k])
+        att = _attitude_terms(y[k], cpo, spo)
+        transformed_state(y[k], att, cs_log[k, CS_U1], cs_log[k, CS_U1D], mass_kg, g, w[k])
     wdot = np.gradient(w, t, axis=0)
     v = cs_log[:, CS_V : CS_V + 4]
     resid = wdot - w @ A.T - v @ B.T
@@ -466,7 +483,14 @@ def _true_disturbance_vars(
             yc = np.array(yc)
             for k in range(len(t)):
                 if np.all(np.isfinite(yc[k])):
-                    s3_view(yc_all[b, k], np.zeros(18), yc[k], np.zeros(18))
+                    s3_view(
+                        yc_all[b, k],
+                        np.zeros(18),
+                        yc[k],
+                        np.zeros(18),
+                        np.empty((3, 3)),
+                        np.empty(3),
+                    )
         ok = np.all(np.isfinite(cs), axis=1) & np.all(np.isfinite(yc), axis=1)
         if ok.sum() >= 3:
             out[b, ok, CS_DHAT : CS_DHAT + 11] = true_disturbance(

@@ -215,10 +215,12 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
                  title="throughput vs batch size")  # fmt: skip
     t = scaling["threads"]
     ax[0, 1].plot([r["threads"] for r in t], [r["vehicle_steps_per_s"] for r in t], "o-")
+    ax[0, 1].set_xticks([r["threads"] for r in t])
     ax[0, 1].set(xlabel="threads", ylabel="vehicle-steps/s", yscale="log",
                  title=f"threads (batch {t[0]['batch']})")  # fmt: skip
     r = scaling["rotors"]
     ax[1, 0].plot([x["rotors"] for x in r], [x["vehicle_steps_per_s"] for x in r], "o-")
+    ax[1, 0].set_xticks([x["rotors"] for x in r])
     ax[1, 0].set(xlabel="rotors", ylabel="vehicle-steps/s", yscale="log",
                  title=f"rotor count (batch {r[0]['batch']})")  # fmt: skip
     mem = scaling["memory"]

@@ -73,7 +73,7 @@ def main() -> None:
 
     Scenarios: a bare name (beuchat-step) or builtin:NAME is a built-in scenario; a path
     (./x, dir/x.toml, x.toml) is a file. The first run of a block combination compiles its
-    closed loop (~20-60 s, said on stderr); later runs load it from the cache.
+    closed loop (~10-30 s, said on stderr); later runs load it from the cache.
     """
 
 

@@ -446,7 +446,7 @@ def run_compiled(
     engine = compile_engine(s.bindings)
     if notify is not None and engine.needs_compile(s.batch):
         notify(
-            "compiling the closed loop for these blocks (first run only; ~20-60 s, then cached)..."
+            "compiling the closed loop for these blocks (first run only; ~10-30 s, then cached)..."
         )
         t0 = time.perf_counter()
         # one run of zero steps compiles the same specialisation the batch uses

@@ -77,8 +77,10 @@ def step(
     explicit Euler (1); k1, k2, xt (len(xf)) and fbuf (N + 1) are workspaces (k3, k4 unused).
 
     The stages are one loop around one ``rhs`` call: the loop's compile time grows with the
-    number of places a kernel is inlined, and four inlined copies of the plant cost ~1/3 of
-    the first compile for no speed (measured). k1 holds the stage's derivative, k2 the
+    number of places a kernel is inlined (numba copies its IR to every call site); with this
+    and a single reference call site the first compile of ``beuchat-step`` went from 27 s to
+    11 s, at the same speed (measured). k3 and k4 stay in the signature (the Python driver's
+    adaptive step takes the same arguments). k1 holds the stage's derivative, k2 the
     weighted sum k1 + 2 k2 + 2 k3 + k4, added in that order (the same rounding as the sum
     written out). Workspaces are separate arrays, not rows of one: slicing in the hot loop
     costs two atomic reference-count operations per slice (measured ~2× on the whole loop).

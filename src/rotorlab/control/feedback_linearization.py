@@ -83,9 +83,9 @@ CS_U = 17  # 4 [U1, U2, U3, U4] sent to the mixer
 CS_Z = 21  # 11 observer states z (eq. 61)
 CS_INIT = 32
 CS_U1DD = 33  # Ü1 of the last call
-# work arrays of one call (not state: no allocation per call; 8 small np.empty per call were
-# measured at ~1/3 of the controller's cost): S3's state (12) and reference (18), w (14), α (4),
-# β (4×4), u (3), R (3×3) and the x-y′-z″ angles (3)
+# work arrays of one call (not state: no allocation per call; the 8 small np.empty per call
+# they replace were measured at 8 % of the whole FL + DOB loop): S3's state (12) and reference
+# (18 = REF_SIZE), w (14), α (4), β (4×4), u (3), R (3×3) and the x-y′-z″ angles (3)
 CS_WORK = 34
 WK_YS, WK_RS, WK_W, WK_ALPHA, WK_BETA, WK_U, WK_R, WK_ANG = 0, 12, 30, 44, 48, 64, 67, 76
 CS_SIZE = CS_WORK + 79

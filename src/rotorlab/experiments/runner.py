@@ -457,16 +457,14 @@ def run_compiled(
             s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
         )  # fmt: skip
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")
-    bounds = _chunks(0, logged, chunk) + _chunks(logged, s.batch, chunk)
-    scratch: RunLogs | None = None
+    tail = _chunks(logged, s.batch, chunk)  # runs flown with a one-row log in ``scratch``
+    scratch = RunLogs.empty(s, 0, logged=max((b - a for a, b in tail), default=0), n_log=1)
     unlogged = s.clock._replace(r_log=s.clock.n_steps + 1)  # one log tick, at t = 0
-    for lo, hi in bounds:
+    for lo, hi in _chunks(0, logged, chunk) + tail:
         state = _slice(s.state0, lo, hi, copy=True)
         if hi <= logged:
             clock, logs = s.clock, _slice(out.logs, lo, hi)
         else:
-            if scratch is None:
-                scratch = RunLogs.empty(s, 0, logged=max(b - a for a, b in bounds), n_log=1)
             part = _slice(scratch.logs, 0, hi - lo)
             clock = unlogged
             logs = part._replace(stats=out.logs.stats[lo:hi], acc=out.logs.acc[lo:hi])

@@ -151,8 +151,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     nxf = xf.shape[0]
     y = np.zeros(N_MEAS)
     yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
-    r = np.zeros(REF_SIZE)
-    rm = np.zeros(REF_SIZE)  # the reference at this step's outer or metric tick
+    r = np.zeros(REF_SIZE)  # the reference at this step's outer or metric tick
     d = np.zeros(N_DIST)
     cmd = np.zeros(n_rotor)  # the controller's demand
     cmd_lim = np.zeros(n_rotor)  # within the actuators' limits
@@ -201,10 +200,8 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                     break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         if outer_tick or metric_tick:  # one call site: each inlined copy costs compile time
-            ref_fn(t, rp, rm)
+            ref_fn(t, rp, r)
         if outer_tick:
-            for i in range(REF_SIZE):
-                r[i] = rm[i]
             st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
                 status = st
@@ -224,7 +221,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             if last_clip > 0.0:
                 sat_time += dt_inner
         if metric_tick:  # sampled where the log samples: after this step's inner tick
-            accumulate(t, y, rm, cmd, hover, last_clip, acc)
+            accumulate(t, y, r, cmd, hover, last_clip, acc)
         if log_tick:
             j = k // r_log
             for i in range(nxf):

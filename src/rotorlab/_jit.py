@@ -153,6 +153,24 @@ def _invalidate_stale_caches() -> None:
 
 _invalidate_stale_caches()
 
+FASTMATH = frozenset({"contract"})
+"""The one floating-point relaxation of every compiled function: LLVM may fuse a multiply and
+an add into one FMA instruction (one rounding instead of two). Measured +10 % on the closed
+loop (``benchmarks/ab_loop.py``, interleaved A/B in one process). No other fast-math flag is
+set: ``nnan``/``ninf`` would let LLVM assume no NaN and delete the loop's NaN stop checks,
+``reassoc`` was measured 16 % slower, ``arcp``, ``nsz`` and ``afn`` bought nothing. Every
+decorator below uses the same set, so a kernel run alone (from Python) and inlined into a
+loop compute the same numbers. The fused results differ from unfused ones in the last bits:
+numbers are reproducible on one machine type (and across CPUs with FMA, i.e. every x86-64
+since 2013 and every ARM64), not bit for bit against a CPU without FMA.
+"""
+
+
+def _njit(fn: Any, **options: Any) -> Any:
+    """numba.njit with rotorlab's options: cached, numpy's error model (x/0 gives inf or NaN,
+    which the loop's checks stop on, instead of raising), ``FASTMATH``."""
+    return numba.njit(cache=True, error_model="numpy", fastmath=set(FASTMATH), **options)(fn)
+
 
 def kernel(fn: F) -> F:
     """Compile ``fn`` as a cached single-vehicle block kernel.
@@ -161,7 +179,7 @@ def kernel(fn: F) -> F:
     calls between compiled functions pass arrays as structures with reference counting, and
     for the physics step that overhead was measured at several times the arithmetic.
     """
-    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[return-value]
+    return _njit(fn, inline="always")
 
 
 def helper(fn: F) -> F:
@@ -171,7 +189,7 @@ def helper(fn: F) -> F:
     the small helpers of the physics step that overhead is several times the arithmetic, so
     they are inlined at numba's IR level (``inline="always"``).
     """
-    return numba.njit(cache=True, inline="always", error_model="numpy")(fn)  # type: ignore[return-value]
+    return _njit(fn, inline="always")
 
 
 def cold(fn: F) -> F:
@@ -184,14 +202,14 @@ def cold(fn: F) -> F:
     compile, measured), the Dryden update is inlined since it is bound only where turbulence is
     on (+14 %).
     """
-    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+    return _njit(fn)
 
 
 def loop(fn: F) -> F:
     """Compile a loop driver (called once per run, so not inlined)."""
-    return numba.njit(cache=True, error_model="numpy")(fn)  # type: ignore[return-value]
+    return _njit(fn)
 
 
 def parallel_kernel(fn: F) -> F:
     """Compile ``fn`` as a cached kernel that may use ``numba.prange``."""
-    return numba.njit(cache=True, parallel=True, error_model="numpy")(fn)  # type: ignore[return-value]
+    return _njit(fn, parallel=True)

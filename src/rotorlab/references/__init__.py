@@ -109,11 +109,18 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
 
 
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
-    """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel."""
+    """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel's code.
+
+    Run as Python (the kernel's ``py_func``): compiling it on its own for this call cost 0.6 s
+    of every first run (the loop inlines its own copy), and at a few thousand log samples the
+    Python calls take milliseconds. The numbers are the kernel's up to the fused multiply-adds
+    of compiled code (``rotorlab._jit.FASTMATH``: last-bit differences).
+    """
+    fn = getattr(reference, "py_func", reference)  # plain Python under NUMBA_DISABLE_JIT
     flat = np.ascontiguousarray(np.asarray(rp, dtype=float).ravel())
     out = np.empty((len(t), REF_SIZE))
     for i, ti in enumerate(np.asarray(t, dtype=float)):
-        reference(float(ti), flat, out[i])
+        fn(float(ti), flat, out[i])
     return out
 
 

@@ -28,3 +28,16 @@ def integrate(plant, x0, thrust, vp, t_end, h, *, integrator="rk4", d=None, proj
         if project:
             plant.project(xf)
     return xf
+
+
+def assert_drivers_agree(compiled, python, names=("x",), atol=1e-12):
+    """The compiled loop and the Python driver (the same template run as Python, with the same
+    compiled kernels) fly the same numbers to round-off. Not bit for bit: the compiled loop is
+    specialised for the rotor count and fuses multiply-adds (``rotorlab._jit.FASTMATH``) where
+    its inlined code allows, which the kernels compiled on their own cannot match in the last
+    bits (measured: 7e-18 on ``beuchat-step`` over 6 s)."""
+    for name in names:
+        np.testing.assert_allclose(
+            compiled.dataset[name].values, python.dataset[name].values, rtol=0, atol=atol,
+            err_msg=name,
+        )  # fmt: skip

@@ -11,6 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 import rotorlab as rl
+from helpers import assert_drivers_agree
 from rotorlab.analysis import linearize as L
 from rotorlab.analysis.lqr import (
     PRESETS,
@@ -80,7 +81,7 @@ def test_linear_vs_nonlinear_error_is_second_order(crazyflie):
     for s in (0.04, 0.02, 0.01):
         x = s * direction
         out = np.zeros(12)
-        EULER.deriv(0.0, x, f0, np.zeros(9), vp, out)
+        EULER.deriv(0.0, x, np.append(f0, 0.0), np.zeros(9), vp, out)
         errs.append(np.linalg.norm(out - lin.A @ x))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     np.testing.assert_allclose(ratios, 4.0, rtol=0.1)
@@ -198,7 +199,7 @@ def test_lqr_flies_the_step(step_scenario, controller):
     assert res.scenario["controller"]["lqr"]["q"]
     py = rl.simulate(scn.with_changes(duration_s=1.0), engine="python")
     cc = rl.simulate(scn.with_changes(duration_s=1.0))
-    np.testing.assert_array_equal(py.dataset["x"].values, cc.dataset["x"].values)
+    assert_drivers_agree(cc, py)
 
 
 def test_lqr_batch(step_scenario):

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import rotorlab as rl
+from helpers import assert_drivers_agree
 from rotorlab.blocks import REGISTRIES, SLOTS, Block, BlockError, BuildContext, controllers
 from rotorlab.experiments import metrics as M
 from rotorlab.experiments.scenario import ScenarioError, scenario_from_dict
@@ -99,7 +100,7 @@ def test_users_blocks_from_entry_point_fly_from_toml(tmp_path):
     compiled = rl.simulate(scn)
     python = rl.simulate(scn, engine="python")
     assert compiled.ok, compiled.message
-    np.testing.assert_array_equal(compiled.dataset.x.values, python.dataset.x.values)
+    assert_drivers_agree(compiled, python)
     ds = compiled.dataset
     assert list(ds.controller_state_name.values) == ["f_total"]
     p = ds.p_W.values[0, -1]

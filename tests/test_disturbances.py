@@ -8,6 +8,7 @@ from click.testing import CliRunner
 from scipy.signal import welch
 
 import rotorlab as rl
+from helpers import assert_drivers_agree
 from rotorlab.actuators.faults import apply_faults, effectiveness_map, pack_faults
 from rotorlab.cli import main
 from rotorlab.environment import wind as W
@@ -117,7 +118,7 @@ def test_s3_inertial_drag_hand_computed():
     a = np.zeros(13)
     wind = np.zeros(9)
     wind[0:3] = [1.0, 0.0, 0.0]
-    rb.deriv(0.0, x, np.zeros(4), wind, vp, a)
+    rb.deriv(0.0, x, np.zeros(5), wind, vp, a)
     rel = np.array([2.0, -2.0, 1.0])
     F = -0.5 * 1.2 * np.array([0.6 * 0.1, 0.6 * 0.1, 1.0 * 0.2]) * rel * np.abs(rel)
     np.testing.assert_allclose(a[3:6], F / 2.25 + [0, 0, -9.81], rtol=1e-12)
@@ -187,7 +188,7 @@ def test_gust_scenario_deterministic_batch_vs_single_and_drivers():
     np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values[:3])
     c = rl.simulate(scn.with_changes(duration_s=1.0), engine="python")
     d = rl.simulate(scn.with_changes(duration_s=1.0))
-    np.testing.assert_array_equal(c.dataset["x"].values, d.dataset["x"].values)
+    assert_drivers_agree(d, c)
     e = rl.simulate(scn.with_changes(duration_s=1.0), seed=9)
     assert not np.array_equal(e.dataset["x"].values, d.dataset["x"].values)
     assert a.ok
@@ -264,7 +265,7 @@ def test_gyroscopic_torque_hand_derived_against_s0_eq6():
     assert f[4] == pytest.approx(0.01 * omega_r)
     a, a0 = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), vp, a)
-    rb.deriv(0.0, x, f[:4], np.zeros(9), vp, a0)  # same thrusts, no rotor momentum
+    rb.deriv(0.0, x, np.append(f[:4], 0.0), np.zeros(9), vp, a0)  # same thrusts, H = 0
     p, q = 0.3, -0.2
     np.testing.assert_allclose(a[10] - a0[10], q * 0.01 / 0.03 * omega_r, rtol=1e-12)
     np.testing.assert_allclose(a[11] - a0[11], -p * 0.01 / 0.03 * omega_r, rtol=1e-12)

@@ -15,6 +15,7 @@ import pytest
 
 import rotorlab as rl
 from _blocks import idle_outer, nan_inner, pitch_torque_inner
+from helpers import assert_drivers_agree
 from rotorlab.actuators.allocation import pack_allocation
 from rotorlab.control import KernelController
 from rotorlab.experiments.scenario import ScenarioError
@@ -33,11 +34,10 @@ def _digest(res) -> str:
     return h.hexdigest()
 
 
-def test_compiled_and_python_drivers_agree_bit_for_bit(short):
+def test_compiled_and_python_drivers_agree(short):
     a = rl.simulate(short)
     b = rl.simulate(short, engine="python")
-    np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values)
-    np.testing.assert_array_equal(a.dataset["thrust_cmd"].values, b.dataset["thrust_cmd"].values)
+    assert_drivers_agree(a, b, ("x", "thrust_cmd"))
     assert a.dataset["saturation_time"].item() == b.dataset["saturation_time"].item()
 
 
@@ -155,7 +155,7 @@ def test_compiled_and_python_agree_on_user_kernels(step_scenario):
     ctrl = _user_controller(scn.vehicle.resolve(), 1e-5)
     a = rl.simulate(scn, controller=ctrl)
     b = rl.simulate(scn, controller=ctrl, engine="python")
-    np.testing.assert_array_equal(a.dataset["x"].values, b.dataset["x"].values)
+    assert_drivers_agree(a, b)
 
 
 def test_nan_command_stops_with_status(step_scenario):
@@ -267,6 +267,23 @@ def test_engine_refuses_unimportable_kernel(tmp_path):
     bad = Bindings.default().replace("controller", outer=local_outer)
     with pytest.raises(EngineError, match="must be a top-level function of an importable module"):
         compile_engine(bad)
+
+
+def test_loop_compiled_for_a_rotor_count_refuses_another():
+    """Bindings.rotors = N gives constant-length rotor loops; arrays of another N would be
+    indexed with the wrong stride, so the engine refuses them before the loop runs."""
+    from dataclasses import replace
+
+    from rotorlab.experiments import runner
+
+    hexa = runner.build(rl.load_scenario("hexa-rotor-loss"))
+    assert hexa.bindings.rotors == 6
+    quad_loop = compile_engine(replace(hexa.bindings, rotors=4))
+    out = runner.RunLogs.empty(hexa, 1)
+    with pytest.raises(EngineError, match="compiled for 4 rotors, the run has 6"):
+        quad_loop.run(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
+    with pytest.raises(EngineError, match=r"rotors: must be in \[0, 64\]"):
+        compile_engine(replace(hexa.bindings, rotors=-1))
 
 
 def test_result_round_trip(tmp_path, short):

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import rotorlab as rl
+from helpers import assert_drivers_agree
 from rotorlab.estimation import point_mass_kf
 from rotorlab.experiments.scenario import ScenarioError
 
@@ -86,7 +87,7 @@ def test_batch_vs_single_and_drivers_with_noise(noisy):
     b5 = rl.simulate(short, batch=5, keep_runs=5)
     np.testing.assert_array_equal(b3.dataset["x"].values, b5.dataset["x"].values[:3])
     py = rl.simulate(short, engine="python")
-    np.testing.assert_array_equal(py.dataset["x"].values, rl.simulate(short).dataset["x"].values)
+    assert_drivers_agree(rl.simulate(short), py)
 
 
 def test_sensor_rate_must_divide_physics_rate(step_scenario):
@@ -122,7 +123,7 @@ def test_hover_kf_flies_and_estimates(step_scenario):
     assert np.all(np.std(err[100:, 6:8], axis=0) < np.radians(0.1))  # below the mocap noise
     py = rl.simulate(scn.with_changes(duration_s=0.5), engine="python")
     cc = rl.simulate(scn.with_changes(duration_s=0.5))
-    np.testing.assert_array_equal(py.dataset["x"].values, cc.dataset["x"].values)
+    assert_drivers_agree(cc, py)
 
 
 def test_mocap_delay_lags_the_measurement(step_scenario):

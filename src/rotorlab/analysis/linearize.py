@@ -186,7 +186,7 @@ def linearize(
 
     def f_full(x: FloatArray, f: FloatArray) -> FloatArray:
         out = np.zeros(plant.n_states)
-        plant.deriv(0.0, x, f, d, vp, out)
+        plant.deriv(0.0, x, np.append(f, 0.0), d, vp, out)  # f: N thrusts, then H = 0
         return out
 
     if inputs == "rotors":

@@ -322,6 +322,7 @@ def build(
         {f: blocks[f].kernels for f in FAMILIES},
         integrator,
         effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
+        rotors=vehicle.n_rotors,
     )
     return Setup(
         scenario=scn,

@@ -2,8 +2,10 @@
 
 Each plant is a :class:`PlantModel` bundle of four kernels with fixed signatures:
 
-* ``deriv(t, x, f, d, vp, xdot)`` — state derivative; ``f`` per-rotor thrusts [N], ``d`` the
-  disturbance vector (9), ``vp`` the packed vehicle (:mod:`rotorlab.vehicles.kernel`).
+* ``deriv(t, x, f, d, vp, xdot)`` — state derivative; ``f`` (N + 1) the per-rotor thrusts [N]
+  then the rotors' angular momentum [N m s] (0 from a thrust model; the rotor count is
+  ``f.shape[0] − 1``), ``d`` the disturbance vector (9), ``vp`` the packed vehicle
+  (:mod:`rotorlab.vehicles.kernel`).
 * ``project(x)`` — in-place projection after an integrator step (quaternion renormalisation).
 * ``check(x, vp) -> int`` — 0, or a :mod:`rotorlab.status` code that stops the run.
 * ``output(x, y)`` — the 12-entry measurement vector every controller reads.

@@ -1,7 +1,8 @@
 """The two paper models, literal, as plants: Malkow S0 eq. (11) and Aboudonia S3 eq. (5), (7), (2).
 
-Both take the engine's per-rotor thrusts ``f[0:N]`` (and ``f[N]`` = J_r Σ sign(c_i) Ω_i from a
-rotor-speed motor block) and form the documents' inputs with the vehicle layout:
+Both take the engine's per-rotor thrusts ``f[0:N]`` and ``f[N]`` = J_r Σ sign(c_i) Ω_i from a
+rotor-speed motor block (0 from a thrust model) and form the documents' inputs with the vehicle
+layout:
 ``[f_t, τx, τy, τz] = M_layout f`` (S0 eq. 2 / S3 eq. 18 — the presets reproduce both matrices).
 
 **Malkow S0 eq. (11)** — state ``[x, ẋ, y, ẏ, z, ż, φ, φ̇, θ, θ̇, ψ, ψ̇]`` (S0 eq. 8):
@@ -39,7 +40,7 @@ from numpy.typing import NDArray
 from rotorlab._jit import kernel
 from rotorlab.plants.rigid_body import body_wrench
 from rotorlab.status import EULER_SINGULAR
-from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_N, VP_RHO
+from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_RHO
 
 FloatArray = NDArray[np.float64]
 
@@ -61,8 +62,7 @@ def malkow_deriv(
     m, g = vp[VP_MASS], vp[VP_G]
     Ix, Iy, Iz = vp[VP_J], vp[VP_J + 4], vp[VP_J + 8]
     uz, ux, uy, upsi = body_wrench(f, vp)
-    n = int(vp[VP_N])
-    jr_omega_r = f[n] if f.shape[0] > n else 0.0
+    jr_omega_r = f[f.shape[0] - 1]  # f: N thrusts, then the rotors' momentum
     ph, phd = x[6], x[7]
     th, thd = x[8], x[9]
     ps, psd = x[10], x[11]
@@ -111,8 +111,7 @@ def aboudonia_deriv(
     m, g = vp[VP_MASS], vp[VP_G]
     Ix, Iy, Iz = vp[VP_J], vp[VP_J + 4], vp[VP_J + 8]
     U1, U2, U3, U4 = body_wrench(f, vp)
-    n = int(vp[VP_N])
-    ip_omega_t = f[n] if f.shape[0] > n else 0.0
+    ip_omega_t = f[f.shape[0] - 1]  # f: N thrusts, then the rotors' momentum
     ph, th, ps = x[6], x[7], x[8]
     p, q, r = x[9], x[10], x[11]
     cph, sph = math.cos(ph), math.sin(ph)

@@ -1,10 +1,12 @@
 """The truth plant: a rigid body with a quaternion attitude.
 
 State (13): ``x = [p_W(3), v_W(3), q_WB(4) = (w, x, y, z), w_B(3)]``.
-Input: per-rotor thrusts ``f[0:N]`` along +z_B, optionally followed by ``f[N]`` = the rotors'
+Input ``f`` (N + 1): per-rotor thrusts ``f[0:N]`` along +z_B, then ``f[N]`` = the rotors'
 angular momentum H = J_r Σ sign(c_i) Ω_i [N m s] from a rotor-speed motor block (gyroscopic
-torque ``[w_y H, −w_x H, 0]``, S0 eq. 6–7); disturbance ``d`` (9): wind_W, F_ext_W, tau_ext_B
-(see :mod:`rotorlab.conventions`).
+torque ``[w_y H, −w_x H, 0]``, S0 eq. 6–7; 0 from a thrust model); disturbance ``d`` (9):
+wind_W, F_ext_W, tau_ext_B (see :mod:`rotorlab.conventions`). N is read from ``f``'s length,
+not from the vehicle vector, so that a loop compiled for a rotor count has constant-length
+rotor loops (measured −11 % on the RK4 step).
 
 Equations (Beuchat S2 §2.4, written without Euler angles):
 
@@ -42,7 +44,6 @@ from rotorlab.vehicles.kernel import (
     VP_J,
     VP_JINV,
     VP_MASS,
-    VP_N,
     VP_RHO,
     VP_ROTORS,
 )
@@ -54,8 +55,9 @@ N_STATES = 13
 
 @helper
 def body_wrench(f: FloatArray, vp: FloatArray) -> tuple[float, float, float, float]:
-    """(Σf, τx, τy, τz) with τ_B = M_layout[1:] f — S2 eq. (2.16); f[0:N] are the thrusts."""
-    n = int(vp[VP_N])
+    """(Σf, τx, τy, τz) with τ_B = M_layout[1:] f — S2 eq. (2.16); f[0:N] are the thrusts
+    (f has N + 1 entries, the last is the rotors' angular momentum)."""
+    n = f.shape[0] - 1
     ft = 0.0
     tx = 0.0
     ty = 0.0
@@ -138,7 +140,7 @@ def rigid_body_accel(
     # rotor gyroscopic torque (S0 eq. 6–7, S3 eq. 6–7): −w × h_r with the rotors' angular
     # momentum h_r = −H e_z, H = J_r Σ sign(c_i) Ω_i (a rotor with c_i > 0 spins clockwise
     # seen from above, its spin vector along −z_B), given by the motor block in f[N]
-    H = f[int(vp[VP_N])] if f.shape[0] > int(vp[VP_N]) else 0.0
+    H = f[f.shape[0] - 1]
     rx = tx + d[6] - (wy * hz - wz * hy) + wy * H
     ry = ty + d[7] - (wz * hx - wx * hz) - wx * H
     rz = tz + d[8] - (wx * hy - wy * hx)

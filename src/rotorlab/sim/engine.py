@@ -108,6 +108,12 @@ class Bindings:
     integrator: str = "rk4"
     effectiveness: bool = True
     """False when no rotor can lose effectiveness: the λ product is compiled out."""
+    rotors: int = 0
+    """The rotor count N compiled into the loop (0: read from the arrays at run time). With N
+    known, the per-rotor work arrays have a constant size and every kernel loop over
+    ``cmd.shape[0]`` or ``f.shape[0] − 1`` has a constant trip count that LLVM unrolls:
+    measured −29 % on the RK4 step of ``beuchat-step``. A loop compiled for N refuses arrays
+    of another rotor count (:meth:`Engine.run`)."""
 
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
@@ -116,6 +122,7 @@ class Bindings:
         return (
             self.integrator,
             self.effectiveness,
+            self.rotors,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
 
@@ -123,7 +130,7 @@ class Bindings:
         """A copy with some slots of one family replaced."""
         new = {f: dict(k) for f, k in self.kernels.items()}
         new[family].update(slots)
-        return Bindings(new, self.integrator, self.effectiveness)
+        return Bindings(new, self.integrator, self.effectiveness, self.rotors)
 
     @classmethod
     def default(cls, plant: Any = None, *, integrator: str = "rk4") -> Bindings:
@@ -173,6 +180,8 @@ def _import_path(name: str, fn: Any) -> tuple[str, str]:
 
 def _source(b: Bindings) -> str:
     """The loop module's source: the template with its BINDINGS section for ``b``."""
+    if not 0 <= int(b.rotors) <= 64:
+        raise EngineError(f"rotors: must be in [0, 64] (0 = from the arrays), got {b.rotors}")
     if b.integrator not in INTEGRATOR_CODES:
         raise EngineError(
             f"integrator: unknown {b.integrator!r}; choose one of {', '.join(INTEGRATOR_CODES)}"
@@ -185,6 +194,7 @@ def _source(b: Bindings) -> str:
         "",
         f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}",
         f"EFFECTIVENESS = {int(b.effectiveness)}",
+        f"N_ROTORS = {int(b.rotors)}",
     ]
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
@@ -244,6 +254,11 @@ class Engine:
         self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
     ) -> None:
         """Run every row of the batch records in place (one vehicle without a thread pool)."""
+        n = self.bindings.rotors
+        if n and lg.cmd.shape[-1] != n:
+            raise EngineError(
+                f"rotors: this loop is compiled for {n} rotors, the run has {lg.cmd.shape[-1]}"
+            )
         if s.xf.shape[0] == 1:
             status[0] = self.module.run_vehicle(_row(p, 0), _row(s, 0), c, lim, _row(lg, 0))
         else:

@@ -270,8 +270,8 @@ def test_engine_refuses_unimportable_kernel(tmp_path):
 
 
 def test_loop_compiled_for_a_rotor_count_refuses_another():
-    """Bindings.rotors = N gives constant-length rotor loops; arrays of another N would be
-    indexed with the wrong stride, so the engine refuses them before the loop runs."""
+    """Bindings.rotors = N (and .states) give constant-length rotor (and stage) loops; arrays of
+    another N would be indexed with the wrong stride, so the engine refuses them first."""
     from dataclasses import replace
 
     from rotorlab.experiments import runner
@@ -282,6 +282,10 @@ def test_loop_compiled_for_a_rotor_count_refuses_another():
     out = runner.RunLogs.empty(hexa, 1)
     with pytest.raises(EngineError, match="compiled for 4 rotors, the run has 6"):
         quad_loop.run(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
+    assert hexa.bindings.states == 13 + 6  # quaternion rigid body + six thrust lags
+    longer = compile_engine(replace(hexa.bindings, states=20))
+    with pytest.raises(EngineError, match="compiled for 20 engine states, the run has 19"):
+        longer.run(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
     with pytest.raises(EngineError, match=r"rotors: must be in \[0, 64\]"):
         compile_engine(replace(hexa.bindings, rotors=-1))
 

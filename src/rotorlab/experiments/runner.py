@@ -323,6 +323,7 @@ def build(
         integrator,
         effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
         rotors=vehicle.n_rotors,
+        states=int(xf0.shape[1]),
     )
     return Setup(
         scenario=scn,

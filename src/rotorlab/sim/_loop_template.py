@@ -45,6 +45,7 @@ from rotorlab.sensors import sense as sense_fn
 INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
 EFFECTIVENESS = 1  # 1: a fault block may set λ < 1 (0 compiles the product out)
 N_ROTORS = 0  # the rotor count N compiled in (0: from the arrays at run time)
+N_STATES = 0  # the engine-state length compiled in (0: from the arrays at run time)
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
@@ -86,7 +87,7 @@ def step(
     written out). Workspaces are separate arrays, not rows of one: slicing in the hot loop
     costs two atomic reference-count operations per slice (measured ~2× on the whole loop).
     """
-    n = xf.shape[0]
+    n = xt.shape[0]  # the loop's workspace: of constant length when N_STATES is compiled in
     for i in range(n):
         xt[i] = xf[i]
     n_stages = 4 if INTEGRATOR == 0 else 1
@@ -151,7 +152,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     # a compile-time N gives the per-rotor arrays a constant size, and the kernels' rotor
     # loops constant trip counts (Bindings.rotors; measured −29 % on the RK4 step)
     n_rotor = N_ROTORS if N_ROTORS > 0 else log_cmd.shape[1]
-    nxf = xf.shape[0]
+    nxf = N_STATES if N_STATES > 0 else xf.shape[0]  # constant: unrolled stage loops
     y = np.zeros(N_MEAS)
     yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
     r = np.zeros(REF_SIZE)  # the reference at this step's outer or metric tick

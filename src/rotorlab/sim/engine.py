@@ -114,6 +114,9 @@ class Bindings:
     ``cmd.shape[0]`` or ``f.shape[0] − 1`` has a constant trip count that LLVM unrolls:
     measured −29 % on the RK4 step of ``beuchat-step``. A loop compiled for N refuses arrays
     of another rotor count (:meth:`Engine.run`)."""
+    states: int = 0
+    """The engine-state length (plant + actuator states) compiled into the loop (0: from the
+    arrays): constant-length integrator stage loops. Refused like ``rotors`` when it differs."""
 
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
@@ -123,6 +126,7 @@ class Bindings:
             self.integrator,
             self.effectiveness,
             self.rotors,
+            self.states,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
 
@@ -130,7 +134,7 @@ class Bindings:
         """A copy with some slots of one family replaced."""
         new = {f: dict(k) for f, k in self.kernels.items()}
         new[family].update(slots)
-        return Bindings(new, self.integrator, self.effectiveness, self.rotors)
+        return Bindings(new, self.integrator, self.effectiveness, self.rotors, self.states)
 
     @classmethod
     def default(cls, plant: Any = None, *, integrator: str = "rk4") -> Bindings:
@@ -182,6 +186,8 @@ def _source(b: Bindings) -> str:
     """The loop module's source: the template with its BINDINGS section for ``b``."""
     if not 0 <= int(b.rotors) <= 64:
         raise EngineError(f"rotors: must be in [0, 64] (0 = from the arrays), got {b.rotors}")
+    if not 0 <= int(b.states) <= 4096:
+        raise EngineError(f"states: must be in [0, 4096] (0 = from the arrays), got {b.states}")
     if b.integrator not in INTEGRATOR_CODES:
         raise EngineError(
             f"integrator: unknown {b.integrator!r}; choose one of {', '.join(INTEGRATOR_CODES)}"
@@ -195,6 +201,7 @@ def _source(b: Bindings) -> str:
         f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}",
         f"EFFECTIVENESS = {int(b.effectiveness)}",
         f"N_ROTORS = {int(b.rotors)}",
+        f"N_STATES = {int(b.states)}",
     ]
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
@@ -254,10 +261,15 @@ class Engine:
         self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
     ) -> None:
         """Run every row of the batch records in place (one vehicle without a thread pool)."""
-        n = self.bindings.rotors
+        n, nxf = self.bindings.rotors, self.bindings.states
         if n and lg.cmd.shape[-1] != n:
             raise EngineError(
                 f"rotors: this loop is compiled for {n} rotors, the run has {lg.cmd.shape[-1]}"
+            )
+        if nxf and s.xf.shape[-1] != nxf:
+            raise EngineError(
+                f"states: this loop is compiled for {nxf} engine states, the run has "
+                f"{s.xf.shape[-1]}"
             )
         if s.xf.shape[0] == 1:
             status[0] = self.module.run_vehicle(_row(p, 0), _row(s, 0), c, lim, _row(lg, 0))

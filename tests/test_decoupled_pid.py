@@ -93,7 +93,9 @@ def test_nlpid_with_unit_gains_is_the_lpid(unit):
             changes[f"controller.pid.nonlinear.{group}.{k}"] = v
     nlpid = rl.simulate(malkow_scenario(**changes))
     assert lpid.status == nlpid.status == Status.COMPLETE
-    np.testing.assert_array_equal(lpid.dataset.x.values, nlpid.dataset.x.values)
+    # to round-off: the compiled code fuses multiply-adds (rotorlab._jit.FASTMATH), and the two
+    # controllers' code fuses differently (cosh: ~1e-14 over 8 s; fal, sech: no bit)
+    np.testing.assert_allclose(lpid.dataset.x.values, nlpid.dataset.x.values, rtol=0, atol=1e-12)
 
 
 def test_nonlinear_gain_changes_the_flight():

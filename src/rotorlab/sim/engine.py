@@ -29,6 +29,9 @@ states), ``f`` (N + 1: per-rotor thrusts [N], then the rotors' angular momentum 
 :data:`rotorlab.conventions.MEASUREMENT`), ``r`` (18, :mod:`rotorlab.references`), ``cmd``
 (N) [N], ``eff`` (N) rotor effectiveness λ, ``rng`` (4) uint64 xoshiro256** state; the
 records ``vp, cp, rp, dp, fp, ep`` and states ``cs, ds, es`` are the blocks' own 1-D arrays.
+A loop is compiled for one rotor count N and engine-state length (``Bindings.rotors``,
+``Bindings.states``; the runner sets both), so the kernels' loops over rotors and states have
+constant trip counts; :meth:`Engine.run` refuses arrays of other sizes.
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
 other choice): at physics step k (t = k h), in this order,

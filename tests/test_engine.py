@@ -282,6 +282,10 @@ def test_loop_compiled_for_a_rotor_count_refuses_another():
     out = runner.RunLogs.empty(hexa, 1)
     with pytest.raises(EngineError, match="compiled for 4 rotors, the run has 6"):
         quad_loop.run(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
+    with pytest.raises(EngineError, match="compiled for 4 rotors, the run has 6"):
+        quad_loop.run_python(
+            hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status
+        )
     assert hexa.bindings.states == 13 + 6  # quaternion rigid body + six thrust lags
     longer = compile_engine(replace(hexa.bindings, states=20))
     with pytest.raises(EngineError, match="compiled for 20 engine states, the run has 19"):

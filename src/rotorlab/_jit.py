@@ -159,10 +159,11 @@ an add into one FMA instruction (one rounding instead of two). Measured +10 % on
 loop (``benchmarks/ab_loop.py``, interleaved A/B in one process). No other fast-math flag is
 set: ``nnan``/``ninf`` would let LLVM assume no NaN and delete the loop's NaN stop checks,
 ``reassoc`` was measured 16 % slower, ``arcp``, ``nsz`` and ``afn`` bought nothing. Every
-decorator below uses the same set, so a kernel run alone (from Python) and inlined into a
-loop compute the same numbers. The fused results differ from unfused ones in the last bits:
-numbers are reproducible on one machine type (and across CPUs with FMA, i.e. every x86-64
-since 2013 and every ARM64), not bit for bit against a CPU without FMA.
+decorator below uses the same set; LLVM fuses what it sees, so a kernel inlined into a loop
+(where rotor and state loops have constant lengths) may fuse where the kernel compiled alone
+does not: the Python driver agrees with the compiled loop to the last bits, not bit for bit.
+Fused results differ from unfused ones in the last bits: numbers are reproducible on every
+CPU with FMA (every x86-64 since 2013, every ARM64), not bit for bit on one without.
 """
 
 

@@ -247,6 +247,20 @@ class Engine:
     bindings: Bindings
     module: ModuleType
 
+    def check_sizes(self, s: State, lg: Logs) -> None:
+        """Refuse arrays of another rotor count or state length than the loop is compiled for
+        (its kernels' loops have those lengths built in)."""
+        n, nxf = self.bindings.rotors, self.bindings.states
+        if n and lg.cmd.shape[-1] != n:
+            raise EngineError(
+                f"rotors: this loop is compiled for {n} rotors, the run has {lg.cmd.shape[-1]}"
+            )
+        if nxf and s.xf.shape[-1] != nxf:
+            raise EngineError(
+                f"states: this loop is compiled for {nxf} engine states, the run has "
+                f"{s.xf.shape[-1]}"
+            )
+
     # ----------------------------------------------------------- compiled
     def needs_compile(self, batch: int) -> bool:
         """Whether the entry point ``run`` takes for ``batch`` runs must still be compiled
@@ -264,16 +278,7 @@ class Engine:
         self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
     ) -> None:
         """Run every row of the batch records in place (one vehicle without a thread pool)."""
-        n, nxf = self.bindings.rotors, self.bindings.states
-        if n and lg.cmd.shape[-1] != n:
-            raise EngineError(
-                f"rotors: this loop is compiled for {n} rotors, the run has {lg.cmd.shape[-1]}"
-            )
-        if nxf and s.xf.shape[-1] != nxf:
-            raise EngineError(
-                f"states: this loop is compiled for {nxf} engine states, the run has "
-                f"{s.xf.shape[-1]}"
-            )
+        self.check_sizes(s, lg)
         if s.xf.shape[0] == 1:
             status[0] = self.module.run_vehicle(_row(p, 0), _row(s, 0), c, lim, _row(lg, 0))
         else:
@@ -308,6 +313,7 @@ class Engine:
 
         ``per_run(b)`` gives extra overrides for run b (e.g. a fresh controller object).
         """
+        self.check_sizes(s, lg)
         base = dict(overrides or {})
         loop = None if per_run is not None else self.python_loop(base)
         for b in range(s.xf.shape[0]):

@@ -477,20 +477,14 @@ def _true_disturbance_vars(
     t, yc_all, cs_all = ctx.time, ctx.y_ctrl, ctx.controller_state
     m, g = ctx.vehicle.mass_kg, ctx.vehicle.gravity_m_s2
     out = np.full(cs_all.shape, np.nan)
+    r, rs, R, ang = np.zeros(18), np.zeros(18), np.empty((3, 3)), np.empty(3)  # s3_view's scratch
     for b in range(cs_all.shape[0]):
         yc, cs = yc_all[b], cs_all[b]
         if not s3_state:  # the controller's own view of the state
             yc = np.array(yc)
             for k in range(len(t)):
                 if np.all(np.isfinite(yc[k])):
-                    s3_view(
-                        yc_all[b, k],
-                        np.zeros(18),
-                        yc[k],
-                        np.zeros(18),
-                        np.empty((3, 3)),
-                        np.empty(3),
-                    )
+                    s3_view(yc_all[b, k], r, yc[k], rs, R, ang)
         ok = np.all(np.isfinite(cs), axis=1) & np.all(np.isfinite(yc), axis=1)
         if ok.sum() >= 3:
             out[b, ok, CS_DHAT : CS_DHAT + 11] = true_disturbance(

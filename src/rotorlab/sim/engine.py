@@ -55,6 +55,7 @@ batch size, batch position or thread count.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import sys
 import tempfile
@@ -137,7 +138,7 @@ class Bindings:
         """A copy with some slots of one family replaced."""
         new = {f: dict(k) for f, k in self.kernels.items()}
         new[family].update(slots)
-        return Bindings(new, self.integrator, self.effectiveness, self.rotors, self.states)
+        return dataclasses.replace(self, kernels=new)
 
     @classmethod
     def default(cls, plant: Any = None, *, integrator: str = "rk4") -> Bindings:

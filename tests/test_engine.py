@@ -92,6 +92,53 @@ def test_two_fresh_processes_and_thread_counts_agree():
     assert _fresh_process(1) == _fresh_process(2) == _fresh_process(2)
 
 
+def test_rows_on_threads_in_blocks_agree_bit_for_bit(step_scenario):
+    """Engine.run hands blocks of rows to its threads; every row runs the one compiled entry
+    point, so 1, 2 or 3 threads (blocks of 1 row up to the whole batch) give the same bits,
+    and a thread count below 1 is refused."""
+    from rotorlab.experiments import runner
+
+    s = runner.build(step_scenario.with_changes(duration_s=0.5), batch=7)
+    eng = compile_engine(s.bindings)
+    finals = []
+    for threads in (1, 2, 3):
+        out = runner.RunLogs.empty(s, s.batch)
+        state = runner._slice(s.state0, 0, s.batch, copy=True)
+        eng.run(s.params, state, s.clock, s.limits, out.logs, out.status, threads=threads)
+        assert set(out.status) == {0}
+        finals.append((state.xf, out.logs.x))
+    for xf, x in finals[1:]:
+        np.testing.assert_array_equal(xf, finals[0][0])
+        np.testing.assert_array_equal(x, finals[0][1])
+    assert not np.array_equal(finals[0][0][0], finals[0][0][1])  # the rows are perturbed
+    with pytest.raises(EngineError, match="threads: must be at least 1, got 0"):
+        eng.run(s.params, state, s.clock, s.limits, out.logs, out.status, threads=0)
+
+
+def test_scratch_arrays_on_the_stack_and_on_the_heap():
+    """rotorlab._jit.scratch: zeroed, of the asked length on the stack (constant n = size)
+    and on the heap (n = 0, or a size other than n), the same as its Python version."""
+    import numba
+
+    from rotorlab._jit import scratch
+
+    @numba.njit
+    def fill(m):
+        a = scratch(5, 5)  # stack
+        b = scratch(0, m)  # heap: no constant size
+        c = scratch(5, m)  # heap when m != 5
+        for i in range(5):
+            a[i] += i
+        b[0] += 3.0
+        c[c.shape[0] - 1] += 1.0
+        return a.sum(), b.sum(), c.shape[0], c.sum(), a.shape[0]
+
+    for m in (5, 7):
+        assert fill(m) == fill.py_func(m) == (10.0, 3.0, m, 1.0, 5)
+    with pytest.raises(numba.TypingError):
+        numba.njit(lambda m: scratch(m, m))(3)  # n must be a compile-time constant
+
+
 def _user_controller(vehicle, tau_y: float) -> KernelController:
     cp = np.concatenate([[vehicle.weight_N, tau_y], pack_allocation(vehicle)])
     return KernelController(idle_outer, pitch_torque_inner, cp, np.zeros(1))
@@ -270,8 +317,9 @@ def test_engine_refuses_unimportable_kernel(tmp_path):
 
 
 def test_loop_compiled_for_a_rotor_count_refuses_another():
-    """Bindings.rotors = N (and .states) give constant-length rotor (and stage) loops; arrays of
-    another N would be indexed with the wrong stride, so the engine refuses them first."""
+    """Bindings.rotors = N (and .states, .plant_states) give constant-length rotor (and stage)
+    loops and constant actuator offsets; arrays of another N would be indexed with the wrong
+    stride, so the engine refuses them first (both drivers)."""
     from dataclasses import replace
 
     from rotorlab.experiments import runner
@@ -290,8 +338,14 @@ def test_loop_compiled_for_a_rotor_count_refuses_another():
     longer = compile_engine(replace(hexa.bindings, states=20))
     with pytest.raises(EngineError, match="compiled for 20 engine states, the run has 19"):
         longer.run(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
+    assert hexa.bindings.plant_states == hexa.clock.nx == 13
+    euler_nx = compile_engine(replace(hexa.bindings, plant_states=12))
+    with pytest.raises(EngineError, match="compiled for 12 plant states, the clock has nx = 13"):
+        euler_nx.run_python(hexa.params, hexa.state0, hexa.clock, hexa.limits, out.logs, out.status)
     with pytest.raises(EngineError, match=r"rotors: must be in \[0, 64\]"):
         compile_engine(replace(hexa.bindings, rotors=-1))
+    with pytest.raises(EngineError, match=r"plant_states: must be in \[0, 19\]"):
+        compile_engine(replace(hexa.bindings, plant_states=20))
 
 
 def test_result_round_trip(tmp_path, short):

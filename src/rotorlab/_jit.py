@@ -207,10 +207,98 @@ def cold(fn: F) -> F:
 
 
 def loop(fn: F) -> F:
-    """Compile a loop driver (called once per run, so not inlined)."""
-    return _njit(fn)
+    """Compile a loop driver (called once per run, so not inlined); it releases the GIL, so
+    Python threads can run several at once (the engine's batch threads)."""
+    return _njit(fn, nogil=True)
 
 
-def parallel_kernel(fn: F) -> F:
-    """Compile ``fn`` as a cached kernel that may use ``numba.prange``."""
-    return _njit(fn, parallel=True)
+STACK_MAX = 256
+"""The largest work array (entries) :func:`scratch` puts on the stack of the compiled loop."""
+
+
+def scratch(n: int, size: int) -> Any:
+    """A zeroed float64 work array of ``size`` entries, for the compiled function that calls
+    it (it must not be returned or kept beyond that function's run).
+
+    ``n`` must be a compile-time constant (a literal or a module constant such as the loop's
+    ``N_STATES``; anything else is a typing error). Compiled, when 1 ≤ ``n`` ≤ ``STACK_MAX``
+    and ``size`` == ``n``, the array lives on the stack of the calling function (of the loop,
+    for a kernel inlined into it): LLVM then knows that no other array aliases it and keeps
+    its entries in registers through the inlined kernels, where numba's heap arrays carry no
+    such guarantee (a store to one may change any other). Measured: the RK4 step with its
+    workspaces on the stack 20 % faster (``benchmarks/step_micro.py``), the closed loop with
+    its work arrays there 5 % faster. Otherwise (``n`` 0, above ``STACK_MAX``, or ``size``
+    another length) it is ``np.zeros(size)``, as it always is in Python (the Python driver,
+    ``NUMBA_DISABLE_JIT=1``).
+    """
+    import numpy as np
+
+    return np.zeros(size)
+
+
+def _register_scratch() -> None:
+    """numba's typing and lowering of :func:`scratch` (lowered inline in the caller, so the
+    stack memory belongs to the caller's frame)."""
+    import numpy as np
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.core.imputils import impl_ret_new_ref, lower_builtin
+    from numba.extending import type_callable
+    from numba.np.arrayobj import make_array, populate_array
+
+    array_t = types.Array(types.float64, 1, "C")
+
+    @type_callable(scratch)
+    def _typer(context: Any) -> Any:
+        def typer(n: Any, size: Any) -> Any:
+            # n must be a constant (numba then keeps its literal type)
+            if isinstance(n, types.IntegerLiteral) and isinstance(size, types.Integer):
+                return array_t
+            return None
+
+        return typer
+
+    @lower_builtin(scratch, types.IntegerLiteral, types.Integer)
+    def _lower(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        n = sig.args[0].literal_value
+        if not 0 < n <= STACK_MAX:
+
+            def heap(n: int, size: int) -> Any:
+                return np.zeros(size)
+
+            out = context.compile_internal(builder, heap, sig, args)
+            return impl_ret_new_ref(context, builder, sig.return_type, out)
+        f64 = context.get_data_type(types.float64)
+        buf_t = ir.ArrayType(f64, n)
+        buf = cgutils.alloca_once(builder, buf_t)  # in the caller's entry block: one per site
+        builder.store(ir.Constant(buf_t, None), buf)
+        size = context.cast(builder, args[1], sig.args[1], types.intp)
+        ok = builder.icmp_signed("==", size, context.get_constant(types.intp, n))
+        with builder.if_else(ok) as (on_stack, on_heap):
+            with on_stack:
+                ary = make_array(array_t)(context, builder)
+                item = context.get_constant(types.intp, 8)
+                populate_array(
+                    ary,
+                    data=builder.bitcast(buf, f64.as_pointer()),
+                    shape=[context.get_constant(types.intp, n)],
+                    strides=[item],
+                    itemsize=item,
+                    meminfo=None,
+                )
+                stack_val = ary._getvalue()
+                bb_stack = builder.block
+            with on_heap:
+
+                def heap2(n: int, size: int) -> Any:
+                    return np.zeros(size)
+
+                heap_val = context.compile_internal(builder, heap2, sig, args)
+                bb_heap = builder.block
+        phi = builder.phi(stack_val.type)
+        phi.add_incoming(stack_val, bb_stack)
+        phi.add_incoming(heap_val, bb_heap)
+        return impl_ret_new_ref(context, builder, sig.return_type, phi)
+
+
+_register_scratch()

@@ -163,8 +163,7 @@ def measure_scaling(*, quick: bool = False) -> dict[str, Any]:
     )
     work = 2e6 if quick else 2e7
     sizes = [1, 10, 100, 1000] + ([] if quick else [10_000, 100_000])
-    for n in (1, 2):  # compile or load both entry points before timing
-        runner.run_compiled(runner.build(base.with_changes(duration_s=0.01), batch=n))
+    runner.run_compiled(runner.build(base.with_changes(duration_s=0.01)))  # compile or load
 
     def scenario(n: int, scn: Any = base) -> Any:
         dur = min(1000.0, max(0.2, round(work / (n * 1000.0), 1)))

@@ -120,8 +120,9 @@ class Plan:
         return p if p in self.spec.metrics else self.spec.metrics[0]
 
     def chunks(self) -> list[tuple[int, int, int]]:
-        """(cell, lo, hi) of every chunk; a last chunk of one run joins the previous one
-        (a one-run batch would compile the single-vehicle entry point too)."""
+        """(cell, lo, hi) of every chunk; a last chunk of one run joins the previous one (once
+        needed to avoid a second compiled entry point; kept because the layout names the
+        stored chunks, so a campaign stored by an earlier version still resumes)."""
         out = []
         step = self.spec.chunk_runs
         for c in self.cells:

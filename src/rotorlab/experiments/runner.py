@@ -4,8 +4,9 @@ Every block comes from its family's registry (:mod:`rotorlab.blocks`): the runne
 registry to build the kind the scenario names and hands the records to the engine; it never
 reads a block's array offsets. One loop template serves both drivers:
 
-* ``engine="compiled"`` (default): the generated loop, ``prange`` over the batch; large
-  batches run in chunks so a progress bar can move;
+* ``engine="compiled"`` (default): the generated loop, its one entry point run over the
+  batch's rows by numba's thread count of threads; large batches run in chunks so a
+  progress bar can move;
 * ``engine="python"``: the same template's ``run_vehicle`` run as Python, with the same
   compiled kernels, and any block given as a Python object (a controller written as an
   :class:`rotorlab.control.AbstractController`) or the adaptive DOP853 step bound in. On the
@@ -324,6 +325,7 @@ def build(
         effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
         rotors=vehicle.n_rotors,
         states=int(xf0.shape[1]),
+        plant_states=nx,
     )
     return Setup(
         scenario=scn,
@@ -412,12 +414,8 @@ def _slice(rec: Any, lo: int, hi: int, copy: bool = False) -> Any:
 
 
 def _chunks(lo: int, hi: int, chunk: int) -> list[tuple[int, int]]:
-    """[lo, hi) in chunks of ``chunk`` runs; a last chunk of one run is merged into the one
-    before (a chunk of one would take the single-vehicle entry point: a second compile)."""
-    bounds = [(a, min(a + chunk, hi)) for a in range(lo, hi, chunk)]
-    if len(bounds) > 1 and bounds[-1][1] - bounds[-1][0] == 1:
-        bounds[-2:] = [(bounds[-2][0], bounds[-1][1])]
-    return bounds
+    """[lo, hi) in chunks of ``chunk`` runs (every chunk runs the loop's one entry point)."""
+    return [(a, min(a + chunk, hi)) for a in range(lo, hi, chunk)]
 
 
 def run_compiled(
@@ -442,8 +440,6 @@ def run_compiled(
             "use engine='python' (CLI --engine python) or rk4/euler"
         )
     logged = s.batch if keep is None else max(0, min(keep, s.batch))
-    if s.batch > 1 and logged in (1, s.batch - 1):
-        logged = 2 if logged == 1 else s.batch  # no chunk of one run (a second entry point)
     out = RunLogs.empty(s, s.batch, logged=logged)
     engine = compile_engine(s.bindings)
     if notify is not None and engine.needs_compile(s.batch):
@@ -451,11 +447,10 @@ def run_compiled(
             "compiling the closed loop for these blocks (first run only; ~10-30 s, then cached)..."
         )
         t0 = time.perf_counter()
-        # one run of zero steps compiles the same specialisation the batch uses
-        one = 1 if s.batch == 1 else 2
-        probe = RunLogs.empty(s, one)
+        # one run of zero steps compiles the loop's one entry point
+        probe = RunLogs.empty(s, 1)
         engine.run(
-            _slice(s.params, 0, one), _slice(s.state0, 0, one, copy=True),
+            _slice(s.params, 0, 1), _slice(s.state0, 0, 1, copy=True),
             s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
         )  # fmt: skip
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")

@@ -15,11 +15,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import helper, kernel, loop, parallel_kernel
+from rotorlab._jit import helper, kernel, loop, scratch
 from rotorlab.conventions import N_DIST, N_MEAS
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
@@ -46,9 +45,11 @@ INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
 EFFECTIVENESS = 1  # 1: a fault block may set λ < 1 (0 compiles the product out)
 N_ROTORS = 0  # the rotor count N compiled in (0: from the arrays at run time)
 N_STATES = 0  # the engine-state length compiled in (0: from the arrays at run time)
+N_PLANT = 0  # the plant-state count nx compiled in (0: from the clock at run time)
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
+N_F = N_ROTORS + 1 if N_ROTORS > 0 else 0  # entries of f (thrusts, then H) compiled in
 
 
 @helper
@@ -141,8 +142,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     # unpack the records once: taking an array out of a tuple inside the loop costs two
     # atomic reference-count operations per access (measured: the loop ran at half speed)
     vp, cp, rp, dp, fp, ep = p.vp, p.cp, p.rp, p.dp, p.fp, p.ep
-    xf, cs, ds, es, rng_d, rng_s = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s
-    nx, h, n_steps = c.nx, c.h, c.n_steps
+    xf_run, cs, ds, es, rng_d, rng_s = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s
+    h, n_steps = c.h, c.n_steps
+    nx = N_PLANT if N_PLANT > 0 else c.nx  # constant: the actuator states' offsets fold
     r_inner, r_outer, r_log, r_sa, r_sb = c.r_inner, c.r_outer, c.r_log, c.r_sa, c.r_sb
     r_metric = c.r_metric
     max_distance, max_rate = lim.max_distance, lim.max_rate
@@ -152,22 +154,32 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     # a compile-time N gives the per-rotor arrays a constant size, and the kernels' rotor
     # loops constant trip counts (Bindings.rotors; measured −29 % on the RK4 step)
     n_rotor = N_ROTORS if N_ROTORS > 0 else log_cmd.shape[1]
-    nxf = N_STATES if N_STATES > 0 else xf.shape[0]  # constant: unrolled stage loops
-    y = np.zeros(N_MEAS)
-    yc = np.zeros(N_MEAS)  # what the controller reads (truth or estimate, sensing block)
-    r = np.zeros(REF_SIZE)  # the reference at this step's outer or metric tick
-    d = np.zeros(N_DIST)
-    cmd = np.zeros(n_rotor)  # the controller's demand
-    cmd_lim = np.zeros(n_rotor)  # within the actuators' limits
-    cmd_applied = np.zeros(n_rotor)  # what the rotors are asked for, after faults
-    eff = np.ones(n_rotor)  # rotor effectiveness λ (fault block)
-    fbuf = np.zeros(n_rotor + 1)  # thrusts, then the rotors' angular momentum (motor block)
-    k1 = np.zeros(nxf)
-    k2 = np.zeros(nxf)
-    k3 = np.zeros(nxf)
-    k4 = np.zeros(nxf)
-    xt = np.zeros(nxf)
-    fstage = np.zeros(n_rotor + 1)
+    nxf = N_STATES if N_STATES > 0 else xf_run.shape[0]  # constant: unrolled stage loops
+    # the engine state is flown in the loop's own copy, written back at the end (on the
+    # stack, like the arrays below, the loop was measured 10 % slower)
+    xf = np.zeros(nxf)
+    for i in range(nxf):
+        xf[i] = xf_run[i]
+    # the loop's work arrays, on its stack where their sizes are compile-time constants
+    # (rotorlab._jit.scratch): LLVM then knows that a store to one changes no other array
+    # and keeps values in registers through the inlined kernels (measured +5 % on the loop)
+    y = scratch(N_MEAS, N_MEAS)
+    yc = scratch(N_MEAS, N_MEAS)  # what the controller reads (truth or estimate, sensing block)
+    r = scratch(REF_SIZE, REF_SIZE)  # the reference at this step's outer or metric tick
+    d = scratch(N_DIST, N_DIST)
+    cmd = scratch(N_ROTORS, n_rotor)  # the controller's demand
+    cmd_lim = scratch(N_ROTORS, n_rotor)  # within the actuators' limits
+    cmd_applied = scratch(N_ROTORS, n_rotor)  # what the rotors are asked for, after faults
+    eff = scratch(N_ROTORS, n_rotor)  # rotor effectiveness λ (fault block)
+    for i in range(n_rotor):
+        eff[i] = 1.0
+    fbuf = scratch(N_F, n_rotor + 1)  # thrusts, then the rotors' momentum (motor block)
+    k1 = scratch(N_STATES, nxf)
+    k2 = scratch(N_STATES, nxf)
+    k3 = scratch(N_STATES, nxf)
+    k4 = scratch(N_STATES, nxf)
+    xt = scratch(N_STATES, nxf)
+    fstage = scratch(N_F, n_rotor + 1)
     dt_inner = h * r_inner
     tilt_clear = math.acos(max(-1.0, min(1.0, min_tilt_cos))) - 1e-9
     sat_time = 0.0
@@ -260,18 +272,29 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             status = st
             k += 1
             break
+    for i in range(nxf):
+        xf_run[i] = xf[i]
     stats[0] = k * h
     stats[1] = sat_time
     stats[2] = k
     return status
 
 
-@parallel_kernel
-def run_batch(
-    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
-) -> None:
-    """``run_vehicle`` for every row b of the batch records, in parallel (``prange``)."""
-    for b in numba.prange(s.xf.shape[0]):
+@loop
+def run_rows(
+    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64],
+    start: int, stop: int,
+) -> None:  # fmt: skip
+    """``run_vehicle`` for rows ``start`` … ``stop − 1`` of the batch records, in turn.
+
+    The one entry point of the loop: a single run is rows 0 … 0, a batch is split into
+    blocks of rows that :meth:`rotorlab.sim.engine.Engine.run` hands to its threads (this
+    function releases the GIL). Every run therefore flies the same machine code, alone, in a
+    batch, in a chunk or on a Dask worker, and the loop compiles once (a ``prange`` batch
+    driver compiled ``run_vehicle`` a second time, measured +4.7 s on the first batch, and
+    that second copy could round differently).
+    """
+    for b in range(start, stop):
         status[b] = run_vehicle(
             Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
             State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b]),

@@ -29,9 +29,10 @@ states), ``f`` (N + 1: per-rotor thrusts [N], then the rotors' angular momentum 
 :data:`rotorlab.conventions.MEASUREMENT`), ``r`` (18, :mod:`rotorlab.references`), ``cmd``
 (N) [N], ``eff`` (N) rotor effectiveness λ, ``rng`` (4) uint64 xoshiro256** state; the
 records ``vp, cp, rp, dp, fp, ep`` and states ``cs, ds, es`` are the blocks' own 1-D arrays.
-A loop is compiled for one rotor count N and engine-state length (``Bindings.rotors``,
-``Bindings.states``; the runner sets both), so the kernels' loops over rotors and states have
-constant trip counts; :meth:`Engine.run` refuses arrays of other sizes.
+A loop is compiled for one rotor count N, engine-state length and plant-state count nx
+(``Bindings.rotors``, ``Bindings.states``, ``Bindings.plant_states``; the runner sets all
+three), so the kernels' loops over rotors and states have constant trip counts and the
+actuator states constant offsets; :meth:`Engine.run` refuses arrays or a clock of other sizes.
 
 Timing (all rates are integer divisors of the physics rate; the Python layer refuses any
 other choice): at physics step k (t = k h), in this order,
@@ -49,8 +50,9 @@ other choice): at physics step k (t = k h), in this order,
 5. d = dist(t, ...) (held over the step), one integrator step, plant projection, NaN check,
    plant check (e.g. the Euler model's singularity).
 
-Every vehicle's run depends only on its own rows of the inputs, so a result does not depend on
-batch size, batch position or thread count.
+Every vehicle's run depends only on its own rows of the inputs, and every run flies the one
+compiled entry point ``run_rows`` (rows of a batch, from :meth:`Engine.run`'s threads), so a
+result does not depend on batch size, batch position, chunking or thread count, bit for bit.
 """
 
 from __future__ import annotations
@@ -62,6 +64,7 @@ import tempfile
 import threading
 import types
 from collections.abc import Callable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -121,6 +124,10 @@ class Bindings:
     states: int = 0
     """The engine-state length (plant + actuator states) compiled into the loop (0: from the
     arrays): constant-length integrator stage loops. Refused like ``rotors`` when it differs."""
+    plant_states: int = 0
+    """The plant-state count nx compiled into the loop (0: the clock's at run time): the
+    actuator states' offsets ``nx + i`` become constants (measured +10 % on the loop of
+    ``beuchat-step``). Refused like ``rotors`` when the clock's differs."""
 
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
@@ -131,6 +138,7 @@ class Bindings:
             self.effectiveness,
             self.rotors,
             self.states,
+            self.plant_states,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
 
@@ -192,6 +200,11 @@ def _source(b: Bindings) -> str:
         raise EngineError(f"rotors: must be in [0, 64] (0 = from the arrays), got {b.rotors}")
     if not 0 <= int(b.states) <= 4096:
         raise EngineError(f"states: must be in [0, 4096] (0 = from the arrays), got {b.states}")
+    if not 0 <= int(b.plant_states) <= (int(b.states) or 4096):
+        raise EngineError(
+            f"plant_states: must be in [0, {int(b.states) or 4096}] (0 = from the clock; at most"
+            f" states), got {b.plant_states}"
+        )
     if b.integrator not in INTEGRATOR_CODES:
         raise EngineError(
             f"integrator: unknown {b.integrator!r}; choose one of {', '.join(INTEGRATOR_CODES)}"
@@ -206,6 +219,7 @@ def _source(b: Bindings) -> str:
         f"EFFECTIVENESS = {int(b.effectiveness)}",
         f"N_ROTORS = {int(b.rotors)}",
         f"N_STATES = {int(b.states)}",
+        f"N_PLANT = {int(b.plant_states)}",
     ]
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
@@ -248,10 +262,10 @@ class Engine:
     bindings: Bindings
     module: ModuleType
 
-    def check_sizes(self, s: State, lg: Logs) -> None:
-        """Refuse arrays of another rotor count or state length than the loop is compiled for
-        (its kernels' loops have those lengths built in)."""
-        n, nxf = self.bindings.rotors, self.bindings.states
+    def check_sizes(self, s: State, c: Clock, lg: Logs) -> None:
+        """Refuse arrays of another rotor count or state length, or a clock of another plant
+        state count, than the loop is compiled for (its kernels have those sizes built in)."""
+        n, nxf, nx = self.bindings.rotors, self.bindings.states, self.bindings.plant_states
         if n and lg.cmd.shape[-1] != n:
             raise EngineError(
                 f"rotors: this loop is compiled for {n} rotors, the run has {lg.cmd.shape[-1]}"
@@ -261,29 +275,69 @@ class Engine:
                 f"states: this loop is compiled for {nxf} engine states, the run has "
                 f"{s.xf.shape[-1]}"
             )
+        if nx and c.nx != nx:
+            raise EngineError(
+                f"plant_states: this loop is compiled for {nx} plant states, the clock has "
+                f"nx = {c.nx}"
+            )
 
     # ----------------------------------------------------------- compiled
-    def needs_compile(self, batch: int) -> bool:
-        """Whether the entry point ``run`` takes for ``batch`` runs must still be compiled
-        (not yet compiled in this process, and no numba cache file for it on disk)."""
-        entry = "run_vehicle" if batch == 1 else "run_batch"
-        fn = getattr(self.module, entry)
+    def needs_compile(self, batch: int = 1) -> bool:
+        """Whether the loop's one entry point (``run_rows``, for any batch size) must still be
+        compiled (not yet compiled in this process, and no numba cache file for it on disk)."""
+        fn = self.module.run_rows
         if getattr(fn, "signatures", None):
             return False
         if not hasattr(fn, "signatures"):  # NUMBA_DISABLE_JIT: plain Python
             return False
         cache = Path(self.module.__file__ or ".").parent / "__pycache__"
-        return not any(cache.glob(f"{self.module.__name__}.{entry}-*.nbi"))
+        return not any(cache.glob(f"{self.module.__name__}.run_rows-*.nbi"))
 
     def run(
-        self, p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64]
+        self,
+        p: Params,
+        s: State,
+        c: Clock,
+        lim: Limits,
+        lg: Logs,
+        status: NDArray[np.int64],
+        *,
+        threads: int | None = None,
     ) -> None:
-        """Run every row of the batch records in place (one vehicle without a thread pool)."""
-        self.check_sizes(s, lg)
-        if s.xf.shape[0] == 1:
-            status[0] = self.module.run_vehicle(_row(p, 0), _row(s, 0), c, lim, _row(lg, 0))
-        else:
-            self.module.run_batch(p, s, c, lim, lg, status)
+        """Run every row of the batch records in place.
+
+        All rows run the one compiled entry point ``run_rows`` (it releases the GIL): one row
+        or one thread calls it once; otherwise ``threads`` threads (default: numba's thread
+        count, ``NUMBA_NUM_THREADS`` or :func:`numba.set_num_threads`) take blocks of rows in
+        turn until none is left, so runs that stop early do not leave a thread idle. Each
+        row depends only on its own inputs: the numbers do not depend on threads or blocks.
+        """
+        self.check_sizes(s, c, lg)
+        n = int(s.xf.shape[0])
+        k = min(n, int(threads) if threads is not None else _threads())
+        if k < 1:
+            raise EngineError(f"threads: must be at least 1, got {threads}")
+        entry = self.module.run_rows
+        if k == 1:
+            entry(p, s, c, lim, lg, status, 0, n)
+            return
+        # blocks small enough to balance early stops, large enough that the ~10 µs of a
+        # call from Python stays negligible (a 2 s run of beuchat-step takes ~0.4 ms)
+        block = max(1, min(256, n // (8 * k)))
+        starts = iter(range(0, n, block))
+        lock = threading.Lock()
+
+        def worker() -> None:
+            while True:
+                with lock:
+                    lo = next(starts, None)
+                if lo is None:
+                    return
+                entry(p, s, c, lim, lg, status, lo, min(n, lo + block))
+
+        with ThreadPoolExecutor(k, thread_name_prefix="rotorlab-engine") as pool:
+            for f in [pool.submit(worker) for _ in range(k)]:
+                f.result()
 
     # ----------------------------------------------------------- Python driver
     def python_loop(self, overrides: Mapping[str, Any] | None = None) -> Callable[..., int]:
@@ -314,7 +368,7 @@ class Engine:
 
         ``per_run(b)`` gives extra overrides for run b (e.g. a fresh controller object).
         """
-        self.check_sizes(s, lg)
+        self.check_sizes(s, c, lg)
         base = dict(overrides or {})
         loop = None if per_run is not None else self.python_loop(base)
         for b in range(s.xf.shape[0]):
@@ -324,6 +378,13 @@ class Engine:
                 progress(1)
 
 
+def _threads() -> int:
+    """numba's thread count for this thread (``NUMBA_NUM_THREADS``, ``set_num_threads``)."""
+    import numba
+
+    return int(numba.get_num_threads())
+
+
 def _row(rec: Any, b: int) -> Any:
     return type(rec)(*(a[b] for a in rec))
 
@@ -331,9 +392,10 @@ def _row(rec: Any, b: int) -> Any:
 def compile_engine(bindings: Bindings) -> Engine:
     """The loop for ``bindings`` (generated once, then loaded from the disk cache).
 
-    The module has ``run_vehicle``, ``run_batch``, ``step`` (one integrator step) and
-    ``derivative``; numba compiles them on first call and caches the machine code next to
-    the generated file. The file's name hashes its source, numba's version and every rotorlab
+    The module has ``run_rows`` (the entry point: rows of a batch, the GIL released),
+    ``run_vehicle`` (one vehicle, what ``run_rows`` calls), ``step`` (one integrator step) and
+    ``derivative``; numba compiles them on first call and caches the machine code next to the
+    generated file. The file's name hashes its source, numba's version and every rotorlab
     source file in the import closure of its kernels and template
     (:func:`rotorlab._jit.loop_digest`, the one invalidation path): an edit of code the loop
     can contain gives a new loop; an edit elsewhere (CLI, runner, campaigns) keeps it.

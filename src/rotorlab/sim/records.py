@@ -1,8 +1,9 @@
 """The typed records the compiled loop takes (NamedTuples of arrays and scalars).
 
-One vehicle's loop ``run_vehicle(params, state, clock, limits, logs)`` reads rows; a batch
-``run_batch`` takes the same records with a leading run axis on every array (and an extra
-``status`` array). The fields are the blocks' own records, untouched by the engine.
+One vehicle's loop ``run_vehicle(params, state, clock, limits, logs)`` reads rows; the entry
+point ``run_rows(params, state, clock, limits, logs, status, start, stop)`` takes the same
+records with a leading run axis on every array (and an extra ``status`` array). The fields
+are the blocks' own records, untouched by the engine.
 """
 
 from __future__ import annotations

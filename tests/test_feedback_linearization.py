@@ -45,10 +45,10 @@ def w_of(X: np.ndarray) -> np.ndarray:
 
 
 def ab_of(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a, b = np.empty(4), np.empty((4, 4))
+    a, b = np.empty(4), np.empty(16)  # β row-major in 16 entries
     c, s = math.cos(PSI_O), math.sin(PSI_O)
     fl.alpha_beta(fl._attitude_terms(X[:12], c, s), X[12], X[13], M, IX, IY, IZ, c, s, a, b)
-    return a, b
+    return a, b.reshape(4, 4)
 
 
 def random_states(n: int, seed: int = 1) -> list[np.ndarray]:

@@ -38,8 +38,11 @@ in which S3's equations hold for a real rigid body.
   the inverse of eq. 8).
 
 Kernel layouts: ``CP_*`` (parameters) and ``CS_*`` (state). The first ``CS_LOGGED`` state
-entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine; from ``CS_WORK`` on, the state
-holds the work arrays of one call (``WK_*`` offsets), overwritten at every call.
+entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine. The work arrays of one call
+(S3's state and reference, w, α, β, u) are :func:`rotorlab._jit.scratch` arrays on the
+loop's stack: no allocation per call, and LLVM keeps them in registers (measured +22 % on the
+FL + DOB loop against work arrays at the end of the controller state, which it must assume
+any store may change; +4 % more from taking the guard's cos θ from the attitude terms).
 """
 
 from __future__ import annotations
@@ -51,10 +54,11 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from rotorlab._jit import helper, kernel
+from rotorlab._jit import helper, kernel, scratch
 from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
 from rotorlab.math.rotations import rotmat_from_euler_k, xyz_angles_from_rotmat_k
+from rotorlab.references import REF_SIZE
 from rotorlab.status import CONTROLLER_SINGULAR
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
@@ -83,12 +87,7 @@ CS_U = 17  # 4 [U1, U2, U3, U4] sent to the mixer
 CS_Z = 21  # 11 observer states z (eq. 61)
 CS_INIT = 32
 CS_U1DD = 33  # Ü1 of the last call
-# work arrays of one call (not state: no allocation per call; the 8 small np.empty per call
-# they replace were measured at 8 % of the whole FL + DOB loop): S3's state (12) and reference
-# (18 = REF_SIZE), w (14), α (4), β (4×4), u (3), R (3×3) and the x-y′-z″ angles (3)
-CS_WORK = 34
-WK_YS, WK_RS, WK_W, WK_ALPHA, WK_BETA, WK_U, WK_R, WK_ANG = 0, 12, 30, 44, 48, 64, 67, 76
-CS_SIZE = CS_WORK + 79
+CS_SIZE = 34
 
 LOG_NAMES = (
     "U1", "U1_dot",
@@ -147,8 +146,9 @@ def alpha_beta(
     att: Attitude, U1: float, U1d: float, m: float, Ix: float, Iy: float, Iz: float,
     cpo: float, spo: float, alpha: FloatArray, beta: FloatArray,
 ) -> None:  # fmt: skip
-    """α(x) (4) and β(x) (4×4) of S3 eq. (37)–(38), α_x corrected (module docstring), from
-    the attitude terms ``att`` = :func:`_attitude_terms`."""
+    """α(x) (4) and β(x) (4×4, row-major in 16 entries: β_ij = beta[4 i + j]) of S3 eq.
+    (37)–(38), α_x corrected (module docstring), from the attitude terms ``att`` =
+    :func:`_attitude_terms`."""
     cph, sph, cth, sth, pn, qn = att
     a = U1 / m
     ad = U1d / m
@@ -163,27 +163,27 @@ def alpha_beta(
         - 2.0 * (pn * sph * cth + qn * cph * sth) * ad
     )  # fmt: skip
     alpha[3] = 0.0
-    for i in range(4):
-        for j in range(4):
-            beta[i, j] = 0.0
-    beta[0, 0] = -sth / m
-    beta[0, 1] = -spo * cth * a / Ix
-    beta[0, 2] = -cpo * cth * a / Iy
-    beta[1, 0] = sph * cth / m
-    beta[1, 1] = (cpo * cph * cth - spo * sph * sth) * a / Ix
-    beta[1, 2] = -(spo * cph * cth + cpo * sph * sth) * a / Iy
-    beta[2, 0] = cph * cth / m
-    beta[2, 1] = -(cpo * sph * cth + spo * cph * sth) * a / Ix
-    beta[2, 2] = (spo * sph * cth - cpo * cph * sth) * a / Iy
-    beta[3, 3] = 1.0 / Iz
+    for i in range(16):
+        beta[i] = 0.0
+    beta[0] = -sth / m
+    beta[1] = -spo * cth * a / Ix
+    beta[2] = -cpo * cth * a / Iy
+    beta[4] = sph * cth / m
+    beta[5] = (cpo * cph * cth - spo * sph * sth) * a / Ix
+    beta[6] = -(spo * cph * cth + cpo * sph * sth) * a / Iy
+    beta[8] = cph * cth / m
+    beta[9] = -(cpo * sph * cth + spo * cph * sth) * a / Ix
+    beta[10] = (spo * sph * cth - cpo * cph * sth) * a / Iy
+    beta[15] = 1.0 / Iz
 
 
 @helper
 def _solve3(beta: FloatArray, b0: float, b1: float, b2: float, out: FloatArray) -> None:
-    """out[0:3] = β[0:3, 0:3]⁻¹ b by Cramer's rule (the guard keeps det β away from 0)."""
-    a00, a01, a02 = beta[0, 0], beta[0, 1], beta[0, 2]
-    a10, a11, a12 = beta[1, 0], beta[1, 1], beta[1, 2]
-    a20, a21, a22 = beta[2, 0], beta[2, 1], beta[2, 2]
+    """out[0:3] = β[0:3, 0:3]⁻¹ b by Cramer's rule (the guard keeps det β away from 0); β
+    row-major in 16 entries as :func:`alpha_beta` writes it."""
+    a00, a01, a02 = beta[0], beta[1], beta[2]
+    a10, a11, a12 = beta[4], beta[5], beta[6]
+    a20, a21, a22 = beta[8], beta[9], beta[10]
     c00 = a11 * a22 - a12 * a21
     c01 = a12 * a20 - a10 * a22
     c02 = a10 * a21 - a11 * a20
@@ -231,18 +231,19 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
         cs[CS_U1] = cs[CS_U1] + cs[CS_U1D] * dt + 0.5 * ddu * dt * dt
         cs[CS_U1D] = cs[CS_U1D] + ddu * dt
     U1, U1d = cs[CS_U1], cs[CS_U1D]
-    work = cs[CS_WORK:]
-    ys = work[WK_YS : WK_YS + 12]  # S3's state and reference
-    rs = work[WK_RS : WK_RS + r.shape[0]]
+    ys = scratch(12, 12)  # S3's state and reference
+    rs = scratch(REF_SIZE, r.shape[0])
     if cp[CP_FRAME] != 0.0:  # rotorlab's measurement and reference in S3's frame
-        s3_view(y, r, ys, rs, work[WK_R : WK_R + 9].reshape((3, 3)), work[WK_ANG : WK_ANG + 3])
+        s3_view(y, r, ys, rs, scratch(9, 9).reshape((3, 3)), scratch(3, 3))
     else:
-        ys[:] = y
-        rs[:] = r
-    if math.cos(ys[7]) < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:
-        return CONTROLLER_SINGULAR
-    w = work[WK_W : WK_W + 14]
+        for i in range(12):
+            ys[i] = y[i]
+        for i in range(r.shape[0]):
+            rs[i] = r[i]
     att = _attitude_terms(ys, cpo, spo)
+    if att[2] < cp[CP_MIN_COS] or U1 < cp[CP_MIN_U1]:  # att[2] = cos θ
+        return CONTROLLER_SINGULAR
+    w = scratch(14, 14)
     transformed_state(ys, att, U1, U1d, m, g, w)
     if cs[CS_INIT] == 0.0:  # d̂(0) = 0: z(0) = −L w(0) (eq. 61)
         for i in range(11):
@@ -290,15 +291,15 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
         a = cp[CP_DECAY + i]
         cs[CS_Z + i] = a * cs[CS_Z + i] + (1.0 - a) * (-(drive_h + ld * w[W_SEL[i]]))
     # u = β⁻¹(−α + v) (eq. 32)
-    alpha = work[WK_ALPHA : WK_ALPHA + 4]
-    beta = work[WK_BETA : WK_BETA + 16].reshape((4, 4))
+    alpha = scratch(4, 4)
+    beta = scratch(16, 16)  # row-major 4 × 4
     alpha_beta(att, U1, U1d, m, Ix, Iy, Iz, cpo, spo, alpha, beta)
-    u = work[WK_U : WK_U + 3]
+    u = scratch(3, 3)
     _solve3(beta, cs[CS_V] - alpha[0], cs[CS_V + 1] - alpha[1], cs[CS_V + 2] - alpha[2], u)
     cs[CS_U] = U1
     cs[CS_U + 1] = u[1]
     cs[CS_U + 2] = u[2]
-    cs[CS_U + 3] = (cs[CS_V + 3] - alpha[3]) / beta[3, 3]
+    cs[CS_U + 3] = (cs[CS_V + 3] - alpha[3]) / beta[15]  # β_33
     cs[CS_U1DD] = u[0]  # Ü1, held until the next call integrates it
     return 0
 

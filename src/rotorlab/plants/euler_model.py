@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import kernel
+from rotorlab.math.rotations import clear_angle, cos_below
 from rotorlab.plants.rigid_body import rigid_body_accel
 from rotorlab.status import EULER_SINGULAR
 
@@ -33,6 +34,7 @@ FloatArray = NDArray[np.float64]
 N_STATES = 12
 COS_BETA_STOP = 0.02
 """Stop when cos β falls below this (|β| within 1.15° of 90°, or beyond it)."""
+BETA_CLEAR = clear_angle(COS_BETA_STOP)  # below it no cosine is needed (cos_below)
 
 
 @kernel
@@ -94,7 +96,7 @@ def project(x: FloatArray) -> None:
 @kernel
 def check(x: FloatArray, vp: FloatArray) -> int:
     """``EULER_SINGULAR`` when cos β < ``COS_BETA_STOP`` (gimbal lock reached or crossed)."""
-    if math.cos(x[7]) < COS_BETA_STOP:
+    if cos_below(x[7], COS_BETA_STOP, BETA_CLEAR):
         return EULER_SINGULAR
     return 0
 

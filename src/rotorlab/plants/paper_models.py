@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import kernel
+from rotorlab.math.rotations import clear_angle, cos_below
 from rotorlab.plants.rigid_body import body_wrench
 from rotorlab.status import EULER_SINGULAR
 from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_RHO
@@ -52,6 +53,7 @@ ABOUDONIA_STATES = (
     "x", "y", "z", "x_dot", "y_dot", "z_dot", "phi", "theta", "psi", "p", "q", "r",
 )  # fmt: skip
 COS_THETA_STOP = 0.02
+THETA_CLEAR = clear_angle(COS_THETA_STOP)  # below it no cosine is needed (cos_below)
 
 
 @kernel
@@ -154,7 +156,7 @@ def aboudonia_project(x: FloatArray) -> None:
 @kernel
 def aboudonia_check(x: FloatArray, vp: FloatArray) -> int:
     """S3 eq. (2) divides by cos θ: stop with EULER_SINGULAR when cos θ < 0.02."""
-    if math.cos(x[7]) < COS_THETA_STOP:
+    if cos_below(x[7], COS_THETA_STOP, THETA_CLEAR):
         return EULER_SINGULAR
     return 0
 

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel, loop, scratch
 from rotorlab.conventions import N_DIST, N_MEAS
+from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
@@ -181,7 +182,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     xt = scratch(N_STATES, nxf)
     fstage = scratch(N_F, n_rotor + 1)
     dt_inner = h * r_inner
-    tilt_clear = math.acos(max(-1.0, min(1.0, min_tilt_cos))) - 1e-9
+    tilt_clear = clear_angle(min_tilt_cos)  # |γ| + |β| below it: no cosine needed
     sat_time = 0.0
     last_clip = 0.0
     k = 0

@@ -314,9 +314,10 @@ class Engine:
         """
         self.check_sizes(s, c, lg)
         n = int(s.xf.shape[0])
-        k = min(n, int(threads) if threads is not None else _threads())
-        if k < 1:
+        if threads is not None and int(threads) < 1:
             raise EngineError(f"threads: must be at least 1, got {threads}")
+        # one row needs no thread count (asking numba for it starts its threading layer)
+        k = 1 if n <= 1 else min(n, int(threads) if threads is not None else _threads())
         entry = self.module.run_rows
         if k == 1:
             entry(p, s, c, lim, lg, status, 0, n)

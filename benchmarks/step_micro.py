@@ -9,8 +9,11 @@ commands slightly above hover, no disturbance) for ``--steps`` chained steps:
 
 * ``bound, run-time sizes``: the loop module's ``step`` kernel with workspaces whose lengths
   numba only knows at run time (the loop before ``Bindings.rotors``/``states``);
-* ``bound, constant sizes``: the same kernel with workspaces of compile-time length (what the
-  loop compiled for 4 rotors and 17 states does);
+* ``bound, constant sizes``: the same kernel with workspaces of compile-time length (heap
+  arrays);
+* ``bound, stack``: the same with every work array and the state on the stack
+  (``rotorlab._jit.scratch``: LLVM knows they alias nothing; the loop keeps its work arrays
+  there, the state in a heap copy);
 * ``scalars only``: the same equations written by hand for this vehicle, the state in tuples,
   no arrays between stages and no drag code — a bound on what the scalar code per vehicle can
   reach, not a replacement (it knows nothing of blocks).
@@ -30,7 +33,7 @@ import numba
 import numpy as np
 
 import rotorlab as rl
-from rotorlab._jit import FASTMATH
+from rotorlab._jit import FASTMATH, scratch
 from rotorlab.experiments import runner
 from rotorlab.sim.engine import compile_engine
 from rotorlab.vehicles.kernel import R_C, R_TAU, R_X, R_Y, VP_G, VP_J, VP_JINV, VP_MASS, VP_ROTORS
@@ -38,6 +41,7 @@ from rotorlab.vehicles.kernel import R_C, R_TAU, R_X, R_Y, VP_G, VP_J, VP_JINV, 
 OPTS: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy"}
 N = 4  # rotors of the Crazyflie
 NX = 13 + N
+N1 = N + 1
 
 
 def main() -> None:
@@ -75,9 +79,25 @@ def main() -> None:
             project(xf)
         return float(xf[2])
 
+    @numba.njit(**OPTS)
+    def bound_stack(steps: int, xf0: Any, cmd: Any, vp: Any, h: float) -> float:
+        k1, k2, k3, k4 = scratch(NX, NX), scratch(NX, NX), scratch(NX, NX), scratch(NX, NX)
+        xt, xf, c, eff = scratch(NX, NX), scratch(NX, NX), scratch(N, N), scratch(N, N)
+        d, fb = scratch(9, 9), scratch(N1, N1)
+        for i in range(NX):
+            xf[i] = xf0[i]
+        for i in range(N):
+            c[i] = cmd[i]
+            eff[i] = 1.0
+        for k in range(steps):
+            step(k * h, h, xf, c, eff, d, vp, 13, k1, k2, k3, k4, xt, fb)
+            project(xf)
+        return float(xf[2])
+
     variants = {
         "bound, run-time sizes": bound_runtime,
         "bound, constant sizes": bound_constant,
+        "bound, stack": bound_stack,
         "scalars only": scalars_only,
     }
     finals = {k: f(a.steps, x0.copy(), cmd, vp, h) for k, f in variants.items()}

@@ -126,7 +126,7 @@ class Bindings:
     arrays): constant-length integrator stage loops. Refused like ``rotors`` when it differs."""
     plant_states: int = 0
     """The plant-state count nx compiled into the loop (0: the clock's at run time): the
-    actuator states' offsets ``nx + i`` become constants (measured +10 % on the loop of
+    actuator states' offsets ``nx + i`` become constants (measured +8 % on the loop of
     ``beuchat-step``). Refused like ``rotors`` when the clock's differs."""
 
     def kernel(self, family: str, slot: str) -> Any:

@@ -115,6 +115,32 @@ def test_rows_on_threads_in_blocks_agree_bit_for_bit(step_scenario):
         eng.run(s.params, state, s.clock, s.limits, out.logs, out.status, threads=0)
 
 
+def test_threads_stop_taking_blocks_after_a_failed_block(step_scenario):
+    """A block that fails stops the other threads at their next block (they do not fly the
+    rest of the batch first), and its error reaches the caller."""
+    import time
+    import types
+
+    from rotorlab.experiments import runner
+    from rotorlab.sim.engine import Engine
+
+    s = runner.build(step_scenario.with_changes(duration_s=0.01), batch=64)
+    blocks = []
+
+    def run_rows(p, st, c, lim, lg, status, lo, hi):
+        blocks.append((lo, hi))
+        if lo == 0:
+            raise RuntimeError("block 0 failed")
+        time.sleep(0.02)
+
+    eng = Engine(s.bindings, types.SimpleNamespace(run_rows=run_rows))
+    out = runner.RunLogs.empty(s, s.batch)
+    with pytest.raises(RuntimeError, match="block 0 failed"):
+        eng.run(s.params, s.state0, s.clock, s.limits, out.logs, out.status, threads=2)
+    assert blocks[0] == (0, 4)  # 64 rows, 2 threads: blocks of 64 // 16 rows
+    assert len(blocks) <= 3  # block 0, and at most the other thread's current and next one
+
+
 def test_scratch_arrays_on_the_stack_and_on_the_heap():
     """rotorlab._jit.scratch: zeroed, of the asked length on the stack (constant n = size)
     and on the heap (n = 0, or a size other than n), the same as its Python version."""

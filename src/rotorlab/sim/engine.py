@@ -64,7 +64,7 @@ import tempfile
 import threading
 import types
 from collections.abc import Callable, Mapping
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
@@ -311,6 +311,8 @@ class Engine:
         count, ``NUMBA_NUM_THREADS`` or :func:`numba.set_num_threads`) take blocks of rows in
         turn until none is left, so runs that stop early do not leave a thread idle. Each
         row depends only on its own inputs: the numbers do not depend on threads or blocks.
+        An interruption (Ctrl-C) or a failed block stops the threads at their next block (a
+        block runs to its end) and is raised here.
         """
         self.check_sizes(s, c, lg)
         n = int(s.xf.shape[0])
@@ -327,9 +329,10 @@ class Engine:
         block = max(1, min(256, n // (8 * k)))
         starts = iter(range(0, n, block))
         lock = threading.Lock()
+        stop = threading.Event()  # set when the caller is interrupted or a block failed
 
         def worker() -> None:
-            while True:
+            while not stop.is_set():
                 with lock:
                     lo = next(starts, None)
                 if lo is None:
@@ -337,8 +340,13 @@ class Engine:
                 entry(p, s, c, lim, lg, status, lo, min(n, lo + block))
 
         with ThreadPoolExecutor(k, thread_name_prefix="rotorlab-engine") as pool:
-            for f in [pool.submit(worker) for _ in range(k)]:
-                f.result()
+            futures = [pool.submit(worker) for _ in range(k)]
+            try:
+                wait(futures, return_when=FIRST_EXCEPTION)
+            finally:  # all done, a block failed, or Ctrl-C: no thread takes a new block
+                stop.set()
+            for f in futures:
+                f.result()  # raises a failed block's error
 
     # ----------------------------------------------------------- Python driver
     def python_loop(self, overrides: Mapping[str, Any] | None = None) -> Callable[..., int]:

@@ -58,15 +58,22 @@ def main() -> None:
     cmd = np.full(N, 1.001 * s.vehicle.weight_N / N)
     h = s.clock.h
 
+    @numba.njit(inline="always", **OPTS)
+    def fly(steps: int, h: float, xf: Any, c: Any, eff: Any, d: Any, vp: Any, k1: Any, k2: Any,
+            k3: Any, k4: Any, xt: Any, fb: Any) -> float:  # fmt: skip
+        """The chained steps every variant times (inlined: the variants differ only in how
+        their arrays are allocated, which the inlined loop sees)."""
+        for k in range(steps):
+            step(k * h, h, xf, c, eff, d, vp, 13, k1, k2, k3, k4, xt, fb)
+            project(xf)
+        return float(xf[2])
+
     @numba.njit(**OPTS)
     def bound_runtime(steps: int, xf: Any, cmd: Any, vp: Any, h: float) -> float:
         n, nr = xf.shape[0], cmd.shape[0]
         k1, k2, k3, k4, xt = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
         eff, d, fb = np.ones(nr), np.zeros(9), np.zeros(nr + 1)
-        for k in range(steps):
-            step(k * h, h, xf, cmd, eff, d, vp, 13, k1, k2, k3, k4, xt, fb)
-            project(xf)
-        return float(xf[2])
+        return fly(steps, h, xf, cmd, eff, d, vp, k1, k2, k3, k4, xt, fb)
 
     @numba.njit(**OPTS)
     def bound_constant(steps: int, xf: Any, cmd: Any, vp: Any, h: float) -> float:
@@ -74,10 +81,7 @@ def main() -> None:
         c, eff, d, fb = np.zeros(N), np.ones(N), np.zeros(9), np.zeros(N + 1)
         for i in range(N):
             c[i] = cmd[i]
-        for k in range(steps):
-            step(k * h, h, xf, c, eff, d, vp, 13, k1, k2, k3, k4, xt, fb)
-            project(xf)
-        return float(xf[2])
+        return fly(steps, h, xf, c, eff, d, vp, k1, k2, k3, k4, xt, fb)
 
     @numba.njit(**OPTS)
     def bound_stack(steps: int, xf0: Any, cmd: Any, vp: Any, h: float) -> float:
@@ -89,10 +93,7 @@ def main() -> None:
         for i in range(N):
             c[i] = cmd[i]
             eff[i] = 1.0
-        for k in range(steps):
-            step(k * h, h, xf, c, eff, d, vp, 13, k1, k2, k3, k4, xt, fb)
-            project(xf)
-        return float(xf[2])
+        return fly(steps, h, xf, c, eff, d, vp, k1, k2, k3, k4, xt, fb)
 
     variants = {
         "bound, run-time sizes": bound_runtime,

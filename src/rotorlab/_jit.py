@@ -248,6 +248,9 @@ def _register_scratch() -> None:
 
     array_t = types.Array(types.float64, 1, "C")
 
+    def heap(n: int, size: int) -> Any:  # the heap case, compiled into the caller
+        return np.zeros(size)
+
     @type_callable(scratch)
     def _typer(context: Any) -> Any:
         def typer(n: Any, size: Any) -> Any:
@@ -262,10 +265,6 @@ def _register_scratch() -> None:
     def _lower(context: Any, builder: Any, sig: Any, args: Any) -> Any:
         n = sig.args[0].literal_value
         if not 0 < n <= STACK_MAX:
-
-            def heap(n: int, size: int) -> Any:
-                return np.zeros(size)
-
             out = context.compile_internal(builder, heap, sig, args)
             return impl_ret_new_ref(context, builder, sig.return_type, out)
         f64 = context.get_data_type(types.float64)
@@ -289,11 +288,7 @@ def _register_scratch() -> None:
                 stack_val = ary._getvalue()
                 bb_stack = builder.block
             with on_heap:
-
-                def heap2(n: int, size: int) -> Any:
-                    return np.zeros(size)
-
-                heap_val = context.compile_internal(builder, heap2, sig, args)
+                heap_val = context.compile_internal(builder, heap, sig, args)
                 bb_heap = builder.block
         phi = builder.phi(stack_val.type)
         phi.add_incoming(stack_val, bb_stack)

@@ -478,7 +478,8 @@ def _true_disturbance_vars(
     t, yc_all, cs_all = ctx.time, ctx.y_ctrl, ctx.controller_state
     m, g = ctx.vehicle.mass_kg, ctx.vehicle.gravity_m_s2
     out = np.full(cs_all.shape, np.nan)
-    r, rs, R, ang = np.zeros(18), np.zeros(18), np.empty((3, 3)), np.empty(3)  # s3_view's scratch
+    r, rs = np.zeros(REF_SIZE), np.zeros(REF_SIZE)  # s3_view's work arrays
+    R, ang = np.empty((3, 3)), np.empty(3)
     for b in range(cs_all.shape[0]):
         yc, cs = yc_all[b], cs_all[b]
         if not s3_state:  # the controller's own view of the state

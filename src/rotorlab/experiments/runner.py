@@ -442,7 +442,7 @@ def run_compiled(
     logged = s.batch if keep is None else max(0, min(keep, s.batch))
     out = RunLogs.empty(s, s.batch, logged=logged)
     engine = compile_engine(s.bindings)
-    if notify is not None and engine.needs_compile(s.batch):
+    if notify is not None and engine.needs_compile():
         notify(
             "compiling the closed loop for these blocks (first run only; ~10-30 s, then cached)..."
         )

@@ -282,7 +282,7 @@ class Engine:
             )
 
     # ----------------------------------------------------------- compiled
-    def needs_compile(self, batch: int = 1) -> bool:
+    def needs_compile(self) -> bool:
         """Whether the loop's one entry point (``run_rows``, for any batch size) must still be
         compiled (not yet compiled in this process, and no numba cache file for it on disk)."""
         fn = self.module.run_rows

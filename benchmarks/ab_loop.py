@@ -38,6 +38,13 @@ def _scenario(name: str, duration: float) -> Any:
     return rl.load_scenario(name).with_changes(duration_s=duration)
 
 
+def _same(a: Any, b: Any) -> bool:
+    """Whether two runs' logs and statuses are equal bit for bit (NaN equal to NaN)."""
+    return bool(np.array_equal(a.status, b.status)) and all(
+        np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True) for x, y in zip(a.logs, b.logs)
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("scenario")
@@ -68,8 +75,12 @@ def main() -> None:
         eng.run(s.params, runner._slice(s.state0, 0, s.batch, copy=True), s.clock, s.limits,
                 out.logs, out.status)  # fmt: skip
         steps = out.logs.stats[:, 2]
+        same = "" if not loops else (
+            ", same logs bit for bit as the first" if _same(out, loops[0][1])
+            else ", logs DIFFER from the first")  # fmt: skip
         print(f"{spec}: first run {time.perf_counter() - t0:.1f} s, status {set(out.status)}, "
-              f"steps {int(steps.min())}..{int(steps.max())} of {s.clock.n_steps}")  # fmt: skip
+              f"steps {int(steps.min())}..{int(steps.max())} of {s.clock.n_steps}"
+              f"{same}")  # fmt: skip
         loops.append((eng, out))
     rates: list[list[float]] = [[] for _ in loops]
     for r in range(a.rounds):

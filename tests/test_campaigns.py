@@ -242,6 +242,23 @@ def test_common_random_numbers_and_independent_keys(campaign_file: Path):
     assert s3.run_index == 3
 
 
+def test_fingerprint_covers_the_compiled_code(campaign_file: Path, monkeypatch):
+    """A campaign's (and a tuning's) fingerprint changes with the code its loops contain,
+    so a resume after an edit of numeric code is refused instead of mixing numbers."""
+    from rotorlab.experiments import runner
+    from rotorlab.experiments.campaign import plan_campaign
+    from rotorlab.sim import engine
+
+    scn = load_scenario(campaign_file)
+    plan = plan_campaign(scn)
+    loops = {engine.code_digest(runner.build(c.scenario, batch=1).bindings) for c in plan.cells}
+    assert plan.code == tuple(sorted(loops)) and all(len(d) == 16 for d in plan.code)
+    assert plan_campaign(scn).fingerprint == plan.fingerprint  # the same code: the same one
+    monkeypatch.setattr(engine, "code_digest", lambda b: "0" * 16)  # as if a kernel changed
+    other = plan_campaign(scn)
+    assert other.code == ("0" * 16,) and other.fingerprint != plan.fingerprint
+
+
 # --------------------------------------------------------------------------- statistics
 def test_describe_matches_numpy_and_the_normal_interval():
     rng = np.random.default_rng(0)

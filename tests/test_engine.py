@@ -165,6 +165,56 @@ def test_scratch_arrays_on_the_stack_and_on_the_heap():
         numba.njit(lambda m: scratch(m, m))(3)  # n must be a compile-time constant
 
 
+def test_inliner_copies_share_one_scope_per_ir_copy():
+    """rotorlab._jit._InlinerCopies (numba's inliner's ``copy``): the blocks of one IR copy
+    share one new scope, equal to the original's; copying the same IR again, or another IR,
+    gives new objects; and a kernel inlined at two sites still compiles to Python's answer."""
+    import copy
+
+    import numba
+    from numba.core import inline_closurecall as icc
+    from numba.core.compiler import run_frontend
+
+    from rotorlab._jit import _InlinerCopies, helper
+
+    def branchy(x, n):
+        s = 0.0
+        for i in range(n):
+            if x > i:
+                s += x - i
+            else:
+                s -= 1.0
+        return s
+
+    ir = run_frontend(branchy)
+    assert len(ir.blocks) > 3
+    copier = _InlinerCopies()
+    first = {k: copier.deepcopy(b) for k, b in ir.blocks.items()}
+    scopes = {id(b.scope) for b in first.values()}
+    assert len(scopes) == 1  # plain per-block deep copies give one scope per block
+    plain = [copy.deepcopy(b) for b in ir.blocks.values()]  # kept: ids stay unique
+    assert len({id(b.scope) for b in plain}) == len(ir.blocks)
+    (scope,) = {b.scope for b in first.values()}
+    assert scope is not ir.blocks[min(ir.blocks)].scope
+    assert scope == ir.blocks[min(ir.blocks)].scope  # equal by value
+    again = {k: copier.deepcopy(b) for k, b in ir.blocks.items()}
+    assert all(again[k] is not first[k] for k in ir.blocks)  # the same IR again: new objects
+    assert again[min(again)].scope is not scope
+    for k, b in ir.blocks.items():
+        assert first[k] == b and first[k] is not b
+    assert copier.deepcopy([1, [2]]) == [1, [2]]  # anything without a scope: plain deepcopy
+    assert isinstance(icc.copy, _InlinerCopies)  # installed where numba's inliner reads it
+
+    inner = helper(branchy)
+
+    @numba.njit
+    def twice(x):
+        return inner(x, 5) + inner(x + 1.5, 3)
+
+    for x in (-1.0, 0.5, 2.5, 7.0):
+        assert twice(x) == branchy(x, 5) + branchy(x + 1.5, 3)
+
+
 def _user_controller(vehicle, tau_y: float) -> KernelController:
     cp = np.concatenate([[vehicle.weight_N, tau_y], pack_allocation(vehicle)])
     return KernelController(idle_outer, pitch_torque_inner, cp, np.zeros(1))

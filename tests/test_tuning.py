@@ -244,3 +244,15 @@ def test_builtin_tunings_end_to_end_shortened(name: str, tmp_path: Path):
         assert f"| {v.name} |" in summary
     tuned = load_scenario(out / "tuned-scenario.toml")
     assert tuned.campaign is not None and len(tuned.cases) == len(scn.tuning.test_cases)
+
+
+def test_fingerprint_of_settings_and_compiled_code_not_trials(tmp_path: Path):
+    """More trials continue a study; other compiled code (``Plan.code``) does not."""
+    from rotorlab.experiments import tuning
+
+    scn = load_scenario(_file(tmp_path))
+    assert scn.tuning is not None
+    code = ("a" * 16,)
+    more = scn.model_copy(update={"tuning": scn.tuning.model_copy(update={"trials": 99})})
+    assert tuning._fingerprint(more, code) == tuning._fingerprint(scn, code)
+    assert tuning._fingerprint(scn, ("b" * 16,)) != tuning._fingerprint(scn, code)

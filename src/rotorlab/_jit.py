@@ -297,3 +297,62 @@ def _register_scratch() -> None:
 
 
 _register_scratch()
+
+
+class _InlinerCopies:
+    """The ``copy`` module as numba's IR inliner sees it: a deep copy of one IR's blocks
+    shares one copy of their scope.
+
+    ``numba.core.inline_closurecall.InlineWorker.inline_ir`` copies a kernel's IR twice per
+    inline site (numba 0.68), one block at a time with ``copy.deepcopy(block)``; every block
+    refers to the same scope (the function's variables), so each block's copy copied the whole
+    scope again: blocks × variables work, a quarter of a loop's first compile (profiled; numba
+    issue 8989, numba-cuda PR 689). Here consecutive copies of blocks of one scope share one
+    memo, which is what ``copy.deepcopy`` of all the blocks at once would do: each block is
+    still a new object, the scope is copied once per IR copy (so mutating the copy leaves the
+    kernel's own IR as it was), and a block of another scope, or one copied already (the
+    same IR copied again), starts a new memo. Measured on
+    the first compile of ``beuchat-step``, fresh processes, empty caches: 17.0/19.6 s →
+    13.7/17.1 s (the machine in a slow phase); the compiled loops are the same (bit-for-bit
+    logs, the whole test suite). Only the inliner's module sees this object (``install``);
+    every other attribute is the ``copy`` module's.
+    """
+
+    def __init__(self) -> None:
+        self._scope: Any = None
+        self._memo: dict[int, Any] = {}
+
+    def deepcopy(self, x: Any, memo: dict[int, Any] | None = None) -> Any:
+        import copy
+
+        scope = getattr(x, "scope", None)
+        if memo is not None or scope is None:
+            return copy.deepcopy(x, memo)
+        if scope is not self._scope or id(x) in self._memo:
+            # the first block of an IR copy (another scope, or a block copied already: the
+            # same IR copied again, which must give new objects): a new memo
+            self._scope, self._memo = scope, {}
+        return copy.deepcopy(x, self._memo)
+
+    def __getattr__(self, name: str) -> Any:
+        import copy
+
+        return getattr(copy, name)
+
+    @staticmethod
+    def install() -> bool:
+        """Give numba's inliner this ``copy`` (once; False where its module has none)."""
+        import copy
+
+        from numba.core import inline_closurecall as icc
+
+        current = getattr(icc, "copy", None)
+        if isinstance(current, _InlinerCopies):
+            return True
+        if current is not copy:  # another numba: leave it alone
+            return False
+        icc.copy = _InlinerCopies()  # type: ignore[assignment]
+        return True
+
+
+_InlinerCopies.install()

@@ -103,6 +103,9 @@ class Plan:
     spec: CampaignSpec
     cells: list[Cell]
     fingerprint: str
+    """Of the settings, rotorlab's version and the compiled code the cells fly (``code``)."""
+    code: tuple[str, ...] = ()
+    """The digests of the loops the cells fly (:func:`rotorlab.sim.engine.code_digest`)."""
 
     @property
     def runs(self) -> int:
@@ -195,7 +198,8 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
     """Validate a campaign scenario: cells, dispersions against the blocks' declarations,
     rates; ``runs`` overrides ``campaign.runs``."""
     from rotorlab.blocks import Dispersible
-    from rotorlab.experiments.runner import Design, build_blocks
+    from rotorlab.experiments.runner import Design, build, build_blocks
+    from rotorlab.sim.engine import code_digest
 
     if scn.campaign is None:
         raise ScenarioError(f"{scn.name}: no [campaign] table (not a campaign)")
@@ -237,8 +241,12 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
     text = json.dumps(scn.model_dump(mode="json"), sort_keys=True)
     import rotorlab
 
-    fp = hashlib.sha256(f"{rotorlab.__version__}\n{text}".encode()).hexdigest()
-    plan = Plan(scn, spec, cells, fp)
+    # the compiled code too: an edit of numeric code (even one that changes only last bits)
+    # gives stored chunks another fingerprint, so a resume never mixes their numbers
+    code = tuple(sorted({code_digest(build(c.scenario, batch=1, design=c.design).bindings)
+                         for c in cells}))  # fmt: skip
+    fp = hashlib.sha256(f"{rotorlab.__version__}\n{' '.join(code)}\n{text}".encode()).hexdigest()
+    plan = Plan(scn, spec, cells, fp, code)
     for c in cells:  # a dispersion that can break a run is refused before anything flies
         for d in c.dispersions:
             for value in d.extremes():
@@ -413,8 +421,9 @@ class Store:
                 raise OutputError(f"--out: {meta} is unreadable ({exc})") from None
             if old.get("fingerprint") != self.plan.fingerprint:
                 raise OutputError(
-                    f"--out: {out} holds a different campaign ({old.get('name')!r}, other "
-                    "settings or rotorlab version); --resume continues only the same one"
+                    f"--out: {out} holds a different campaign ({old.get('name')!r}: other "
+                    "settings, rotorlab version or compiled code); --resume continues only the "
+                    "same one"
                 )
             return
         try:

@@ -241,18 +241,20 @@ class TuneOutcome:
     report: dict[str, Any]
 
 
-def _fingerprint(scn: Scenario) -> str:
+def _fingerprint(scn: Scenario, code: Sequence[str]) -> str:
+    """Of the settings but ``tuning.trials``, rotorlab's version and the compiled code the
+    trials fly (``code``, :attr:`rotorlab.experiments.campaign.Plan.code`)."""
     import rotorlab
 
     data = scn.model_dump(mode="json")
     data["tuning"].pop("trials", None)  # more trials continue the same study
     text = json.dumps(data, sort_keys=True)
-    return hashlib.sha256(f"{rotorlab.__version__}\n{text}".encode()).hexdigest()
+    return hashlib.sha256(f"{rotorlab.__version__}\n{' '.join(code)}\n{text}".encode()).hexdigest()
 
 
-def _open(out: Path, scn: Scenario, storage: str | None) -> str:
+def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) -> str:
     """Create the folder or check it holds this tuning; the storage URL."""
-    fp = _fingerprint(scn)
+    fp = _fingerprint(scn, code)
     meta = out / "tuning.json"
     here = Path.cwd().resolve()
     if out.resolve() == here or out.resolve() in here.parents:
@@ -265,8 +267,9 @@ def _open(out: Path, scn: Scenario, storage: str | None) -> str:
         old = json.loads(meta.read_text())
         if old.get("fingerprint") != fp:
             raise OutputError(
-                f"--out: {out} holds a different tuning ({old.get('name')!r}: other settings or "
-                "rotorlab version; only tuning.trials may change); give a new folder"
+                f"--out: {out} holds a different tuning ({old.get('name')!r}: other settings, "
+                "rotorlab version or compiled code; only tuning.trials may change); give a new "
+                "folder"
             )
         return str(old["storage"]) if storage is None else storage
     out.mkdir(parents=True, exist_ok=True)
@@ -322,10 +325,10 @@ def run_tuning(
             except ScenarioError as exc:
                 raise ScenarioError(f"tuning.{where}.{key}: {exc}") from None
     out = Path(out)
-    url = _open(out, scn, storage)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
     t0 = time.perf_counter()
     train = plan_campaign(_campaign_view(scn, runs=spec.train_runs, first_run=0))
+    url = _open(out, scn, storage, train.code)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     variants = _variants(scn)
     studies = {}
     flown = kept = 0

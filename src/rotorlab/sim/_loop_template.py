@@ -131,7 +131,7 @@ def derivative(
     return out
 
 
-@loop
+@kernel
 def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
 
@@ -139,6 +139,11 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     ``lg.cs`` (n_log, k) the first k controller-state entries (k may be 0), ``lg.act``
     (n_log, N or 0) the actuator block's output (e.g. rotor speeds), ``lg.acc`` the metric
     accumulators (:mod:`rotorlab.sim.accumulate`).
+
+    Inlined into ``run_rows`` (``@kernel``), its one compiled caller: compiled as a function
+    of its own, LLVM optimised its machine code twice (alone, then again linked into
+    ``run_rows``); inlined, the first compile of ``beuchat-step`` took 17 % less (measured),
+    at the same speed. The Python driver runs its Python function.
     """
     # unpack the records once: taking an array out of a tuple inside the loop costs two
     # atomic reference-count operations per access (measured: the loop ran at half speed)
@@ -192,13 +197,35 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         stats[1] = 0.0
         stats[2] = 0
         return status
+    # the ticks come from one counter per rate (n_x = k mod r_x, j = k // r_log): five integer
+    # divisions per step by rates known only at run time were measured at 3-4 % of the loop
+    n_outer = n_inner = n_log = n_sa = n_sb = n_metric = 0
+    j = 0  # the next log row
     for k in range(n_steps + 1):
         t = k * h
-        outer_tick = k % r_outer == 0
-        inner_tick = k % r_inner == 0
-        log_tick = k % r_log == 0
-        sense_tick = k % r_sa == 0 or k % r_sb == 0
-        metric_tick = k % r_metric == 0
+        outer_tick = n_outer == 0
+        inner_tick = n_inner == 0
+        log_tick = n_log == 0
+        sense_tick = n_sa == 0 or n_sb == 0
+        metric_tick = n_metric == 0
+        n_outer += 1
+        if n_outer == r_outer:
+            n_outer = 0
+        n_inner += 1
+        if n_inner == r_inner:
+            n_inner = 0
+        n_log += 1
+        if n_log == r_log:
+            n_log = 0
+        n_sa += 1
+        if n_sa == r_sa:
+            n_sa = 0
+        n_sb += 1
+        if n_sb == r_sb:
+            n_sb = 0
+        n_metric += 1
+        if n_metric == r_metric:
+            n_metric = 0
         if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
@@ -240,7 +267,6 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         if metric_tick:  # sampled where the log samples: after this step's inner tick
             accumulate(t, y, r, cmd, hover, last_clip, acc)
         if log_tick:
-            j = k // r_log
             for i in range(nxf):
                 log_x[j, i] = xf[i]
             for i in range(N_MEAS):
@@ -255,6 +281,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             log_sat[j] = last_clip
             for i in range(log_cs.shape[1]):
                 log_cs[j, i] = cs[i]
+            j += 1
         if k == n_steps:
             break
         dist_fn(t, xf, ds, dp, rng_d, d)

@@ -398,6 +398,18 @@ def _row(rec: Any, b: int) -> Any:
     return type(rec)(*(a[b] for a in rec))
 
 
+def _digest(bindings: Bindings, source: str) -> str:
+    return loop_digest(source, _imported_modules(source), _user_files(bindings))
+
+
+def code_digest(bindings: Bindings) -> str:
+    """The digest that names the compiled loop of ``bindings`` (without compiling it): it
+    changes exactly when code the loop can contain changes (:func:`rotorlab._jit.loop_digest`),
+    so stored numbers (campaign chunks, tuning trials) carry it and a resume refuses to mix
+    numbers from other code, even where the change is in the last bits."""
+    return _digest(bindings, _source(bindings))
+
+
 def compile_engine(bindings: Bindings) -> Engine:
     """The loop for ``bindings`` (generated once, then loaded from the disk cache).
 
@@ -414,8 +426,7 @@ def compile_engine(bindings: Bindings) -> Engine:
         if key in _BY_KEY:
             return _BY_KEY[key]
     source = _source(bindings)
-    digest = loop_digest(source, _imported_modules(source), _user_files(bindings))
-    name = f"rotorlab_loop_{digest}"
+    name = f"rotorlab_loop_{_digest(bindings, source)}"
     with _LOCK:
         if name not in _LOADED:
             folder = cache_dir()
@@ -437,4 +448,7 @@ def compile_engine(bindings: Bindings) -> Engine:
         return engine
 
 
-__all__ = ["BINDING_NAMES", "Bindings", "Engine", "EngineError", "cache_dir", "compile_engine"]
+__all__ = [
+    "BINDING_NAMES", "Bindings", "Engine", "EngineError", "cache_dir", "code_digest",
+    "compile_engine",
+]  # fmt: skip

@@ -199,9 +199,11 @@ def cold(fn: F) -> F:
     For code that is big or rarely taken: inlining the (never executed) Dryden update into the
     loop once halved the loop's speed (register pressure and lost optimisations in the hot
     path). A call costs its argument passing and reference counting where it *is* taken at
-    every tick: the enabled sensing update stays a call (inlined: +4 % speed for +10 s of first
-    compile, measured), the Dryden update is inlined since it is bound only where turbulence is
-    on (+14 %).
+    every tick, so code bound only where it runs is inlined: the Dryden update (bound only where
+    turbulence is on, +14 %) and the enabled sensing update (bound only where sensors are on:
+    +6 % on the P6 batch for +3-5 s of that loop's first compile, measured once numba's
+    inliner stopped copying a scope per block; before, +4 % cost +10 s and it stayed a call).
+    The full KF's update, big and rarely chosen, stays a call.
     """
     return _njit(fn)
 

@@ -455,8 +455,9 @@ def run_compiled(
         )  # fmt: skip
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")
     tail = _chunks(logged, s.batch, chunk)  # runs flown with a one-row log in ``scratch``
-    scratch = RunLogs.empty(s, 0, logged=max((b - a for a, b in tail), default=0), n_log=1)
-    unlogged = s.clock._replace(r_log=s.clock.n_steps + 1)  # one log tick, at t = 0
+    if tail:
+        scratch = RunLogs.empty(s, 0, logged=max(b - a for a, b in tail), n_log=1)
+        unlogged = s.clock._replace(r_log=s.clock.n_steps + 1)  # one log tick, at t = 0
     for lo, hi in _chunks(0, logged, chunk) + tail:
         state = _slice(s.state0, lo, hi, copy=True)
         if hi <= logged:

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from rotorlab._jit import cold, kernel
+from rotorlab._jit import cold, helper, kernel, scratch
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import zoh
 from rotorlab.blocks import Block, BuildContext, Dispersible, sensing
@@ -104,7 +104,7 @@ def sense(
     sense_update(k, y, cmd, es, ep, rng, yc)
 
 
-@cold
+@helper
 def sense_update(
     k: int,
     y: FloatArray,
@@ -114,7 +114,10 @@ def sense_update(
     rng: NDArray[np.uint64],
     yc: FloatArray,
 ) -> None:
-    """The enabled sensing step, kept out of the inlined hot loop (see ``_jit.cold``)."""
+    """The enabled sensing step, inlined into the loop (only a loop with sensors on binds
+    ``sense``): measured +6 % on the P6 batch against a call, for +5 s of that loop's first
+    compile. The full KF's update, the big rarely chosen branch, stays a call
+    (:func:`full_kf_update`)."""
     r_m = int(ep[2])
     r_g = int(ep[3])
     d_m = int(ep[30])
@@ -171,37 +174,7 @@ def sense_update(
                 es[6 + 2 * a] = q + ep[19 + 2 * a] * innov
                 es[6 + 2 * a + 1] = w + ep[20 + 2 * a] * innov
         else:
-            # full linear KF on the hover model (S2 eq. 4.8, actuator inputs), ZOH at T
-            n = cmd.shape[0]
-            u = np.empty(4)
-            for r in range(4):
-                acc = -ep[EP_M + 4 * n + r]
-                for i2 in range(n):
-                    acc += ep[EP_M + r * n + i2] * cmd[i2]
-                u[r] = acc
-            xp = np.empty(12)
-            for r in range(12):
-                acc = 0.0
-                for c in range(12):
-                    acc += ep[EP_AD + 12 * r + c] * es[16 + c]
-                for c in range(4):
-                    acc += ep[EP_BD + 4 * r + c] * u[c]
-                xp[r] = acc
-            innov = np.empty(9)
-            for a in range(3):
-                innov[a] = es[old + a] - xp[a]
-                innov[3 + a] = es[old + 3 + a] - xp[6 + a]
-                innov[6 + a] = es[12 + a] - xp[9 + a]
-            innov[5] = wrap_pi(innov[5])
-            for r in range(12):
-                acc = xp[r]
-                for c in range(9):
-                    acc += ep[EP_KF + 9 * r + c] * innov[c]
-                es[16 + r] = acc
-            for a in range(3):
-                es[2 * a] = es[16 + a]
-                es[2 * a + 1] = es[19 + a]
-                es[6 + 2 * a] = es[22 + a]
+            full_kf_update(cmd, es, ep, old)
     if ep[1] != 0.0:
         for a in range(3):
             yc[a] = es[2 * a]
@@ -212,6 +185,43 @@ def sense_update(
     else:
         for i in range(12):
             yc[i] = y[i]
+
+
+@cold
+def full_kf_update(cmd: FloatArray, es: FloatArray, ep: FloatArray, old: int) -> None:
+    """The full linear KF on the hover model (S2 eq. 4.8, actuator inputs), ZOH at T: predict
+    from the filter state ``es[16:28]`` and the commanded thrusts, update with the delayed
+    measurement at ``es[old:old + 6]`` and the gyro (a call of its own: see ``_jit.cold``)."""
+    n = cmd.shape[0]
+    u = scratch(4, 4)
+    for r in range(4):
+        acc = -ep[EP_M + 4 * n + r]
+        for i2 in range(n):
+            acc += ep[EP_M + r * n + i2] * cmd[i2]
+        u[r] = acc
+    xp = scratch(12, 12)
+    for r in range(12):
+        acc = 0.0
+        for c in range(12):
+            acc += ep[EP_AD + 12 * r + c] * es[16 + c]
+        for c in range(4):
+            acc += ep[EP_BD + 4 * r + c] * u[c]
+        xp[r] = acc
+    innov = scratch(9, 9)
+    for a in range(3):
+        innov[a] = es[old + a] - xp[a]
+        innov[3 + a] = es[old + 3 + a] - xp[6 + a]
+        innov[6 + a] = es[12 + a] - xp[9 + a]
+    innov[5] = wrap_pi(innov[5])
+    for r in range(12):
+        acc = xp[r]
+        for c in range(9):
+            acc += ep[EP_KF + 9 * r + c] * innov[c]
+        es[16 + r] = acc
+    for a in range(3):
+        es[2 * a] = es[16 + a]
+        es[2 * a + 1] = es[19 + a]
+        es[6 + 2 * a] = es[22 + a]
 
 
 def pack_sensing(

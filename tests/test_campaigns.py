@@ -342,6 +342,38 @@ def test_chunks_do_not_change_numbers_and_worst_run_replays(campaign_file: Path)
     )
 
 
+def test_chunk_of_runs_with_and_without_drag_flies_each_run_as_alone(campaign_file: Path):
+    """Dispersed body drag from a drag-free nominal: run 0 flies the plant without drag code,
+    the others with it (rigid_body.specialise); one chunk holds both and every run's numbers
+    are those of the run alone, in any chunking."""
+    from rotorlab.experiments.campaign import plan_campaign, run_chunk
+    from rotorlab.experiments.runner import build, simulate
+    from rotorlab.plants import rigid_body as rb
+
+    data = load_scenario(campaign_file).model_dump(mode="json")
+    data["campaign"]["dispersions"] = {
+        "vehicle.body_drag_N_s2_m2": {"dist": "uniform", "low": 0.0, "high": 0.02},
+        "initial.v_W_m_s": {"dist": "normal", "std": 0.5, "mode": "offset"},
+    }
+    plan = plan_campaign(scenario_from_dict(data))
+    kernels = [build(plan.run_scenario(0, r), batch=1).bindings.kernel("plant", "deriv")
+               for r in range(4)]  # fmt: skip
+    assert kernels == [rb.deriv_no_drag, rb.deriv, rb.deriv, rb.deriv]
+    whole = run_chunk(plan, 0, 0, 4)
+    parts = [run_chunk(plan, 0, 0, 1), run_chunk(plan, 0, 1, 4)]
+    for name, vals in whole.metrics.items():
+        np.testing.assert_array_equal(
+            np.concatenate([p.metrics[name] for p in parts]), vals, err_msg=name
+        )
+    np.testing.assert_array_equal(whole.p_W, np.concatenate([p.p_W for p in parts]))
+    for r in (0, 2):
+        alone = simulate(plan.run_scenario(0, r))
+        assert float(alone.dataset["metric_rmse_position_m"].values[0]) == (
+            whole.metrics["rmse_position_m"][r]
+        )
+    assert len(set(whole.metrics["rmse_position_m"].tolist())) == 4
+
+
 def _campaign_cmd(path: Path, out: Path, *extra: str) -> list[str]:
     return [
         sys.executable,

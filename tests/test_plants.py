@@ -181,3 +181,36 @@ def test_zero_disturbance_changes_nothing_bit_for_bit(cf):
     d[8] = 1e-6
     rb.deriv(0.0, x, f, d, vp, e)
     assert e[12] != a[12]
+
+
+def test_derivative_without_drag_code_bound_only_without_drag(cf, step_scenario):
+    """rigid_body.specialise binds deriv_no_drag only when no run has drag; it gives deriv's
+    numbers there (exactly, as Python), and a scenario's loop follows its own vehicle."""
+    from rotorlab.experiments import runner
+
+    vp = pack_vehicle(cf)
+    f = np.array([0.07, 0.09, 0.08, 0.075, 1e-5])
+    x = RIGID_BODY.make_state([0.1, 0, 1], [2.0, -1.0, 0.5], [0.1, -0.2, 0.3], [1, -2, 0.5])
+    d = np.arange(9, dtype=float) * 0.01
+    a, b = np.zeros(13), np.zeros(13)
+    rb.deriv.py_func(0.0, x, f, d, vp, a)
+    rb.deriv_no_drag.py_func(0.0, x, f, d, vp, b)
+    np.testing.assert_array_equal(a, b)
+    body = pack_vehicle(cf.replace(body_drag_N_s2_m2=(0.0, 0.0, 1e-3)))
+    areas = pack_vehicle(cf.replace(drag_areas_m2=(1e-3, 0.0, 0.0)))
+    assert rb.specialise(vp) == {"deriv": rb.deriv_no_drag}
+    assert rb.specialise(np.stack([vp, vp])) == {"deriv": rb.deriv_no_drag}
+    for other in (body, areas):
+        assert rb.specialise(other) == {}
+        assert rb.specialise(np.stack([vp, other])) == {}  # one run with drag: the full one
+    rb.deriv.py_func(0.0, x, f, d, body, a)
+    rb.deriv_no_drag.py_func(0.0, x, f, d, body, b)
+    assert not np.array_equal(a, b)  # the drag it leaves out is real: never bound there
+    plain = runner.build(step_scenario, batch=1)
+    dragged = runner.build(
+        step_scenario.with_changes(**{"vehicle.body_drag_N_s2_m2": [0.01, 0.01, 0.02]}), batch=1
+    )
+    assert plain.bindings.kernel("plant", "deriv") is rb.deriv_no_drag
+    assert dragged.bindings.kernel("plant", "deriv") is rb.deriv
+    assert plain.structure == dragged.structure  # the same loop structure, other kernels
+    assert plain.bindings.key() != dragged.bindings.key()

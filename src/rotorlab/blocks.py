@@ -148,6 +148,12 @@ class Block:
     """A per-run random initial state (e.g. a stationary wind filter), from the run's stream."""
     make_state: Callable[..., FloatArray] | None = None
     """Plants: the state from (p_W, v_W, q_WB, w_B)."""
+    specialise: Callable[[FloatArray], Mapping[str, Any]] | None = None
+    """Plants: kernels to bind in place of some of ``kernels`` for runs whose packed vehicle
+    parameters are the rows of the argument (runs × n), e.g. a derivative compiled without
+    drag code when no run has drag. The same equations for those runs (the last bits may
+    differ); decided by the runs' own vehicles, so a run's numbers do not depend on the batch
+    or chunk it flies in (a campaign chunk whose runs differ flies them as separate batches)."""
     info: Mapping[str, Any] = field(default_factory=dict)
     """Anything else the block reports (e.g. an LQR design) — not read by the engine."""
     warnings: tuple[str, ...] = ()

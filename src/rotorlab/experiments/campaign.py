@@ -293,11 +293,12 @@ class ChunkResult:
 
 
 def _stack(setups: Sequence[Any]) -> Any:
-    """One batch Setup from single-run setups that share their loop (refused otherwise)."""
+    """One batch Setup from single-run setups of one loop structure and clock (refused
+    otherwise); its bindings are the first run's."""
     first = setups[0]
-    key = first.bindings.key()
+    key = first.structure
     for s in setups[1:]:
-        if s.bindings.key() != key or s.clock != first.clock:
+        if s.structure != key or s.clock != first.clock:
             raise ScenarioError(
                 f"campaign: run {s.scenario.run_index}'s dispersions change the loop's blocks "
                 "or clock (e.g. a fault list that becomes empty); disperse values, not "
@@ -310,11 +311,40 @@ def _stack(setups: Sequence[Any]) -> Any:
     return replace(first, params=params, state0=state0)
 
 
+def fly_setups(
+    setups: Sequence[Any], *, notify: Callable[[str], None] | None = None
+) -> tuple[Any, Any]:
+    """Fly single-run setups (one loop structure, one clock) as compiled batches, in order:
+    (the stacked Setup, its RunLogs). Runs whose plant kernels differ (a specialisation by
+    their own vehicles: with and without drag) fly as one batch per kernel set, so every
+    run's numbers are those of the run alone, whatever chunk it is in."""
+    from rotorlab.experiments.runner import RunLogs, run_compiled
+
+    s = _stack(setups)
+    groups: dict[Any, list[int]] = {}
+    for i, su in enumerate(setups):
+        groups.setdefault(su.bindings.key(), []).append(i)
+    if len(groups) == 1:
+        return s, run_compiled(s, notify=notify, chunk=len(setups))
+    parts = []
+    for idx in groups.values():
+        part = _stack([setups[i] for i in idx])
+        parts.append(run_compiled(part, notify=notify, chunk=len(idx)))
+    back = np.argsort(np.concatenate([np.asarray(idx) for idx in groups.values()]))
+
+    def merged(arrays: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate(arrays)[back]
+
+    logs = type(parts[0].logs)(*(merged(list(a)) for a in zip(*(p.logs for p in parts))))
+    status = merged([p.status for p in parts])
+    return s, RunLogs(logs=logs, status=status, xf_final=merged([p.xf_final for p in parts]))
+
+
 def run_chunk(
     plan: Plan, cell: int, lo: int, hi: int, *, notify: Callable[[str], None] | None = None
 ) -> ChunkResult:
     """Fly runs [lo, hi) of ``cell`` as one compiled batch."""
-    from rotorlab.experiments.runner import build, run_compiled, setup_warnings
+    from rotorlab.experiments.runner import build, setup_warnings
     from rotorlab.references import evaluate
 
     t0 = time.perf_counter()
@@ -325,8 +355,7 @@ def run_chunk(
         c.design = Design.of(c.scenario)
     runs = [plan.run(cell, i) for i in range(lo, hi)]
     setups = [build(scn, batch=1, design=c.design, log_hz=plan.spec.log_hz) for scn, _ in runs]
-    s = _stack(setups)
-    raw = run_compiled(s, notify=notify, chunk=hi - lo)
+    s, raw = fly_setups(setups, notify=notify)
     logs = raw.logs
     totals = Totals(
         acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],

@@ -105,6 +105,12 @@ class Setup:
     def controller(self) -> Block:
         return self.blocks["controller"]
 
+    @property
+    def structure(self) -> tuple[Any, ...]:
+        """The key of the loop before the plant's specialisation (:attr:`Block.specialise`):
+        runs with the same structure may still fly different kernels (with or without drag)."""
+        return self.bindings.replace("plant", **self.blocks["plant"].kernels).key()
+
 
 def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> Vehicle:
     pert = scn.batch.perturb
@@ -319,8 +325,11 @@ def build(
         rng_s=_streams(scn.seed, size, SENSOR_KEY, first),
     )
     integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
+    kernels = {f: dict(blocks[f].kernels) for f in FAMILIES}
+    if plant.specialise is not None:  # e.g. the rigid body without drag code (no run has drag)
+        kernels["plant"].update(plant.specialise(vp))
     bindings = Bindings(
-        {f: blocks[f].kernels for f in FAMILIES},
+        kernels,
         integrator,
         effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
         rotors=vehicle.n_rotors,

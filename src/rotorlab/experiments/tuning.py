@@ -140,9 +140,9 @@ def objective(
 def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
     """Fly every trial's training runs of one cell as one batch: per trial × run, the
     objective's inputs."""
-    from rotorlab.experiments.campaign import _stack
+    from rotorlab.experiments.campaign import fly_setups
     from rotorlab.experiments.metrics import Totals, evaluate_totals, speed_coefficient
-    from rotorlab.experiments.runner import Design, build, run_compiled
+    from rotorlab.experiments.runner import Design, build
 
     c = plan.cells[cell]
     if c.design is None:
@@ -152,8 +152,7 @@ def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> di
         for ch in changes
         for r in range(plan.runs)
     ]
-    s = _stack(setups)
-    raw = run_compiled(s, chunk=len(setups))
+    s, raw = fly_setups(setups)
     logs = raw.logs
     totals = Totals(
         acc=logs.acc,

@@ -17,7 +17,7 @@ To add your own, copy ``docs/templates/plant_template.py``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,6 +46,9 @@ class PlantModel:
     """Whether wind (the disturbance's air velocity) reaches the given vehicle through this
     plant's drag terms; None: always (a plant that does not say). Used to warn of wind that
     cannot act."""
+    specialise: Callable[[NDArray[np.float64]], Mapping[str, Any]] | None = None
+    """Kernels to bind in place of some of the above for runs whose packed vehicle
+    parameters are the given rows (:attr:`rotorlab.blocks.Block.specialise`)."""
 
     @property
     def n_states(self) -> int:
@@ -108,6 +111,7 @@ RIGID_BODY = PlantModel(
     output=rigid_body.output,
     make_state=_rigid_state,
     wind_acts=_rigid_drag,
+    specialise=rigid_body.specialise,
     description="quaternion rigid body with full inertia (the truth plant)",
 )
 EULER = PlantModel(
@@ -203,6 +207,7 @@ def plant_block(model: PlantModel) -> Block:
         },
         state_names=model.state_names,
         make_state=model.make_state,
+        specialise=model.specialise,
         dispersible=VEHICLE_DISPERSIBLE,
         info={
             "description": model.description,

@@ -83,11 +83,15 @@ def rigid_body_accel(
     f: FloatArray,
     d: FloatArray,
     vp: FloatArray,
+    drag: bool,
 ) -> tuple[float, float, float, float, float, float]:
     """Translational (S2 eq. 2.5) and rotational (S2 eq. 2.8) accelerations.
 
     ``R`` is R_WB as a row-major 9-tuple, (vx, vy, vz) = v_W, (wx, wy, wz) = w_B. Returns
     (a_W, ẇ_B) as a 6-tuple. Shared by the quaternion plant and the Euler-angle plant.
+    ``drag`` (a constant at every call site): False leaves both drag models out of the
+    compiled code, for vehicles without drag (:func:`specialise`); True computes them where the
+    vehicle's coefficients are non-zero.
     """
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
     m = vp[VP_MASS]
@@ -99,7 +103,7 @@ def rigid_body_accel(
     vry = vy - d[1]
     vrz = vz - d[2]
     cdx, cdy, cdz = vp[VP_DRAG], vp[VP_DRAG + 1], vp[VP_DRAG + 2]
-    if cdx != 0.0 or cdy != 0.0 or cdz != 0.0:
+    if drag and (cdx != 0.0 or cdy != 0.0 or cdz != 0.0):
         vbx = r00 * vrx + r10 * vry + r20 * vrz
         vby = r01 * vrx + r11 * vry + r21 * vrz
         vbz = r02 * vrx + r12 * vry + r22 * vrz
@@ -121,7 +125,7 @@ def rigid_body_accel(
     dwx = 0.0
     dwy = 0.0
     dwz = 0.0
-    if au + av + aw > 0.0:  # skipped for vehicles without S3 drag (areas are ≥ 0)
+    if drag and au + av + aw > 0.0:  # skipped for vehicles without S3 drag (areas are ≥ 0)
         half_rho = 0.5 * vp[VP_RHO]
         ax_ = abs(r00) * au + abs(r01) * av + abs(r02) * aw
         ay_ = abs(r10) * au + abs(r11) * av + abs(r12) * aw
@@ -173,18 +177,16 @@ def quat_rotmat_tuple(
     )
 
 
-@kernel
-def deriv(
-    t: float, x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray
+@helper
+def _deriv(
+    x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray, drag: bool
 ) -> None:
-    """ẋ = f(t, x, u, d, p) of the quaternion rigid body (see module docstring).
-
-    Reads x[0:13] and writes xdot[0:13]; entries beyond belong to other blocks.
-    """
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wx, wy, wz = x[10], x[11], x[12]
     R = quat_rotmat_tuple(qw, qx, qy, qz)
-    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(R, x[3], x[4], x[5], wx, wy, wz, f, d, vp)
+    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(
+        R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, drag
+    )
     xdot[0] = x[3]
     xdot[1] = x[4]
     xdot[2] = x[5]
@@ -199,6 +201,41 @@ def deriv(
     xdot[10] = wdx
     xdot[11] = wdy
     xdot[12] = wdz
+
+
+@kernel
+def deriv(
+    t: float, x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray
+) -> None:
+    """ẋ = f(t, x, u, d, p) of the quaternion rigid body (see module docstring).
+
+    Reads x[0:13] and writes xdot[0:13]; entries beyond belong to other blocks.
+    """
+    _deriv(x, f, d, vp, xdot, True)
+
+
+@kernel
+def deriv_no_drag(
+    t: float, x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray
+) -> None:
+    """:func:`deriv` compiled without the drag models, for vehicles with no drag (all c_d and
+    areas 0; :func:`specialise` binds it). The same equations: the drag terms are zero there.
+    Measured +13 % on the closed loop of ``beuchat-step`` (interleaved A/B, 40 rounds): the
+    skipped branches still cost registers and instruction scheduling in every RK4 stage. The
+    last bits can differ from :func:`deriv`'s (LLVM fuses the thrust's multiply with the
+    following add once no branch separates them)."""
+    _deriv(x, f, d, vp, xdot, False)
+
+
+def specialise(vp: FloatArray) -> dict[str, object]:
+    """The kernels to bind for runs with packed vehicle parameters ``vp`` (runs × n, or one
+    run): :func:`deriv_no_drag` when no run has drag (body drag c_d and S3 drag areas all 0),
+    else none (:func:`deriv` stays). Decided by the runs' own vehicles, so a run's kernels
+    (and numbers) do not depend on the batch or campaign chunk it flies in."""
+    v = np.atleast_2d(np.asarray(vp, dtype=float))
+    if np.all(v[:, VP_DRAG : VP_DRAG + 3] == 0.0) and np.all(v[:, VP_AREA : VP_AREA + 3] == 0.0):
+        return {"deriv": deriv_no_drag}
+    return {}
 
 
 @kernel

@@ -368,8 +368,9 @@ def test_chunk_of_runs_with_and_without_drag_flies_each_run_as_alone(campaign_fi
     np.testing.assert_array_equal(whole.p_W, np.concatenate([p.p_W for p in parts]))
     for r in (0, 2):
         alone = simulate(plan.run_scenario(0, r))
-        assert float(alone.dataset["metric_rmse_position_m"].values[0]) == (
-            whole.metrics["rmse_position_m"][r]
+        assert (
+            float(alone.dataset["metric_rmse_position_m"].values[0])
+            == (whole.metrics["rmse_position_m"][r])
         )
     assert len(set(whole.metrics["rmse_position_m"].tolist())) == 4
 

@@ -63,9 +63,7 @@ def deriv(
     wx = gd - sb * ad
     wy = cg * bd + sg * cb * ad
     wz = -sg * bd + cg * cb * ad
-    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(
-        R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, True
-    )
+    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, True)
     xdot[0] = x[3]
     xdot[1] = x[4]
     xdot[2] = x[5]

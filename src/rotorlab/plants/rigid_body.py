@@ -184,9 +184,7 @@ def _deriv(
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wx, wy, wz = x[10], x[11], x[12]
     R = quat_rotmat_tuple(qw, qx, qy, qz)
-    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(
-        R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, drag
-    )
+    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, drag)
     xdot[0] = x[3]
     xdot[1] = x[4]
     xdot[2] = x[5]

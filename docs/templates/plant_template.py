@@ -15,7 +15,10 @@ same module, so that a scenario selects it with ``[plant] model = "my-plant"`` (
     def build(spec, ctx):
         return plant_block(MODEL)
 
-The rules for every block family: ``docs/engine.md``.
+Optional: ``PlantModel(..., specialise=fn)`` with ``fn(vp) -> {slot: kernel}`` binds other
+kernels for runs whose packed vehicle parameters are the rows of ``vp`` (the rigid body binds a
+derivative without drag code when no run has drag). The rules for every block family:
+``docs/engine.md``.
 """
 
 from __future__ import annotations

@@ -153,7 +153,9 @@ class Block:
     parameters are the rows of the argument (runs × n), e.g. a derivative compiled without
     drag code when no run has drag. The same equations for those runs (the last bits may
     differ); decided by the runs' own vehicles, so a run's numbers do not depend on the batch
-    or chunk it flies in (a campaign chunk whose runs differ flies them as separate batches)."""
+    or chunk it flies in (a campaign chunk whose runs differ flies them as separate batches).
+    Give kernels of the plant's own module: a campaign's fingerprint hashes the files of its
+    nominal runs' loops, which then cover every variant."""
     info: Mapping[str, Any] = field(default_factory=dict)
     """Anything else the block reports (e.g. an LQR design) — not read by the engine."""
     warnings: tuple[str, ...] = ()

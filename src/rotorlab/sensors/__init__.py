@@ -115,7 +115,7 @@ def sense_update(
     yc: FloatArray,
 ) -> None:
     """The enabled sensing step, inlined into the loop (only a loop with sensors on binds
-    ``sense``): measured +6 % on the P6 batch against a call, for +5 s of that loop's first
+    ``sense``): measured +6 % on the P6 batch against a call, for +3–5 s of that loop's first
     compile. The full KF's update, the big rarely chosen branch, stays a call
     (:func:`full_kf_update`)."""
     r_m = int(ep[2])

@@ -72,3 +72,16 @@ def test_p4_rk4_within_1e_6_m_of_dop853_over_10_s(step_scenario):
 def test_compiled_engine_refuses_dop853(step_scenario):
     with pytest.raises(ValueError, match="dop853 is the adaptive reference path"):
         rl.simulate(step_scenario.with_changes(**{"plant.integrator": "dop853"}))
+
+
+def test_bench_reference_loop_is_rk4_of_a_spring():
+    """The bench's yardstick (rotorlab.bench.reference_loop) integrates p̈ = −4 p correctly:
+    compiled equals its Python, and both match cos/sin at t = 1 s to RK4's accuracy."""
+    import math
+
+    from rotorlab.bench import reference_loop
+
+    got = reference_loop(1000, 1e-3)
+    assert got == pytest.approx(reference_loop.py_func(1000, 1e-3), abs=1e-13)
+    s0 = 1.0 - 0.5 + 0.25  # the initial positions, at rest
+    assert got == pytest.approx(s0 * (math.cos(2.0) - 2.0 * math.sin(2.0)), abs=1e-10)

@@ -14,6 +14,11 @@
   (``realistic_batch_vehicle_steps_per_s``), and S3's feedback linearisation with the
   disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
   (``fl_batch_vehicle_steps_per_s``).
+* **Reference** — a bare compiled loop (a 3-D point mass on a spring, RK4, no logs,
+  no checks: :func:`reference_loop`) timed right before each P1 and P2 repeat, one thread:
+  the speed of plain compiled arithmetic in that minute. ``single_vs_reference`` and
+  ``batch_vs_reference`` (medians of the per-repeat ratios) change far less than the
+  absolute figures when the machine speeds up or slows down.
 * **Peer** — when ``rotorpy`` is installed, RotorPy's ``Environment.run`` flies its Crazyflie
   with its SE3 controller on a circle in the same process; ``ratio_vs_rotorpy`` is P1 over it.
 
@@ -32,6 +37,8 @@ import tempfile
 import time
 from typing import Any
 
+from rotorlab._jit import loop
+
 _FRESH = """
 import json, time
 t0 = time.perf_counter()
@@ -42,6 +49,43 @@ rl.simulate(scn)
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "first_simulate_s": t2 - t1}))
 """
+
+
+@loop
+def reference_loop(n_steps: int, h: float) -> float:
+    """A 3-D point mass on a spring (P control, no damping: the state stays of order one, never
+    decays into subnormal numbers, which would slow the arithmetic a hundredfold) flown by RK4
+    for ``n_steps`` steps of ``h`` [s]; returns a sum of the final state (so the work cannot be
+    optimised away). The bench's yardstick of the machine's speed in the minute of a
+    measurement, not a model of anything."""
+    kp, kd = 4.0, 0.0
+    px, py, pz, vx, vy, vz = 1.0, -0.5, 0.25, 0.0, 0.0, 0.0
+    for _ in range(n_steps):
+        # k1 … k4 of ṗ = v, v̇ = −kp p − kd v
+        ax1, ay1, az1 = -kp * px - kd * vx, -kp * py - kd * vy, -kp * pz - kd * vz
+        qx, qy, qz = px + 0.5 * h * vx, py + 0.5 * h * vy, pz + 0.5 * h * vz
+        ux, uy, uz = vx + 0.5 * h * ax1, vy + 0.5 * h * ay1, vz + 0.5 * h * az1
+        ax2, ay2, az2 = -kp * qx - kd * ux, -kp * qy - kd * uy, -kp * qz - kd * uz
+        rx, ry, rz = px + 0.5 * h * ux, py + 0.5 * h * uy, pz + 0.5 * h * uz
+        wx, wy, wz = vx + 0.5 * h * ax2, vy + 0.5 * h * ay2, vz + 0.5 * h * az2
+        ax3, ay3, az3 = -kp * rx - kd * wx, -kp * ry - kd * wy, -kp * rz - kd * wz
+        sx, sy, sz = px + h * wx, py + h * wy, pz + h * wz
+        tx, ty, tz = vx + h * ax3, vy + h * ay3, vz + h * az3
+        ax4, ay4, az4 = -kp * sx - kd * tx, -kp * sy - kd * ty, -kp * sz - kd * tz
+        px += h / 6.0 * (vx + 2.0 * ux + 2.0 * wx + tx)
+        py += h / 6.0 * (vy + 2.0 * uy + 2.0 * wy + ty)
+        pz += h / 6.0 * (vz + 2.0 * uz + 2.0 * wz + tz)
+        vx += h / 6.0 * (ax1 + 2.0 * ax2 + 2.0 * ax3 + ax4)
+        vy += h / 6.0 * (ay1 + 2.0 * ay2 + 2.0 * ay3 + ay4)
+        vz += h / 6.0 * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+    return px + py + pz + vx + vy + vz
+
+
+def _reference_rate(n_steps: int = 2_000_000) -> float:
+    """Steps/s of :func:`reference_loop` (one thread, compiled beforehand by the caller)."""
+    t = time.perf_counter()
+    reference_loop(n_steps, 1e-3)
+    return n_steps / (time.perf_counter() - t)
 
 
 def _stats(values: list[float]) -> dict[str, float]:
@@ -262,16 +306,19 @@ def run_benchmarks(
         scn = scn.with_changes(duration_s=5.0)
     single = runner.build(scn)
     runner.run_compiled(single)  # warm-up: compile or load from cache
-    p1 = []
+    reference_loop(10, 1e-3)  # compile or load the yardstick
+    p1, ref1 = [], []
     for _ in range(repeats):
+        ref1.append(_reference_rate())
         t = time.perf_counter()
         runner.run_compiled(single)
         p1.append(single.clock.n_steps / (time.perf_counter() - t))
     batch_scn = scn.with_changes(duration_s=0.5 if quick else 2.0)
     batch = runner.build(batch_scn, batch=batch_size)
     runner.run_compiled(runner.build(batch_scn, batch=2))  # warm-up of the batch loop
-    p2 = []
+    p2, ref2 = [], []
     for _ in range(max(1, min(repeats, 3))):
+        ref2.append(_reference_rate())
         t = time.perf_counter()
         runner.run_compiled(batch, chunk=batch_size)
         p2.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
@@ -290,6 +337,10 @@ def run_benchmarks(
         "realistic_batch_stats": p6["realistic"],
         "fl_batch_vehicle_steps_per_s": p6["fl"]["median"],
         "fl_batch_stats": p6["fl"],
+        "reference_loop_steps_per_s": statistics.median(ref1 + ref2),
+        "reference_loop_stats": _stats(ref1 + ref2),
+        "single_vs_reference": statistics.median(a / b for a, b in zip(p1, ref1)),
+        "batch_vs_reference": statistics.median(a / b for a, b in zip(p2, ref2)),
         "compile_s": cold,
         "cached_compile_s": warm,
         "compile_cold_s": cold,

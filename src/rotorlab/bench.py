@@ -15,10 +15,12 @@
   disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
   (``fl_batch_vehicle_steps_per_s``).
 * **Reference** — a bare compiled loop (a 3-D point mass on a spring, RK4, no logs,
-  no checks: :func:`reference_loop`) timed right before each P1 and P2 repeat, one thread:
-  the speed of plain compiled arithmetic in that minute. ``single_vs_reference`` and
-  ``batch_vs_reference`` (medians of the per-repeat ratios) change far less than the
-  absolute figures when the machine speeds up or slows down.
+  no checks: :func:`reference_loop`) timed right before each P1 and P2 repeat, one thread
+  (``reference_loop_steps_per_s``; ``single_vs_reference``, ``batch_vs_reference``: medians of
+  the per-repeat ratios). A diagnostic of the minute: the loop is small and latency-bound, so
+  it follows the core's clock but not contention for its front end and caches. Measured on a
+  shared 2-core VM: it stayed at 55–58 M steps/s while P1 read 2.9 M in one process and 5.3 M in
+  the next (pinned to one vCPU, both; seconds apart) — those swings are the host, not the clock.
 * **Peer** — when ``rotorpy`` is installed, RotorPy's ``Environment.run`` flies its Crazyflie
   with its SE3 controller on a circle in the same process; ``ratio_vs_rotorpy`` is P1 over it.
 

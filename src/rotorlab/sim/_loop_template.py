@@ -208,24 +208,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         log_tick = n_log == 0
         sense_tick = n_sa == 0 or n_sb == 0
         metric_tick = n_metric == 0
-        n_outer += 1
-        if n_outer == r_outer:
-            n_outer = 0
-        n_inner += 1
-        if n_inner == r_inner:
-            n_inner = 0
-        n_log += 1
-        if n_log == r_log:
-            n_log = 0
-        n_sa += 1
-        if n_sa == r_sa:
-            n_sa = 0
-        n_sb += 1
-        if n_sb == r_sb:
-            n_sb = 0
-        n_metric += 1
-        if n_metric == r_metric:
-            n_metric = 0
+        n_outer = 0 if n_outer + 1 == r_outer else n_outer + 1
+        n_inner = 0 if n_inner + 1 == r_inner else n_inner + 1
+        n_log = 0 if n_log + 1 == r_log else n_log + 1
+        n_sa = 0 if n_sa + 1 == r_sa else n_sa + 1
+        n_sb = 0 if n_sb + 1 == r_sb else n_sb + 1
+        n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
         if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:
             plant_output(xf, y)
             dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]

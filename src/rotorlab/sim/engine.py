@@ -398,8 +398,23 @@ def _row(rec: Any, b: int) -> Any:
     return type(rec)(*(a[b] for a in rec))
 
 
+_DIGESTS: dict[tuple[Any, ...], str] = {}
+
+
 def _digest(bindings: Bindings, source: str) -> str:
-    return loop_digest(source, _imported_modules(source), _user_files(bindings))
+    """:func:`rotorlab._jit.loop_digest` of a generated loop, once per process for a given
+    source and user kernel files (as they are on disk): it parses and hashes every file of the
+    loop's import closure (~0.1 s), and a campaign's plan asks for it before the loop compiles.
+    rotorlab's own files count as unchanged within a process (as ``sources_digest`` does)."""
+    user = _user_files(bindings)
+    key = (source, *((str(f), f.stat().st_mtime_ns, f.stat().st_size) for f in user))
+    with _LOCK:
+        if key in _DIGESTS:
+            return _DIGESTS[key]
+    digest = loop_digest(source, _imported_modules(source), user)
+    with _LOCK:
+        _DIGESTS[key] = digest
+    return digest
 
 
 def code_digest(bindings: Bindings) -> str:

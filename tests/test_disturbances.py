@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from scipy.integrate import quad
 from scipy.signal import welch
+from scipy.stats import chi2, kstest, norm
 
 import rotorlab as rl
 from helpers import assert_drivers_agree
 from rotorlab.actuators.faults import apply_faults, effectiveness_map, pack_faults
 from rotorlab.cli import main
+from rotorlab.environment import random as rnd
 from rotorlab.environment import wind as W
-from rotorlab.environment.random import normal
+from rotorlab.environment.random import normal, normals
 from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.plants import RIGID_BODY
 from rotorlab.plants import rigid_body as rb
@@ -26,10 +30,56 @@ def _stream(seed=0):
 def test_rng_is_reproducible_and_standard_normal():
     a, b = _stream(5), _stream(5)
     x = np.array([normal(a) for _ in range(20000)])
-    y = np.array([normal(b) for _ in range(20000)])
-    np.testing.assert_array_equal(x, y)
+    np.testing.assert_array_equal(x, normals(b, 20000))  # Python calls = the compiled loop
+    np.testing.assert_array_equal(a, b)  # and the streams advanced alike
     # mean and std of 20000 N(0,1) draws: standard errors 0.007 and 0.005; 5 σ bounds
     assert abs(x.mean()) < 0.035 and abs(x.std() - 1.0) < 0.025
+
+
+def test_ziggurat_layers_have_equal_areas():
+    # Marsaglia & Tsang 2000 section 2: every layer, the base with its tail included, has the
+    # area v under f(x) = exp(-x²/2); the top one closes at x = 0 only if r is right
+    x, fx, v = rnd._ziggurat_tables(rnd.ZIGGURAT_LAYERS, rnd.ZIGGURAT_R)
+    f = np.exp(-0.5 * x**2)
+    tail = quad(lambda s: np.exp(-s * s / 2), rnd.ZIGGURAT_R, np.inf, epsabs=0, epsrel=1e-13)[0]
+    assert v == pytest.approx(rnd.ZIGGURAT_R * f[1] + tail, rel=1e-12)
+    areas = x[1:-1] * (f[2:] - f[1:-1])  # layers 1 … 255, the top one with f(0) = 1
+    np.testing.assert_allclose(areas, v, rtol=1e-12)
+    assert x[0] * f[1] == pytest.approx(v, rel=1e-15) and x[-1] == 0.0
+    assert np.all(np.diff(x) < 0) and fx[0] == 0.0
+
+
+@numba.njit
+def _tail_draws(s, n):
+    out = np.empty(n)
+    for k in range(n):
+        out[k] = rnd._normal_slow(s, 0, 0.0, 1.0)  # layer 0 beyond r: the tail
+    return out
+
+
+def test_ziggurat_normals_follow_the_normal_law_in_the_body_wedges_and_tail():
+    n = 4_000_000
+    x = normals(_stream(11), n)
+    # binned chi-square over [-4.5, 4.5] in 360 bins (mass per bin at least ~40 draws): a
+    # wedge test gone wrong (always or never accepting) moves ~1 % of the mass to the layer
+    # edges and fails this by orders of magnitude
+    edges = np.linspace(-4.5, 4.5, 361)
+    counts, _ = np.histogram(x, edges)
+    expected = n * np.diff(norm.cdf(edges))
+    assert chi2.sf(np.sum((counts - expected) ** 2 / expected), len(counts) - 1) > 1e-4
+    # the tail beyond r (drawn by its own method): how many (5 σ) and how they spread
+    r = rnd.ZIGGURAT_R
+    tail = np.abs(x[np.abs(x) > r])
+    p = 2 * norm.sf(r)
+    assert abs(tail.size - n * p) < 5 * np.sqrt(n * p)
+    assert kstest(tail, lambda t: 1 - norm.sf(t) / norm.sf(r)).pvalue > 1e-4
+    # the tail sampler alone (200,000 draws: a tail that skipped its rejection test, r plus an
+    # exponential, fails this with p ~ 1e-231)
+    t = _tail_draws(_stream(3), 200_000)
+    assert t.min() > r and kstest(t, lambda s: 1 - norm.sf(s) / norm.sf(r)).pvalue > 1e-4
+    # both signs alike, consecutive draws uncorrelated (5 σ)
+    assert abs(np.mean(x > 0) - 0.5) < 5 * 0.5 / np.sqrt(n)
+    assert abs(np.corrcoef(x[:-1], x[1:])[0, 1]) < 5 / np.sqrt(n)
 
 
 def test_gust_has_exact_one_minus_cosine_shape():

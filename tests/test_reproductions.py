@@ -124,10 +124,23 @@ def test_s2_dob_rejects_the_wind():
         dob = rows_by(rows, "dob", window)["rmse_position_m"]
         nodob = rows_by(rows, "no-dob", window)["rmse_position_m"]
         assert nodob > 3.0 * dob  # S3 Fig. 5: only the DOB variant follows the trajectory
-    # the gust (20–40 s) raises the error of the uncompensated loop (S3: "after ~30 s")
+    # the gust (20–40 s) raises the error of the uncompensated loop (S3: "after ~30 s"), against
+    # the same flight in the constant mean wind: same seed, so the same turbulence (the windows
+    # before the gust agree exactly). Measured ×1.28–1.39 over seeds 0–5 with both the
+    # Box–Muller and the ziggurat normals; the old test's comparison with the 0–20 s window of
+    # one flight (×1.5) held for 7 of those 12 turbulence draws only
+    mean_wind = {"t1_s": 20.0, "t2_s": 40.0, "v1_m_s": [-10.0, -10.0, -5.0],
+                 "v2_m_s": [-10.0, -10.0, -5.0]}  # fmt: skip
+    calm = scn.with_changes(
+        variants=[v.model_dump() for v in scn.variants if v.name == "no-dob"],
+        **{"disturbance.gusts": [mean_wind]},
+    )
+    calm_rows = comparison_rows(calm, run_comparison(calm))
+    before = [rows_by(r, "no-dob", "0-20")["rmse_position_m"] for r in (rows, calm_rows)]
+    assert before[0] == before[1]
     assert (
         rows_by(rows, "no-dob", "20-60")["rmse_position_m"]
-        > 1.5 * rows_by(rows, "no-dob", "0-20")["rmse_position_m"]
+        > 1.2 * rows_by(calm_rows, "no-dob", "20-60")["rmse_position_m"]
     )
 
 

@@ -141,20 +141,26 @@ def sense_update(
                 es[ES_RING + 6 * j + 3 + a] = y[6 + a]
                 es[g_ring + 3 * j + a] = y[9 + a]
         es[15] = 1.0
-    if k % r_g == 0:
+    gyro = k % r_g == 0
+    meas = k % r_m == 0 and not fresh  # the first sample is the (noise-free) initial state
+    n_g = 3 if gyro else 0
+    w = scratch(9, 9)  # this tick's noise: gyro axes, then position and angle per axis
+    for j in range(n_g + (6 if meas else 0)):  # one inlined draw site (each costs compile time)
+        w[j] = normal(rng)
+    if gyro:
         # gyro sample into its delay line; the one d_g samples old is what the filter sees
         i = int(es[29])
         for a in range(3):
-            es[g_ring + 3 * i + a] = y[9 + a] + ep[25 + a] + ep[10 + a] * normal(rng)
+            es[g_ring + 3 * i + a] = y[9 + a] + ep[25 + a] + ep[10 + a] * w[a]
         old = (i - d_g) % DMAX
         for a in range(3):
             es[12 + a] = es[g_ring + 3 * old + a]
         es[29] = float((i + 1) % DMAX)
-    if k % r_m == 0 and not fresh:  # the first sample is the (noise-free) initial state
+    if meas:
         i = int(es[28])
         for a in range(3):
-            es[ES_RING + 6 * i + a] = y[a] + ep[4 + a] * normal(rng)
-            es[ES_RING + 6 * i + 3 + a] = y[6 + a] + ep[7 + a] * normal(rng)
+            es[ES_RING + 6 * i + a] = y[a] + ep[4 + a] * w[n_g + 2 * a]
+            es[ES_RING + 6 * i + 3 + a] = y[6 + a] + ep[7 + a] * w[n_g + 2 * a + 1]
         old = ES_RING + 6 * ((i - d_m) % DMAX)
         es[28] = float((i + 1) % DMAX)
         T = ep[28]

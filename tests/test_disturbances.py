@@ -37,7 +37,7 @@ def test_rng_is_reproducible_and_standard_normal():
 
 
 def test_ziggurat_layers_have_equal_areas():
-    # Marsaglia & Tsang 2000 section 2: every layer, the base with its tail included, has the
+    # Marsaglia & Tsang 2000: every layer, the base with its tail included, has the
     # area v under f(x) = exp(-x²/2); the top one closes at x = 0 only if r is right
     x, fx, v = rnd._ziggurat_tables(rnd.ZIGGURAT_LAYERS, rnd.ZIGGURAT_R)
     f = np.exp(-0.5 * x**2)
@@ -60,10 +60,10 @@ def _tail_draws(s, n):
 def test_ziggurat_normals_follow_the_normal_law_in_the_body_wedges_and_tail():
     n = 4_000_000
     x = normals(_stream(11), n)
-    # binned chi-square over [-4.5, 4.5] in 360 bins (mass per bin at least ~40 draws): a
-    # wedge test gone wrong (always or never accepting) moves ~1 % of the mass to the layer
-    # edges and fails this by orders of magnitude
-    edges = np.linspace(-4.5, 4.5, 361)
+    # binned chi-square over [-4, 4] in 320 bins (at least 14 draws expected per bin): a wedge
+    # test gone wrong (always or never accepting) moves ~1 % of the mass at the layer edges and
+    # fails this with p ~ 1e-64 / 1e-43 (tried)
+    edges = np.linspace(-4.0, 4.0, 321)
     counts, _ = np.histogram(x, edges)
     expected = n * np.diff(norm.cdf(edges))
     assert chi2.sf(np.sum((counts - expected) ** 2 / expected), len(counts) - 1) > 1e-4

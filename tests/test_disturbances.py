@@ -39,7 +39,8 @@ def test_rng_is_reproducible_and_standard_normal():
 def test_ziggurat_layers_have_equal_areas():
     # Marsaglia & Tsang 2000: every layer, the base with its tail included, has the
     # area v under f(x) = exp(-x²/2); the top one closes at x = 0 only if r is right
-    x, fx, v = rnd._ziggurat_tables(rnd.ZIGGURAT_LAYERS, rnd.ZIGGURAT_R)
+    x, fx, v = rnd._ZX, rnd._ZF, rnd.ZIGGURAT_V  # the tables the generator reads
+    assert len(x) == rnd.ZIGGURAT_LAYERS + 1 and x[1] == rnd.ZIGGURAT_R
     f = np.exp(-0.5 * x**2)
     tail = quad(lambda s: np.exp(-s * s / 2), rnd.ZIGGURAT_R, np.inf, epsabs=0, epsrel=1e-13)[0]
     assert v == pytest.approx(rnd.ZIGGURAT_R * f[1] + tail, rel=1e-12)

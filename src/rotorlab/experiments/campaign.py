@@ -149,7 +149,10 @@ class Plan:
         c = self.cells[cell]
         data = copy.deepcopy(c.nominal)
         for key, value in (changes or {}).items():
-            set_dotted_any(data, key, value)
+            try:
+                set_dotted_any(data, key, value)
+            except ValueError as exc:
+                raise ScenarioError(f"{c.key}: {exc}") from None
         values = self.draws(cell, run)
         idx = self.run_index(run)
         if idx > 0:

@@ -35,6 +35,7 @@ the other keys. Run 0 of every cell is the nominal scenario (no draw).
 
 from __future__ import annotations
 
+import copy
 import math
 import zlib
 from collections.abc import Mapping, Sequence
@@ -110,6 +111,15 @@ def declaration_name(key: str) -> str:
     return ".".join(p for p in key.split(".") if not p.isdigit())
 
 
+class DottedKeyError(ValueError):
+    """A dotted key that does not address a settable place; the message names the key and
+    the reason (one line)."""
+
+
+def _where(parts: Sequence[str], k: int) -> str:
+    return ".".join(parts[:k]) or "the scenario"
+
+
 def get_dotted(data: Mapping[str, Any], key: str) -> Any:
     """The value at a dotted key (list entries by index); None where it is missing."""
     cur: Any = data
@@ -126,22 +136,69 @@ def get_dotted(data: Mapping[str, Any], key: str) -> Any:
 
 
 def set_dotted_any(data: dict[str, Any], key: str, value: Any) -> None:
-    """Set a dotted key in a scenario mapping, list entries by index (``faults.0.t_s``)."""
+    """Set a dotted key in a scenario mapping.
+
+    The one rule for every place that takes dotted keys (``with_changes``, a variant's
+    ``set``, ``[campaign.dispersions]``, ``[tuning.parameters]``):
+
+    * a table that is missing or unset (an optional table such as ``controller.pid.x``) is
+      created; the scenario's validation then accepts it where the table's other fields
+      have defaults and refuses it naming the missing field otherwise;
+    * a list entry is addressed by its index counted from 0 (``faults.0.t_s``,
+      ``vehicle.motor_tau_s.2`` = rotor 3); an index past the end is refused (lists are
+      not grown: add the entry, e.g. a ``[[faults]]`` table, to the scenario);
+    * a number or text has no entries: ``vehicle.mass_kg.0`` is refused, except that a
+      scalar standing for every rotor (``motor_tau_s = 0.02``) is spread to one entry per
+      rotor by :meth:`Scenario.with_changes` before its entry is set.
+
+    Refusals raise :class:`DottedKeyError` naming the key and the reason.
+    """
+    if not isinstance(key, str) or not key or any(not p for p in key.split(".")):
+        raise DottedKeyError(f"{key!r}: not a dotted key (names joined by '.', none empty)")
     parts = key.split(".")
     cur: Any = data
-    for p in parts[:-1]:
-        if isinstance(cur, list | tuple):
-            cur = cur[int(p)]
-        else:
-            nxt = cur.setdefault(p, {})
-            if isinstance(nxt, tuple):  # a model dump keeps tuples: make it settable
+    for k, p in enumerate(parts):
+        last = k == len(parts) - 1
+        if isinstance(cur, list):
+            if not p.isdigit():
+                raise DottedKeyError(
+                    f"{key}: {_where(parts, k)} is a list; {p!r} is not an index "
+                    f"(entries by number from 0, e.g. {_where(parts, k)}.0)"
+                )
+            i = int(p)
+            if i >= len(cur):
+                raise DottedKeyError(
+                    f"{key}: {_where(parts, k)} has {len(cur)} "
+                    f"entr{'y' if len(cur) == 1 else 'ies'} (indices from 0), no entry {i}"
+                    + ("; add the entry to the scenario first" if i == len(cur) else "")
+                )
+            if last:
+                cur[i] = value
+                return
+            nxt = cur[i]
+            if isinstance(nxt, tuple):
+                nxt = cur[i] = list(nxt)
+            elif nxt is None:
+                nxt = cur[i] = {}
+        elif isinstance(cur, dict):
+            if last:
+                cur[p] = value
+                return
+            nxt = cur.get(p)
+            if nxt is None:  # missing or an unset optional table: create it
+                nxt = cur[p] = {}
+            elif isinstance(nxt, tuple):  # a model dump keeps tuples: make it settable
                 nxt = cur[p] = list(nxt)
-            cur = nxt
-    last = parts[-1]
-    if isinstance(cur, list):
-        cur[int(last)] = value
-    else:
-        cur[last] = value
+        else:
+            what = "text" if isinstance(cur, str) else type(cur).__name__
+            if isinstance(cur, int | float) and not isinstance(cur, bool):
+                what = "a number"
+            elif isinstance(cur, bool):
+                what = "a boolean"
+            raise DottedKeyError(
+                f"{key}: {_where(parts, k)} is {what} ({cur!r}), it has no entry {p!r}"
+            )
+        cur = nxt
 
 
 def _stream(seed: int, run: int, key: str) -> np.random.Generator:
@@ -159,7 +216,8 @@ class Dispersion:
         self.key, self.spec, self.decl = key, spec, decl
         if nominal is None and spec.mode != "absolute":
             raise ValueError(f"has no nominal value in this scenario (mode {spec.mode!r})")
-        if decl.per_rotor and (nominal is None or _is_number(nominal)):
+        one_entry = key.split(".")[-1].isdigit()  # e.g. vehicle.motor_tau_s.2: one rotor's
+        if decl.per_rotor and not one_entry and (nominal is None or _is_number(nominal)):
             self.shape: tuple[int, ...] = (n_rotors,)
             nom = np.full(n_rotors, np.nan if nominal is None else float(nominal))
         elif nominal is None or _is_number(nominal):
@@ -342,9 +400,11 @@ def check_dispersions(
             nominal = get_dotted(nominal_data, key)
             if nominal is None:
                 nominal = decl.default
+            if decl.apply is None:  # the key must address a place of this scenario
+                set_dotted_any(copy.deepcopy(dict(nominal_data)), key, nominal)
             out.append(Dispersion(key, spec, decl, nominal, n_rotors))
         except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from None
+            raise ValueError(f"{where}: {str(exc).removeprefix(key + ': ')}") from None
     return out
 
 
@@ -352,6 +412,7 @@ __all__ = [
     "DISPERSION_KEY",
     "Dispersion",
     "DispersionSpec",
+    "DottedKeyError",
     "check_dispersions",
     "declaration_name",
     "get_dotted",

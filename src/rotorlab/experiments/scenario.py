@@ -29,7 +29,7 @@ from rotorlab._io import read_toml
 from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES, BlockError, BlockSpec, validate_spec
 from rotorlab.experiments import builtin_blocks  # noqa: F401  (registers the built-in blocks)
-from rotorlab.experiments.dispersion import DispersionSpec, set_dotted_any
+from rotorlab.experiments.dispersion import DispersionSpec, DottedKeyError, set_dotted_any
 from rotorlab.experiments.metrics import METRICS
 from rotorlab.references import ReferenceComponent
 from rotorlab.sensors import SensorSpec
@@ -636,8 +636,31 @@ class Scenario(StrictModel):
             fields = set((entry.spec or BlockSpec).model_fields)
             data[table] = {k: v for k, v in data[table].items() if k in fields}
         for key, value in changes.items():
-            set_dotted(data, key, value)
+            parts = str(key).split(".")
+            if len(parts) > 2 and parts[0] in ("vehicle", "design_vehicle"):
+                self._spread_vehicle_field(data, parts[0], parts[1])
+            try:
+                set_dotted(data, key, value)
+            except DottedKeyError as exc:
+                raise ScenarioError(f"{self.name}: {exc}") from None
         return scenario_from_dict(data, origin=self.name)
+
+    def _spread_vehicle_field(self, data: dict[str, Any], table: str, field: str) -> None:
+        """Before ``vehicle.<field>.<i>`` is set, put the whole value of ``field`` in the
+        table (from the preset or file, a scalar spread to one entry per rotor), so one
+        rotor's entry can change and the others keep their values."""
+        spec = getattr(self, table)
+        if spec is None or field not in Vehicle.model_fields:
+            return
+        cur = data[table].get(field, data[table].get("overrides", {}).get(field))
+        if isinstance(cur, list | tuple):
+            data[table][field] = list(cur)
+            return
+        value = getattr(spec.resolve(), field)
+        if isinstance(value, tuple):
+            data[table][field] = [list(v) if isinstance(v, tuple) else v for v in value]
+        elif value is not None:  # a number or text: set_dotted refuses the entry, naming it
+            data[table][field] = value
 
 
 def pair_key(case: ChangeSet | None, variant: ChangeSet | None) -> str:
@@ -646,8 +669,9 @@ def pair_key(case: ChangeSet | None, variant: ChangeSet | None) -> str:
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
-    """``data["a"]["b"] = value`` for ``key = "a.b"`` (tables created where missing, list
-    entries by index: ``faults.0.t_s``, ``controller.pid.nonlinear.position.fal_alpha.0``)."""
+    """``data["a"]["b"] = value`` for ``key = "a.b"``: the rules of
+    :func:`rotorlab.experiments.dispersion.set_dotted_any` (tables created where missing or
+    unset, list entries by index from 0, an index past the end refused)."""
     set_dotted_any(data, key, value)
 
 

@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from rotorlab.experiments.dispersion import get_dotted
 from rotorlab.experiments.output import OutputError, json_nan, json_safe, write_atomic
 from rotorlab.experiments.scenario import (
     CampaignSpec,
@@ -102,6 +103,13 @@ def _campaign_view(
 
 def _variants(scn: Scenario) -> list[str]:
     return [v.name for v in scn.variants] or ["tuned"]
+
+
+def _cells_of(plan: Any, variant: str) -> list[int]:
+    """The cells of ``variant`` in a plan (a scenario without variants: its one variant is
+    called ``tuned`` here and its cells have none)."""
+    return [c.index for c in plan.cells
+            if c.variant_name == variant or (c.variant is None and variant == "tuned")]  # fmt: skip
 
 
 @dataclass
@@ -251,8 +259,32 @@ def _fingerprint(scn: Scenario, code: Sequence[str]) -> str:
     return hashlib.sha256(f"{rotorlab.__version__}\n{' '.join(code)}\n{text}".encode()).hexdigest()
 
 
+def check_storage(url: str) -> None:
+    """Open the Optuna storage at ``url`` once (creating its tables, as Optuna does); a bad
+    URL, a missing database driver or a path that cannot be written → :class:`OutputError`
+    naming ``--storage``, the URL and the reason (one line)."""
+    import optuna
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            storage = optuna.storages.RDBStorage(url)
+        storage.engine.dispose()
+    except ImportError:
+        raise OutputError(
+            f"--storage: {url!r}: its database driver is not installed (e.g. pip install "
+            "psycopg2-binary for postgresql://, PyMySQL for mysql+pymysql://)"
+        ) from None
+    except Exception as exc:  # sqlalchemy's ArgumentError, OperationalError, NoSuchModuleError
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise OutputError(f"--storage: {url!r}: cannot open it ({why})") from None
+
+
 def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) -> str:
-    """Create the folder or check it holds this tuning; the storage URL."""
+    """Create the folder or check it holds this tuning; the storage URL.
+
+    The storage is opened before anything is written: a URL that fails is never saved in
+    ``tuning.json``, and a folder this call created is removed again."""
     fp = _fingerprint(scn, code)
     meta = out / "tuning.json"
     here = Path.cwd().resolve()
@@ -263,16 +295,32 @@ def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) ->
     if out.is_dir() and any(out.iterdir()):
         if not meta.is_file():
             raise OutputError(f"--out: {out} is not empty and holds no tuning (no tuning.json)")
-        old = json.loads(meta.read_text())
+        try:
+            old = json.loads(meta.read_text())
+        except (OSError, ValueError) as exc:
+            raise OutputError(f"--out: {meta} is not readable ({exc}); give a new folder") from None
         if old.get("fingerprint") != fp:
             raise OutputError(
                 f"--out: {out} holds a different tuning ({old.get('name')!r}: other settings, "
                 "rotorlab version or compiled code; only tuning.trials may change); give a new "
                 "folder"
             )
-        return str(old["storage"]) if storage is None else storage
+        url = str(old.get("storage", "")) if storage is None else storage
+        check_storage(url)
+        return url
+    created = [d for d in (out, *out.parents) if not d.exists()]
     out.mkdir(parents=True, exist_ok=True)
-    url = storage or f"sqlite:///{(out / 'study.db').resolve()}"
+    db = out / "study.db"
+    url = storage or f"sqlite:///{db.resolve()}"
+    try:
+        check_storage(url)
+    except OutputError:
+        if storage is None:
+            db.unlink(missing_ok=True)
+        for d in created:  # only the folders this call made, deepest first
+            if d.is_dir() and not any(d.iterdir()):
+                d.rmdir()
+        raise
     write_atomic(meta, json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
     return url
 
@@ -318,11 +366,20 @@ def run_tuning(
         name = vs.name if vs is not None else "tuned"
         for key, rng in spec.space(name).items():
             where = "parameters" if key in spec.parameters else f"variant_parameters.{name}"
+            label = scn.name
             try:  # a key the scenario does not accept is refused before anything flies
                 base = scn.run_of(scn.cases[0] if scn.cases else None, vs)
+                label = base.name
+                now = get_dotted(base.model_dump(mode="python"), key)
+                if isinstance(now, str | bool):
+                    raise ScenarioError(
+                        f"is {'text' if isinstance(now, str) else 'a boolean'} ({now!r}); only "
+                        "numeric keys can be tuned (a choice between kinds is a variant)"
+                    )
                 base.with_changes(**{key: rng.low}).vehicle.resolve()
             except ScenarioError as exc:
-                raise ScenarioError(f"tuning.{where}.{key}: {exc}") from None
+                why = str(exc).removeprefix(f"{label}: ").removeprefix(f"{key}: ")
+                raise ScenarioError(f"tuning.{where}.{key}: {why}") from None
     out = Path(out)
     t0 = time.perf_counter()
     train = plan_campaign(_campaign_view(scn, runs=spec.train_runs, first_run=0))
@@ -350,7 +407,7 @@ def run_tuning(
                 study_name=f"{scn.name}/{v}", storage=url, direction="minimize", load_if_exists=True
             )
             studies[v] = study
-            cells = [c.index for c in train.cells if c.variant_name == v]
+            cells = _cells_of(train, v)
             done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
             kept += len(done)
             if bar is not None:
@@ -524,7 +581,7 @@ def write_outputs(
                 "train": bt.user_attrs.get("train", {}),
             }
         else:  # not tuned: its J on the same training runs, for comparison
-            cells = [c.index for c in train.cells if c.variant_name == v]
+            cells = _cells_of(train, v)
             res = [evaluate_cell(train, c, [{}]) for c in cells]
             tr = objective(
                 spec,
@@ -544,7 +601,7 @@ def write_outputs(
                 },
             }
         if test_stats is not None:
-            cells = [c for c in test_stats["cells"] if c["variant"] == v]
+            test_cells = [c for c in test_stats["cells"] if c["variant"] == v]
             entry["test"] = [
                 {
                     "case": c["case"],
@@ -554,7 +611,7 @@ def write_outputs(
                         for k in ("n", "mean", "mean_ci_low", "mean_ci_high", "median")
                     },
                 }
-                for c in cells
+                for c in test_cells
             ]
         report["variants"][v] = entry
     report["paired"] = [

@@ -1,0 +1,181 @@
+"""Hostile inputs, by class (issue: a new user's trial and ~210 malformed inputs). Each test
+covers a class with several instances: a refusal is one line naming the key and the reason,
+never a traceback, and nothing the user made is lost."""
+
+from __future__ import annotations
+
+import pytest
+import tomli_w
+from click.testing import CliRunner
+
+from rotorlab.cli import main
+from rotorlab.experiments.campaign import plan_campaign
+from rotorlab.experiments.dispersion import DottedKeyError, set_dotted_any
+from rotorlab.experiments.scenario import ScenarioError, load_scenario
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def one_line_error(res, *needles):
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.output
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+def write(path, data):
+    path.write_text(tomli_w.dumps(data))
+    return path
+
+
+# ------------------------------------------------------------------ 1. dotted keys
+@pytest.mark.parametrize(
+    ("key", "needles"),
+    [
+        ("faults.0.t_s", ["faults.0.t_s", "faults has 0 entries", "no entry 0"]),
+        ("reference.3.period_s", ["reference.3.period_s", "1 entry", "no entry 3"]),
+        ("reference.first.period_s", ["reference is a list", "'first' is not an index"]),
+        ("vehicle.mass_kg.0", ["vehicle.mass_kg.0", "is a number", "no entry '0'"]),
+        ("controller.gains.kp_xy_1_s2.x", ["controller.gains.kp_xy_1_s2 is a number"]),
+        ("duration_s..x", ["not a dotted key"]),
+    ],
+)
+def test_dotted_keys_that_address_nothing_are_refused_naming_the_key(key, needles):
+    scn = load_scenario("beuchat-step")
+    with pytest.raises(ScenarioError) as err:
+        scn.with_changes(**{key: 1.0})
+    msg = str(err.value)
+    assert "\n" not in msg
+    for n in needles:
+        assert n in msg, (n, msg)
+
+
+def test_one_rotors_entry_is_set_and_the_others_keep_their_values():
+    scn = load_scenario("beuchat-step")  # crazyflie: motor_tau_s 0.005 on every rotor
+    v = scn.with_changes(**{"vehicle.motor_tau_s.2": 0.03}).vehicle.resolve()
+    assert v.motor_tau_s == (0.005, 0.005, 0.03, 0.005)
+    v = scn.with_changes(**{"vehicle.thrust_max_N.0": 0.2}).vehicle.resolve()
+    assert v.thrust_max_N[0] == 0.2 and v.thrust_max_N[1:] == (0.1597,) * 3
+    with pytest.raises(ScenarioError, match=r"rotor_x_m has 4 entries .* no entry 4"):
+        scn.with_changes(**{"vehicle.rotor_x_m.4": 0.1})
+
+
+def test_a_path_into_an_unset_optional_table_creates_it_or_names_the_missing_field():
+    scn = load_scenario("malkow-tuned")
+    lpid = scn.run_of(scn.cases[0], scn.variants[0])
+    assert lpid.controller.pid.x is None
+    x = lpid.with_changes(**{"controller.pid.x.kp": 2.0}).controller.pid.x
+    assert (x.kp, x.ki, x.kd) == (2.0, 0.0, 0.0)  # the table's other fields have defaults
+    with pytest.raises(ScenarioError, match=r"controller\.pid\.x\.kp: Field required"):
+        lpid.with_changes(**{"controller.pid.x.ki": 1.0})
+
+
+def test_set_dotted_any_refuses_instead_of_raising_python_errors():
+    for data, key in [({"a": 1.0}, "a.b"), ({"a": [1, 2]}, "a.2"), ({"a": [1]}, "a.-1"),
+                      ({"a": "text"}, "a.0"), ({"a": True}, "a.x")]:  # fmt: skip
+        with pytest.raises(DottedKeyError, match=key.replace(".", r"\.")):
+            set_dotted_any(data, key, 0.0)
+    data = {"a": None, "l": [{"x": 1}]}
+    set_dotted_any(data, "a.b", 2.0)
+    set_dotted_any(data, "l.0.x", 3)
+    assert data == {"a": {"b": 2.0}, "l": [{"x": 3}]}
+
+
+def _campaign(tmp_path, dispersions, **top):
+    data = {"extends": "beuchat-step", "duration_s": 1.0, **top,
+            "campaign": {"runs": 3, "dispersions": dispersions}}  # fmt: skip
+    return load_scenario(write(tmp_path / "c.toml", data))
+
+
+def test_dispersions_of_one_rotor_and_of_missing_entries(tmp_path):
+    plan = plan_campaign(_campaign(tmp_path, {
+        "vehicle.motor_tau_s.2": {"dist": "uniform", "low": 0.01, "high": 0.05}}))  # fmt: skip
+    taus = [plan.run_scenario(0, r).vehicle.resolve().motor_tau_s for r in (1, 2)]
+    for tau in taus:  # only rotor 3 drawn, one value, inside the range
+        assert tau[:2] == (0.005, 0.005) and tau[3] == 0.005 and 0.01 <= tau[2] <= 0.05
+    assert taus[0][2] != taus[1][2]
+    for key in ("faults.0.t_s", "faults.1.rotor"):
+        with pytest.raises(ScenarioError) as err:
+            plan_campaign(_campaign(tmp_path, {key: {"dist": "uniform", "low": 1, "high": 2}}))
+        assert f"campaign.dispersions.{key}: faults has 0 entries" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("key", "needle"),
+    [
+        ("plant.model", "is text ('rigid-body'); only numeric keys can be tuned"),
+        ("name", "is text"),
+        ("controller.gains.kp_xy_1_s2.x", "controller.gains.kp_xy_1_s2 is a number"),
+        ("faults.0.t_s", "faults has 0 entries"),
+    ],
+)
+def test_tuning_keys_that_cannot_be_tuned_are_one_line(tmp_path, key, needle):
+    data = {
+        "extends": "beuchat-step",
+        "duration_s": 1.0,
+        "tuning": {"trials": 2, "batch": 2, "parameters": {key: {"low": 1, "high": 3}}},
+    }
+    res = invoke("tune", write(tmp_path / "t.toml", data), "--out", tmp_path / "o")
+    one_line_error(res, f"tuning.parameters.{key}", needle)
+    assert not (tmp_path / "o").exists()
+
+
+def test_variant_set_with_a_bad_index_names_the_run(tmp_path):
+    data = {
+        "extends": "beuchat-step",
+        "duration_s": 1.0,
+        "variants": [{"name": "a", "set": {"reference.2.period_s": 3.0}}],
+    }
+    res = invoke("run", write(tmp_path / "v.toml", data), "--out", tmp_path / "o")
+    one_line_error(res, "run a", "reference.2.period_s", "no entry 2")
+
+
+# ------------------------------------------------------------------ 2. tuning storage
+def _tuning_file(tmp_path):
+    data = {
+        "extends": "beuchat-step",
+        "duration_s": 0.5,
+        "tuning": {
+            "trials": 2,
+            "batch": 2,
+            "test_runs": 1,
+            "parameters": {"controller.gains.kp_xy_1_s2": {"low": 1, "high": 3}},
+        },
+    }
+    return write(tmp_path / "t.toml", data)
+
+
+@pytest.mark.parametrize(
+    ("url", "needle"),
+    [
+        ("notaurl", "cannot open it"),
+        ("sqlite:////nonexistent-folder/x/study.db", "unable to open database file"),
+        ("postgresql://u@localhost/db", "database driver is not installed"),
+        ("nosuchdialect://host/db", "cannot open it"),
+    ],
+)
+def test_a_bad_storage_is_refused_before_anything_is_written(tmp_path, url, needle):
+    pytest.importorskip("optuna")
+    path = _tuning_file(tmp_path)
+    res = invoke("tune", path, "--out", tmp_path / "new" / "o", "--storage", url)
+    one_line_error(res, "--storage", url, needle)
+    assert not (tmp_path / "new").exists()  # nothing made, so no URL saved
+
+
+def test_a_bad_storage_never_replaces_a_good_one_and_tuning_without_variants_flies(tmp_path):
+    pytest.importorskip("optuna")
+    path = _tuning_file(tmp_path)
+    out = tmp_path / "o"
+    res = invoke("tune", path, "--out", out)
+    assert res.exit_code == 0, res.output
+    meta = (out / "tuning.json").read_text()
+    assert "tuned: best J" in res.output  # a scenario without variants tunes as "tuned"
+    res = invoke("tune", path, "--out", out, "--storage", "notaurl")
+    one_line_error(res, "--storage", "notaurl")
+    assert (out / "tuning.json").read_text() == meta
+    res = invoke("tune", path, "--out", out)  # the folder still works
+    assert res.exit_code == 0, res.output

@@ -179,3 +179,115 @@ def test_a_bad_storage_never_replaces_a_good_one_and_tuning_without_variants_fli
     assert (out / "tuning.json").read_text() == meta
     res = invoke("tune", path, "--out", out)  # the folder still works
     assert res.exit_code == 0, res.output
+
+
+# ------------------------------------------------------------------ 3. a full disk
+def _enospc_on(monkeypatch, pattern):
+    """Every write of a file whose name contains ``pattern`` fails as on a full disk: in
+    rotorlab's own writer and in matplotlib's and Zarr's."""
+    import builtins
+    import errno
+
+    import matplotlib.figure
+    import xarray as xr
+
+    from rotorlab import _io
+
+    def full(name):
+        if pattern in str(name):
+            raise OSError(errno.ENOSPC, "No space left on device", str(name))
+
+    real_open = builtins.open
+
+    def fake_open(file, mode="r", *a, **k):
+        if "w" in mode or "a" in mode:
+            full(file)
+        return real_open(file, mode, *a, **k)
+
+    monkeypatch.setattr(_io, "open", fake_open, raising=False)
+    real_savefig = matplotlib.figure.Figure.savefig
+
+    def savefig(self, fname, *a, **k):
+        full(fname)
+        return real_savefig(self, fname, *a, **k)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    real_to_zarr = xr.Dataset.to_zarr
+
+    def to_zarr(self, store=None, *a, **k):
+        if k.get("region") is not None:
+            full(f"{store}/region")
+        return real_to_zarr(self, store, *a, **k)
+
+    monkeypatch.setattr(xr.Dataset, "to_zarr", to_zarr)
+
+
+def _short(tmp_path, **top):
+    return write(tmp_path / "s.toml", {"extends": "beuchat-step", "duration_s": 1.0, **top})
+
+
+@pytest.mark.parametrize("victim", ["log.nc", "metrics.json", "metrics.csv", "position.png",
+                                    "scenario.toml"])  # fmt: skip
+def test_a_full_disk_in_any_writer_of_a_run_is_one_line_and_keeps_the_old_result(
+    tmp_path, monkeypatch, victim
+):
+    path, out = _short(tmp_path), tmp_path / "out"
+    assert invoke("run", path, "--out", out).exit_code == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    _enospc_on(monkeypatch, victim)
+    res = invoke("run", path, "--out", out)
+    one_line_error(res, f"--out: could not write the result {out}", "no space left on device",
+                   "earlier result is untouched")  # fmt: skip
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "s.toml"]  # no .partial-*
+
+
+def test_a_full_disk_in_a_comparison_and_a_campaign(tmp_path, monkeypatch):
+    variants = [{"name": "a", "set": {}}, {"name": "b", "set": {"vehicle.mass_kg": 0.033}}]
+    _enospc_on(monkeypatch, "runs/b/")
+    path = _short(tmp_path, variants=variants)
+    res = invoke("run", path, "--out", tmp_path / "cmp")
+    one_line_error(res, f"could not write the result {tmp_path / 'cmp'}", "no space left")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+    monkeypatch.undo()
+    _enospc_on(monkeypatch, "region")
+    path = _short(tmp_path, campaign={"runs": 2, "keep_worst": False})
+    res = invoke("run", path, "--out", tmp_path / "camp")
+    one_line_error(res, "could not store chunk run-0000000.csv", "no space left", "--resume")
+    assert not list((tmp_path / "camp" / "chunks").iterdir())  # the chunk is not marked done
+    monkeypatch.undo()
+    res = invoke("run", path, "--out", tmp_path / "camp", "--resume")
+    assert res.exit_code == 0, res.output
+
+
+def test_write_whole_leaves_nothing_partial(tmp_path, monkeypatch):
+    from rotorlab._io import WriteError, write_whole
+
+    target = write_whole(tmp_path / "a.txt", "old")
+    _enospc_on(monkeypatch, "a.txt")
+    with pytest.raises(WriteError, match=r"a\.txt: cannot write it: no space left on device"):
+        write_whole(target, "new")
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["a.txt"]
+
+
+def test_a_real_full_filesystem(tmp_path):
+    """The same on a real 1.5 MB filesystem (where the machine lets the tests mount one):
+    HDF5 never writes to it, so no traceback of h5py and no crash."""
+    import subprocess
+
+    mnt = tmp_path / "tiny"
+    mnt.mkdir()
+    ok = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1500k", "tmpfs", str(mnt)],
+                        capture_output=True).returncode == 0  # fmt: skip
+    if not ok:
+        pytest.skip("this machine does not let the tests mount a tmpfs")
+    try:
+        path = _short(tmp_path, duration_s=10.0)  # ~0.5 MB of log: fits once, not twice
+        assert invoke("run", path, "--out", mnt / "r").exit_code == 0
+        before = {p.name: p.read_bytes() for p in (mnt / "r").iterdir()}
+        res = invoke("run", path, "--out", mnt / "r")
+        one_line_error(res, "no space left on device", "earlier result is untouched")
+        assert {p.name: p.read_bytes() for p in (mnt / "r").iterdir()} == before
+        assert [p.name for p in mnt.iterdir()] == ["r"]
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)

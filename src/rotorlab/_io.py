@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -25,3 +27,38 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+
+
+class WriteError(ValueError):
+    """A file could not be written whole; the message names the path and the reason
+    (e.g. ``no space left on device``). Nothing partial is left under the path."""
+
+    def __init__(self, path: Path, reason: str) -> None:
+        super().__init__(f"{path}: cannot write it: {reason} (nothing partial was left)")
+        self.path, self.reason = path, reason
+
+
+def os_reason(exc: OSError) -> str:
+    """The reason of a file-system error in words (``no space left on device``, ...)."""
+    if exc.errno is not None:
+        return os.strerror(exc.errno).lower()
+    return str(exc) or type(exc).__name__
+
+
+def write_whole(path: Path, data: bytes | memoryview | str) -> Path:
+    """Write ``data`` to ``path`` whole or not at all: into a temporary file beside it,
+    renamed into place. A full disk, a read-only folder or any other file-system error
+    removes the temporary file and raises :class:`WriteError` naming ``path``; an earlier
+    file at ``path`` is left as it was."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(raw)
+        tmp.replace(path)
+    except OSError as exc:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise WriteError(path, os_reason(exc)) from None
+    return path

@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import shutil
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -46,6 +47,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab._io import WriteError, os_reason
 from rotorlab.experiments.dispersion import Dispersion, check_dispersions, set_dotted_any
 from rotorlab.experiments.metrics import METRICS, Totals, evaluate_totals, speed_coefficient
 from rotorlab.experiments.output import OutputError, csv_column, json_safe, write_atomic
@@ -458,14 +460,21 @@ class Store:
                     "same one"
                 )
             return
+        existed = out.is_dir()
         try:
             out.mkdir(parents=True, exist_ok=True)
             self.chunk_dir.mkdir(exist_ok=True)
-        except OSError as exc:
-            raise OutputError(f"--out: cannot write into {out}: {exc.strerror or exc}") from None
-        self._create_zarr()
-        write_atomic(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
-        write_atomic(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
+            self._create_zarr()
+            write_atomic(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
+            write_atomic(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
+        except (OSError, WriteError) as exc:  # nothing half-made is left (it was empty)
+            if existed:
+                for entry in out.iterdir():
+                    shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+            else:
+                shutil.rmtree(out, ignore_errors=True)
+            reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
+            raise OutputError(f"--out: cannot create the campaign in {out}: {reason}") from None
 
     def _create_zarr(self) -> None:
         import xarray as xr
@@ -523,13 +532,21 @@ class Store:
                 "p_W_m": (("cell", "run", "time", "axis"), res.p_W[None]),
             }
         )
-        ds.to_zarr(
-            self.zarr, region={"cell": slice(res.cell, res.cell + 1),
-                               "run": slice(res.lo, res.hi), "time": slice(None),
-                               "axis": slice(None)},
-            consolidated=False,
-        )  # fmt: skip
-        write_atomic(self.chunk_path(res.cell, res.lo), _rows_csv(self.plan, res))
+        path = self.chunk_path(res.cell, res.lo)
+        try:
+            ds.to_zarr(
+                self.zarr, region={"cell": slice(res.cell, res.cell + 1),
+                                   "run": slice(res.lo, res.hi), "time": slice(None),
+                                   "axis": slice(None)},
+                consolidated=False,
+            )  # fmt: skip
+            write_atomic(path, _rows_csv(self.plan, res))
+        except (OSError, WriteError) as exc:  # the chunk is not marked done: flown again
+            reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
+            raise OutputError(
+                f"--out: could not store chunk {path.name} in {self.out}: {reason}; the "
+                "chunks stored so far are kept (free space, then run again with --resume)"
+            ) from None
 
     def rows(self) -> list[dict[str, str]]:
         """Every run's row, in cell then run order (whatever order chunks finished in)."""

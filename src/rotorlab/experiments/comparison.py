@@ -20,6 +20,7 @@ to t1 or the stop time; with the status and stop time of each run.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab._io import write_whole
 from rotorlab.experiments.metrics import METRICS, TABLE_METRICS, Signals
 from rotorlab.experiments.metrics import evaluate as evaluate_metrics
 from rotorlab.experiments.scenario import ChangeSet, Scenario, dumps_toml, pair_key
@@ -217,25 +219,25 @@ def write_comparison(
     for rec in records:
         d = out / "runs" / rec.key
         d.mkdir(parents=True, exist_ok=True)
-        (d / "scenario.toml").write_text(dumps_toml(rec.result.scenario))
+        write_whole(d / "scenario.toml", dumps_toml(rec.result.scenario))
         rec.result.to_netcdf(d / "log.nc")
     rows = comparison_rows(scn, records)
     fields: list[str] = []
     for r in rows:
         fields += [k for k in r if k not in fields]
     path = out / "comparison.csv"
-    with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields)
-        writer.writeheader()
-        writer.writerows(rows)
-    written.append(path)
+    buf = io.StringIO(newline="")
+    writer = csv.DictWriter(buf, fieldnames=fields)
+    writer.writeheader()
+    writer.writerows(rows)
+    written.append(write_whole(path, buf.getvalue()))
     table = markdown_table(rows)
     path = out / "comparison.md"
-    path.write_text(f"# {scn.report.title or scn.name}: comparison\n\n{table}\n")
+    write_whole(path, f"# {scn.report.title or scn.name}: comparison\n\n{table}\n")
     written.append(path)
     written += list(figures)
     path = out / "report.md"
-    path.write_text(report_text(scn, records, rows, table, figures))
+    write_whole(path, report_text(scn, records, rows, table, figures))
     written.append(path)
     return written
 

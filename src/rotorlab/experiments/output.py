@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab.experiments.metrics import per_run_columns, summary
 from rotorlab.experiments.scenario import ScenarioError, dumps_toml
 from rotorlab.sim.result import SimulationResult
@@ -98,6 +99,13 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
         raise OutputError(f"--out: cannot write into {out.parent}: {exc.strerror or exc}") from None
     try:
         yield stage
+    except (OSError, WriteError) as exc:  # a full disk, a read-only folder, ... in any writer
+        shutil.rmtree(stage, ignore_errors=True)
+        reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
+        raise OutputError(
+            f"--out: could not write the result {out}: {reason}; nothing partial was left"
+            + (" and the earlier result is untouched" if out.exists() else "")
+        ) from None
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
@@ -128,11 +136,9 @@ def json_safe(obj: Any) -> Any:
 
 
 def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, renamed)."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
-    return path
+    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, renamed);
+    a failure (e.g. no space left) raises :class:`rotorlab._io.WriteError` naming the path."""
+    return write_whole(path, text)
 
 
 def rows_column(rows: Any, name: str) -> Any:
@@ -169,11 +175,11 @@ def write_run(result: SimulationResult, out: Path, *, figures: Sequence[Path] = 
     """
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "scenario.toml", out / "log.nc", out / "metrics.json", out / "metrics.csv"]
-    paths[0].write_text(dumps_toml(result.scenario))
+    write_whole(paths[0], dumps_toml(result.scenario))
     result.to_netcdf(paths[1])
-    paths[2].write_text(json.dumps(json_safe(summary(result)), indent=2) + "\n")
+    write_whole(paths[2], json.dumps(json_safe(summary(result)), indent=2) + "\n")
     cols = per_run_columns(result)
     columns = [csv_column(c) for c in cols.values()]
     lines = [",".join(cols), *map(",".join, zip(*columns, strict=True))]
-    paths[3].write_text("\n".join(lines) + "\n")
+    write_whole(paths[3], "\n".join(lines) + "\n")
     return [*paths, *figures]

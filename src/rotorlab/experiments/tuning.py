@@ -542,9 +542,10 @@ def write_outputs(
     spec = scn.tuning
     assert spec is not None
     files = []
-    (out / "best.toml").write_text(
+    write_atomic(
+        out / "best.toml",
         "# the tuned values per variant (dotted keys of the scenario)\n"
-        + dumps_toml({v: _nested(p) for v, p in best.items()})
+        + dumps_toml({v: _nested(p) for v, p in best.items()}),
     )
     files.append(out / "best.toml")
     test_cases = list(spec.test_cases) or None
@@ -556,9 +557,9 @@ def write_outputs(
     tuned_data["campaign"]["keep_worst"] = True
     from rotorlab.experiments.scenario import _jsonable
 
-    (out / "tuned-scenario.toml").write_text(dumps_toml(_jsonable(tuned_data)))
+    write_atomic(out / "tuned-scenario.toml", dumps_toml(_jsonable(tuned_data)))
     files.append(out / "tuned-scenario.toml")
-    (out / "trials.csv").write_text(_trials_csv(studies, spec))
+    write_atomic(out / "trials.csv", _trials_csv(studies, spec))
     files.append(out / "trials.csv")
     report: dict[str, Any] = {"variants": {}}
     test_stats = None
@@ -617,9 +618,9 @@ def write_outputs(
     report["paired"] = [
         p for p in (test_stats or {}).get("paired", []) if p["metric"] == spec.metric
     ]
-    (out / "tuning-summary.json").write_text(json.dumps(json_safe(report), indent=2) + "\n")
+    write_atomic(out / "tuning-summary.json", json.dumps(json_safe(report), indent=2) + "\n")
     figs = plots.study_figures(studies, out) if plots is not None else []
-    (out / "report.md").write_text(_report_md(scn, report, figs))
+    write_atomic(out / "report.md", _report_md(scn, report, figs))
     files += [out / "tuning-summary.json", *figs, out / "report.md"]
     return files, report
 

@@ -18,6 +18,7 @@ max|c_i| for yaw.
 
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab._io import write_whole
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import lqr, zoh
 from rotorlab.experiments.runner import simulate
@@ -158,11 +160,12 @@ def write_report(
 
     out.mkdir(parents=True, exist_ok=True)
     fields = list(ValidityRow.__dataclass_fields__)
-    with (out / "validity.csv").open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(fields)
-        for row in rows:
-            w.writerow([getattr(row, f) for f in fields])
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(fields)
+    for row in rows:
+        w.writerow([getattr(row, f) for f in fields])
+    write_whole(out / "validity.csv", buf.getvalue())
     md = [f"# {title}", "", "| offset | max ‖p_nl − p_lin‖ [m] | relative | max attitude "
           "divergence [deg] | saturated [s] | status | linear model |",
           "|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -174,5 +177,5 @@ def write_report(
         )
     md += ["", "linear model: holds (divergence ≤ 10 % of the offset), degraded (≤ 100 %), "
            "fails (beyond, or the nonlinear run stopped early)."]  # fmt: skip
-    (out / "validity.md").write_text("\n".join(md) + "\n")
+    write_whole(out / "validity.md", "\n".join(md) + "\n")
     return [out / "validity.csv", out / "validity.md"]

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from rotorlab._io import write_whole
 from rotorlab.status import Status
 
 
@@ -88,14 +89,9 @@ class SimulationResult:
         ds.attrs["versions_json"] = json.dumps(self.versions)
         ds.attrs["warnings_json"] = json.dumps(list(self.warnings))
         ds["status_message"] = ("run", np.array(self.messages, dtype=object))
-        tmp = path.with_suffix(path.suffix + ".partial")
-        try:
-            ds.to_netcdf(tmp, engine="h5netcdf")
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-        tmp.replace(path)  # never leave a half-written result under the real name
-        return path
+        # the file is made in memory and written whole by Python: HDF5 never meets a full
+        # disk (h5py then printed ~60 lines and could crash the process on exit)
+        return write_whole(path, ds.to_netcdf(engine="h5netcdf"))
 
 
 def load_result(path: str | Path) -> SimulationResult:

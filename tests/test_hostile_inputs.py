@@ -291,3 +291,106 @@ def test_a_real_full_filesystem(tmp_path):
         assert [p.name for p in mnt.iterdir()] == ["r"]
     finally:
         subprocess.run(["umount", str(mnt)], check=False)
+
+
+# ------------------------------------------------------------------ 4. damaged caches
+def _cached_function(folder, name):
+    """A module ``name`` from ``folder/kern.py`` (one numba function cached on disk)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, folder / "kern.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("damage", ["truncated nbc", "garbled nbc", "empty nbi", "garbled nbi"])
+def test_a_damaged_cache_entry_is_discarded_and_compiled_again(tmp_path, damage):
+    import warnings
+
+    from rotorlab._jit import CacheWarning
+
+    (tmp_path / "kern.py").write_text(
+        "import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return 2.0 * x + 1.0\n"
+    )
+    assert _cached_function(tmp_path, "kern_a").f(1.0) == 3.0  # compiled and saved
+    cache = tmp_path / "__pycache__"
+    nbc, nbi = next(cache.glob("*.nbc")), next(cache.glob("*.nbi"))
+    victim = nbc if "nbc" in damage else nbi
+    raw = victim.read_bytes()
+    victim.write_bytes({"truncated": raw[: len(raw) // 3], "empty": b"",
+                        "garbled": bytes(b ^ 0x5A for b in raw)}[damage.split()[0]])  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert _cached_function(tmp_path, "kern_b").f(2.0) == 5.0
+    msgs = [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+    if damage == "garbled nbi" and not msgs:
+        return  # numba itself reads a garbled index as stale and recompiles (no error)
+    assert len(msgs) == 1 and "damaged compiled-code cache entry" in msgs[0], msgs
+    assert "compiling it again" in msgs[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the fresh entry loads cleanly
+        assert _cached_function(tmp_path, "kern_c").f(3.0) == 7.0
+
+
+def test_a_cache_that_cannot_be_written_runs_uncached_with_a_warning(tmp_path, monkeypatch):
+    import errno
+    import warnings
+
+    from numba.core import caching
+
+    from rotorlab._jit import _WARNED, CacheWarning
+
+    (tmp_path / "kern.py").write_text(
+        "import numba\n\n@numba.njit(cache=True)\ndef g(x):\n    return x - 1.0\n"
+    )
+
+    def full(self, key, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(caching.IndexDataCacheFile, "save", full)
+    monkeypatch.setattr("rotorlab._jit._WARNED", set(_WARNED) - {"save"})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert _cached_function(tmp_path, "kern_d").g(1.0) == 0.0
+    msgs = [str(w.message) for w in caught if issubclass(w.category, CacheWarning)]
+    assert msgs == ["rotorlab: cannot write the compiled-code cache (no space left on device); "
+                    "running uncached (the next process compiles again)"]  # fmt: skip
+    assert not list((tmp_path / "__pycache__").glob("*.nbc"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["damaged loop", "cache under a file"])
+def test_a_damaged_or_unwritable_loop_cache_still_flies(tmp_path, case):
+    """The real loop in a fresh process: a truncated .nbc of the compiled beuchat-step loop,
+    or a cache folder that cannot be created; one warning line, the same numbers."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from rotorlab._jit import cache_root
+
+    path = _short(tmp_path)
+    cache = tmp_path / "cache"
+    env = {**os.environ, "ROTORLAB_CACHE_DIR": str(cache)}
+    cmd = [sys.executable, "-c", "from rotorlab.cli import main; main()", "run", str(path)]
+    if case == "damaged loop":
+        shutil.copytree(cache_root() / "engines", cache / "engines")  # the suite's loops
+        first = subprocess.run([*cmd, "--out", str(tmp_path / "a")], env=env,
+                               capture_output=True, text=True)  # fmt: skip
+        assert first.returncode == 0, first.stderr
+        for nbc in (cache / "engines" / "__pycache__").glob("*run_rows*.nbc"):
+            nbc.write_bytes(nbc.read_bytes()[:100])
+        needle = "damaged compiled-code cache entry"
+    else:
+        (tmp_path / "afile").write_text("")
+        env["ROTORLAB_CACHE_DIR"] = str(tmp_path / "afile" / "cache")
+        needle = "cannot write into the cache folder"
+    res = subprocess.run([*cmd, "--out", str(tmp_path / "b")], env=env, capture_output=True,
+                         text=True)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    warn = [ln for ln in res.stderr.splitlines() if ln.startswith("warning:")]
+    assert len(warn) == 1 and needle in warn[0], res.stderr
+    assert "Traceback" not in res.stderr
+    assert (tmp_path / "b" / "log.nc").is_file()

@@ -29,6 +29,11 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
         raise error(f"{path}: not valid TOML ({exc})") from None
 
 
+def os_reason(exc: OSError) -> str:
+    """A file-system error's reason in words (``no space left on device``, ...)."""
+    return os.strerror(exc.errno).lower() if exc.errno else (str(exc) or type(exc).__name__)
+
+
 class WriteError(ValueError):
     """A file could not be written whole; the message names the path and the reason
     (e.g. ``no space left on device``). Nothing partial is left under the path."""
@@ -36,13 +41,6 @@ class WriteError(ValueError):
     def __init__(self, path: Path, reason: str) -> None:
         super().__init__(f"{path}: cannot write it: {reason} (nothing partial was left)")
         self.path, self.reason = path, reason
-
-
-def os_reason(exc: OSError) -> str:
-    """The reason of a file-system error in words (``no space left on device``, ...)."""
-    if exc.errno is not None:
-        return os.strerror(exc.errno).lower()
-    return str(exc) or type(exc).__name__
 
 
 def write_whole(path: Path, data: bytes | memoryview | str) -> Path:

@@ -16,6 +16,8 @@ from typing import Any, TypeVar
 
 import numba
 
+from rotorlab._io import os_reason
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 _PACKAGE = Path(__file__).parent
@@ -358,3 +360,86 @@ class _InlinerCopies:
 
 
 _InlinerCopies.install()
+
+
+class CacheWarning(UserWarning):
+    """A compiled-code cache entry could not be used or written; rotorlab went on without it
+    (the numbers are the same: the cache holds only machine code)."""
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(key: str, message: str) -> None:
+    if key not in _WARNED:
+        _WARNED.add(key)
+        import warnings
+
+        warnings.warn(message, CacheWarning, stacklevel=3)
+
+
+def _entry_files(cache: Any) -> list[Path]:
+    """The index and data files of one numba cache (one function), where they are."""
+    cf = getattr(cache, "_cache_file", None)
+    index = Path(getattr(cf, "_index_path", "") or "")
+    if not index.name:
+        return []
+    stem = index.name.removesuffix(".nbi")
+    return [index, *index.parent.glob(f"{stem}.*.nbc")]
+
+
+def _guard_numba_cache() -> bool:
+    """numba's disk cache, made safe to damage (once per process).
+
+    * An entry that fails to load — a truncated or garbled ``.nbc`` (``UnpicklingError``), an
+      empty ``.nbi`` (``EOFError``, which ``click`` once turned into a bare ``Aborted!``), any
+      other error while reading it — is deleted, and the function compiles again and saves a
+      fresh entry; a :class:`CacheWarning` says so in one line.
+    * An entry that cannot be written (a full or read-only cache folder) is skipped: the
+      function runs compiled but uncached, with a :class:`CacheWarning`.
+
+    Deleting the cache folder (``cache_root()``) is always safe: it holds machine code only.
+    """
+    from numba.core import caching
+
+    cls = caching.Cache
+    if getattr(cls.load_overload, "_rotorlab_guard", False):
+        return True
+    load, save = cls.load_overload, cls.save_overload
+
+    def load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+        try:
+            return load(self, sig, target_context)
+        except Exception as exc:  # damaged entry: discard it, compile again
+            files = _entry_files(self)
+            for f in files:
+                try:
+                    f.unlink(missing_ok=True)
+                except OSError:
+                    pass
+            where = files[0] if files else getattr(self, "_name", "?")
+            _warn_once(
+                f"load:{where}",
+                f"rotorlab: a damaged compiled-code cache entry ({where}: "
+                f"{type(exc).__name__}) was discarded; compiling it again",
+            )
+            return None
+
+    def save_overload(self: Any, sig: Any, data: Any) -> None:
+        try:
+            save(self, sig, data)
+        except Exception as exc:  # a full or read-only cache folder: go on uncached
+            reason = os_reason(exc) if isinstance(exc, OSError) else exc
+            _warn_once(
+                "save",
+                f"rotorlab: cannot write the compiled-code cache ({reason}); running "
+                "uncached (the next process compiles again)",
+            )
+
+    load_overload._rotorlab_guard = True  # type: ignore[attr-defined]
+    cls.load_overload = load_overload  # type: ignore[method-assign]
+    cls.save_overload = save_overload  # type: ignore[method-assign]
+    return True
+
+
+_guard_numba_cache()

@@ -75,6 +75,20 @@ def main() -> None:
     (./x, dir/x.toml, x.toml) is a file. The first run of a block combination compiles its
     closed loop (~10-30 s, said on stderr); later runs load it from the cache.
     """
+    import warnings
+
+    from rotorlab._jit import CacheWarning
+
+    def show(message: Any, category: Any, *args: Any, **kwargs: Any) -> None:
+        if issubclass(category, CacheWarning):
+            click.echo(f"warning: {_one_line(message)}", err=True)
+        else:
+            default_show(message, category, *args, **kwargs)
+
+    default_show = warnings.showwarning
+    if not getattr(default_show, "_rotorlab", False):
+        show._rotorlab = True  # type: ignore[attr-defined]
+        warnings.showwarning = show
 
 
 @main.command("list")

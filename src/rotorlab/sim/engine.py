@@ -425,6 +425,38 @@ def code_digest(bindings: Bindings) -> str:
     return _digest(bindings, _source(bindings))
 
 
+def _write_loop(folder: Path, name: str, source: str) -> Path:
+    """The generated loop's file in ``folder`` (written whole, once)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.py"
+    if not path.exists() or path.read_text() != source:
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        try:
+            with open(fd, "w") as fh:
+                fh.write(source)
+            Path(tmp).replace(path)
+        except OSError:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    return path
+
+
+_TEMPORARY: list[Path] = []
+
+
+def _temporary_folder() -> Path:
+    """This process's folder of loops when the cache folder cannot take them (removed at
+    exit)."""
+    if not _TEMPORARY:
+        import atexit
+        import shutil
+
+        folder = Path(tempfile.mkdtemp(prefix="rotorlab-loops-"))
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+        _TEMPORARY.append(folder)
+    return _TEMPORARY[0]
+
+
 def compile_engine(bindings: Bindings) -> Engine:
     """The loop for ``bindings`` (generated once, then loaded from the disk cache).
 
@@ -444,14 +476,21 @@ def compile_engine(bindings: Bindings) -> Engine:
     name = f"rotorlab_loop_{_digest(bindings, source)}"
     with _LOCK:
         if name not in _LOADED:
-            folder = cache_dir()
-            folder.mkdir(parents=True, exist_ok=True)
-            path = folder / f"{name}.py"
-            if not path.exists() or path.read_text() != source:
-                fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-                with open(fd, "w") as fh:
-                    fh.write(source)
-                Path(tmp).replace(path)
+            try:
+                path = _write_loop(cache_dir(), name, source)
+            except OSError as exc:  # a full or read-only cache folder: compile uncached
+                import warnings
+
+                from rotorlab._io import os_reason
+                from rotorlab._jit import CacheWarning
+
+                warnings.warn(
+                    f"rotorlab: cannot write into the cache folder {cache_dir()} "
+                    f"({os_reason(exc)}); compiling in a temporary folder, uncached",
+                    CacheWarning,
+                    stacklevel=2,
+                )
+                path = _write_loop(_temporary_folder(), name, source)
             spec = importlib.util.spec_from_file_location(name, path)
             assert spec is not None and spec.loader is not None
             module = importlib.util.module_from_spec(spec)

@@ -394,3 +394,47 @@ def test_a_damaged_or_unwritable_loop_cache_still_flies(tmp_path, case):
     assert len(warn) == 1 and needle in warn[0], res.stderr
     assert "Traceback" not in res.stderr
     assert (tmp_path / "b" / "log.nc").is_file()
+
+
+# ------------------------------------------------------------------ 5. colliding names
+@pytest.mark.parametrize(
+    ("cases", "variants", "needle"),
+    [
+        (["a--b"], ["c"], "cases.0.name: 'a--b' contains '--'"),
+        (["a"], ["b--c"], "variants.0.name: 'b--c' contains '--'"),
+        (["x"], ["pid", "PID"], "variants: names must differ in more than upper/lower case"),
+        (["Fig8", "fig8"], ["v"], "cases: names must differ in more than upper/lower case"),
+        (["a"], ["-b"], "variants.0.name"),
+    ],
+)
+def test_case_and_variant_names_that_would_share_a_folder_are_refused(
+    tmp_path, cases, variants, needle
+):
+    data = {
+        "extends": "beuchat-step",
+        "duration_s": 1.0,
+        "cases": [{"name": n} for n in cases],
+        "variants": [{"name": n} for n in variants],
+    }
+    res = invoke("run", write(tmp_path / "s.toml", data), "--out", tmp_path / "o")
+    one_line_error(res, needle)
+
+
+def test_pair_keys_are_one_to_one():
+    """Names without '--' that do not start with '-': <case>--<variant> names one pair."""
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from rotorlab.experiments.scenario import ChangeSet, pair_key
+
+    name = st.from_regex(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,6}", fullmatch=True).filter(
+        lambda n: "--" not in n
+    )
+
+    @given(name, name, name, name)
+    def check(c1, v1, c2, v2):
+        k1 = pair_key(ChangeSet(name=c1), ChangeSet(name=v1))
+        k2 = pair_key(ChangeSet(name=c2), ChangeSet(name=v2))
+        assert (k1 == k2) == ((c1, v1) == (c2, v2))
+
+    check()

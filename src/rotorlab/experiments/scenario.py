@@ -265,6 +265,11 @@ class BatchSpec(StrictModel):
     """`[batch.perturb]`: Gaussian perturbations of runs 1…."""
 
 
+PAIR_SEPARATOR = "--"
+"""Joins a case's and a variant's names in folder, row and chunk names. Names may not
+contain it (nor start with ``-``), which makes ``<case>--<variant>`` name one pair only."""
+
+
 class ChangeSet(StrictModel):
     """One ``[[cases]]`` or ``[[variants]]`` entry: a named set of changes to the scenario.
 
@@ -273,13 +278,24 @@ class ChangeSet(StrictModel):
     """
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=60)]
-    """Identifier (letters, digits, `_.-`), used in `runs/<case>--<variant>/`."""
+    """Identifier (letters, digits, `_.-`; not `--`, which joins case and variant; unique
+    ignoring upper/lower case), used in `runs/<case>--<variant>/`."""
     label: str = ""
     """Legend text (default: the name)."""
     description: str = ""
     """Free text for the report."""
     set: dict[str, Any] = Field(default_factory=dict)
     """Dotted keys → values applied to the scenario for this case/variant."""
+
+    @field_validator("name")
+    @classmethod
+    def _no_separator(cls, v: str) -> str:
+        if PAIR_SEPARATOR in v:
+            raise ValueError(
+                f"{v!r} contains {PAIR_SEPARATOR!r}, which separates the case and the variant "
+                f"in folder and file names (runs/<case>{PAIR_SEPARATOR}<variant>/); rename it"
+            )
+        return v
 
     @property
     def title(self) -> str:
@@ -574,6 +590,13 @@ class Scenario(StrictModel):
             names = [c.name for c in sets]
             if len(set(names)) != len(names):
                 raise ValueError(f"{what}: names must be unique, got {names}")
+            folded = [n.casefold() for n in names]  # one folder on a case-blind file system
+            if len(set(folded)) != len(folded):
+                twins = sorted({n for n in names if folded.count(n.casefold()) > 1})
+                raise ValueError(
+                    f"{what}: names must differ in more than upper/lower case (they name "
+                    f"folders, and some file systems ignore case): {', '.join(twins)}"
+                )
         for case, variant in self.comparison_runs() if self.is_comparison else []:
             label = "/".join(c.name for c in (case, variant) if c is not None)
             try:
@@ -665,7 +688,7 @@ class Scenario(StrictModel):
 
 def pair_key(case: ChangeSet | None, variant: ChangeSet | None) -> str:
     """The folder/row key of one case × variant: ``<case>--<variant>`` (``run`` if neither)."""
-    return "--".join(c.name for c in (case, variant) if c is not None) or "run"
+    return PAIR_SEPARATOR.join(c.name for c in (case, variant) if c is not None) or "run"
 
 
 def set_dotted(data: dict[str, Any], key: str, value: Any) -> None:

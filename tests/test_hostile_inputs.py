@@ -438,3 +438,59 @@ def test_pair_keys_are_one_to_one():
         assert (k1 == k2) == ((c1, v1) == (c2, v2))
 
     check()
+
+
+# ------------------------------------------------------------------ 6. user blocks
+def _with_block(tmp_path, family, kind, name="u.toml", **top):
+    import tomllib
+
+    from rotorlab.experiments.scenario import SCENARIO_DIR
+
+    data = tomllib.loads((SCENARIO_DIR / "beuchat-step.toml").read_text())
+    data.update(duration_s=1.0, **top)
+    data[family] = {"kind": f"rotorlab_testblocks.hostile:{kind}"}
+    return write(tmp_path / name, data)
+
+
+@pytest.mark.parametrize(
+    ("family", "kind", "needles"),
+    [
+        ("controller", "bad-none", ["controller 'rotorlab_testblocks.hostile:bad-none'",
+                                    "returned NoneType, not a rotorlab.blocks.Block"]),
+        ("controller", "bad-dict", ["returned dict, not a rotorlab.blocks.Block"]),
+        ("controller", "bad-write", ["kernel outer", "write_past_state",
+                                     "index 5 is out of bounds", "its state 2"]),
+        ("controller", "bad-read", ["kernel outer", "read_past_params", "IndexError"]),
+        ("disturbance", "bad-wide", ["disturbance 'rotorlab_testblocks.hostile:bad-wide'",
+                                     "kernel dist", "index 3 is out of bounds", "its state 2"]),
+    ],
+)  # fmt: skip
+def test_user_blocks_that_break_the_contract_are_refused_naming_the_block(
+    tmp_path, family, kind, needles
+):
+    res = invoke("run", _with_block(tmp_path, family, kind), "--out", tmp_path / "o")
+    one_line_error(res, *needles)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("kind", ["bad-half", "bad-99"])
+def test_a_status_the_engine_does_not_know_stops_naming_the_block(tmp_path, kind):
+    """Python driver (the compiled loop: the slow test below); the same template code."""
+    import rotorlab as rl
+    from rotorlab.status import Status
+
+    scn = load_scenario(_with_block(tmp_path, "controller", kind))
+    res = rl.simulate(scn, engine="python")
+    assert res.statuses == (Status.CONTROLLER_BAD_STATUS,)
+    assert "not a known integer code" in res.messages[0]
+    assert f"controller 'rotorlab_testblocks.hostile:{kind}'" in res.messages[0]
+
+
+@pytest.mark.slow
+def test_a_status_the_engine_does_not_know_in_the_compiled_loop(tmp_path):
+    for kind in ("bad-half", "bad-99"):
+        res = invoke("run", _with_block(tmp_path, "controller", kind, name=f"{kind}.toml"),
+                     "--out", tmp_path / kind)  # fmt: skip
+        assert res.exit_code == 1, res.output  # stopped early, not "complete"
+        assert "controller_bad_status" in res.output and kind in res.output
+        assert "reached the final time" not in res.output

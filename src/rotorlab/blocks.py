@@ -247,6 +247,12 @@ class Registry:
         name = kind if kind is not None else spec.kind
         entry = self.get(name)
         block = entry.builder(spec, ctx)
+        if not isinstance(block, Block):
+            raise BlockError(
+                f"{self.family} {name!r}: its builder {entry.module}."
+                f"{getattr(entry.builder, '__qualname__', '?')} returned "
+                f"{type(block).__name__}, not a rotorlab.blocks.Block"
+            )
         check_block(self.family, name, block)
         return block
 

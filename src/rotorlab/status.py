@@ -25,6 +25,11 @@ class Status(IntEnum):
     """The tilt passed ``limits.max_tilt_deg`` (default 90°: the thrust no longer lifts)."""
     CRASHED = 7
     """The vehicle reached the ground plane ``[world] ground_z_m``."""
+    CONTROLLER_BAD_STATUS = 8
+    """The controller's ``outer`` kernel returned a status that is not a code of 1–7 (a
+    fraction such as 0.5, or an integer the engine does not know such as 99)."""
+    PLANT_BAD_STATUS = 9
+    """The plant's ``check`` kernel returned a status that is not a code of 1–7."""
 
     @property
     def describe(self) -> str:
@@ -43,6 +48,14 @@ _DESCRIPTIONS = {
     Status.CONTROLLER_SINGULAR: "the controller reported a singular operating point",
     Status.TUMBLED: "the tilt passed limits.max_tilt_deg",
     Status.CRASHED: "the vehicle reached the ground plane (world.ground_z_m)",
+    Status.CONTROLLER_BAD_STATUS: (
+        "the controller's outer kernel returned a status that is not a known integer code "
+        "(a kernel returns 0 to go on, or one of the codes 1-7 of rotorlab.status.Status)"
+    ),
+    Status.PLANT_BAD_STATUS: (
+        "the plant's check kernel returned a status that is not a known integer code "
+        "(a kernel returns 0 to go on, or one of the codes 1-7 of rotorlab.status.Status)"
+    ),
 }
 
 # integer codes for kernels (numba reads module-level ints as compile-time constants)
@@ -54,3 +67,8 @@ EULER_SINGULAR = int(Status.EULER_SINGULAR)
 CONTROLLER_SINGULAR = int(Status.CONTROLLER_SINGULAR)
 TUMBLED = int(Status.TUMBLED)
 CRASHED = int(Status.CRASHED)
+CONTROLLER_BAD_STATUS = int(Status.CONTROLLER_BAD_STATUS)
+PLANT_BAD_STATUS = int(Status.PLANT_BAD_STATUS)
+KERNEL_STATUS_MAX = CRASHED
+"""A kernel may return 0 (go on) or a code 1 … KERNEL_STATUS_MAX; the loop turns anything
+else into the ``*_BAD_STATUS`` of the block that returned it."""

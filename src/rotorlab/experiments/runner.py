@@ -49,7 +49,7 @@ from rotorlab.experiments.metrics import (
 from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
 from rotorlab.references import evaluate
 from rotorlab.sim import accumulate
-from rotorlab.sim.engine import Bindings, Engine, compile_engine
+from rotorlab.sim.engine import BINDING_NAMES, Bindings, Engine, compile_engine
 from rotorlab.sim.integrators import solve_reference
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 from rotorlab.sim.result import SimulationResult, versions
@@ -427,6 +427,86 @@ def _chunks(lo: int, hi: int, chunk: int) -> list[tuple[int, int]]:
     return [(a, min(a + chunk, hi)) for a in range(lo, hi, chunk)]
 
 
+PROBE_TICKS = 3
+"""The user-block probe flies until every rate's tick came this many times (or the run ends)."""
+_PROBED: set[tuple[Any, ...]] = set()
+
+
+def _is_rotorlab(fn: Any) -> bool:
+    module = getattr(getattr(fn, "py_func", fn), "__module__", "") or ""
+    return module == "rotorlab" or module.startswith("rotorlab.")
+
+
+def _block_kinds(s: Setup) -> dict[str, str]:
+    scn = s.scenario
+    return {"plant": scn.plant.model, "actuator": s.vehicle.motor_model,
+            "controller": str(getattr(scn.controller, "kind", "?")),
+            "disturbance": str(getattr(scn.disturbance, "kind", "?")),
+            "reference": "components", "fault": "scheduled", "sensing": "mocap-gyro"}  # fmt: skip
+
+
+class _ProbeFailure(Exception):
+    pass
+
+
+def probe_user_blocks(s: Setup) -> None:
+    """Fly the first ticks of run 0 with every kernel that is not rotorlab's own run as
+    Python (its ``py_func``), where numpy checks every index: a kernel that reads or writes
+    past the end of its ``state0``, ``params`` or another array — which compiled code does
+    silently — is refused with a :class:`ScenarioError` naming the block, the kernel and the
+    sizes, before the compiled loop flies. Once per process for each loop and set of block
+    array sizes; the compiled loop then runs unchecked at full speed. The probe's cost is
+    that of a few ticks in Python (~10-100 ms); it covers the first ``PROBE_TICKS`` ticks of
+    every rate, not events later in the run."""
+    user = [(f, slot, name) for f, slot, name in BINDING_NAMES
+            if not _is_rotorlab(s.bindings.kernel(f, slot))]  # fmt: skip
+    if not user:
+        return
+    shapes = tuple(a.shape[1:] for rec in (s.params, s.state0) for a in rec)
+    key = (s.bindings.key(), shapes)
+    if key in _PROBED:
+        return
+    kinds = _block_kinds(s)
+    sizes = {"controller": (s.params.cp, s.state0.cs), "disturbance": (s.params.dp, s.state0.ds),
+             "sensing": (s.params.ep, s.state0.es), "reference": (s.params.rp, None),
+             "fault": (s.params.fp, None), "plant": (s.params.vp, s.state0.xf),
+             "actuator": (s.params.vp, s.state0.xf)}  # fmt: skip
+
+    def guarded(family: str, slot: str, fn: Any) -> Any:
+        py = getattr(fn, "py_func", fn)
+
+        def call(*args: Any) -> Any:
+            try:
+                return py(*args)
+            except Exception as exc:
+                par, st = sizes[family]
+                have = f"params has {par.shape[1]} entries" + (
+                    f", its state {st.shape[1]}" if st is not None else "")  # fmt: skip
+                raise _ProbeFailure(
+                    f"{family} {kinds[family]!r}: kernel {slot} ({py.__module__}."
+                    f"{py.__qualname__}) failed in its first-call probe: "
+                    f"{type(exc).__name__}: {exc} ({have}; a kernel must stay within the "
+                    "sizes its block declares)"
+                ) from None
+
+        return call
+
+    c = s.clock
+    every = max(c.r_outer, c.r_inner, c.r_log, c.r_metric, min(c.r_sa, c.r_sb))
+    clock = c._replace(n_steps=min(c.n_steps, PROBE_TICKS * every))
+    logs = RunLogs.empty(s, 1)
+    engine = compile_engine(s.bindings)
+    overrides = {name: guarded(f, slot, s.bindings.kernel(f, slot)) for f, slot, name in user}
+    try:
+        engine.run_python(
+            _slice(s.params, 0, 1, copy=True), _slice(s.state0, 0, 1, copy=True), clock,
+            s.limits, logs.logs, logs.status, overrides=overrides,
+        )  # fmt: skip
+    except _ProbeFailure as exc:
+        raise ScenarioError(str(exc)) from None
+    _PROBED.add(key)
+
+
 def run_compiled(
     s: Setup,
     *,
@@ -451,6 +531,7 @@ def run_compiled(
     logged = s.batch if keep is None else max(0, min(keep, s.batch))
     out = RunLogs.empty(s, s.batch, logged=logged)
     engine = compile_engine(s.bindings)
+    probe_user_blocks(s)  # a user's kernel that indexes past its arrays: refused here
     if notify is not None and engine.needs_compile():
         notify(
             "compiling the closed loop for these blocks (first run only; ~10-30 s, then cached)..."
@@ -549,11 +630,13 @@ def with_kernel_controller(s: Setup, controller: KernelController) -> Setup:
     )
 
 
-def _message(code: int, stop_time: float, duration: float) -> str:
+def _message(code: int, stop_time: float, duration: float, kinds: dict[str, str]) -> str:
     st = Status(code)
     if st == Status.COMPLETE:
         return f"complete: reached t = {duration:g} s"
-    return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s)"
+    which = {Status.CONTROLLER_BAD_STATUS: "controller", Status.PLANT_BAD_STATUS: "plant"}
+    block = f"; {which[st]} {kinds[which[st]]!r}" if st in which else ""
+    return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s{block})"
 
 
 @dataclass(frozen=True)
@@ -692,8 +775,9 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
         },
     )
     statuses = tuple(Status(int(c)) for c in raw.status)
+    kinds = _block_kinds(s)
     messages = tuple(
-        _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s)
+        _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s, kinds)
         for i, c in enumerate(raw.status)
     )
     scenario = resolved_dict(s.scenario, s.vehicle, dict(ctrl.resolved or {"kind": "?"}))

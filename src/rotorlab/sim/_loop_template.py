@@ -24,7 +24,10 @@ from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
-from rotorlab.status import CRASHED, DIVERGED, NAN_COMMAND, NAN_STATE, TUMBLED
+from rotorlab.status import (
+    CONTROLLER_BAD_STATUS, CRASHED, DIVERGED, KERNEL_STATUS_MAX, NAN_COMMAND, NAN_STATE,
+    PLANT_BAD_STATUS, TUMBLED,
+)  # fmt: skip
 
 # --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
 from rotorlab.actuators.faults import apply_faults as fault_fn
@@ -131,6 +134,17 @@ def derivative(
     return out
 
 
+@helper
+def known_status(st: float, bad: int) -> int:
+    """A kernel's non-zero status as the loop records it: the code itself when it is one of
+    1 … KERNEL_STATUS_MAX (an integer, or a float holding one), else ``bad`` (the block's
+    BAD_STATUS): a status of 0.5 once stopped the run yet read as complete, one of 99 failed
+    only after the flight, naming no block."""
+    if st >= 1 and st <= KERNEL_STATUS_MAX and st == math.floor(st):
+        return int(st)
+    return bad
+
+
 @kernel
 def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
@@ -191,12 +205,13 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     sat_time = 0.0
     last_clip = 0.0
     k = 0
-    status = plant_check(xf, vp)  # a start at a singular state stops with the plant's status
-    if status != 0:
+    status = 0
+    st0 = plant_check(xf, vp)  # a start at a singular state stops with the plant's status
+    if st0 != 0:
         stats[0] = 0.0
         stats[1] = 0.0
         stats[2] = 0
-        return status
+        return known_status(st0, PLANT_BAD_STATUS)
     # the ticks come from one counter per rate (n_x = k mod r_x, j = k // r_log): five integer
     # divisions per step by rates known only at run time were measured at 3-4 % of the loop
     n_outer = n_inner = n_log = n_sa = n_sb = n_metric = 0
@@ -236,7 +251,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         if outer_tick:
             st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
-                status = st
+                status = known_status(st, CONTROLLER_BAD_STATUS)
                 break
         if inner_tick:
             nclip = ctrl_inner(t, yc, cs, cp, cmd)
@@ -283,9 +298,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             status = NAN_STATE
             k += 1
             break
-        st = plant_check(xf, vp)
-        if st != 0:
-            status = st
+        stp = plant_check(xf, vp)
+        if stp != 0:
+            status = known_status(stp, PLANT_BAD_STATUS)
             k += 1
             break
     for i in range(nxf):

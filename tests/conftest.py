@@ -9,6 +9,9 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# progress lines on a pipe (rotorlab.progress) every hour: a test's output stays what its run
+# printed (the progress tests set their own interval)
+os.environ.setdefault("ROTORLAB_PROGRESS_EVERY_S", "3600")
 
 settings.register_profile(
     "ci",

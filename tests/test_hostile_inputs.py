@@ -28,6 +28,7 @@ def one_line_error(res, *needles):
 
 
 def write(path, data):
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(tomli_w.dumps(data))
     return path
 
@@ -494,3 +495,128 @@ def test_a_status_the_engine_does_not_know_in_the_compiled_loop(tmp_path):
         assert res.exit_code == 1, res.output  # stopped early, not "complete"
         assert "controller_bad_status" in res.output and kind in res.output
         assert "reached the final time" not in res.output
+
+
+# ------------------------------------------------------------------ 7. extends that switches
+def _vehicle_file(path, mass_kg=0.034):
+    from rotorlab.vehicles import load_vehicle
+
+    v = load_vehicle("crazyflie").model_dump(mode="json")
+    v.update(name="mine", mass_kg=mass_kg)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write(path, {k: x for k, x in v.items() if x is not None})
+
+
+def test_a_child_may_switch_vehicle_source_and_controller_kind(tmp_path):
+    _vehicle_file(tmp_path / "veh" / "mine.toml")
+    child = write(tmp_path / "child.toml", {
+        "extends": "beuchat-step", "duration_s": 1.0, "vehicle": {"file": "veh/mine.toml"},
+        "controller": {"kind": "lpid"}})  # fmt: skip
+    scn = load_scenario(child)
+    assert scn.vehicle.preset is None and scn.vehicle.resolve().mass_kg == 0.034
+    assert scn.controller.kind == "lpid"  # the parent's cascaded-pid gains were dropped
+    grandchild = write(tmp_path / "sub" / "g.toml", {
+        "extends": "../child.toml", "vehicle": {"preset": "crazyflie"},
+        "controller": {"kind": "lqr-outer", "lqr": {"preset": "crazyflie-outer"}}})  # fmt: skip
+    scn = load_scenario(grandchild)
+    assert scn.vehicle.file is None and scn.vehicle.resolve().mass_kg == 0.032
+    assert scn.controller.kind == "lqr-outer"
+    other = write(tmp_path / "d.toml", {"extends": "beuchat-gust", "disturbance": {"kind": "none"}})
+    with pytest.raises(ScenarioError, match="unknown disturbance kind 'none'"):
+        load_scenario(other)
+
+
+def test_unset_removes_a_parents_key_and_refuses_one_it_does_not_have(tmp_path):
+    base = load_scenario("beuchat-step")
+    assert base.batch.perturb.mass_rel == 0.05
+    child = write(
+        tmp_path / "c.toml",
+        {"extends": "beuchat-step", "unset": ["batch.perturb", "controller.gains.yaw_rate"]},
+    )
+    scn = load_scenario(child)
+    assert scn.batch.perturb.mass_rel == 0.0 and scn.controller.gains.yaw_rate is None
+    for unset, needle in ((["batch.nothing"], "'batch.nothing' is not a key"),
+                          ("batch", "must be a list of dotted keys")):  # fmt: skip
+        bad = write(tmp_path / "bad.toml", {"extends": "beuchat-step", "unset": unset})
+        with pytest.raises(ScenarioError, match=needle):
+            load_scenario(bad)
+    plain = write(tmp_path / "p.toml", {"duration_s": 1.0, "vehicle": {"preset": "crazyflie"},
+                                        "unset": ["batch"]})  # fmt: skip
+    with pytest.raises(ScenarioError, match="only a file with extends can unset"):
+        load_scenario(plain)
+
+
+def test_a_child_campaign_reports_under_its_own_name(tmp_path):
+    child = write(tmp_path / "my-campaign.toml", {"extends": "hexa-fault-campaign",
+                                                  "campaign": {"runs": 4}})  # fmt: skip
+    scn = load_scenario(child)
+    parent = load_scenario("hexa-fault-campaign")
+    assert scn.name == "my-campaign" and scn.description == "Extends hexa-fault-campaign."
+    assert scn.report.title == "" and parent.report.title
+    named = write(tmp_path / "n.toml", {"extends": "hexa-fault-campaign", "name": "mine",
+                                        "description": "my words"})  # fmt: skip
+    assert (load_scenario(named).name, load_scenario(named).description) == ("mine", "my words")
+
+
+# ------------------------------------------------------------------ 8. relative paths
+def test_relative_files_are_read_from_the_scenario_files_folder(tmp_path, monkeypatch):
+    (tmp_path / "data").mkdir()
+    (tmp_path / "data" / "cmd.csv").write_text("t_s,f1,f2,f3,f4\n0,0.08,0.08,0.08,0.08\n")
+    _vehicle_file(tmp_path / "data" / "mine.toml")
+    scn_path = write(
+        tmp_path / "cfg" / "open.toml",
+        {
+            "duration_s": 0.5,
+            "vehicle": {"file": "../data/mine.toml"},
+            "controller": {"kind": "open-loop", "file": "../data/cmd.csv"},
+            "variants": [{"name": "v", "set": {"controller.file": "../data/cmd.csv"}}],
+        },
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # not the scenario's folder
+    scn = load_scenario(scn_path)
+    assert scn.controller.file == str(tmp_path / "cfg" / ".." / "data" / "cmd.csv")
+    assert scn.variants[0].set["controller.file"] == scn.controller.file
+    assert scn.vehicle.resolve().mass_kg == 0.034
+    from rotorlab.experiments.runner import build
+
+    build(scn.run_of(None, scn.variants[0]))  # the open-loop table reads its file
+    missing = write(tmp_path / "cfg" / "missing.toml", {
+        "duration_s": 0.5, "vehicle": {"preset": "crazyflie"},
+        "controller": {"kind": "open-loop", "file": "nope.csv"}})  # fmt: skip
+    res = invoke("run", missing, "--out", tmp_path / "o")
+    one_line_error(res, "controller.file: no such file", str(tmp_path / "cfg" / "nope.csv"))
+
+
+# ------------------------------------------------------------------ 9. foreign entries
+@pytest.mark.parametrize("foreign", ["NOTES.md", "nested result", "data folder"])
+def test_replacing_a_result_never_deletes_what_rotorlab_did_not_write(tmp_path, foreign):
+    path, out = _short(tmp_path), tmp_path / "out"
+    assert invoke("run", path, "--out", out, "--no-plots").exit_code == 0
+    if foreign == "NOTES.md":
+        (out / "NOTES.md").write_text("my notes")
+        needle = "NOTES.md"
+    elif foreign == "nested result":
+        assert invoke("run", path, "--out", out / "inner", "--no-plots").exit_code == 0
+        needle = "inner/"
+    else:
+        (out / "mine").mkdir()
+        (out / "mine" / "x.csv").write_text("1")
+        needle = "mine/"
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    res = invoke("run", path, "--out", out, "--no-plots")
+    one_line_error(res, "entries rotorlab did not write", needle, "move them out")
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+
+
+def test_an_out_that_is_a_link_replaces_the_result_it_points_to(tmp_path):
+    path, real = _short(tmp_path), tmp_path / "real"
+    assert invoke("run", path, "--out", real, "--no-plots").exit_code == 0
+    link = tmp_path / "link"
+    link.symlink_to(real)
+    res = invoke("run", path, "--out", link, "--no-plots", "--seed", "3")
+    assert res.exit_code == 0, res.output
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert "seed = 3" in (real / "scenario.toml").read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real", "s.toml"]

@@ -91,6 +91,9 @@ def test_rerun_replaces_the_whole_folder_and_leftovers_go(tmp_path):
     assert (out / "thrust.png").exists() and (out / output.MARKER).exists()
     (out / "report.md").write_text("left from an earlier comparison")
     (out / "runs").mkdir()
+    marker = json.loads((out / output.MARKER).read_text())  # as if that run had written them
+    marker["files"] += ["report.md", "runs"]
+    (out / output.MARKER).write_text(json.dumps(marker))
     res = invoke("run", src, "--out", out, "--no-plots")
     assert res.exit_code == 0, res.output
     names = {p.name for p in out.iterdir()}

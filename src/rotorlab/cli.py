@@ -178,7 +178,7 @@ def run_cmd(
     if batch is not None and batch < 1:
         raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
     notify = None if quiet else _notify
-    bar = sys.stderr.isatty() and not quiet
+    bar = not quiet  # a bar on a terminal, a line every 10 s on a pipe (rotorlab.progress)
     if scn.campaign is not None:
         if batch is not None or engine != "compiled":
             raise ScenarioError(
@@ -339,7 +339,7 @@ def tune_cmd(
         storage=storage,
         trials=trials,
         scheduler=scheduler,
-        progress=sys.stderr.isatty() and not quiet,
+        progress=not quiet,
         notify=None if quiet else _notify,
         plots=None if no_plots else _campaign_plots(),
     )

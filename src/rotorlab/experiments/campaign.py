@@ -665,10 +665,9 @@ def run_campaign(
     kept_runs = sum(hi - lo for c, lo, hi in plan.chunks() if (c, lo) in done)
     bar = None
     if progress:
-        from tqdm import tqdm
+        from rotorlab.progress import Progress
 
-        bar = tqdm(total=total, initial=kept_runs, unit="run", desc=plan.scenario.name,
-                   leave=False, dynamic_ncols=True)  # fmt: skip
+        bar = Progress(total, initial=kept_runs, unit="run", desc=plan.scenario.name)
     failed = 0
     warnings: set[str] = set()
 

@@ -75,9 +75,9 @@ def run_comparison(
     pairs = scn.comparison_runs()
     bar = None
     if progress:
-        from tqdm import tqdm
+        from rotorlab.progress import Progress
 
-        bar = tqdm(total=len(pairs), unit="run", desc=scn.name, leave=False)
+        bar = Progress(len(pairs), unit="run", desc=scn.name)
     records = []
     try:
         for case, variant in pairs:

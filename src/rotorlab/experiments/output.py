@@ -5,7 +5,10 @@ Every command that writes a folder (``rotorlab run``, ``rotorlab validity``) goe
 
 * before any simulation, the location is checked: ``--out`` must be a folder (or not exist),
   its parent creatable and writable, and a non-empty folder must be an earlier rotorlab
-  result (it holds :data:`MARKER`); anything else is refused with one line;
+  result (it holds :data:`MARKER`) holding only what that run wrote (the marker lists it):
+  a user's file or a result nested in it is never deleted — the run is refused with one line
+  listing those entries; anything else is refused with one line. A ``--out`` that is a
+  symbolic link replaces the result it points to (the link stays);
 * the files are written into ``<out>.partial-<pid>`` beside it; only when all are written is
   the previous result (if any) moved aside and the new folder renamed to ``<out>``, then the
   old one removed. An interrupted run (Ctrl-C, an error) removes its staging folder and leaves
@@ -73,6 +76,32 @@ def check_output(out: Path) -> None:
             f"--out: {out} is not empty and is not a rotorlab result folder; "
             "give a new or empty folder (an earlier rotorlab result is replaced)"
         )
+    foreign = foreign_entries(out)
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (
+            f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+        )
+        raise OutputError(
+            f"--out: {out} is an earlier result that also holds entries rotorlab did not write "
+            f"({shown}); replacing it would delete them: move them out or give another folder"
+        )
+
+
+def foreign_entries(out: Path) -> list[str]:
+    """The entries of an earlier result folder that its run did not write (a user's notes, a
+    result nested in it), by the list of names its marker records. A marker of an older
+    rotorlab without that list: only nested results (folders holding a marker) count."""
+    if not out.is_dir() or not (out / MARKER).is_file():
+        return []
+    try:
+        meta = json.loads((out / MARKER).read_text())
+    except (OSError, ValueError):
+        meta = {}
+    written = meta.get("files") if isinstance(meta, dict) else None
+    names = sorted(p.name for p in out.iterdir() if p.name != MARKER)
+    if isinstance(written, list):
+        return [n if not (out / n).is_dir() else f"{n}/" for n in names if n not in written]
+    return [f"{n}/" for n in names if (out / n / MARKER).is_file()]
 
 
 @contextlib.contextmanager
@@ -82,6 +111,8 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
     ``what`` is recorded in the marker (e.g. ``"run beuchat-step"``).
     """
     out = Path(out)
+    if out.is_symlink():  # replace the result the link points to; the link stays as it was
+        out = out.resolve()
     check_output(out)
     for stale in out.parent.glob(f"{out.name}.partial-*") if out.parent.exists() else ():
         pid = stale.name.rsplit("-", 1)[-1]
@@ -111,6 +142,8 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
         raise
     old = out.parent / f"{out.name}.old-{os.getpid()}"
     try:
+        files = sorted(p.name for p in stage.iterdir() if p.name != MARKER)
+        write_whole(stage / MARKER, json.dumps({"written_by": what, "files": files}) + "\n")
         if out.exists():
             out.replace(old)
         stage.replace(out)

@@ -839,7 +839,8 @@ def simulate(
         logged, so memory grows with them, not with the batch size; the result records the
         choice (``attrs["logged_runs"]``, ``attrs["log_hz"]``).
     progress : bool
-        Show a progress bar (tqdm) over the runs.
+        Show progress over the runs (:class:`rotorlab.progress.Progress`: a bar on a
+        terminal, a line every few seconds on a pipe).
     notify : callable, optional
         Receives a line before a compilation (first run of a block combination) and after.
     """
@@ -859,9 +860,9 @@ def simulate(
         )
     bar = None
     if progress:
-        from tqdm import tqdm
+        from rotorlab.progress import Progress
 
-        bar = tqdm(total=s.batch, unit="run", desc=scenario.name, leave=False)
+        bar = Progress(s.batch, unit="run", desc=scenario.name)
     step = bar.update if bar is not None else None
     say = notify
     if bar is not None and notify is not None:

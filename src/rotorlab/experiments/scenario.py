@@ -11,6 +11,7 @@ See ``docs/scenarios.md`` for every key, with units and defaults.
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 from typing import Annotated, Any, Literal, Self
@@ -650,14 +651,8 @@ class Scenario(StrictModel):
         data = self.model_dump(mode="python")
         for table, family in FAMILY_TABLES.items():
             new_kind = changes.get(f"{table}.kind")
-            if new_kind is None or new_kind == data[table].get("kind"):
-                continue
-            try:
-                entry = REGISTRIES[family].get(new_kind)
-            except BlockError as exc:
-                raise ScenarioError(f"{table}.kind: {exc}") from None
-            fields = set((entry.spec or BlockSpec).model_fields)
-            data[table] = {k: v for k, v in data[table].items() if k in fields}
+            if new_kind is not None:
+                data[table] = switch_kind(family, table, data[table], new_kind)
         for key, value in changes.items():
             parts = str(key).split(".")
             if len(parts) > 2 and parts[0] in ("vehicle", "design_vehicle"):
@@ -684,6 +679,21 @@ class Scenario(StrictModel):
             data[table][field] = [list(v) if isinstance(v, tuple) else v for v in value]
         elif value is not None:  # a number or text: set_dotted refuses the entry, naming it
             data[table][field] = value
+
+
+def switch_kind(family: str, table: str, data: dict[str, Any], new_kind: Any) -> dict[str, Any]:
+    """A block table moved to another kind: the keys the new kind's spec also has are kept
+    (e.g. ``gains`` from cascaded-pid to lqr-outer), the others dropped. The one rule of a
+    variant's ``"controller.kind"`` and of a child file (``extends``) that sets another
+    ``kind``."""
+    if not isinstance(new_kind, str) or new_kind == data.get("kind"):
+        return data
+    try:
+        entry = REGISTRIES[family].get(new_kind)
+    except BlockError as exc:
+        raise ScenarioError(f"{table}.kind: {exc}") from None
+    fields = set((entry.spec or BlockSpec).model_fields)
+    return {k: v for k, v in data.items() if k in fields}
 
 
 def pair_key(case: ChangeSet | None, variant: ChangeSet | None) -> str:
@@ -750,11 +760,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = resolve_scenario_path(name_or_path)
     if path.is_dir():
         raise ScenarioError(f"{path} is a folder, not a scenario file (give a .toml file)")
-    scn = scenario_from_dict(_read_with_base(path), origin=str(path))
-    if scn.vehicle.file is not None and not Path(scn.vehicle.file).is_absolute():
-        spec = scn.vehicle.model_copy(update={"file": str(path.parent / scn.vehicle.file)})
-        scn = scn.model_copy(update={"vehicle": spec})
-    return scn
+    return scenario_from_dict(_read_with_base(path), origin=str(path))
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
@@ -765,12 +771,93 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+VEHICLE_SOURCES = ("preset", "file")
+"""A vehicle table's source: a child (``extends``) that names one replaces the parent's other."""
+
+
+def _extend(parent: dict[str, Any], child: dict[str, Any], where: str) -> dict[str, Any]:
+    """``child`` (a file with ``extends``) over ``parent``, by the rules of docs/scenarios.md:
+
+    * tables merge key by key, arrays and values are replaced;
+    * a child's ``[vehicle] file`` replaces the parent's ``preset`` and vice versa (also
+      ``[design_vehicle]``);
+    * a child's ``kind`` in ``[controller]`` / ``[disturbance]`` that differs from the parent's
+      drops the parent's keys the new kind does not read (as a variant's ``set`` does);
+    * ``unset = ["dotted.key", ...]`` removes parent keys before the child's tables apply;
+    * the child is a scenario of its own: without a ``name`` it is named after its file, and
+      the parent's ``description`` and ``report.title`` are not inherited (its description
+      says what it extends)."""
+    base = copy.deepcopy(parent)
+    unset = child.pop("unset", [])
+    if not isinstance(unset, list) or not all(isinstance(k, str) for k in unset):
+        raise ScenarioError(f"{where}: unset: must be a list of dotted keys, got {unset!r}")
+    for key in unset:
+        *head, last = key.split(".")
+        cur: Any = base
+        for part in head:
+            cur = cur.get(part) if isinstance(cur, dict) else None
+        if not isinstance(cur, dict) or last not in cur:
+            raise ScenarioError(f"{where}: unset: {key!r} is not a key of the scenario extended")
+        del cur[last]
+    for table in ("vehicle", "design_vehicle"):
+        over, under = child.get(table), base.get(table)
+        if isinstance(over, dict) and isinstance(under, dict):
+            for src in VEHICLE_SOURCES:
+                if src in over:
+                    for other in VEHICLE_SOURCES:
+                        if other != src:
+                            under.pop(other, None)
+    for table, family in FAMILY_TABLES.items():
+        over, under = child.get(table), base.get(table)
+        if isinstance(over, dict) and isinstance(under, dict) and "kind" in over:
+            base[table] = switch_kind(family, table, under, over["kind"])
+    name = base.get("name", "")
+    for key in ("name", "description"):
+        base.pop(key, None)
+    if isinstance(base.get("report"), dict):
+        base["report"].pop("title", None)
+    out = _merge(base, child)
+    out.setdefault("name", Path(where).stem)
+    out.setdefault("description", f"Extends {name or 'its parent'}.")
+    return out
+
+
+FILE_KEYS = ("vehicle.file", "design_vehicle.file", "controller.file", "disturbance.file")
+"""Keys that name a file: a relative path is read from the folder of the scenario file that
+gives it (a parent's from the parent's folder), wherever rotorlab is run from."""
+
+
+def _anchor_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``data`` with every relative path of :data:`FILE_KEYS` made absolute from ``folder``
+    (also in ``[[cases]]`` / ``[[variants]]`` ``set`` tables)."""
+
+    def anchor(value: Any) -> Any:
+        if isinstance(value, str) and value and not Path(value).is_absolute():
+            return str((folder / value).absolute())
+        return value
+
+    for key in FILE_KEYS:
+        table, field = key.split(".")
+        if isinstance(data.get(table), dict) and field in data[table]:
+            data[table][field] = anchor(data[table][field])
+    for group in ("cases", "variants"):
+        for entry in data.get(group) or []:
+            sets = entry.get("set") if isinstance(entry, dict) else None
+            if isinstance(sets, dict):
+                for key in FILE_KEYS:
+                    if key in sets:
+                        sets[key] = anchor(sets[key])
+    return data
+
+
 def _read_with_base(path: Path, depth: int = 0) -> dict[str, Any]:
     """A scenario file's mapping; ``extends = "NAME-or-path"`` starts from that scenario and
-    merges this file's tables over it (arrays such as ``[[cases]]`` are replaced whole)."""
-    data = read_toml(path, ScenarioError)
+    merges this file's tables over it (:func:`_extend`)."""
+    data = _anchor_files(read_toml(path, ScenarioError), path.parent)
     base = data.pop("extends", None)
     if base is None:
+        if "unset" in data:
+            raise ScenarioError(f"{path}: unset: only a file with extends can unset keys")
         return data
     if not isinstance(base, str):
         raise ScenarioError(f"{path}: extends: must be a scenario name or path, got {base!r}")
@@ -782,7 +869,7 @@ def _read_with_base(path: Path, depth: int = 0) -> dict[str, Any]:
         target = path.parent / target
     if not target.is_file():
         raise ScenarioError(f"{path}: extends: no scenario file {target}")
-    return _merge(_read_with_base(target, depth + 1), data)
+    return _extend(_read_with_base(target, depth + 1), data, str(path))
 
 
 def resolved_dict(scn: Scenario, vehicle: Vehicle, controller: dict[str, Any]) -> dict[str, Any]:

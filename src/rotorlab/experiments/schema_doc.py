@@ -74,7 +74,29 @@ the keys the new kind shares with the old one and drops the others.
 
 `extends = "NAME-or-path"` (top level of a file) starts from another scenario — a built-in
 name or a path relative to this file — and merges this file's tables over it key by key;
-arrays (`[[cases]]`, `[[variants]]`, `[[reference]]`, `[[faults]]`) are replaced whole.
+arrays (`[[cases]]`, `[[variants]]`, `[[reference]]`, `[[faults]]`) are replaced whole. A
+child can switch what its parent chose: a `[vehicle] file` replaces the parent's `preset`
+(and a `preset` the parent's `file`); a `kind` in `[controller]` or `[disturbance]` other
+than the parent's drops the parent's keys the new kind does not read, as a variant's
+`"controller.kind"` does. To remove a parent's key, list it in `unset = ["batch.perturb",
+"controller.gains.yaw_rate"]` (dotted keys, removed before this file's tables apply; a key
+the parent does not have is refused). A child is a scenario of its own: without `name` it is
+named after its file, and it does not inherit the parent's `description` (it says "Extends
+NAME.") nor `report.title`.
+
+Dotted keys (a variant's `set`, `[campaign.dispersions]`, `[tuning.parameters]`) follow one
+rule: a missing or unset optional table on the path is created (then accepted where its other
+fields have defaults — `"controller.pid.x.kp"` on an LPID gives x the defaults ki = kd = 0 —
+and refused naming the missing field otherwise); list entries are addressed by their index
+counted from 0, like TOML arrays (`faults.0.t_s`; `vehicle.motor_tau_s.2` is rotor 3, and
+sets or disperses that rotor alone); an index past the end is refused (add the entry, e.g. a
+`[[faults]]` table, to the scenario first); a number or text has no entries
+(`vehicle.mass_kg.0` is refused). Rotors are numbered from 1 in faults and in messages.
+
+Files named by `vehicle.file`, `design_vehicle.file`, `controller.file` (open loop) and
+`disturbance.file` are read relative to the folder of the scenario file that names them (a
+parent's from the parent's folder), wherever rotorlab is run from; an error prints the full
+path it looked at.
 
 Campaigns: a scenario with `[campaign]` flies every case × variant `campaign.runs` times
 with the `[campaign.dispersions]` drawn per run (common random numbers across variants) and

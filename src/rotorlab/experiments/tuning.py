@@ -390,11 +390,9 @@ def run_tuning(
     flown = kept = 0
     bar = None
     if progress:
-        from tqdm import tqdm
+        from rotorlab.progress import Progress
 
-        bar = tqdm(
-            total=spec.trials * len(variants), unit="trial", desc=f"tune {scn.name}", leave=False
-        )
+        bar = Progress(spec.trials * len(variants), unit="trial", desc=f"tune {scn.name}")
     client = dask_client(scheduler) if scheduler else None
     payload = train.payload()
     generations = 0

@@ -620,3 +620,71 @@ def test_an_out_that_is_a_link_replaces_the_result_it_points_to(tmp_path):
     assert link.is_symlink() and link.resolve() == real.resolve()
     assert "seed = 3" in (real / "scenario.toml").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real", "s.toml"]
+
+
+# ------------------------------------------------------------------ 10. feedback
+def test_progress_on_a_pipe_prints_lines_also_while_nothing_finishes():
+    import io
+    import time
+
+    from rotorlab.progress import Progress
+
+    stream = io.StringIO()
+    with Progress(10_000, unit="run", desc="batch", stream=stream, tty=False, every_s=0.05) as p:
+        time.sleep(0.17)  # one long phase: no run finished yet
+        p.update(4000)
+        p.set_postfix_str("failed 2")
+        time.sleep(0.12)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) >= 4, lines
+    assert lines[0].startswith("batch: 0/10,000 runs (0 %), 0 s")
+    assert any("4,000/10,000 runs (40 %)" in ln and "left (failed 2)" in ln for ln in lines)
+
+
+def test_a_dask_campaign_without_workers_says_so_and_goes_on_when_one_comes(tmp_path, monkeypatch):
+    pytest.importorskip("distributed")
+    import threading
+    import time
+
+    from distributed import LocalCluster
+
+    from rotorlab.experiments import campaign as camp
+
+    monkeypatch.setattr(camp, "DASK_POLL_S", 0.3)
+    monkeypatch.setattr(camp, "DASK_SAY_EVERY_S", 0.6)
+    scn = load_scenario(_short(tmp_path, campaign={"runs": 2, "keep_worst": False}))
+    heard: list[str] = []
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster:
+        done: list = []
+        thread = threading.Thread(
+            target=lambda: done.append(
+                camp.run_campaign(
+                    scn, tmp_path / "c", scheduler=cluster.scheduler_address, notify=heard.append
+                )
+            )
+        )
+        thread.start()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(heard) < 2:
+            time.sleep(0.05)
+        assert len(heard) >= 2, heard  # said at once, and said again
+        assert "no worker is connected to the Dask scheduler" in heard[0]
+        assert "1 chunk left" in heard[0]
+        cluster.scale(1)
+        thread.join(timeout=120)
+    assert done and done[0].flown_chunks == 1
+
+
+def test_ctrl_c_in_a_campaign_prints_the_resume_command(tmp_path, monkeypatch):
+    from rotorlab.experiments import campaign as camp
+
+    path = _short(tmp_path, campaign={"runs": 2, "keep_worst": False})
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(camp, "run_chunk", interrupted)
+    res = invoke("run", path, "--out", tmp_path / "c", "--runs", "2")
+    assert res.exit_code == 130
+    assert (f"continue with: rotorlab run {path} --out {tmp_path / 'c'} --resume --runs 2"
+            in res.output), res.output  # fmt: skip

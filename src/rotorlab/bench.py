@@ -293,11 +293,19 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
 
 
 def run_benchmarks(
-    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False, scaling: bool = False
-) -> dict[str, Any]:
-    """Measure P1, P2, P3 (and the RotorPy ratio when available); see module docstring."""
+    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False, scaling: bool = False,
+    notify: Any = None,
+) -> dict[str, Any]:  # fmt: skip
+    """Measure P1, P2, P3 (and the RotorPy ratio when available); see module docstring.
+    ``notify`` hears one line as each phase starts (the whole takes minutes)."""
     import rotorlab as rl
     from rotorlab.experiments import runner
+
+    t_start = time.perf_counter()
+
+    def phase(what: str) -> None:
+        if notify is not None:
+            notify(f"bench: {what} (at {time.perf_counter() - t_start:.0f} s)")
 
     if not 1 <= repeats <= 100:
         raise ValueError(f"--repeats: must be in [1, 100], got {repeats}")
@@ -306,6 +314,7 @@ def run_benchmarks(
     scn = rl.load_scenario("beuchat-step")
     if quick:
         scn = scn.with_changes(duration_s=5.0)
+    phase(f"P1 single vehicle, {repeats} repeats (the first may compile the loop)")
     single = runner.build(scn)
     runner.run_compiled(single)  # warm-up: compile or load from cache
     reference_loop(10, 1e-3)  # compile or load the yardstick
@@ -315,6 +324,7 @@ def run_benchmarks(
         t = time.perf_counter()
         runner.run_compiled(single)
         p1.append(single.clock.n_steps / (time.perf_counter() - t))
+    phase(f"P2 batch of {batch_size:,} runs")
     batch_scn = scn.with_changes(duration_s=0.5 if quick else 2.0)
     batch = runner.build(batch_scn, batch=batch_size)
     runner.run_compiled(runner.build(batch_scn, batch=2))  # warm-up of the batch loop
@@ -324,9 +334,12 @@ def run_benchmarks(
         t = time.perf_counter()
         runner.run_compiled(batch, chunk=batch_size)
         p2.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
+    phase("P6 realistic batches (wind + sensors + fault; FL + DOB)")
     p6 = {k: _stats(batch_rate(v, batch_size, max(1, min(repeats, 3))))
           for k, v in realistic_scenarios(quick).items()}  # fmt: skip
+    phase("P3 first compile and cached load, in fresh processes")
     cold, warm = measure_compile()
+    phase("the RotorPy peer (when installed)")
     peer = measure_rotorpy(max(1, min(repeats, 3)), 1.0 if quick else 2.0)
     p1s, p2s = _stats(p1), _stats(p2)
     res: dict[str, Any] = {
@@ -361,6 +374,7 @@ def run_benchmarks(
         "ratio_vs_rotorpy": None,
     }
     if scaling:
+        phase("scaling: batch size, threads, rotors, memory")
         res["scaling"] = measure_scaling(quick=quick)
     if peer is not None:
         res["rotorpy_steps_per_s"] = statistics.median(peer)

@@ -185,16 +185,28 @@ def run_cmd(
                 f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "
                 "from [campaign]; --runs sets how many)"
             )
-        _run_campaign(
-            scn.with_changes(seed=seed) if seed is not None else scn,
-            out,
-            runs=runs,
-            resume=resume,
-            scheduler=scheduler,
-            plots=not no_plots,
-            bar=bar,
-            notify=notify,
-        )
+        try:
+            _run_campaign(
+                scn.with_changes(seed=seed) if seed is not None else scn,
+                out,
+                runs=runs,
+                resume=resume,
+                scheduler=scheduler,
+                plots=not no_plots,
+                bar=bar,
+                notify=notify,
+            )
+        except KeyboardInterrupt:
+            again = [scenario, "--out", str(out), "--resume"]
+            again += [f"--seed {seed}"] if seed is not None else []
+            again += [f"--runs {runs}"] if runs is not None else []
+            again += [f"--scheduler {scheduler}"] if scheduler else []
+            click.echo(
+                f"interrupted: the chunks stored so far are kept in {out}; continue with: "
+                f"rotorlab run {' '.join(again)}",
+                err=True,
+            )
+            sys.exit(130)
         return
     for name, given in (("--runs", runs), ("--scheduler", scheduler)):
         if given is not None:
@@ -333,16 +345,26 @@ def tune_cmd(
     from rotorlab.experiments.tuning import run_tuning
 
     scn = load_scenario(scenario)
-    o = run_tuning(
-        scn,
-        Path(out_dir),
-        storage=storage,
-        trials=trials,
-        scheduler=scheduler,
-        progress=not quiet,
-        notify=None if quiet else _notify,
-        plots=None if no_plots else _campaign_plots(),
-    )
+    try:
+        o = run_tuning(
+            scn,
+            Path(out_dir),
+            storage=storage,
+            trials=trials,
+            scheduler=scheduler,
+            progress=not quiet,
+            notify=None if quiet else _notify,
+            plots=None if no_plots else _campaign_plots(),
+        )
+    except KeyboardInterrupt:
+        again = " ".join(a for a in sys.argv[1:] if a) if sys.argv[1:2] == ["tune"] else (
+            f"tune {scenario} --out {out_dir}")  # fmt: skip
+        click.echo(
+            f"interrupted: the finished trials are kept in {out_dir}; continue with: "
+            f"rotorlab {again}",
+            err=True,
+        )
+        sys.exit(130)
     kept = f", {o.kept} kept from before" if o.kept else ""
     click.echo(f"{scn.name}: {o.flown} trials flown{kept} in {o.seconds:.1f} s")
     for v, e in o.report.get("variants", {}).items():
@@ -730,7 +752,7 @@ def bench_cmd(
         if plot_path is not None and not scaling:
             raise ScenarioError("--plot: needs --scaling")
         res = run_benchmarks(repeats=repeats, batch_size=batch_size, quick=quick,
-                             scaling=scaling)  # fmt: skip
+                             scaling=scaling, notify=_notify)  # fmt: skip
     except USER_ERRORS as exc:
         _fail(str(exc))
         return

@@ -36,6 +36,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import shutil
 import sys
 import time
@@ -421,6 +422,50 @@ def dask_client(address: str) -> Any:
         raise ScenarioError(f"--scheduler: cannot reach {address} ({exc})") from None
 
 
+DASK_POLL_S = 15.0
+"""How often a Dask wait with nothing finished asks the scheduler how many workers it has."""
+DASK_SAY_EVERY_S = 60.0
+"""How often it says so while the scheduler has no worker (the first time within a minute)."""
+
+
+def dask_results(
+    client: Any, futures: Sequence[Any], address: str, notify: Callable[[str], None] | None,
+    what: str = "chunk",
+) -> Any:  # fmt: skip
+    """Yield ``(index, result)`` of ``futures`` as they finish. While none finishes, the
+    scheduler is asked for its workers every :data:`DASK_POLL_S` s; with none connected (all
+    died, or none started) ``notify`` hears so at once and every :data:`DASK_SAY_EVERY_S` s
+    after, instead of a silent wait forever (the work resumes when a worker connects)."""
+    from distributed import wait
+
+    index = {id(f): i for i, f in enumerate(futures)}
+    pending = set(futures)
+    last_said = -math.inf
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=DASK_POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # distributed's is the builtin's
+            done = set()
+        for fut in done:
+            yield index[id(fut)], fut.result()
+            fut.release()
+        if done:
+            continue
+        try:
+            workers = len(client.scheduler_info().get("workers", {}))
+        except Exception:  # the scheduler itself is gone: the client raises on the results
+            workers = -1
+        now = time.monotonic()
+        if workers <= 0 and now - last_said >= DASK_SAY_EVERY_S and notify is not None:
+            last_said = now
+            who = "no worker is connected to" if workers == 0 else "cannot reach"
+            notify(
+                f"waiting: {who} the Dask scheduler {address} ({len(pending)} {what}"
+                f"{'' if len(pending) == 1 else 's'} left); start workers (dask worker "
+                f"{address}), or Ctrl-C (finished work is kept)"
+            )
+
+
 # --------------------------------------------------------------------------- the store
 class Store:
     """The campaign folder: chunk rows as CSV files, decimated logs in a Zarr store."""
@@ -692,7 +737,7 @@ def run_campaign(
             for cell, lo, hi in todo:
                 take(run_chunk(plan, cell, lo, hi, notify=say))
         else:
-            _run_dask(plan, todo, scheduler, take)
+            _run_dask(plan, todo, scheduler, take, notify=say)
     finally:
         if bar is not None:
             bar.close()
@@ -705,11 +750,9 @@ def run_campaign(
 
 def _run_dask(
     plan: Plan, todo: Sequence[tuple[int, int, int]], address: str,
-    take: Callable[[ChunkResult], None],
+    take: Callable[[ChunkResult], None], notify: Callable[[str], None] | None = None,
 ) -> None:  # fmt: skip
     client = dask_client(address)
-    from distributed import as_completed
-
     payload = plan.payload()
     try:
         futures = [
@@ -717,9 +760,8 @@ def _run_dask(
                           key=f"rotorlab-{plan.fingerprint[:10]}-{cell}-{lo}")
             for cell, lo, hi in todo
         ]  # fmt: skip
-        for fut in as_completed(futures):
-            take(fut.result())
-            fut.release()
+        for _i, res in dask_results(client, futures, address, notify):
+            take(res)
     finally:
         client.close()
 

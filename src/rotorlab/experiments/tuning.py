@@ -393,6 +393,9 @@ def run_tuning(
         from rotorlab.progress import Progress
 
         bar = Progress(spec.trials * len(variants), unit="trial", desc=f"tune {scn.name}")
+    say = notify
+    if bar is not None and notify is not None:
+        say = bar.write
     client = dask_client(scheduler) if scheduler else None
     payload = train.payload()
     generations = 0
@@ -427,7 +430,8 @@ def run_tuning(
                     study.sampler = _sampler(spec, number)
                     t = study.ask(dists)
                     asked.append((t, dict(t.params)))
-                results = _evaluate(train, cells, [p for _n, p in asked], client, payload)
+                results = _evaluate(train, cells, [p for _n, p in asked], client, payload,
+                                    scheduler or "", say)  # fmt: skip
                 for i, (trial, _params) in enumerate(asked):
                     parts = (
                         np.concatenate([r[k][i] for r in results])
@@ -470,14 +474,20 @@ def run_tuning(
 
 
 def _evaluate(
-    plan: Any, cells: list[int], changes: list[dict[str, Any]], client: Any, payload: Any
-) -> list[dict[str, np.ndarray]]:
+    plan: Any, cells: list[int], changes: list[dict[str, Any]], client: Any, payload: Any,
+    address: str = "", notify: Callable[[str], None] | None = None,
+) -> list[dict[str, np.ndarray]]:  # fmt: skip
     if client is None:
         return [evaluate_cell(plan, c, changes) for c in cells]
+    from rotorlab.experiments.campaign import dask_results
+
     futures = [
         client.submit(evaluate_task, payload, c, changes, pure=False, retries=3) for c in cells
     ]
-    return [f.result() for f in futures]
+    out: list[Any] = [None] * len(futures)
+    for i, res in dask_results(client, futures, address, notify, "training case"):
+        out[i] = res
+    return out
 
 
 # --------------------------------------------------------------------------- outputs

@@ -108,6 +108,12 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
         r[11] += amp * acc
 
 
+COMPILED_EVALUATE_ABOVE = 2_000_000
+"""Component-samples above which :func:`evaluate` calls the compiled kernel: 20,000
+components logged at 2,000 samples took 17 s as Python, 0.9 s compiled (with its first load; measured); below
+it, Python costs less than loading the compiled copy."""
+
+
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
     """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel's code.
 
@@ -116,8 +122,10 @@ def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
     Python calls take milliseconds. The numbers are the kernel's up to the fused multiply-adds
     of compiled code (``rotorlab._jit.FASTMATH``: last-bit differences).
     """
-    fn = getattr(reference, "py_func", reference)  # plain Python under NUMBA_DISABLE_JIT
     flat = np.ascontiguousarray(np.asarray(rp, dtype=float).ravel())
+    fn = getattr(reference, "py_func", reference)  # plain Python under NUMBA_DISABLE_JIT
+    if len(t) * (flat.size // REF_COLS) > COMPILED_EVALUATE_ABOVE:
+        fn = reference  # many components × samples: the compiled kernel (0.6 s to load once)
     out = np.empty((len(t), REF_SIZE))
     for i, ti in enumerate(np.asarray(t, dtype=float)):
         fn(float(ti), flat, out[i])

@@ -110,8 +110,8 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
 
 COMPILED_EVALUATE_ABOVE = 2_000_000
 """Component-samples above which :func:`evaluate` calls the compiled kernel: 20,000
-components logged at 2,000 samples took 17 s as Python, 0.9 s compiled (with its first load; measured); below
-it, Python costs less than loading the compiled copy."""
+components logged at 2,000 samples took 17 s as Python, 0.9 s compiled (with its first
+load; measured); below it, Python costs less than loading the compiled copy."""
 
 
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:

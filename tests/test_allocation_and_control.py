@@ -60,7 +60,7 @@ def test_infeasible_trim_says_which_constraint():
         hover_thrusts(v)
     weak = load_vehicle("crazyflie").replace(thrust_max_N=[0.1597, 0.1597, 0.1597, 0.05])
     with pytest.raises(
-        TrimError, match=r"thrust_N\[3\] = 0.07848 N, outside \[0, 0.05\] N by 0.02848"
+        TrimError, match=r"0.07848 N from rotor 4, outside its limits \[0, 0.05\] N by 0.02848"
     ):
         hover_thrusts(weak)
     hexa = load_vehicle("hexa-x").replace(mass_kg=10.0)

@@ -279,7 +279,7 @@ def test_every_metric_has_unit_and_meaning_and_a_window_without_samples_is_nan()
 
 # ------------------------------------------------------------------ import direction
 LAYERS = [
-    {"conventions", "status", "_jit", "_io", "math"},
+    {"conventions", "status", "_jit", "_io", "math", "progress"},
     {"vehicles"},
     {"blocks"},
     {"plants", "actuators", "environment"},

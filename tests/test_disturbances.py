@@ -362,7 +362,7 @@ def test_rotor_speed_hover_and_flight():
     [
         ({"motor_model": "rotor-speed", "rotor_b_N_s2": None}, r"needs rotor_b_N_s2"),
         ({"omega_min_rad_s": 700.0, "omega_max_rad_s": 600.0},
-         r"omega_min_rad_s\[0\] = 700 must be < omega_max_rad_s\[0\] = 600"),
+         r"rotor 1: omega_min_rad_s = 700 must be < omega_max_rad_s = 600"),
         ({"motor_model": "jet"}, r"motor_model\n  Input should be 'thrust', 'rotor-speed'"),
     ],
 )  # fmt: skip

@@ -4,6 +4,9 @@ never a traceback, and nothing the user made is lost."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 import tomli_w
 from click.testing import CliRunner
@@ -688,3 +691,227 @@ def test_ctrl_c_in_a_campaign_prints_the_resume_command(tmp_path, monkeypatch):
     assert res.exit_code == 130
     assert (f"continue with: rotorlab run {path} --out {tmp_path / 'c'} --resume --runs 2"
             in res.output), res.output  # fmt: skip
+
+
+# ------------------------------------------------------------------ 11. smaller ones
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("a = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+        ("a = " + "[" * 100 + "]" * 100 + "\n", "nested more than 32 deep"),
+        ("x = 1\n" + "".join(f"[{'.'.join(['t'] * k)}]\n" for k in range(1, 40)),
+         "nested more than 32 deep"),
+    ],
+)  # fmt: skip
+def test_deeply_nested_toml_is_one_line(tmp_path, text, needle):
+    path = tmp_path / "deep.toml"
+    path.write_text(text)
+    one_line_error(invoke("run", path, "--out", tmp_path / "o"), "deep.toml", needle)
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    from rotorlab.experiments.scenario import SCENARIO_DIR
+
+    raw = (SCENARIO_DIR / "beuchat-step.toml").read_bytes()
+    (tmp_path / "bom.toml").write_bytes(b"\xef\xbb\xbf" + raw)
+    assert load_scenario(tmp_path / "bom.toml") == load_scenario("beuchat-step")
+
+
+@pytest.mark.parametrize(
+    ("changes", "needles"),
+    [
+        ({"rotor_x_m": [0.1, -0.1, 0.1]}, ["rotor_x_m has 3 entries", "rotor_y_m 4"]),
+        ({"rotor_c_m": [0.01] * 5}, ["rotor_c_m has 5 entries", "rotor_x_m 4"]),
+        ({"thrust_min_N": [0.0, 0.0, 0.2, 0.0]}, ["rotor 3: thrust_min_N = 0.2 must be <"]),
+    ],
+)
+def test_vehicle_messages_name_the_field_and_count_rotors_from_one(tmp_path, changes, needles):
+    from rotorlab.vehicles import load_vehicle
+
+    data = {k: v for k, v in load_vehicle("crazyflie").model_dump(mode="json").items()
+            if v is not None}  # fmt: skip
+    data.update(changes)
+    path = write(tmp_path / "v.toml", data)
+    scn = write(tmp_path / "s.toml", {"extends": "beuchat-step", "vehicle": {"file": "v.toml"}})
+    line = one_line_error(invoke("run", scn, "--out", tmp_path / "o"), *needles)
+    assert "thrust_min_N has" not in line
+    assert path.exists()
+
+
+def test_a_hover_that_takes_most_of_the_thrust_warns(tmp_path):
+    from rotorlab.experiments.runner import HOVER_SHARE_WARN, build, setup_warnings
+
+    base = load_scenario("beuchat-step").with_changes(duration_s=0.5)
+    assert not any("hovering takes" in w for w in setup_warnings(build(base)))
+    heavy = base.with_changes(**{"vehicle.mass_kg": 0.032 * 0.80 / 0.491})  # 80 % of f_max
+    warned = [w for w in setup_warnings(build(heavy)) if "hovering takes" in w]
+    assert len(warned) == 1 and "80 % of rotor" in warned[0]
+    assert f"more than {100 * HOVER_SHARE_WARN:.0f} %" in warned[0]
+
+
+def test_the_mass_bounds_are_the_same_in_vehicles_and_campaigns(tmp_path):
+    from rotorlab.plants import VEHICLE_DISPERSIBLE
+    from rotorlab.vehicles.model import MASS_MAX_KG, MASS_MIN_KG
+
+    decl = next(d for d in VEHICLE_DISPERSIBLE if d.name == "vehicle.mass_kg")
+    assert (decl.lower, decl.upper) == (MASS_MIN_KG, MASS_MAX_KG)
+    for bad in (MASS_MIN_KG / 2, MASS_MAX_KG * 2):
+        with pytest.raises(ScenarioError, match=r"vehicle\.mass_kg"):
+            load_scenario("beuchat-step").with_changes(**{"vehicle.mass_kg": bad}).vehicle.resolve()
+
+
+def test_a_long_legal_out_name_works(tmp_path):
+    path = _short(tmp_path)
+    out = tmp_path / ("r" * 250)
+    for _ in range(2):  # a new folder, then a replacement (the .partial/.old siblings)
+        res = invoke("run", path, "--out", out, "--no-plots")
+        assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([out.name, "s.toml"])
+
+
+def test_batch_metrics_say_they_are_medians_and_counts_are_integers(tmp_path):
+    path, out = _short(tmp_path), tmp_path / "o"
+    assert invoke("run", path, "--out", out, "--batch", "3", "--no-plots").exit_code == 0
+    meta = json.loads((out / "metrics.json").read_text())
+    assert meta["statistic"].startswith("median over the 3 runs")
+    assert meta["metrics"]["n_runs"] == 3 and isinstance(meta["metrics"]["n_runs"], int)
+    assert isinstance(meta["metrics"]["n_complete"], int)
+    assert invoke("run", path, "--out", out, "--no-plots").exit_code == 0
+    assert "statistic" not in json.loads((out / "metrics.json").read_text())
+
+
+def test_status_prints_as_the_readme_says():
+    import rotorlab as rl
+    from rotorlab.status import Status
+
+    res = rl.simulate(load_scenario("beuchat-step").with_changes(duration_s=0.5))
+    assert repr(res.status) == "<Status.COMPLETE: 0>" and str(res.status) == "complete"
+    assert res.message == "complete: 1 run(s) reached the final time"
+    assert f"{Status.TUMBLED}" == "tumbled" and int(Status.TUMBLED) == 6
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    assert ('# Status.COMPLETE (print shows "complete"), "complete: 1 run(s) reached the final '
+            'time"') in readme  # fmt: skip
+
+
+# ------------------------------------------------------------------ 12. docs
+def _readme_block_files(tmp_path):
+    """The README's 'Write your own block' controller and scenario, written as printed."""
+    import re
+
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    section = text[text.index("### Write your own block") :]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    console = re.search(r"```console\n\$ cat my\.toml\n(.*?)\$ (PYTHONPATH=.*?)\n```",
+                        section, re.S)  # fmt: skip
+    (tmp_path / "mypkg").mkdir()
+    (tmp_path / "mypkg" / "__init__.py").write_text("")
+    (tmp_path / "mypkg" / "blocks.py").write_text(code)
+    (tmp_path / "my.toml").write_text(console.group(1))
+    return console.group(2)
+
+
+def test_the_readme_controller_flies_as_printed(tmp_path, monkeypatch):
+    import sys
+
+    import rotorlab as rl
+
+    _readme_block_files(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    try:
+        scn = load_scenario("my.toml").with_changes(duration_s=3.0)
+        assert scn.controller.kind == "mypkg.blocks:my-pd" and scn.controller.kp == 5.0
+        res = rl.simulate(scn, engine="python")
+        assert res.ok, res.message
+        err = res.dataset["p_W"].values[0, -1] - res.dataset["p_ref_W"].values[0, -1]
+        assert float(abs(err).max()) < 0.05  # holds the step's set-point at 3 s
+    finally:
+        sys.modules.pop("mypkg.blocks", None)
+        sys.modules.pop("mypkg", None)
+
+
+@pytest.mark.slow
+def test_the_readme_controller_command_runs_compiled(tmp_path):
+    import os
+    import shlex
+    import subprocess
+
+    command = _readme_block_files(tmp_path)
+    env_part, *argv = shlex.split(command)
+    key, value = env_part.split("=", 1)
+    env = {**os.environ, key: value}
+    res = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "complete: 1 run(s) reached the final time" in res.stdout
+    assert (tmp_path / "out" / "my-pd" / "log.nc").is_file()
+
+
+def test_tuning_figures_label_parameters_short_and_unique(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    import matplotlib.pyplot as plt
+
+    from rotorlab.viz.campaign_plots import short_labels, short_study
+
+    keys = ["controller.pid.nonlinear.position.fal_delta",
+            "controller.pid.nonlinear.attitude.fal_delta",
+            "controller.pid.attitude_bandwidth_rad_s"]  # fmt: skip
+    assert short_labels(keys) == {keys[0]: "position.fal_delta",
+                                  keys[1]: "attitude.fal_delta",
+                                  keys[2]: "attitude_bandwidth_rad_s"}  # fmt: skip
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study()
+    study.optimize(lambda t: sum(t.suggest_float(k, 0.1, 1.0) for k in keys), n_trials=6)
+    with pytest.warns(optuna.exceptions.ExperimentalWarning):
+        ax = optuna.visualization.matplotlib.plot_parallel_coordinate(short_study(study))
+    texts = [t.get_text() for a in ax.figure.axes for t in a.get_xticklabels()]
+    assert {"position.fal_delta", "attitude.fal_delta"} <= set(texts), texts
+    assert not any(t.startswith("controller.") for t in texts)
+    plt.close(ax.figure)
+
+
+def test_campaign_figures_keep_variant_colours_and_say_what_is_missing(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_rgba
+
+    from rotorlab.viz import campaign_plots as cp
+
+    class Cell:
+        def __init__(self, i, variant):
+            self.index, self.key, self.case_name, self.variant_name = i, variant, None, variant
+
+    class Plan:
+        cells = (Cell(0, "a"), Cell(1, "b"))
+        spec = type("S", (), {"metrics": ("rmse_position_m",)})
+        scenario = type("Sc", (), {"name": "test"})
+
+    kept = []
+    monkeypatch.setattr(cp.plt, "close", kept.append)
+    colours = cp._colors(Plan)
+    stats = {
+        "cells": [
+            {
+                "key": k,
+                "variant": k,
+                "failure_rate": f,
+                "failure_rate_ci_low": 0.0,
+                "failure_rate_ci_high": f + 0.1,
+                "saturated_rate": 0.5,
+                "saturated_rate_ci": [0.4, 0.6],
+            }
+            for k, f in (("a", 0.1), ("b", 1.0))
+        ]
+    }
+    cp.failures_figure(Plan, stats, tmp_path / "f.png")
+    bars = [p for p in kept[-1].axes[0].patches if p.get_height() > 0]
+    faces = {tuple(round(c, 3) for c in b.get_facecolor()[:3]) for b in bars}
+    want = {tuple(round(c, 3) for c in to_rgba(colours[v])[:3]) for v in ("a", "b")}
+    assert faces == want  # failed and saturated bars in their variant's colour, nothing else
+    rows = [
+        {"cell": "a", "status": "complete", "rmse_position_m": "0.1"},
+        {"cell": "b", "status": "tumbled", "rmse_position_m": ""},
+    ]
+    cp.box_figure(Plan, rows, tmp_path / "b.png")
+    assert "no completed run" in [t.get_text() for t in kept[-1].axes[0].texts]
+    monkeypatch.undo()
+    for fig in kept:
+        plt.close(fig)

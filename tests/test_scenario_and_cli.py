@@ -43,7 +43,11 @@ def with_(path: str, value):
         ("rates.inner_hz", 300.0, r"rates: .*inner_hz: physics_hz / inner_hz = 1000 / 300"),
         ("rates.log_hz", 3000.0, r"log_hz = 3000 Hz is faster than physics_hz"),
         ("rates.outer_hz", 0.0, r"rates.outer_hz: Input should be greater than 0"),
-        ("vehicle.mass_kg", -0.1, r"vehicle.mass_kg: Input should be greater than 0"),
+        (
+            "vehicle.mass_kg",
+            -0.1,
+            r"vehicle.mass_kg: Input should be greater than or equal to 0.000001",
+        ),
         ("vehicle.wingspan_m", 1.0, r"vehicle: unknown key 'wingspan_m'"),
         ("vehicle.preset", "nope", r"unknown vehicle preset 'nope'"),
         (
@@ -212,7 +216,8 @@ def test_cli_batch_writes_per_run_metrics(tmp_path):
     )
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "metrics.json").read_text())
-    assert summary["metrics"]["n_runs"] == 5.0
+    assert summary["metrics"]["n_runs"] == 5 and isinstance(summary["metrics"]["n_runs"], int)
+    assert summary["statistic"].startswith("median over the 5 runs")
     assert len((out / "metrics.csv").read_text().strip().splitlines()) == 6
 
 

@@ -97,8 +97,8 @@ def test_vehicle_is_frozen(crazyflie):
 @pytest.mark.parametrize(
     ("changes", "message"),
     [
-        ({"mass_kg": 0.0}, r"mass_kg: Input should be greater than 0"),
-        ({"mass_kg": -1.0}, r"mass_kg: Input should be greater than 0"),
+        ({"mass_kg": 0.0}, r"mass_kg: Input should be greater than or equal to 0.000001"),
+        ({"mass_kg": -1.0}, r"mass_kg: Input should be greater than or equal to 0.000001"),
         ({"mass_kg": float("nan")}, r"mass_kg: Input should be a finite number"),
         ({"mass_kg": float("inf")}, r"mass_kg: Input should be a finite number"),
         ({"mass_kg": "heavy"}, r"mass_kg: Input should be a valid number"),
@@ -114,7 +114,7 @@ def test_vehicle_is_frozen(crazyflie):
             {"inertia_kg_m2": [[0.01, 0, 0], [0, 0.01, 0], [0, 0, 0.05]]},
             r"triangle inequality",
         ),
-        ({"thrust_min_N": 6.0}, r"thrust_min_N\[0\] = 6.0 must be < thrust_max_N\[0\] = 5.0"),
+        ({"thrust_min_N": 6.0}, r"rotor 1: thrust_min_N = 6.0 must be < thrust_max_N = 5.0"),
         ({"thrust_min_N": -1.0}, r"thrust_min_N.0: Input should be greater than or equal to 0"),
         ({"motor_tau_s": -0.01}, r"motor_tau_s.0: Input should be greater than or equal to 0"),
         (
@@ -125,7 +125,7 @@ def test_vehicle_is_frozen(crazyflie):
             {"rotor_x_m": [0.1, -0.1, 0.0], "rotor_y_m": [0, 0, 0.1], "rotor_c_m": [0, 0, 0]},
             r"at least 4 rotors",
         ),
-        ({"rotor_c_m": [0.01, 0.01]}, r"rotor_c_m has 2 entries, expected 4"),
+        ({"rotor_c_m": [0.01, 0.01]}, r"rotor_c_m has 2 entries, but rotor_x_m 4, rotor_y_m 4"),
         ({"colour": "red"}, r"colour: unknown key"),
     ],
 )
@@ -189,7 +189,9 @@ def test_rotor_drag_coefficient_must_agree_with_rotor_c():
     c = abs(QUAD["rotor_c_m"][0])
     v = vehicle_from_dict({**base, "rotor_d_N_m_s2": c * 2.0e-8})
     assert v.rotor_d_N_m_s2 == pytest.approx(c * 2.0e-8)
-    with pytest.raises(VehicleError, match=r"rotor_c_m\[0\] = .* disagrees with rotor_d_N_m_s2"):
+    with pytest.raises(
+        VehicleError, match=r"rotor 1: rotor_c_m = .* disagrees with rotor_d_N_m_s2"
+    ):
         vehicle_from_dict({**base, "rotor_d_N_m_s2": 2 * c * 2.0e-8})
     with pytest.raises(VehicleError, match="rotor_d_N_m_s2 needs rotor_b_N_s2"):
         vehicle_from_dict({**QUAD, "rotor_d_N_m_s2": 1e-10})

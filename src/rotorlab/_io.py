@@ -16,7 +16,7 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
     if path.is_dir():
         raise error(f"{path} is a folder, not a TOML file")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a UTF-8 byte-order mark is accepted
     except UnicodeDecodeError as exc:
         raise error(
             f"{path}: not a text file (UTF-8 decoding failed at byte {exc.start})"
@@ -24,9 +24,28 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
     except OSError as exc:
         raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML here (arrays or tables nested too deeply)") from None
+    if _depth(data) > MAX_DEPTH:
+        raise error(f"{path}: tables or arrays nested more than {MAX_DEPTH} deep")
+    return data
+
+
+MAX_DEPTH = 32
+"""The deepest nesting of tables and arrays a rotorlab file may have (a scenario needs 6)."""
+
+
+def _depth(obj: Any, level: int = 0) -> int:
+    if level > MAX_DEPTH:
+        return level
+    if isinstance(obj, dict):
+        return max((_depth(v, level + 1) for v in obj.values()), default=level + 1)
+    if isinstance(obj, list):
+        return max((_depth(v, level + 1) for v in obj), default=level + 1)
+    return level
 
 
 def os_reason(exc: OSError) -> str:

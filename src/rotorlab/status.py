@@ -35,6 +35,10 @@ class Status(IntEnum):
     def describe(self) -> str:
         return _DESCRIPTIONS[self]
 
+    def __str__(self) -> str:
+        """``print(res.status)`` shows ``complete``, ``tumbled``, … (``repr``: the member)."""
+        return self.name.lower()
+
 
 _DESCRIPTIONS = {
     Status.COMPLETE: "reached the final time",

@@ -84,8 +84,8 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
             f = lp.x[:n]
             worst = int(np.argmin(np.minimum(f - fmin, fmax - f)))
             raise TrimError(
-                f"hover infeasible: the best thrusts leave rotor {worst} outside its limits by "
-                f"{-s_star:.6g} N (thrust_N[{worst}] = {f[worst]:.6g} N, limits "
+                f"hover infeasible: the best thrusts leave rotor {worst + 1} outside its limits "
+                f"by {-s_star:.6g} N (its thrust {f[worst]:.6g} N, limits "
                 f"[{fmin[worst]:.6g}, {fmax[worst]:.6g}] N)"
             )
         mid = 0.5 * (fmin + fmax)
@@ -106,7 +106,7 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
     worst = int(np.argmin(margins))
     if margins[worst] < 0.0:
         raise TrimError(
-            f"hover needs thrust_N[{worst}] = {f[worst]:.6g} N, outside "
+            f"hover needs {f[worst]:.6g} N from rotor {worst + 1}, outside its limits "
             f"[{fmin[worst]:.6g}, {fmax[worst]:.6g}] N by {-margins[worst]:.6g} N"
         )
     return HoverThrusts(

@@ -162,30 +162,51 @@ class RateAxisGains(StrictModel):
     """One body-rate PID: torque [N m] from rate error [rad/s]."""
 
     kp_N_m_s_rad: NonNeg
+    """Proportional gain k_p: torque per body-rate error [N m per rad/s]."""
     ki_N_m_rad: NonNeg = 0.0
+    """Integral gain k_i: torque per integrated rate error [N m per rad]."""
     kd_N_m_s2_rad: NonNeg = 0.0
+    """Derivative gain k_d on Δe_ω/Δt [N m per rad/s²]."""
     integral_limit_rad: NonNeg = 0.5
+    """Clamp of the integrated rate error ∫e_ω [rad] (anti-windup)."""
 
 
 class CascadedPIDGains(StrictModel):
     """Gains of the cascaded PID (all SI). Omitted fields take the tuning-rule defaults."""
 
     kp_xy_1_s2: NonNeg | None = None
+    """x/y position k_p: tilt g·β_ref per metre of error in the body-yaw frame [1/s²]
+    (unset: the tuning rule, ω_p²)."""
     ki_xy_1_s3: NonNeg | None = None
+    """x/y position k_i on the integrated error [1/s³] (unset: 0)."""
     kd_xy_1_s: NonNeg | None = None
+    """x/y position k_d on the velocity error v_ref − v [1/s] (unset: 1.8 ω_p)."""
     integral_limit_xy_m_s: NonNeg = 1.0
+    """Clamp of each integrated x/y position error [m s]."""
     kp_z_1_s2: NonNeg | None = None
+    """Altitude k_p: f_total = m g + m (k_p e_z + …) [1/s²] (unset: ω_p²)."""
     ki_z_1_s3: NonNeg | None = None
+    """Altitude k_i on the integrated error [1/s³] (unset: 0)."""
     kd_z_1_s: NonNeg | None = None
+    """Altitude k_d on the vertical velocity error [1/s] (unset: 1.8 ω_p)."""
     integral_limit_z_m_s: NonNeg = 1.0
+    """Clamp of the integrated altitude error [m s]."""
     k_att_1_s: NonNeg | None = None
+    """Attitude loop: body-rate reference per rad of roll/pitch error [1/s] (unset: ω_in/6)."""
     k_yaw_1_s: NonNeg | None = None
+    """Yaw loop: yaw-rate reference per rad of yaw error [1/s] (unset: ω_in/20)."""
     max_tilt_deg: Annotated[float, Field(gt=0, le=80, allow_inf_nan=False)] = 30.0
+    """Clip of the roll and pitch references [deg]."""
     max_rate_xy_deg_s: Pos = 720.0
+    """Clip of the roll- and pitch-rate references [deg/s]."""
     max_rate_z_deg_s: Pos = 360.0
+    """Clip of the yaw-rate reference [deg/s]."""
     roll_rate: RateAxisGains | None = None
+    """`[…roll_rate]`: the roll body-rate PID (unset: the tuning rule, k_p = J_xx ω_in)."""
     pitch_rate: RateAxisGains | None = None
+    """`[…pitch_rate]`: the pitch body-rate PID (unset: the tuning rule)."""
     yaw_rate: RateAxisGains | None = None
+    """`[…yaw_rate]`: the yaw body-rate PID (unset: the tuning rule at ω_in/4)."""
 
 
 def default_gains(vehicle: Vehicle, inner_hz: float) -> dict[str, Any]:
@@ -330,6 +351,8 @@ class CascadedPIDSpec(BlockSpec):
 
     kind: str = "cascaded-pid"
     gains: CascadedPIDGains = Field(default_factory=CascadedPIDGains)
+    """`[controller.gains]`: the outer- and inner-loop gains (any left out: the tuning rule of
+    ``rotorlab.control.cascaded_pid.default_gains``)."""
 
 
 def design(gains: CascadedPIDGains, ctx: BuildContext) -> tuple[CascadedPIDGains, FloatArray]:

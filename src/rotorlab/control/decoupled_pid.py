@@ -172,8 +172,12 @@ class PIDAxis(StrictModel):
     """One loop's gains (SI: position loops in m/s² per m, attitude in N m per rad)."""
 
     kp: NonNeg
+    """Proportional gain k_p (position loops [m/s² per m], attitude [N m per rad])."""
     ki: NonNeg = 0.0
+    """Integral gain k_i on ∫e (position [m/s² per m s], attitude [N m per rad s])."""
     kd: NonNeg = 0.0
+    """Derivative gain k_d on the rate error (position [m/s² per m/s], attitude [N m per
+    rad/s])."""
     integral_limit: Pos = 1.0
     """Clamp of ∫e [m s or rad s]."""
 
@@ -182,13 +186,21 @@ class NonlinearGain(StrictModel):
     """The nonlinear gain of one group of loops (module docstring); tuples are (P, I, D)."""
 
     family: Literal["linear", "fal", "cosh", "sech"] = "linear"
+    """The nonlinear gain of every term of the group's PIDs (module docstring); linear = LPID."""
     fal_alpha: Terms = (0.75, 0.5, 1.0)
+    """fal: exponents α_j of the (P, I, D) terms' signals, |s|^α sign(s) (1: linear)."""
     fal_delta: Pos = 0.05
+    """fal: δ, the half-width of the linear zone around 0 [m or rad]."""
     cosh_omega: Terms = (1.5, 1.5, 1.5)
+    """cosh: ω_j of the (P, I, D) gains k_j(e) = cosh(ω_j e) [1/m or 1/rad] (0: linear)."""
     cosh_e_max: Pos = 1.0
+    """cosh: |e| is capped at e_max in the gain [m or rad]."""
     sech_a: Terms = (1.0, 1.0, 1.0)
+    """sech: a_j, the (P, I, D) gains at e = 0 (k_j = a_j + b_j (1 − sech(c_j e)))."""
     sech_b: Terms = (1.0, 1.0, 1.0)
+    """sech: b_j, the rise of the gains for large errors (0: constant a_j)."""
     sech_c: Terms = (3.0, 3.0, 3.0)
+    """sech: c_j, how fast the gains rise with |e| [1/m or 1/rad]."""
 
     def pack(self) -> FloatArray:
         return np.array(
@@ -208,7 +220,10 @@ class NonlinearSpec(StrictModel):
     """``[controller.pid.nonlinear]``: one gain per group (NLPID only)."""
 
     position: NonlinearGain = Field(default_factory=NonlinearGain)
+    """`[…nonlinear.position]`: the gain of the x, y, z loops (errors in metres)."""
     attitude: NonlinearGain = Field(default_factory=_attitude_default)
+    """`[…nonlinear.attitude]`: the gain of the roll, pitch, yaw loops (errors in radians;
+    smaller default scales: fal_delta 0.02, cosh_omega 3, cosh_e_max 0.5, sech_c 6)."""
 
 
 class DecoupledPIDSpec(StrictModel):
@@ -220,13 +235,21 @@ class DecoupledPIDSpec(StrictModel):
     bandwidth_ratio: Annotated[float, Field(ge=1, le=100, allow_inf_nan=False)] = 5.0
     """ω_att / ω_pos (time-scale separation of the cascade)."""
     max_tilt_deg: Annotated[float, Field(gt=0, le=80, allow_inf_nan=False)] = 30.0
+    """Clip of the roll and pitch references [deg]."""
     x: PIDAxis | None = None
+    """`[controller.pid.x]`: the x position PID (unset: the tuning rule at ω_pos)."""
     y: PIDAxis | None = None
+    """`[controller.pid.y]`: the y position PID (unset: the tuning rule)."""
     z: PIDAxis | None = None
+    """`[controller.pid.z]`: the altitude PID (unset: the tuning rule)."""
     roll: PIDAxis | None = None
+    """`[controller.pid.roll]`: the roll PID (unset: the tuning rule at ω_roll)."""
     pitch: PIDAxis | None = None
+    """`[controller.pid.pitch]`: the pitch PID (unset: the tuning rule)."""
     yaw: PIDAxis | None = None
+    """`[controller.pid.yaw]`: the yaw PID (unset: the tuning rule)."""
     nonlinear: NonlinearSpec = Field(default_factory=NonlinearSpec)
+    """`[controller.pid.nonlinear]`: the NLPID's nonlinear gains (kind nlpid only)."""
 
 
 SAMPLE_RATIO = 60.0
@@ -355,6 +378,13 @@ class DecoupledPIDControllerSpec(BlockSpec):
 
     kind: str = "lpid"
     pid: DecoupledPIDSpec = Field(default_factory=DecoupledPIDSpec)
+    """`[controller.pid]`: the loops' gains (any loop left out: the tuning rule)."""
+
+
+class NonlinearPIDControllerSpec(DecoupledPIDControllerSpec):
+    """``[controller]`` of kind nlpid: the ``pid`` table with its ``nonlinear`` gains."""
+
+    kind: str = "nlpid"
 
 
 def _build(spec: DecoupledPIDControllerSpec, ctx: BuildContext, *, nonlinear: bool) -> Block:
@@ -393,7 +423,7 @@ def build_lpid(spec: DecoupledPIDControllerSpec, ctx: BuildContext) -> Block:
 
 
 @controllers.register(
-    "nlpid", spec=DecoupledPIDControllerSpec, description="S0 decoupled nonlinear PIDs (fal, …)"
+    "nlpid", spec=NonlinearPIDControllerSpec, description="S0 decoupled nonlinear PIDs (fal, …)"
 )
 def build_nlpid(spec: DecoupledPIDControllerSpec, ctx: BuildContext) -> Block:
     return _build(spec, ctx, nonlinear=True)

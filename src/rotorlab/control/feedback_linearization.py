@@ -469,6 +469,7 @@ class FeedbackLinearizationControllerSpec(BlockSpec):
 
     kind: str = "feedback-linearization"
     fl: FeedbackLinearizationSpec = Field(default_factory=FeedbackLinearizationSpec)
+    """`[controller.fl]`: gains or poles, the disturbance observer and the feed-forward."""
 
 
 def _true_disturbance_vars(

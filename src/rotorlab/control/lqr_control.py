@@ -163,8 +163,14 @@ class LQRWeights(StrictModel):
     """``[controller.lqr]``: LQR weights (diagonals, in the model's state/input order)."""
 
     preset: Literal["template-full", "crazyflie-outer"] | None = None
+    """Published weights: template-full (S2's Simulink template, 12-state model, lqr-full),
+    crazyflie-outer (the course's outer LQR, lqr-outer); q, r given beside it override."""
     q: tuple[Annotated[float, Field(ge=0, allow_inf_nan=False)], ...] | None = None
+    """Diagonal of the state weight Q, in the model's state order (12 for lqr-full: p, v,
+    roll/pitch/yaw, ω_B; 9 for lqr-outer: p, v, roll/pitch/yaw)."""
     r: tuple[Annotated[float, Field(gt=0, allow_inf_nan=False)], ...] | None = None
+    """Diagonal of the input weight R (lqr-full: total thrust and three torques; lqr-outer:
+    total thrust and three body-rate references)."""
     design: Literal["continuous", "discrete"] | None = None
     """discrete: ZOH model at the loop rate (inner_hz for lqr-full, outer_hz for lqr-outer),
     then discrete Riccati; continuous: CARE. Default: the preset's, else discrete."""
@@ -178,6 +184,7 @@ class LQRWeights(StrictModel):
 
 class _NeedsWeights(BlockSpec):
     lqr: LQRWeights | None = None
+    """`[controller.lqr]`: the LQR weights (q and r, or a preset); required."""
 
     @model_validator(mode="after")
     def _lqr_given(self) -> Self:
@@ -204,6 +211,8 @@ class LQROuterSpec(_NeedsWeights):
 
     kind: str = "lqr-outer"
     gains: cascaded_pid.CascadedPIDGains = Field(default_factory=cascaded_pid.CascadedPIDGains)
+    """`[controller.gains]`: the inner body-rate PIDs (``roll_rate`` …) and limits; the
+    position gains of the table are not used (the LQR replaces the outer loop)."""
 
 
 def lqr_weights(spec: LQRWeights, model_kind: str) -> tuple[list[float], list[float], str]:

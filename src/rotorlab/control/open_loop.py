@@ -46,7 +46,10 @@ class OpenLoopSpec(BlockSpec):
 
     kind: str = "open-loop"
     quantity: Literal["rotor_speed_rad_s", "thrust_N"] = "rotor_speed_rad_s"
+    """What the table's values are: rotor speeds [rad/s] (turned into thrust b Ω²) or
+    thrusts [N]."""
     interpolation: Literal["hold", "linear"] = "hold"
+    """Between rows: hold the last row (zero-order hold) or interpolate linearly."""
     times_s: tuple[Finite, ...] | None = None
     """Increasing times [s] of the table rows (inline table)."""
     values: tuple[tuple[Finite, ...], ...] | None = None

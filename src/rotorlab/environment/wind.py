@@ -291,9 +291,13 @@ class GustSpec(StrictModel):
     """One ``[[disturbance.gusts]]``: 1−cos change of the mean wind from v1 to v2 (S3 eq. 13)."""
 
     t1_s: NonNeg
+    """Start of the gust [s]: the mean wind is v1 until then."""
     t2_s: NonNeg
+    """End of the gust [s]: the mean wind is v2 from then on (> t1_s)."""
     v1_m_s: Vec3
+    """Mean wind before the gust, world frame [m/s]."""
     v2_m_s: Vec3
+    """Mean wind after the gust, world frame [m/s]."""
 
     @model_validator(mode="after")
     def _ordered(self) -> Self:
@@ -308,6 +312,7 @@ class DrydenSpec(StrictModel):
     w20_m_s: NonNeg
     """Wind speed at 20 ft (6 m) [m/s]."""
     altitude_m: Annotated[float, Field(gt=0, le=1000, allow_inf_nan=False)]
+    """Altitude h of the turbulence model [m] (sets the scale lengths and intensities)."""
     airspeed_m_s: Annotated[float, Field(ge=0.5, le=200, allow_inf_nan=False)] = 1.0
     """V of S3 eq. (14): airspeed relative to the mean wind, held over the run (≥ 0.5 m/s)."""
     form: Literal["standard", "paper"] = "standard"
@@ -319,10 +324,17 @@ class WindSpec(BlockSpec):
 
     kind: str = "wind"
     wind_W_m_s: Vec3 = (0.0, 0.0, 0.0)
+    """Constant wind, world frame [m/s], added to the gusts' profile and the turbulence (it
+    acts through the plant's drag)."""
     force_W_N: Vec3 = (0.0, 0.0, 0.0)
+    """Constant external force on the body, world frame [N]."""
     torque_B_N_m: Vec3 = (0.0, 0.0, 0.0)
+    """Constant external torque, body frame [N m]."""
     gusts: tuple[GustSpec, ...] = ()
+    """`[[disturbance.gusts]]`: 1−cos changes of the mean wind, one after the other (their
+    profile is added to wind_W_m_s)."""
     dryden: DrydenSpec | None = None
+    """`[disturbance.dryden]`: turbulence added to the mean wind (unset: none)."""
 
     @model_validator(mode="after")
     def _gusts_in_sequence(self) -> Self:

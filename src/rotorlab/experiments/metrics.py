@@ -431,14 +431,20 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     """``{"status", "message", "seed", "warnings", "metrics": {flat}}`` for ``metrics.json``.
 
     A single run gives its metrics. A batch gives, over all runs, the median of each metric
-    (same keys), the 95th percentile as ``p95_<key>``, ``n_runs`` and ``n_complete``.
+    (same keys), the 95th percentile as ``p95_<key>``, ``n_runs`` and ``n_complete``
+    (integers), and says so in ``"statistic"``.
     Metrics of runs that stopped before their first sample are NaN (null in JSON).
     """
     ds = result.dataset
     metrics: dict[str, float] = {}
+    out: dict[str, Any] = {}
     if result.n_runs == 1:
         metrics.update(run_metrics(result, 0))
     else:
+        out["statistic"] = (
+            f"median over the {result.n_runs} runs (runs that never sampled a metric left out); "
+            "p95_<key>: the 95th percentile; n_runs, n_complete: counts"
+        )
         for k in RUN_METRICS:
             vals = ds[f"metric_{k}"].values.astype(float)
             finite = np.isfinite(vals)
@@ -446,14 +452,17 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             metrics[f"p95_{k}"] = (
                 float(np.percentile(vals[finite], 95)) if finite.any() else float("nan")
             )
-        metrics["n_runs"] = float(result.n_runs)
-        metrics["n_complete"] = float(sum(s == Status.COMPLETE for s in result.statuses))
+    counts: dict[str, int] = {}
+    if result.n_runs > 1:
+        counts["n_runs"] = int(result.n_runs)
+        counts["n_complete"] = int(sum(s == Status.COMPLETE for s in result.statuses))
     return {
         "status": result.status.name.lower(),
         "message": result.message,
         "seed": result.seed,
         "warnings": list(result.warnings),
-        "metrics": metrics,
+        **out,
+        "metrics": {**metrics, **counts},
     }
 
 

@@ -23,6 +23,7 @@ Every command that writes a folder (``rotorlab run``, ``rotorlab validity``) goe
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import os
@@ -44,6 +45,22 @@ MARKER = ".rotorlab-result"
 
 class OutputError(ScenarioError):
     """An output location was refused (the message names ``--out`` and the reason)."""
+
+
+NAME_MAX = 255
+"""The longest file name most file systems take (bytes)."""
+
+
+def sibling(out: Path, tag: str, pid: str) -> Path:
+    """``<out>.<tag>-<pid>`` beside ``out``; where that name would pass :data:`NAME_MAX`
+    (a legal long ``--out``), ``out``'s name is shortened and a hash of it keeps it unique."""
+    suffix = f".{tag}-{pid}"
+    name = out.name + suffix
+    if len(name.encode()) <= NAME_MAX:
+        return out.parent / name
+    digest = hashlib.sha256(out.name.encode()).hexdigest()[:12]
+    keep = out.name.encode()[: NAME_MAX - len(suffix) - 30].decode(errors="ignore")
+    return out.parent / f"{keep}~{digest}{suffix}"
 
 
 def _alive(pid: int) -> bool:
@@ -114,11 +131,11 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
     if out.is_symlink():  # replace the result the link points to; the link stays as it was
         out = out.resolve()
     check_output(out)
-    for stale in out.parent.glob(f"{out.name}.partial-*") if out.parent.exists() else ():
+    for stale in out.parent.glob(sibling(out, "partial", "*").name) if out.parent.exists() else ():
         pid = stale.name.rsplit("-", 1)[-1]
         if pid.isdigit() and not _alive(int(pid)):
             shutil.rmtree(stale, ignore_errors=True)
-    stage = out.parent / f"{out.name}.partial-{os.getpid()}"
+    stage = sibling(out, "partial", str(os.getpid()))
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         if stage.exists():
@@ -140,7 +157,7 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    old = out.parent / f"{out.name}.old-{os.getpid()}"
+    old = sibling(out, "old", str(os.getpid()))
     try:
         files = sorted(p.name for p in stage.iterdir() if p.name != MARKER)
         write_whole(stage / MARKER, json.dumps({"written_by": what, "files": files}) + "\n")

@@ -55,7 +55,7 @@ from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 from rotorlab.sim.result import SimulationResult, versions
 from rotorlab.status import Status
 from rotorlab.vehicles.kernel import pack_vehicle
-from rotorlab.vehicles.model import Vehicle
+from rotorlab.vehicles.model import MASS_MIN_KG, Vehicle
 
 FloatArray = NDArray[np.float64]
 
@@ -118,7 +118,8 @@ def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> V
         return v
     m = v.mass_kg * (1.0 + pert.mass_rel * rng.standard_normal())
     J = v.J * (1.0 + pert.inertia_rel * rng.standard_normal())
-    return v.replace(mass_kg=max(m, 1e-6 * v.mass_kg), inertia_kg_m2=J.tolist())
+    m = max(m, 1e-6 * v.mass_kg, MASS_MIN_KG)
+    return v.replace(mass_kg=m, inertia_kg_m2=J.tolist())
 
 
 def _build_block(family: str, spec: Any, ctx: BuildContext, kind: str | None = None) -> Block:
@@ -805,7 +806,30 @@ def setup_warnings(s: Setup) -> tuple[str, ...]:
             "through aerodynamic drag, and this vehicle's drag terms are zero (give "
             "vehicle.body_drag_N_s2_m2, or drag_areas_m2 and drag_coefficients)"
         )
+    share = hover_share(s.vehicle)
+    if share > HOVER_SHARE_WARN:
+        rotor = int(np.argmax(share_per_rotor(s.vehicle))) + 1
+        out.append(
+            f"vehicle: hovering takes {100 * share:.0f} % of rotor {rotor}'s thrust_max_N "
+            f"(more than {100 * HOVER_SHARE_WARN:.0f} %): little thrust is left to climb and "
+            "to steer, so the controller saturates easily"
+        )
     return tuple(out)
+
+
+HOVER_SHARE_WARN = 0.75
+"""A run warns when hovering takes more than this fraction of some rotor's ``thrust_max_N``
+(less than 25 % left to climb and to make torques; the presets use 5-49 %)."""
+
+
+def share_per_rotor(vehicle: Vehicle) -> FloatArray:
+    """Each rotor's hover thrust as a fraction of its ``thrust_max_N``."""
+    return np.asarray(hover_thrusts(vehicle).thrusts_N) / np.asarray(vehicle.thrust_max_N)
+
+
+def hover_share(vehicle: Vehicle) -> float:
+    """The largest fraction of a rotor's ``thrust_max_N`` that hovering takes."""
+    return float(np.max(share_per_rotor(vehicle)))
 
 
 def simulate(

@@ -286,12 +286,36 @@ def table(model: type[BaseModel], prefix: str) -> str:
     return "\n".join(rows)
 
 
+def _all_tables() -> list[tuple[str, type[BaseModel], str]]:
+    """Every table docs/scenarios.md shows: the fixed sections, then each built-in kind's
+    table of ``[controller]`` / ``[disturbance]`` with the tables inside it (as rendered)."""
+    out = list(SECTIONS)
+    for table_name, family in KIND_TABLES:
+        for e in REGISTRIES[family].entries():
+            if e.spec is None or not e.module.startswith("rotorlab."):
+                continue
+            stack: list[tuple[str, type[BaseModel], str]] = [
+                (f'[{table_name}] kind = "{e.kind}"', e.spec, f"{table_name}.")
+            ]
+            seen: set[Any] = set()
+            while stack:
+                title, model, prefix = stack.pop(0)
+                out.append((title, model, prefix))
+                for name, f in model.model_fields.items():
+                    for sub in _submodels(f.annotation):
+                        if sub not in seen:
+                            seen.add(sub)
+                            stack.append((f"{title} → {name}", sub, f"{prefix}{name}."))
+    return out
+
+
 def undocumented() -> list[str]:
-    """Keys of the documented tables that have no description (a test keeps this empty)."""
+    """Keys of every table in docs/scenarios.md that have no description, each named with
+    its table (a test keeps this empty)."""
     missing = []
-    for _title, model, prefix in SECTIONS:
+    for title, model, prefix in _all_tables():
         numpy = _numpy_doc(model)
-        missing += [f"{prefix}{n}" for n, f in model.model_fields.items()
+        missing += [f"{title}: {prefix}{n}" for n, f in model.model_fields.items()
                     if not _describe(model, n, f, numpy)]  # fmt: skip
     return missing
 

@@ -587,6 +587,7 @@ def write_outputs(
                 "best_value": bt.value,
                 "best_params": dict(bt.params),
                 "trial": bt.number,
+                "trials": _completed(studies[v]),
                 "train": bt.user_attrs.get("train", {}),
             }
         else:  # not tuned: its J on the same training runs, for comparison
@@ -633,6 +634,28 @@ def write_outputs(
     return files, report
 
 
+def _completed(study: Any) -> int:
+    """The trials of a study that were flown and told (what the best value was chosen from)."""
+    import optuna
+
+    return sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+
+
+def _budget_text(spec: TuningSpec, report: dict[str, Any]) -> str:
+    """The trials actually flown per tuned variant (a study may hold more than
+    ``tuning.trials`` when an earlier run had a larger ``--trials``)."""
+    runs = {v: e["trials"] for v, e in report["variants"].items() if e.get("trials") is not None}
+    if not runs:
+        return "no variant tuned"
+    counts = set(runs.values())
+    if counts == {spec.trials}:
+        return f"{spec.trials} trials each"
+    if len(counts) == 1:
+        return f"{counts.pop()} trials each (tuning.trials = {spec.trials})"
+    return ", ".join(f"{v} {n}" for v, n in runs.items()) + (
+        f" trials (tuning.trials = {spec.trials})")  # fmt: skip
+
+
 def _f(v: Any) -> str:
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
 
@@ -653,7 +676,7 @@ def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
         out += [" ".join(scn.description.split()), ""]
     n_cases = max(1, len(scn.cases))
     out += [
-        f"Every variant tuned with the same budget ({spec.trials} trials, sampler "
+        f"Every variant tuned with the same budget ({_budget_text(spec, report)}, sampler "
         f"`{spec.sampler}`, generations of {spec.batch}, seed {spec.seed}) on the same "
         f"objective J = {' + '.join(terms)}, over {n_cases} training case(s) × "
         f"{spec.train_runs} run(s). The best trial of each variant is re-flown on "

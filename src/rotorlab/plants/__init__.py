@@ -28,6 +28,7 @@ from rotorlab import conventions
 from rotorlab.blocks import Block, BuildContext, Dispersible, plants
 from rotorlab.math.rotations import euler_from_quat, quat_from_euler, t_inv_matrix
 from rotorlab.plants import euler_model, paper_models, rigid_body
+from rotorlab.vehicles.model import MASS_MAX_KG, MASS_MIN_KG
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,7 @@ def _shift_com(data: dict[str, Any], offset: Any) -> None:
 
 
 VEHICLE_DISPERSIBLE = (
-    Dispersible("vehicle.mass_kg", "kg", 1e-6, 1e4, description="mass m"),
+    Dispersible("vehicle.mass_kg", "kg", MASS_MIN_KG, MASS_MAX_KG, description="mass m"),
     Dispersible("vehicle.inertia_kg_m2", "kg m²", -1e3, 1e3, joint=True,
                 description="inertia J (one draw scales the whole matrix)"),
     Dispersible("vehicle.com_offset_m", "m", -1.0, 1.0, default=(0.0, 0.0), apply=_shift_com,

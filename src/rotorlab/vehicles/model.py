@@ -44,6 +44,11 @@ _C_RTOL = 1e-6
 """Relative tolerance of |c_i| = d/b (presets print c to 6+ significant digits)."""
 
 
+MASS_MIN_KG, MASS_MAX_KG = 1e-6, 1e4
+"""The bounds of a vehicle's mass [kg], the same in a vehicle file and in a campaign's
+dispersion of ``vehicle.mass_kg`` (a milligram to ten tonnes)."""
+
+
 class InertiaWarning(UserWarning):
     """A vehicle's inertia breaks the triangle inequality and was accepted (inertia_check)."""
 
@@ -146,7 +151,7 @@ class Vehicle(StrictModel):
     """Free text."""
     source: str = ""
     """Where the values come from (document and table)."""
-    mass_kg: PositiveFloat
+    mass_kg: Annotated[float, Field(ge=MASS_MIN_KG, le=MASS_MAX_KG, allow_inf_nan=False)]
     inertia_kg_m2: tuple[
         tuple[FiniteFloat, FiniteFloat, FiniteFloat],
         tuple[FiniteFloat, FiniteFloat, FiniteFloat],
@@ -191,6 +196,16 @@ class Vehicle(StrictModel):
         xs = data["rotor_x_m"]
         if isinstance(xs, int | float):
             raise ValueError("rotor_x_m must be a list with one entry per rotor")
+        lens = {k: len(data[k]) for k in ("rotor_x_m", "rotor_y_m", "rotor_c_m")
+                if isinstance(data.get(k), list | tuple)}  # fmt: skip
+        if len(set(lens.values())) > 1:  # the layout lists disagree: name the odd one out
+            counts = sorted(lens.values(), key=list(lens.values()).count)
+            odd = [k for k, v in lens.items() if v == counts[0]]
+            rest = ", ".join(f"{k} {v}" for k, v in lens.items() if k not in odd)
+            raise ValueError(
+                f"{' and '.join(odd)} ha{'s' if len(odd) == 1 else 've'} {counts[0]} entries, "
+                f"but {rest} (one entry per rotor in each)"
+            )
         n = len(xs)
         out = dict(data)
         for key, default in (("thrust_min_N", 0.0), ("motor_tau_s", 0.0)):
@@ -222,7 +237,9 @@ class Vehicle(StrictModel):
                 )
         for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
             if not lo < hi:
-                raise ValueError(f"thrust_min_N[{i}] = {lo} must be < thrust_max_N[{i}] = {hi}")
+                raise ValueError(
+                    f"rotor {i + 1}: thrust_min_N = {lo} must be < thrust_max_N = {hi}"
+                )
         if self.motor_model == "thrust-command":
             if self.thrust_map_N is None:
                 raise ValueError("motor_model = 'thrust-command' needs thrust_map_N (c0, c1, c2)")
@@ -235,8 +252,8 @@ class Vehicle(StrictModel):
         for i in range(n):
             if not wmin[i] < wmax[i]:
                 raise ValueError(
-                    f"omega_min_rad_s[{i}] = {wmin[i]:g} must be < omega_max_rad_s[{i}] = "
-                    f"{wmax[i]:g}"
+                    f"rotor {i + 1}: omega_min_rad_s = {wmin[i]:g} must be < omega_max_rad_s "
+                    f"= {wmax[i]:g}"
                 )
         J = np.array(self.inertia_kg_m2, dtype=float)
         scale = float(np.max(np.abs(J)))
@@ -263,7 +280,8 @@ class Vehicle(StrictModel):
             for i, ci in enumerate(self.rotor_c_m):
                 if abs(abs(ci) - c) > _C_RTOL * c:
                     raise ValueError(
-                        f"rotor_c_m[{i}] = {ci:.6g} disagrees with rotor_d_N_m_s2 / rotor_b_N_s2 "
+                        f"rotor {i + 1}: rotor_c_m = {ci:.6g} disagrees with rotor_d_N_m_s2 / "
+                        f"rotor_b_N_s2 "
                         f"= {c:.6g} m (|c_i| = d/b, the sign gives the spin); give consistent "
                         "values or leave rotor_d_N_m_s2 out"
                     )

@@ -84,6 +84,10 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
         for patch, col in zip(bp["boxes"], cols):
             patch.set_facecolor(col)
             patch.set_alpha(0.6)
+        for k, d in enumerate(data):  # a cell with no completed run says so, not a gap
+            if d.size == 0:
+                ax.text(k + 1, 0.5, "no completed run", transform=ax.get_xaxis_transform(),
+                        rotation=90, ha="center", va="center", fontsize=7, color="0.3")  # fmt: skip
         ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
         ax.set_title(f"{m} [{METRICS[m].unit}]", fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
@@ -140,21 +144,28 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
             col = colors[c.variant_name]
             ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
             ax.plot(t, med, color=col, label=f"{c.variant_name} (median, p5–p95)")
+            flying = np.isfinite(e).sum(axis=0)
+            if flying.size and flying[-1] < e.shape[0]:  # some runs stopped early
+                ax.plot([], [], " ", label=f"{c.variant_name}: {flying[-1]}/{e.shape[0]} runs "
+                        "still flying at the end")  # fmt: skip
         ax.set_xlabel("t [s]")
         ax.set_ylabel("‖p − p_ref‖ [m]")
         ax.set_title(case, fontsize=9)
         ax.grid(True, alpha=0.3)
-    return _save(fig, panels, f"{plan.scenario.name}: position error over time across the runs",
-                 path)  # fmt: skip
+    return _save(fig, panels, f"{plan.scenario.name}: position error over time across the runs "
+                 "(median and p5–p95 of the runs still flying at t: a run that stopped drops "
+                 "out)", path)  # fmt: skip
 
 
 def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
     cells = stats["cells"]
     x = np.arange(len(cells))
+    colors = _colors(plan)  # the variants' colours, as in every campaign figure
+    cols = [colors.get(c["variant"], "0.5") for c in cells]
     fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(cells) + 2), 4.2), layout="constrained")
-    for off, key, lo, hi, label in (
-        (-0.2, "failure_rate", "failure_rate_ci_low", "failure_rate_ci_high", "failed"),
-        (0.2, "saturated_rate", None, None, "saturated"),
+    for off, key, lo, hi, hatch in (
+        (-0.2, "failure_rate", "failure_rate_ci_low", "failure_rate_ci_high", ""),
+        (0.2, "saturated_rate", None, None, "///"),
     ):
         vals = np.array([100 * c[key] for c in cells])
         if lo is not None:
@@ -163,13 +174,17 @@ def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
         else:
             ci = np.array([c["saturated_rate_ci"] for c in cells]) * 100
             err = np.array([vals - ci[:, 0], ci[:, 1] - vals])
-        ax.bar(x + off, vals, width=0.4, yerr=np.maximum(err, 0), capsize=3, label=label)
+        ax.bar(x + off, vals, width=0.4, yerr=np.maximum(err, 0), capsize=3, color=cols,
+               alpha=0.9 if not hatch else 0.35, hatch=hatch, edgecolor=cols)  # fmt: skip
     ax.set_xticks(x, [c["key"] for c in cells], rotation=30, ha="right", fontsize=7)
     ax.set_ylabel("runs [%]")
     ax.set_ylim(0, 105)
     ax.grid(True, axis="y", alpha=0.3)
-    h, lab = ax.get_legend_handles_labels()
-    _legend(fig, h, lab)
+    handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors.values()]
+    handles += [plt.Rectangle((0, 0), 1, 1, facecolor="0.4", edgecolor="0.4"),
+                plt.Rectangle((0, 0), 1, 1, facecolor="0.4", alpha=0.35, hatch="///",
+                              edgecolor="0.4")]  # fmt: skip
+    _legend(fig, handles, [*colors, "failed (solid)", "saturated (hatched)"])
     fig.suptitle(
         f"{plan.scenario.name}: failure and saturation rates (Wilson intervals)", fontsize=10
     )
@@ -221,7 +236,7 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
             ):
                 if name == "importance" and n_params < 2:
                     continue
-                axes: Any = fn(s)
+                axes: Any = fn(short_study(s))
                 f2: Any = axes.figure if hasattr(axes, "figure") else axes[0].figure
                 f2.set_size_inches(7.5, 4.2)
                 f2.suptitle(f"{v}: {name}", fontsize=10)
@@ -232,4 +247,36 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
     return paths
 
 
-__all__ = ["campaign_figures", "study_figures"]
+def short_labels(keys: list[str]) -> dict[str, str]:
+    """The shortest dotted suffix that tells each key apart (``controller.pid.nonlinear.
+    position.fal_delta`` → ``position.fal_delta`` beside ``attitude.fal_delta``)."""
+    out: dict[str, str] = {}
+    for key in keys:
+        parts = key.split(".")
+        for n in range(1, len(parts) + 1):
+            label = ".".join(parts[-n:])
+            if sum(k.split(".")[-n:] == parts[-n:] for k in keys) == 1:
+                break
+        out[key] = label
+    return out
+
+
+def short_study(study: Any) -> Any:
+    """An in-memory copy of ``study``'s finished trials with every parameter named by
+    :func:`short_labels`: Optuna's plots label (and cut at ~20 characters) the whole dotted
+    key, which made every axis read ``controller.pid.no...``."""
+    import optuna
+
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    names = short_labels(list(dict.fromkeys(k for t in done for k in t.params)))
+    copy = optuna.create_study(direction=study.direction)
+    for t in done:
+        copy.add_trial(optuna.trial.create_trial(
+            params={names[k]: v for k, v in t.params.items()},
+            distributions={names[k]: d for k, d in t.distributions.items()},
+            value=t.value,
+        ))  # fmt: skip
+    return copy
+
+
+__all__ = ["campaign_figures", "short_labels", "short_study", "study_figures"]

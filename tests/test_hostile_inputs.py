@@ -915,3 +915,34 @@ def test_campaign_figures_keep_variant_colours_and_say_what_is_missing(tmp_path,
     monkeypatch.undo()
     for fig in kept:
         plt.close(fig)
+
+
+# ------------------------------------------------------------------ 13. a fair tuning
+def test_a_variant_may_have_its_own_sampler_and_the_report_says_so(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from rotorlab.experiments.tuning import _budget_text, _sampler, _sampler_text
+
+    scn = load_scenario("malkow-tuned")
+    spec = scn.tuning
+    assert isinstance(_sampler(spec, 3, "lpid-free"), optuna.samplers.CmaEsSampler)
+    assert isinstance(_sampler(spec, 3, "lpid"), optuna.samplers.TPESampler)
+    spaces = {v.name: len(spec.space(v.name)) for v in scn.variants}
+    assert spaces["lpid-free"] >= max(n for v, n in spaces.items() if v.startswith("nlpid"))
+    assert (
+        _sampler_text(spec, list(spaces)) == "samplers `cmaes` for lpid-free, `tpe` for the others"
+    )
+    report = {"variants": {"a": {"trials": 600}, "b": {"trials": 600}}}
+    assert _budget_text(spec, report) == "600 trials each"
+    report["variants"]["b"]["trials"] = 12
+    assert _budget_text(spec, report) == "a 600, b 12 trials (tuning.trials = 600)"
+    data = {
+        "extends": "beuchat-step",
+        "duration_s": 0.5,
+        "tuning": {
+            "trials": 2,
+            "variant_sampler": {"nope": "cmaes"},
+            "parameters": {"controller.gains.kp_xy_1_s2": {"low": 1, "high": 3}},
+        },
+    }
+    res = invoke("tune", write(tmp_path / "t.toml", data), "--out", tmp_path / "o")
+    one_line_error(res, "tuning.variant_sampler.nope: not a variant")

@@ -387,6 +387,11 @@ class TuningSpec(StrictModel):
     own parameters); list entries by index (``fal_alpha.0``)."""
     sampler: Literal["tpe", "cmaes", "nsga2", "random"] = "tpe"
     """Optuna's TPE, CMA-ES (`cmaes`), NSGA-II (a genetic algorithm) or random search."""
+    variant_sampler: dict[str, Literal["tpe", "cmaes", "nsga2", "random"]] = Field(
+        default_factory=dict
+    )
+    """Variant name → its own sampler (e.g. CMA-ES for a variant with many free gains); the
+    others use `sampler`. The budget (`trials`) and the objective stay the same."""
     trials: Annotated[int, Field(ge=1, le=100_000)] = 48
     """Budget: trials per variant (`rotorlab tune --trials N` overrides it)."""
     batch: Annotated[int, Field(ge=1, le=1000)] = 8
@@ -426,6 +431,10 @@ class TuningSpec(StrictModel):
         if not self.parameters and not self.variant_parameters:
             raise ValueError("parameters: name at least one")
         return self
+
+    def sampler_of(self, variant: str) -> str:
+        """The sampler of ``variant``."""
+        return self.variant_sampler.get(variant, self.sampler)
 
     def space(self, variant: str) -> dict[str, TuneParameter]:
         """The keys tuned in ``variant``: the common ones, then its own."""

@@ -187,17 +187,19 @@ def evaluate_task(payload: dict[str, Any], cell: int, changes: list[dict[str, An
     return evaluate_cell(plan_from_payload(payload), cell, changes)
 
 
-def _sampler(spec: TuningSpec, number: int) -> Any:
-    """The sampler that asks trial ``number``, seeded from (seed, number): a resumed study
+def _sampler(spec: TuningSpec, number: int, variant: str = "") -> Any:
+    """The sampler that asks trial ``number`` of ``variant`` (``tuning.sampler``, or the
+    variant's own in ``tuning.variant_sampler``), seeded from (seed, number): a resumed study
     asks each trial with the seed an uninterrupted one used."""
     import optuna
 
     seed = (spec.seed * 1_000_003 + number) % 2**31
-    if spec.sampler == "tpe":
+    kind = spec.sampler_of(variant)
+    if kind == "tpe":
         return optuna.samplers.TPESampler(seed=seed, n_startup_trials=max(10, spec.batch))
-    if spec.sampler == "random":
+    if kind == "random":
         return optuna.samplers.RandomSampler(seed=seed)
-    if spec.sampler == "cmaes":
+    if kind == "cmaes":
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return optuna.samplers.CmaEsSampler(
@@ -206,7 +208,9 @@ def _sampler(spec: TuningSpec, number: int) -> Any:
     return optuna.samplers.NSGAIISampler(seed=seed, population_size=max(2, spec.batch))
 
 
-def _resume_trial(study: Any, frozen: Any, spec: TuningSpec, dists: dict[str, Any]) -> Any:
+def _resume_trial(
+    study: Any, frozen: Any, spec: TuningSpec, dists: dict[str, Any], variant: str = ""
+) -> Any:
     """A trial asked before a kill, as (Trial, params). A kill inside Optuna's ``ask`` can
     leave it without some parameters: those are drawn now by the sampler seeded for its
     number, every parameter drawn in order (the stored ones kept), which repeats the original
@@ -215,7 +219,7 @@ def _resume_trial(study: Any, frozen: Any, spec: TuningSpec, dists: dict[str, An
 
     missing = [k for k in dists if k not in frozen.params]
     if missing:
-        sampler = _sampler(spec, frozen.number)
+        sampler = _sampler(spec, frozen.number, variant)
         drawn = {k: sampler.sample_independent(study, frozen, k, d) for k, d in dists.items()}
         study.sampler = optuna.samplers.PartialFixedSampler({k: drawn[k] for k in missing}, sampler)
     trial = optuna.trial.Trial(study, frozen._trial_id)
@@ -357,11 +361,10 @@ def run_tuning(
         spec = spec.model_copy(update={"trials": trials})
         scn = scn.model_copy(update={"tuning": spec})
     names = _variants(scn)
-    for v in spec.variant_parameters:
-        if v not in names:
-            raise ScenarioError(
-                f"tuning.variant_parameters.{v}: not a variant ({', '.join(names)})"
-            )
+    for table in ("variant_parameters", "variant_sampler"):
+        for v in getattr(spec, table):
+            if v not in names:
+                raise ScenarioError(f"tuning.{table}.{v}: not a variant ({', '.join(names)})")
     for vs in scn.variants or [None]:
         name = vs.name if vs is not None else "tuned"
         for key, rng in spec.space(name).items():
@@ -425,9 +428,9 @@ def run_tuning(
                 else:
                     break
                 end = min((g + 1) * spec.batch, spec.trials)
-                asked = [_resume_trial(study, t, spec, dists) for t in running]
+                asked = [_resume_trial(study, t, spec, dists, v) for t in running]
                 for number in range(len(every), end):  # the generation's missing asks
-                    study.sampler = _sampler(spec, number)
+                    study.sampler = _sampler(spec, number, v)
                     t = study.ask(dists)
                     asked.append((t, dict(t.params)))
                 results = _evaluate(train, cells, [p for _n, p in asked], client, payload,
@@ -656,6 +659,17 @@ def _budget_text(spec: TuningSpec, report: dict[str, Any]) -> str:
         f" trials (tuning.trials = {spec.trials})")  # fmt: skip
 
 
+def _sampler_text(spec: TuningSpec, variants: list[str]) -> str:
+    """The samplers of the report's variants in words."""
+    own = {v: spec.variant_sampler[v] for v in variants if v in spec.variant_sampler}
+    if not own:
+        return f"sampler `{spec.sampler}`"
+    parts = [f"`{kind}` for {v}" for v, kind in own.items()]
+    if len(own) < len(variants):
+        parts.append(f"`{spec.sampler}` for the others")
+    return "samplers " + ", ".join(parts)
+
+
 def _f(v: Any) -> str:
     return "—" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.4g}"
 
@@ -676,8 +690,9 @@ def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
         out += [" ".join(scn.description.split()), ""]
     n_cases = max(1, len(scn.cases))
     out += [
-        f"Every variant tuned with the same budget ({_budget_text(spec, report)}, sampler "
-        f"`{spec.sampler}`, generations of {spec.batch}, seed {spec.seed}) on the same "
+        f"Every variant tuned with the same budget ({_budget_text(spec, report)}, "
+        f"{_sampler_text(spec, list(report['variants']))}, generations of {spec.batch}, "
+        f"seed {spec.seed}) on the same "
         f"objective J = {' + '.join(terms)}, over {n_cases} training case(s) × "
         f"{spec.train_runs} run(s). The best trial of each variant is re-flown on "
         f"{len(spec.test_cases) or n_cases} held-out case(s) × {spec.test_runs} runs "

@@ -946,3 +946,23 @@ def test_a_variant_may_have_its_own_sampler_and_the_report_says_so(tmp_path):
     }
     res = invoke("tune", write(tmp_path / "t.toml", data), "--out", tmp_path / "o")
     one_line_error(res, "tuning.variant_sampler.nope: not a variant")
+
+
+def test_tuned_keys_are_checked_together(tmp_path):
+    """``x.ki`` alone cannot create the unset table x (its kp is required); tuned with
+    ``x.kp`` it can, in either order."""
+    from rotorlab.experiments.scenario import TuneParameter
+    from rotorlab.experiments.tuning import _check_space
+
+    scn = load_scenario("malkow-tuned")
+    lpid = next(v for v in scn.variants if v.name == "lpid")
+    for keys, ok in ((["x.ki", "x.kp"], True), (["x.kp", "x.ki"], True), (["x.ki"], False)):
+        params = {f"controller.pid.{k}": {"low": 1.0, "high": 2.0} for k in keys}
+        space = {k: TuneParameter(**v) for k, v in params.items()}
+        spec = scn.tuning.model_copy(update={"variant_parameters": {"lpid": space}})
+        if ok:
+            _check_space(scn, spec, lpid)
+        else:
+            with pytest.raises(ScenarioError, match=r"variant_parameters\.lpid\.controller\.pid"
+                               r"\.x\.ki: controller\.pid\.x\.kp: Field required"):  # fmt: skip
+                _check_space(scn, spec, lpid)

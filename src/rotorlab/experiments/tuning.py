@@ -329,6 +329,43 @@ def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) ->
     return url
 
 
+def _check_space(scn: Scenario, spec: TuningSpec, vs: Any) -> None:
+    """Refuse, before anything flies, a key of the variant's space the scenario does not
+    accept: text or booleans, a path to nothing, a value out of bounds. The keys are applied
+    together at their low ends (so ``controller.pid.x.ki`` may create the table ``x`` whose
+    ``kp`` is also tuned); a failure names the first key, in the table's order, from which on
+    they fail."""
+    name = vs.name if vs is not None else "tuned"
+    space = spec.space(name)
+    base = scn.run_of(scn.cases[0] if scn.cases else None, vs)
+    dump = base.model_dump(mode="python")
+
+    def where(key: str) -> str:
+        return "parameters" if key in spec.parameters else f"variant_parameters.{name}"
+
+    def fail(key: str, exc: Exception) -> ScenarioError:
+        why = str(exc).removeprefix(f"{base.name}: ").removeprefix(f"{key}: ")
+        return ScenarioError(f"tuning.{where(key)}.{key}: {why}")
+
+    for key in space:
+        now = get_dotted(dump, key)
+        if isinstance(now, str | bool):
+            raise fail(key, ScenarioError(
+                f"is {'text' if isinstance(now, str) else 'a boolean'} ({now!r}); only "
+                "numeric keys can be tuned (a choice between kinds is a variant)"))  # fmt: skip
+    try:
+        base.with_changes(**{k: r.low for k, r in space.items()}).vehicle.resolve()
+    except ScenarioError as whole:
+        changes: dict[str, float] = {}
+        for key, rng in space.items():
+            changes[key] = rng.low
+            try:
+                base.with_changes(**changes).vehicle.resolve()
+            except ScenarioError as exc:
+                raise fail(key, exc) from None
+        raise fail(next(iter(space)), whole) from None
+
+
 def run_tuning(
     scn: Scenario,
     out: Path,
@@ -366,23 +403,7 @@ def run_tuning(
             if v not in names:
                 raise ScenarioError(f"tuning.{table}.{v}: not a variant ({', '.join(names)})")
     for vs in scn.variants or [None]:
-        name = vs.name if vs is not None else "tuned"
-        for key, rng in spec.space(name).items():
-            where = "parameters" if key in spec.parameters else f"variant_parameters.{name}"
-            label = scn.name
-            try:  # a key the scenario does not accept is refused before anything flies
-                base = scn.run_of(scn.cases[0] if scn.cases else None, vs)
-                label = base.name
-                now = get_dotted(base.model_dump(mode="python"), key)
-                if isinstance(now, str | bool):
-                    raise ScenarioError(
-                        f"is {'text' if isinstance(now, str) else 'a boolean'} ({now!r}); only "
-                        "numeric keys can be tuned (a choice between kinds is a variant)"
-                    )
-                base.with_changes(**{key: rng.low}).vehicle.resolve()
-            except ScenarioError as exc:
-                why = str(exc).removeprefix(f"{label}: ").removeprefix(f"{key}: ")
-                raise ScenarioError(f"tuning.{where}.{key}: {why}") from None
+        _check_space(scn, spec, vs)
     out = Path(out)
     t0 = time.perf_counter()
     train = plan_campaign(_campaign_view(scn, runs=spec.train_runs, first_run=0))

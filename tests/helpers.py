@@ -1,4 +1,5 @@
-"""Open-loop integration helpers for physics tests (use the engine's own step kernel)."""
+"""Helpers of the tests: open-loop integration with the engine's own step kernel, and the
+check that a command failed in one line."""
 
 from __future__ import annotations
 
@@ -41,3 +42,15 @@ def assert_drivers_agree(compiled, python, names=("x",), atol=1e-12):
             compiled.dataset[name].values, python.dataset[name].values, rtol=0, atol=atol,
             err_msg=name,
         )  # fmt: skip
+
+
+def one_line_error(res, *needles):
+    """A CLI result that failed as a user error must: exit 2, one line ``error: …`` holding
+    every needle, no traceback."""
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.output
+    assert "Traceback" not in res.output
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]

@@ -11,6 +11,7 @@ import pytest
 import tomli_w
 from click.testing import CliRunner
 
+from helpers import one_line_error
 from rotorlab.cli import main
 from rotorlab.experiments.campaign import plan_campaign
 from rotorlab.experiments.dispersion import DottedKeyError, set_dotted_any
@@ -19,15 +20,6 @@ from rotorlab.experiments.scenario import ScenarioError, load_scenario
 
 def invoke(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_error(res, *needles):
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), res.output
-    for n in needles:
-        assert n in lines[0], (n, lines[0])
-    return lines[0]
 
 
 def write(path, data):

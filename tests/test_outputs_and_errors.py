@@ -18,6 +18,7 @@ import tomli_w
 from click.testing import CliRunner
 
 import rotorlab as rl
+from helpers import one_line_error
 from rotorlab.cli import main
 from rotorlab.experiments import output
 from rotorlab.experiments.metrics import (
@@ -54,16 +55,6 @@ def short(**changes):
 
 def invoke(*args):
     return CliRunner().invoke(main, [str(a) for a in args])
-
-
-def one_line_error(res, *needles):
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error: "), res.output
-    assert "Traceback" not in res.output
-    for n in needles:
-        assert n in lines[0], (n, lines[0])
-    return lines[0]
 
 
 # ------------------------------------------------------------------ output folders

@@ -958,3 +958,25 @@ def test_tuned_keys_are_checked_together(tmp_path):
             with pytest.raises(ScenarioError, match=r"variant_parameters\.lpid\.controller\.pid"
                                r"\.x\.ki: controller\.pid\.x\.kp: Field required"):  # fmt: skip
                 _check_space(scn, spec, lpid)
+
+
+def test_bench_announces_each_phase(monkeypatch):
+    """`rotorlab bench` takes minutes: each phase says so as it starts (stderr)."""
+    from rotorlab import bench
+    from rotorlab.experiments import runner
+
+    monkeypatch.setattr(runner, "run_compiled", lambda *a, **k: None)
+    monkeypatch.setattr(runner, "build", lambda scn, batch=1: type(
+        "S", (), {"clock": type("C", (), {"n_steps": 10}), "batch": batch})())  # fmt: skip
+    monkeypatch.setattr(bench, "reference_loop", lambda *a: 1.0)
+    monkeypatch.setattr(bench, "_reference_rate", lambda *a: 1.0)
+    monkeypatch.setattr(bench, "batch_rate", lambda *a: [1.0])
+    monkeypatch.setattr(bench, "measure_compile", lambda: (1.0, 0.1))
+    monkeypatch.setattr(bench, "measure_rotorpy", lambda *a: None)
+    heard: list[str] = []
+    bench.run_benchmarks(repeats=1, batch_size=2, quick=True, notify=heard.append)
+    phases = [h.split(" (")[0].split(",")[0].split(" of ")[0] for h in heard]
+    assert phases == [
+        "bench: P1 single vehicle", "bench: P2 batch", "bench: P6 realistic batches",
+        "bench: P3 first compile and cached load", "bench: the RotorPy peer",
+    ], phases  # fmt: skip

@@ -214,16 +214,37 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
     paths = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # Optuna marks its matplotlib backend experimental
-        fig, ax = plt.subplots(figsize=(7.5, 4.2), layout="constrained")
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
+        finals = []
         for v, s in studies.items():
-            vals = [t.value for t in s.trials if t.state == optuna.trial.TrialState.COMPLETE]
-            ax.plot(np.arange(len(vals)), np.minimum.accumulate(vals), label=f"{v} (best so far)")
-            ax.plot(np.arange(len(vals)), vals, ".", alpha=0.35, color=ax.lines[-1].get_color())
+            vals = np.array([t.value for t in s.trials
+                             if t.state == optuna.trial.TrialState.COMPLETE])  # fmt: skip
+            if vals.size == 0:
+                continue
+            best = np.minimum.accumulate(vals)
+            finals.append(best[-1])
+            (line,) = ax.plot(np.arange(vals.size), best, label=f"{v}")
+            ax.plot(np.arange(vals.size), vals, ".", ms=3, alpha=0.25, color=line.get_color())
+            gap = best / best[-1] - 1.0  # how far above its final best the study still was
+            ax2.plot(np.arange(vals.size), np.maximum(gap, 1e-4), color=line.get_color())
+        if finals:  # the best values' range, not the failed trials' 1e9
+            ax.set_ylim(0.8 * min(finals), 30 * max(finals))
         ax.set_xlabel("trial")
-        ax.set_ylabel("objective J (training)")
+        ax.set_ylabel("objective J (training): dots per trial, line best so far")
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
-        fig.legend(loc="outside lower center", ncol=min(4, len(studies)), frameon=False)
+        ax2.set_xlabel("trial")
+        ax2.set_ylabel("best so far / final best − 1")
+        ax2.set_yscale("log")
+        ax2.set_ylim(1e-4, None)
+        ax2.set_title(
+            "how far above its final best each study still was (0 from its last "
+            "improvement on; floor 1e-4)",
+            fontsize=9,
+        )
+        ax2.grid(True, alpha=0.3)
+        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center",
+                   ncol=min(6, len(studies)), frameon=False)  # fmt: skip
         fig.suptitle("optimisation history per variant (same budget, same objective)", fontsize=10)
         paths.append(out / "history.png")
         fig.savefig(paths[-1], dpi=110)

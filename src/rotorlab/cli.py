@@ -52,6 +52,8 @@ class _Group(click.Group):
         except OSError as exc:
             where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
             _fail(f"{exc.strerror or _one_line(exc)}{where}")
+        except EOFError as exc:  # click would print a bare "Aborted!"
+            _fail(f"a file ended early ({_one_line(exc) or 'EOFError'}): it is truncated")
         except MemoryError:
             _fail(
                 "out of memory: the request is too large for this machine (shorten the run, "

@@ -923,10 +923,13 @@ def test_a_variant_may_have_its_own_sampler_and_the_report_says_so(tmp_path):
     assert (
         _sampler_text(spec, list(spaces)) == "samplers `cmaes` for lpid-free, `tpe` for the others"
     )
-    report = {"variants": {"a": {"trials": 600}, "b": {"trials": 600}}}
-    assert _budget_text(spec, report) == "600 trials each"
+    n = spec.trials
+    report = {"variants": {"a": {"trials": n}, "b": {"trials": n}}}
+    assert _budget_text(spec, report) == f"{n} trials each"
     report["variants"]["b"]["trials"] = 12
-    assert _budget_text(spec, report) == "a 600, b 12 trials (tuning.trials = 600)"
+    assert _budget_text(spec, report) == f"a {n}, b 12 trials (tuning.trials = {n})"
+    report["variants"]["a"]["trials"] = 12
+    assert _budget_text(spec, report) == f"12 trials each (tuning.trials = {n})"
     data = {
         "extends": "beuchat-step",
         "duration_s": 0.5,

@@ -983,3 +983,14 @@ def test_bench_announces_each_phase(monkeypatch):
         "bench: P1 single vehicle", "bench: P2 batch", "bench: P6 realistic batches",
         "bench: P3 first compile and cached load", "bench: the RotorPy peer",
     ], phases  # fmt: skip
+
+
+def test_a_moved_tuning_folder_continues_from_its_own_study(tmp_path):
+    pytest.importorskip("optuna")
+    path = _tuning_file(tmp_path)
+    assert invoke("tune", path, "--out", tmp_path / "a").exit_code == 0
+    (tmp_path / "a").rename(tmp_path / "b")
+    res = invoke("tune", path, "--out", tmp_path / "b", "--trials", "3")
+    assert res.exit_code == 0, res.output
+    assert "1 trials flown, 2 kept from before" in res.output, res.output
+    assert not (tmp_path / "a").exists()  # no new database at the old place

@@ -310,6 +310,10 @@ def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) ->
                 "folder"
             )
         url = str(old.get("storage", "")) if storage is None else storage
+        local = out / "study.db"
+        if storage is None and url.startswith("sqlite:///") and url.endswith("/study.db"):
+            if not Path(url.removeprefix("sqlite:///")).is_file() and local.is_file():
+                url = f"sqlite:///{local.resolve()}"  # the folder was moved: its own study.db
         check_storage(url)
         return url
     created = [d for d in (out, *out.parents) if not d.exists()]

@@ -994,3 +994,29 @@ def test_a_moved_tuning_folder_continues_from_its_own_study(tmp_path):
     assert res.exit_code == 0, res.output
     assert "1 trials flown, 2 kept from before" in res.output, res.output
     assert not (tmp_path / "a").exists()  # no new database at the old place
+
+
+@pytest.mark.parametrize(
+    ("key", "spec", "needle"),
+    [
+        ("vehicle.com_offset_m", {"dist": "choice", "values": ["a", "b"]},
+         "choice value 'a' is not of the kind of vehicle.com_offset_m's value"),
+        ("vehicle.mass_kg", {"dist": "choice", "values": [0.03, "heavy"]},
+         "choice value 'heavy' is not of the kind"),
+        ("vehicle.com_offset_m.0", {"dist": "uniform", "low": -0.01, "high": 0.01},
+         "vehicle.com_offset_m is dispersed as a whole"),
+    ],
+)  # fmt: skip
+def test_dispersions_of_the_wrong_kind_are_refused(tmp_path, key, spec, needle):
+    with pytest.raises(ScenarioError, match=f"campaign.dispersions.{key}: .*{needle}"):
+        plan_campaign(_campaign(tmp_path, {key: spec}))
+    ok = _campaign(
+        tmp_path, {"initial.p_W_m": {"dist": "choice", "values": [[0, 0, 1], [0.1, 0, 1]]}}
+    )
+    assert plan_campaign(ok).run_scenario(0, 1).initial.p_W_m in ((0, 0, 1), (0.1, 0, 1))
+
+
+@pytest.mark.parametrize("overrides", [3, "x", [1, 2]])
+def test_vehicle_overrides_that_are_not_a_table(overrides):
+    with pytest.raises(ScenarioError, match="overrides: must be a table of vehicle fields"):
+        load_scenario("beuchat-step").with_changes(**{"vehicle.overrides": overrides})

@@ -105,6 +105,18 @@ def _is_number(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+def _same_kind(v: Any, nominal: Any) -> bool:
+    """A choice value of the kind of the key's value: a number for a number, a list for a
+    list (vector or table list), a text for a text (anything where there is no nominal)."""
+    if nominal is None:
+        return True
+    if _is_number(nominal):
+        return _is_number(v)
+    if isinstance(nominal, list | tuple):
+        return isinstance(v, list | tuple)
+    return isinstance(v, type(nominal))
+
+
 def declaration_name(key: str) -> str:
     """The declared name a dotted key matches: list indices dropped (``faults.0.t_s`` →
     ``faults.t_s``)."""
@@ -233,7 +245,13 @@ class Dispersion:
         self.truncated = False
         lo, hi = decl.lower, decl.upper
         if spec.dist == "choice" and not all(_is_number(v) for v in spec.values):
-            return  # non-numeric choices: the scenario's own validation bounds them
+            odd = [v for v in spec.values if not _same_kind(v, nominal)]
+            if odd:
+                raise ValueError(
+                    f"choice value {odd[0]!r} is not of the kind of {decl.name}'s value "
+                    f"{nominal!r} ({decl.unit})"
+                )
+            return  # other values (lists, texts): the scenario's own validation bounds them
         # the value's range for the distribution's support, per component
         sup = self._support()
         vals = self._values(np.asarray(sup[0]), np.asarray(sup[1]))
@@ -402,6 +420,8 @@ def check_dispersions(
                 nominal = decl.default
             if decl.apply is None:  # the key must address a place of this scenario
                 set_dotted_any(copy.deepcopy(dict(nominal_data)), key, nominal)
+            elif key != decl.name:
+                raise ValueError(f"{decl.name} is dispersed as a whole; give {decl.name}")
             out.append(Dispersion(key, spec, decl, nominal, n_rotors))
         except ValueError as exc:
             raise ValueError(f"{where}: {str(exc).removeprefix(key + ': ')}") from None

@@ -73,7 +73,10 @@ class VehicleSpec(StrictModel):
         known = {"preset", "file"}
         fields = set(Vehicle.model_fields)
         out: dict[str, Any] = {k: v for k, v in data.items() if k in known}
-        over = dict(data.get("overrides", {}))
+        given = data.get("overrides") or {}
+        if not isinstance(given, dict):
+            raise ValueError(f"overrides: must be a table of vehicle fields, got {given!r}")
+        over = dict(given)
         for k, v in data.items():
             if k in known or k == "overrides":
                 continue

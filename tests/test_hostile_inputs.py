@@ -1020,3 +1020,22 @@ def test_dispersions_of_the_wrong_kind_are_refused(tmp_path, key, spec, needle):
 def test_vehicle_overrides_that_are_not_a_table(overrides):
     with pytest.raises(ScenarioError, match="overrides: must be a table of vehicle fields"):
         load_scenario("beuchat-step").with_changes(**{"vehicle.overrides": overrides})
+
+
+def test_out_names_that_cannot_be_made_are_refused_before_flying(tmp_path):
+    path = _short(tmp_path)
+    res = invoke("run", path, "--out", tmp_path / ("x" * 300))
+    one_line_error(res, "is 300 bytes long; a file system takes at most 255")
+    (tmp_path / "loop1").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop1")
+    res = invoke("run", path, "--out", tmp_path / "loop1")
+    one_line_error(res, "is a symbolic link that cannot be followed")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["loop1", "loop2", "s.toml"]
+
+
+@pytest.mark.parametrize("url", ["sqlite://", "sqlite:///:memory:"])
+def test_an_in_memory_storage_is_refused(tmp_path, url):
+    pytest.importorskip("optuna")
+    res = invoke("tune", _tuning_file(tmp_path), "--out", tmp_path / "o", "--storage", url)
+    one_line_error(res, "is an in-memory database: it keeps nothing")
+    assert not (tmp_path / "o").exists()

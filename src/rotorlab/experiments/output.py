@@ -73,8 +73,19 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def check_names(out: Path) -> None:
+    """Refuse a path with a name longer than a file system takes (:data:`NAME_MAX`)."""
+    for part in out.parts:
+        if len(part.encode()) > NAME_MAX:
+            raise OutputError(
+                f"--out: the name {part[:40]}… is {len(part.encode())} bytes long; a file "
+                f"system takes at most {NAME_MAX}"
+            )
+
+
 def check_output(out: Path) -> None:
     """Refuse an output location that cannot take a result (before anything runs)."""
+    check_names(out)
     here = Path.cwd().resolve()
     if out.resolve() == here or out.resolve() in here.parents:
         raise OutputError(
@@ -128,8 +139,14 @@ def staged_output(out: Path, *, what: str) -> Iterator[Path]:
     ``what`` is recorded in the marker (e.g. ``"run beuchat-step"``).
     """
     out = Path(out)
+    check_names(out)
     if out.is_symlink():  # replace the result the link points to; the link stays as it was
-        out = out.resolve()
+        try:
+            out = out.resolve(strict=False)
+        except (RuntimeError, OSError) as exc:  # a loop of links
+            raise OutputError(
+                f"--out: {out} is a symbolic link that cannot be followed ({exc})"
+            ) from None
     check_output(out)
     for stale in out.parent.glob(sibling(out, "partial", "*").name) if out.parent.exists() else ():
         pid = stale.name.rsplit("-", 1)[-1]

@@ -269,6 +269,12 @@ def check_storage(url: str) -> None:
     naming ``--storage``, the URL and the reason (one line)."""
     import optuna
 
+    bare = url.split("?")[0].rstrip("/")
+    if bare in ("sqlite:", "sqlite://", "sqlite:///:memory:") or bare.endswith(":memory:"):
+        raise OutputError(
+            f"--storage: {url!r} is an in-memory database: it keeps nothing, so the tuning "
+            "could not continue after a stop; give a file (sqlite:///path/study.db) or a server"
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

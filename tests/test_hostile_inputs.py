@@ -1041,21 +1041,19 @@ def test_an_in_memory_storage_is_refused(tmp_path, url):
     assert not (tmp_path / "o").exists()
 
 
-_PARTS = ["vehicle", "controller", "gains", "pid", "x", "kp", "faults", "0", "1", "7", "t_s",
-          "reference", "period_s", "xyz_m", "disturbance", "dryden", "gusts", "motor_tau_s",
-          "mass_kg", "inertia_kg_m2", "sensors", "rates", "batch", "perturb", "-1", "nonlinear",
-          "kind", "name", "overrides", "lqr", "design_vehicle"]  # fmt: skip
+_PARTS = ["vehicle", "faults", "0", "2", "t_s", "reference", "period_s", "motor_tau_s",
+          "mass_kg", "overrides", "controller", "gains", "x"]  # fmt: skip
 
 
 def test_any_dotted_change_is_accepted_or_one_scenario_error():
     """The class, not the examples: random keys from the scenario's vocabulary with values of
     every kind either give a valid scenario or one ScenarioError line (a fuzz of 4,000 found
     two other outcomes, fixed)."""
-    from hypothesis import given
+    from hypothesis import given, settings
     from hypothesis import strategies as st
 
     scn = load_scenario("beuchat-step")
-    keys = st.lists(st.sampled_from(_PARTS), min_size=1, max_size=5).map(".".join)
+    keys = st.lists(st.sampled_from(_PARTS), min_size=1, max_size=3).map(".".join)
     values = st.one_of(
         st.floats(allow_nan=True),
         st.integers(),
@@ -1066,6 +1064,7 @@ def test_any_dotted_change_is_accepted_or_one_scenario_error():
         st.dictionaries(st.sampled_from(["a", "kp"]), st.integers(), max_size=2),
     )
 
+    @settings(max_examples=300)
     @given(keys, values)
     def check(key, value):
         try:

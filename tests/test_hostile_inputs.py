@@ -1073,3 +1073,11 @@ def test_any_dotted_change_is_accepted_or_one_scenario_error():
             assert "\n" not in str(exc) and str(exc)
 
     check()
+
+
+@pytest.mark.parametrize("value", ["soon", "0", "-5", "inf"])
+def test_a_bad_progress_interval_is_one_line(tmp_path, monkeypatch, value):
+    monkeypatch.setenv("ROTORLAB_PROGRESS_EVERY_S", value)
+    res = invoke("run", _short(tmp_path), "--out", tmp_path / "o")
+    one_line_error(res, "ROTORLAB_PROGRESS_EVERY_S: must be a number of seconds > 0", repr(value))
+    assert not (tmp_path / "o").exists()

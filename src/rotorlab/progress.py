@@ -17,9 +17,26 @@ import threading
 import time
 from typing import Any, TextIO
 
-LINE_EVERY_S = float(os.environ.get("ROTORLAB_PROGRESS_EVERY_S", "10"))
-"""Seconds between progress lines when stderr is not a terminal
-(``$ROTORLAB_PROGRESS_EVERY_S``)."""
+LINE_EVERY_S = 10.0
+"""Seconds between progress lines when stderr is not a terminal (default of
+``$ROTORLAB_PROGRESS_EVERY_S``)."""
+
+
+def line_every_s() -> float:
+    """``$ROTORLAB_PROGRESS_EVERY_S`` [s] (default :data:`LINE_EVERY_S`); anything but a
+    positive number is refused naming the variable."""
+    text = os.environ.get("ROTORLAB_PROGRESS_EVERY_S")
+    if text is None:
+        return LINE_EVERY_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0 or value == float("inf"):
+        raise ValueError(
+            f"ROTORLAB_PROGRESS_EVERY_S: must be a number of seconds > 0, got {text!r}"
+        )
+    return value
 
 
 def _clock(seconds: float) -> str:
@@ -50,7 +67,7 @@ class Progress:
         self.n = int(initial)
         self.postfix = ""
         self.stream = stream if stream is not None else sys.stderr
-        self.every_s = LINE_EVERY_S if every_s is None else float(every_s)
+        self.every_s = line_every_s() if every_s is None else float(every_s)
         self.t0 = time.monotonic()
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -129,4 +146,4 @@ class Progress:
                     print(self.line(), file=self.stream, flush=True)
 
 
-__all__ = ["LINE_EVERY_S", "Progress"]
+__all__ = ["LINE_EVERY_S", "Progress", "line_every_s"]

@@ -48,10 +48,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._io import WriteError, os_reason
+from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab.experiments.dispersion import Dispersion, check_dispersions, set_dotted_any
 from rotorlab.experiments.metrics import METRICS, Totals, evaluate_totals, speed_coefficient
-from rotorlab.experiments.output import OutputError, csv_column, json_safe, write_atomic
+from rotorlab.experiments.output import OutputError, csv_column, json_safe
 from rotorlab.experiments.scenario import (
     CampaignSpec,
     ChangeSet,
@@ -510,8 +510,8 @@ class Store:
             out.mkdir(parents=True, exist_ok=True)
             self.chunk_dir.mkdir(exist_ok=True)
             self._create_zarr()
-            write_atomic(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
-            write_atomic(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
+            write_whole(out / "scenario.toml", dumps_toml(_toml_ready(self.plan.scenario)))
+            write_whole(meta, json.dumps(json_safe(describe_plan(self.plan)), indent=2) + "\n")
         except (OSError, WriteError) as exc:  # nothing half-made is left (it was empty)
             if existed:
                 for entry in out.iterdir():
@@ -585,7 +585,7 @@ class Store:
                                    "axis": slice(None)},
                 consolidated=False,
             )  # fmt: skip
-            write_atomic(path, _rows_csv(self.plan, res))
+            write_whole(path, _rows_csv(self.plan, res))
         except (OSError, WriteError) as exc:  # the chunk is not marked done: flown again
             reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
             raise OutputError(

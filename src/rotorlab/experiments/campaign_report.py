@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from rotorlab._io import write_whole
 from rotorlab.experiments import statistics as st
 from rotorlab.experiments.metrics import METRICS
-from rotorlab.experiments.output import json_nan, json_safe, rows_column, write_atomic
+from rotorlab.experiments.output import json_nan, json_safe, rows_column
 
 SATURATED = "saturation_s"
 """The metric whose being > 0 marks a run that hit an actuator limit (rotor speed/thrust)."""
@@ -326,7 +327,7 @@ def write_results(
     w = csv.DictWriter(buf, fieldnames=header, lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    files = [write_atomic(out / "runs.csv", buf.getvalue())]
+    files = [write_whole(out / "runs.csv", buf.getvalue())]
     stats = cell_statistics(plan, rows)
     flat = []
     for c in stats["cells"]:
@@ -335,20 +336,20 @@ def write_results(
                                   "saturated_runs", "saturated_rate")}  # fmt: skip
         for name, d in c["metrics"].items():
             flat.append({**base, "metric": name, "unit": METRICS[name].unit, **d})
-    files.append(write_atomic(out / "statistics.csv", _csv(flat)))
+    files.append(write_whole(out / "statistics.csv", _csv(flat)))
     files.append(
-        write_atomic(out / "statistics.json", json.dumps(json_safe(stats), indent=2) + "\n")
+        write_whole(out / "statistics.json", json.dumps(json_safe(stats), indent=2) + "\n")
     )
-    files.append(write_atomic(out / "paired.csv", _csv(stats["paired"])))
+    files.append(write_whole(out / "paired.csv", _csv(stats["paired"])))
     worst = write_worst(plan, rows, out, notify) if plan.spec.keep_worst else []
     figures: list[Path] = []
     if plots is not None:  # the figure module (rotorlab.viz.campaign_plots)
         figures = plots.campaign_figures(plan, rows, stats, store.zarr, out)
-    files.append(write_atomic(out / "report.md", report_text(plan, stats, worst, figures,
+    files.append(write_whole(out / "report.md", report_text(plan, stats, worst, figures,
                                                        warnings or [])))  # fmt: skip
     from rotorlab.experiments.output import MARKER
 
-    write_atomic(out / MARKER, json.dumps({"written_by": f"campaign {plan.scenario.name}"}) + "\n")
+    write_whole(out / MARKER, json.dumps({"written_by": f"campaign {plan.scenario.name}"}) + "\n")
     return [*files, *figures]
 
 

@@ -170,47 +170,41 @@ def set_dotted_any(data: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
     cur: Any = data
     for k, p in enumerate(parts):
-        last = k == len(parts) - 1
+        slot: int | str = p
         if isinstance(cur, list):
             if not p.isdigit():
                 raise DottedKeyError(
                     f"{key}: {_where(parts, k)} is a list; {p!r} is not an index "
                     f"(entries by number from 0, e.g. {_where(parts, k)}.0)"
                 )
-            i = int(p)
-            if i >= len(cur):
+            slot = int(p)
+            if slot >= len(cur):
                 raise DottedKeyError(
                     f"{key}: {_where(parts, k)} has {len(cur)} "
-                    f"entr{'y' if len(cur) == 1 else 'ies'} (indices from 0), no entry {i}"
-                    + ("; add the entry to the scenario first" if i == len(cur) else "")
+                    f"entr{'y' if len(cur) == 1 else 'ies'} (indices from 0), no entry {slot}"
+                    + ("; add the entry to the scenario first" if slot == len(cur) else "")
                 )
-            if last:
-                cur[i] = value
-                return
-            nxt = cur[i]
-            if isinstance(nxt, tuple):
-                nxt = cur[i] = list(nxt)
-            elif nxt is None:
-                nxt = cur[i] = {}
-        elif isinstance(cur, dict):
-            if last:
-                cur[p] = value
-                return
-            nxt = cur.get(p)
-            if nxt is None:  # missing or an unset optional table: create it
-                nxt = cur[p] = {}
-            elif isinstance(nxt, tuple):  # a model dump keeps tuples: make it settable
-                nxt = cur[p] = list(nxt)
-        else:
-            what = "text" if isinstance(cur, str) else type(cur).__name__
-            if isinstance(cur, int | float) and not isinstance(cur, bool):
-                what = "a number"
-            elif isinstance(cur, bool):
-                what = "a boolean"
+        elif not isinstance(cur, dict):
             raise DottedKeyError(
-                f"{key}: {_where(parts, k)} is {what} ({cur!r}), it has no entry {p!r}"
+                f"{key}: {_where(parts, k)} is {_kind_of(cur)} ({cur!r}), it has no entry {p!r}"
             )
+        if k == len(parts) - 1:
+            cur[slot] = value
+            return
+        nxt = cur.get(slot) if isinstance(cur, dict) else cur[slot]
+        if nxt is None:  # missing or an unset optional table: create it
+            nxt = cur[slot] = {}
+        elif isinstance(nxt, tuple):  # a model dump keeps tuples: make it settable
+            nxt = cur[slot] = list(nxt)
         cur = nxt
+
+
+def _kind_of(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if _is_number(value):
+        return "a number"
+    return "text" if isinstance(value, str) else type(value).__name__
 
 
 def _stream(seed: int, run: int, key: str) -> np.random.Generator:

@@ -438,9 +438,12 @@ def summary(result: SimulationResult) -> dict[str, Any]:
     ds = result.dataset
     metrics: dict[str, float] = {}
     out: dict[str, Any] = {}
+    counts: dict[str, int] = {}
     if result.n_runs == 1:
         metrics.update(run_metrics(result, 0))
     else:
+        counts["n_runs"] = int(result.n_runs)
+        counts["n_complete"] = int(sum(s == Status.COMPLETE for s in result.statuses))
         out["statistic"] = (
             f"median over the {result.n_runs} runs (runs that never sampled a metric left out); "
             "p95_<key>: the 95th percentile; n_runs, n_complete: counts"
@@ -452,10 +455,6 @@ def summary(result: SimulationResult) -> dict[str, Any]:
             metrics[f"p95_{k}"] = (
                 float(np.percentile(vals[finite], 95)) if finite.any() else float("nan")
             )
-    counts: dict[str, int] = {}
-    if result.n_runs > 1:
-        counts["n_runs"] = int(result.n_runs)
-        counts["n_complete"] = int(sum(s == Status.COMPLETE for s in result.statuses))
     return {
         "status": result.status.name.lower(),
         "message": result.message,

@@ -84,8 +84,8 @@ def check_names(out: Path) -> None:
 
 
 def check_output(out: Path) -> None:
-    """Refuse an output location that cannot take a result (before anything runs)."""
-    check_names(out)
+    """Refuse an output location that cannot take a result (before anything runs; its names
+    were checked by :func:`check_names` first)."""
     here = Path.cwd().resolve()
     if out.resolve() == here or out.resolve() in here.parents:
         raise OutputError(
@@ -200,12 +200,6 @@ def json_safe(obj: Any) -> Any:
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
-
-
-def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, renamed);
-    a failure (e.g. no space left) raises :class:`rotorlab._io.WriteError` naming the path."""
-    return write_whole(path, text)
 
 
 def rows_column(rows: Any, name: str) -> Any:

@@ -164,18 +164,30 @@ def build_blocks(
             cache[key] = _build_block(family, spec, c, kind=kind)
         return cache[key]
 
+    kinds = block_kinds(scn, vehicle)
     blocks = {
-        "plant": get("plant", scn.plant, ctx, scn.plant.model, "plant"),
-        "actuator": get("actuator", None, ctx, vehicle.motor_model, "plant"),
-        "reference": get("reference", scn.reference, ctx, "components", "reference"),
+        "plant": get("plant", scn.plant, ctx, kinds["plant"], "plant"),
+        "actuator": get("actuator", None, ctx, kinds["actuator"], "plant"),
+        "reference": get("reference", scn.reference, ctx, kinds["reference"], "reference"),
     }
     r0 = evaluate(blocks["reference"].params, np.array([0.0]))[0]
     ctx_c = replace(ctx, info={"reference_at_0": r0})
     blocks["controller"] = get("controller", scn.controller, ctx_c, None, "controller")
     blocks["disturbance"] = get("disturbance", scn.disturbance, ctx, None, "disturbance")
-    blocks["fault"] = get("fault", scn.faults, ctx, "scheduled", "faults")
-    blocks["sensing"] = get("sensing", scn.sensors, ctx, "mocap-gyro", "sensors")
+    blocks["fault"] = get("fault", scn.faults, ctx, kinds["fault"], "faults")
+    blocks["sensing"] = get("sensing", scn.sensors, ctx, kinds["sensing"], "sensors")
     return blocks
+
+
+def block_kinds(scn: Scenario, vehicle: Vehicle) -> dict[str, str]:
+    """The registered kind of each family's block in ``scn`` (what :func:`build_blocks`
+    builds, and what messages name): the plant model, the vehicle's motor model, the
+    ``kind`` of ``[controller]`` and ``[disturbance]``, and the one built-in kind of the
+    reference, fault and sensing families."""
+    return {"plant": scn.plant.model, "actuator": vehicle.motor_model,
+            "controller": str(getattr(scn.controller, "kind", "?")),
+            "disturbance": str(getattr(scn.disturbance, "kind", "?")),
+            "reference": "components", "fault": "scheduled", "sensing": "mocap-gyro"}  # fmt: skip
 
 
 def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArray) -> FloatArray:
@@ -438,14 +450,6 @@ def _is_rotorlab(fn: Any) -> bool:
     return module == "rotorlab" or module.startswith("rotorlab.")
 
 
-def _block_kinds(s: Setup) -> dict[str, str]:
-    scn = s.scenario
-    return {"plant": scn.plant.model, "actuator": s.vehicle.motor_model,
-            "controller": str(getattr(scn.controller, "kind", "?")),
-            "disturbance": str(getattr(scn.disturbance, "kind", "?")),
-            "reference": "components", "fault": "scheduled", "sensing": "mocap-gyro"}  # fmt: skip
-
-
 class _ProbeFailure(Exception):
     pass
 
@@ -467,7 +471,7 @@ def probe_user_blocks(s: Setup) -> None:
     key = (s.bindings.key(), shapes)
     if key in _PROBED:
         return
-    kinds = _block_kinds(s)
+    kinds = block_kinds(s.scenario, s.vehicle)
     sizes = {"controller": (s.params.cp, s.state0.cs), "disturbance": (s.params.dp, s.state0.ds),
              "sensing": (s.params.ep, s.state0.es), "reference": (s.params.rp, None),
              "fault": (s.params.fp, None), "plant": (s.params.vp, s.state0.xf),
@@ -776,7 +780,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
         },
     )
     statuses = tuple(Status(int(c)) for c in raw.status)
-    kinds = _block_kinds(s)
+    kinds = block_kinds(s.scenario, s.vehicle)
     messages = tuple(
         _message(int(c), float(logs.stats[i, 0]), s.scenario.duration_s, kinds)
         for i, c in enumerate(raw.status)
@@ -806,9 +810,10 @@ def setup_warnings(s: Setup) -> tuple[str, ...]:
             "through aerodynamic drag, and this vehicle's drag terms are zero (give "
             "vehicle.body_drag_N_s2_m2, or drag_areas_m2 and drag_coefficients)"
         )
-    share = hover_share(s.vehicle)
+    shares = s.hover_N / np.asarray(s.vehicle.thrust_max_N)  # each rotor's share at hover
+    share = float(np.max(shares))
     if share > HOVER_SHARE_WARN:
-        rotor = int(np.argmax(share_per_rotor(s.vehicle))) + 1
+        rotor = int(np.argmax(shares)) + 1
         out.append(
             f"vehicle: hovering takes {100 * share:.0f} % of rotor {rotor}'s thrust_max_N "
             f"(more than {100 * HOVER_SHARE_WARN:.0f} %): little thrust is left to climb and "
@@ -820,16 +825,6 @@ def setup_warnings(s: Setup) -> tuple[str, ...]:
 HOVER_SHARE_WARN = 0.75
 """A run warns when hovering takes more than this fraction of some rotor's ``thrust_max_N``
 (less than 25 % left to climb and to make torques; the presets use 5-49 %)."""
-
-
-def share_per_rotor(vehicle: Vehicle) -> FloatArray:
-    """Each rotor's hover thrust as a fraction of its ``thrust_max_N``."""
-    return np.asarray(hover_thrusts(vehicle).thrusts_N) / np.asarray(vehicle.thrust_max_N)
-
-
-def hover_share(vehicle: Vehicle) -> float:
-    """The largest fraction of a rotor's ``thrust_max_N`` that hovering takes."""
-    return float(np.max(share_per_rotor(vehicle)))
 
 
 def simulate(

@@ -813,12 +813,9 @@ def _extend(parent: dict[str, Any], child: dict[str, Any], where: str) -> dict[s
         del cur[last]
     for table in ("vehicle", "design_vehicle"):
         over, under = child.get(table), base.get(table)
-        if isinstance(over, dict) and isinstance(under, dict):
-            for src in VEHICLE_SOURCES:
-                if src in over:
-                    for other in VEHICLE_SOURCES:
-                        if other != src:
-                            under.pop(other, None)
+        if isinstance(over, dict) and isinstance(under, dict) and set(over) & {*VEHICLE_SOURCES}:
+            for src in VEHICLE_SOURCES:  # the child's source replaces the parent's
+                under.pop(src, None)
     for table, family in FAMILY_TABLES.items():
         over, under = child.get(table), base.get(table)
         if isinstance(over, dict) and isinstance(under, dict) and "kind" in over:

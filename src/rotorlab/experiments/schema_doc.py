@@ -287,25 +287,15 @@ def table(model: type[BaseModel], prefix: str) -> str:
 
 
 def _all_tables() -> list[tuple[str, type[BaseModel], str]]:
-    """Every table docs/scenarios.md shows: the fixed sections, then each built-in kind's
-    table of ``[controller]`` / ``[disturbance]`` with the tables inside it (as rendered)."""
+    """Every table docs/scenarios.md shows, in its order: the fixed sections, then each
+    built-in kind's table of ``[controller]`` / ``[disturbance]`` with the tables inside it
+    (what :func:`render` renders and :func:`undocumented` checks)."""
     out = list(SECTIONS)
     for table_name, family in KIND_TABLES:
         for e in REGISTRIES[family].entries():
-            if e.spec is None or not e.module.startswith("rotorlab."):
-                continue
-            stack: list[tuple[str, type[BaseModel], str]] = [
-                (f'[{table_name}] kind = "{e.kind}"', e.spec, f"{table_name}.")
-            ]
-            seen: set[Any] = set()
-            while stack:
-                title, model, prefix = stack.pop(0)
-                out.append((title, model, prefix))
-                for name, f in model.model_fields.items():
-                    for sub in _submodels(f.annotation):
-                        if sub not in seen:
-                            seen.add(sub)
-                            stack.append((f"{title} → {name}", sub, f"{prefix}{name}."))
+            if e.spec is not None and e.module.startswith("rotorlab."):
+                out += _nested_tables(f'[{table_name}] kind = "{e.kind}"', e.spec,
+                                      f"{table_name}.", set())  # fmt: skip
     return out
 
 
@@ -330,14 +320,17 @@ def _submodels(ann: Any) -> list[type[BaseModel]]:
     return out
 
 
-def _model_sections(title: str, model: type[BaseModel], prefix: str, seen: set[Any]) -> list[str]:
-    out = [f"## {title}", "", table(model, prefix), ""]
+def _nested_tables(
+    title: str, model: type[BaseModel], prefix: str, seen: set[Any]
+) -> list[tuple[str, type[BaseModel], str]]:
+    """``model``'s table, then depth first the tables inside it (each model once)."""
+    out = [(title, model, prefix)]
     for name, f in model.model_fields.items():
         for sub in _submodels(f.annotation):
             if sub in seen:
                 continue
             seen.add(sub)
-            out += _model_sections(f"{title} → {name}", sub, f"{prefix}{name}.", seen)
+            out += _nested_tables(f"{title} → {name}", sub, f"{prefix}{name}.", seen)
     return out
 
 
@@ -389,15 +382,8 @@ def render() -> str:
     out += ["## Dispersible parameters (`[campaign.dispersions]` keys)", "",
             "List entries take their index: `faults.0.t_s`, `disturbance.gusts.1.t1_s`.", "",
             dispersible_table(), ""]  # fmt: skip
-    for title, model, prefix in SECTIONS:
+    for title, model, prefix in _all_tables():
         out += [f"## {title}", "", table(model, prefix), ""]
-    for table_name, family in KIND_TABLES:
-        for e in REGISTRIES[family].entries():
-            if e.spec is None or not e.module.startswith("rotorlab."):
-                continue
-            out += _model_sections(
-                f'[{table_name}] kind = "{e.kind}"', e.spec, f"{table_name}.", set()
-            )
     return "\n".join(out)
 
 

@@ -48,8 +48,9 @@ from typing import Any
 
 import numpy as np
 
+from rotorlab._io import write_whole
 from rotorlab.experiments.dispersion import get_dotted
-from rotorlab.experiments.output import OutputError, json_nan, json_safe, write_atomic
+from rotorlab.experiments.output import OutputError, json_nan, json_safe
 from rotorlab.experiments.scenario import (
     CampaignSpec,
     Scenario,
@@ -93,9 +94,9 @@ def _campaign_view(
     data["campaign"] = spec
     if cases is not None:
         data["cases"] = [c.model_dump(mode="json") for c in cases]
+    if not data.get("variants"):  # its one variant, named as in the studies (_variants)
+        data["variants"] = [{"name": "tuned", "set": {}}]
     if changes:
-        if not data.get("variants"):
-            data["variants"] = [{"name": "tuned", "set": {}}]
         for v in data["variants"]:
             v["set"] = {**v.get("set", {}), **changes.get(v["name"], {})}
     return scenario_from_dict(data, origin=f"{scn.name} (tuning view)")
@@ -106,10 +107,8 @@ def _variants(scn: Scenario) -> list[str]:
 
 
 def _cells_of(plan: Any, variant: str) -> list[int]:
-    """The cells of ``variant`` in a plan (a scenario without variants: its one variant is
-    called ``tuned`` here and its cells have none)."""
-    return [c.index for c in plan.cells
-            if c.variant_name == variant or (c.variant is None and variant == "tuned")]  # fmt: skip
+    """The cells of ``variant`` in a plan of :func:`_campaign_view`."""
+    return [c.index for c in plan.cells if c.variant_name == variant]
 
 
 @dataclass
@@ -335,7 +334,7 @@ def _open(out: Path, scn: Scenario, storage: str | None, code: Sequence[str]) ->
             if d.is_dir() and not any(d.iterdir()):
                 d.rmdir()
         raise
-    write_atomic(meta, json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
+    write_whole(meta, json.dumps({"name": scn.name, "fingerprint": fp, "storage": url}, indent=2))
     return url
 
 
@@ -584,7 +583,7 @@ def write_outputs(
     spec = scn.tuning
     assert spec is not None
     files = []
-    write_atomic(
+    write_whole(
         out / "best.toml",
         "# the tuned values per variant (dotted keys of the scenario)\n"
         + dumps_toml({v: _nested(p) for v, p in best.items()}),
@@ -599,9 +598,9 @@ def write_outputs(
     tuned_data["campaign"]["keep_worst"] = True
     from rotorlab.experiments.scenario import _jsonable
 
-    write_atomic(out / "tuned-scenario.toml", dumps_toml(_jsonable(tuned_data)))
+    write_whole(out / "tuned-scenario.toml", dumps_toml(_jsonable(tuned_data)))
     files.append(out / "tuned-scenario.toml")
-    write_atomic(out / "trials.csv", _trials_csv(studies, spec))
+    write_whole(out / "trials.csv", _trials_csv(studies, spec))
     files.append(out / "trials.csv")
     report: dict[str, Any] = {"variants": {}}
     test_stats = None
@@ -661,9 +660,9 @@ def write_outputs(
     report["paired"] = [
         p for p in (test_stats or {}).get("paired", []) if p["metric"] == spec.metric
     ]
-    write_atomic(out / "tuning-summary.json", json.dumps(json_safe(report), indent=2) + "\n")
+    write_whole(out / "tuning-summary.json", json.dumps(json_safe(report), indent=2) + "\n")
     figs = plots.study_figures(studies, out) if plots is not None else []
-    write_atomic(out / "report.md", _report_md(scn, report, figs))
+    write_whole(out / "report.md", _report_md(scn, report, figs))
     files += [out / "tuning-summary.json", *figs, out / "report.md"]
     return files, report
 

@@ -73,6 +73,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab._jit import cache_root, loop_digest
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 
@@ -426,18 +427,11 @@ def code_digest(bindings: Bindings) -> str:
 
 
 def _write_loop(folder: Path, name: str, source: str) -> Path:
-    """The generated loop's file in ``folder`` (written whole, once)."""
+    """The generated loop's file in ``folder`` (written whole, once; :func:`write_whole`)."""
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.py"
     if not path.exists() or path.read_text() != source:
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        try:
-            with open(fd, "w") as fh:
-                fh.write(source)
-            Path(tmp).replace(path)
-        except OSError:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_whole(path, source)
     return path
 
 
@@ -478,15 +472,15 @@ def compile_engine(bindings: Bindings) -> Engine:
         if name not in _LOADED:
             try:
                 path = _write_loop(cache_dir(), name, source)
-            except OSError as exc:  # a full or read-only cache folder: compile uncached
+            except (OSError, WriteError) as exc:  # a full or read-only cache folder: uncached
                 import warnings
 
-                from rotorlab._io import os_reason
                 from rotorlab._jit import CacheWarning
 
+                reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
                 warnings.warn(
                     f"rotorlab: cannot write into the cache folder {cache_dir()} "
-                    f"({os_reason(exc)}); compiling in a temporary folder, uncached",
+                    f"({reason}); compiling in a temporary folder, uncached",
                     CacheWarning,
                     stacklevel=2,
                 )

@@ -251,13 +251,14 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
         plt.close(fig)
         for v, s in studies.items():
             n_params = len(s.best_params)
+            short = short_study(s)
             for name, fn in (
                 ("importance", ovm.plot_param_importances),
                 ("parallel", ovm.plot_parallel_coordinate),
             ):
                 if name == "importance" and n_params < 2:
                     continue
-                axes: Any = fn(short_study(s))
+                axes: Any = fn(short)
                 f2: Any = axes.figure if hasattr(axes, "figure") else axes[0].figure
                 f2.set_size_inches(7.5, 4.2)
                 f2.suptitle(f"{v}: {name}", fontsize=10)

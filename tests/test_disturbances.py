@@ -262,7 +262,8 @@ def test_hexa_rotor_loss_without_reallocation_is_reported():
          r"effectiveness: Input should be less than or equal to 1"),
         ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "effectiveness"}]},
          r"needs effectiveness"),
-        ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "broken"}]}, r"kind: Input should be"),
+        ({"faults": [{"rotor": 1, "t_s": 1.0, "kind": "broken"}]},
+         r"faults.0: unknown fault kind 'broken'; choose one of effectiveness, stuck, lost"),
         ({"vehicle.drag_areas_m2": [-0.1, 0.1, 0.2]},
          r"drag_areas_m2.0: Input should be greater than or equal to 0"),
         ({"disturbance": {"gusts": [{"t1_s": 3.0, "t2_s": 2.0, "v1_m_s": [0, 0, 0],
@@ -358,19 +359,33 @@ def test_rotor_speed_hover_and_flight():
 
 
 @pytest.mark.parametrize(
-    ("changes", "message"),
+    ("changes", "message", "at_build"),
     [
-        ({"motor_model": "rotor-speed", "rotor_b_N_s2": None}, r"needs rotor_b_N_s2"),
+        ({"motor_model": "rotor-speed", "rotor_b_N_s2": None},
+         r"vehicle.motor_model: 'rotor-speed' needs vehicle.rotor_b_N_s2", True),
         ({"omega_min_rad_s": 700.0, "omega_max_rad_s": 600.0},
-         r"rotor 1: omega_min_rad_s = 700 must be < omega_max_rad_s = 600"),
-        ({"motor_model": "jet"}, r"motor_model\n  Input should be 'thrust', 'rotor-speed'"),
+         r"rotor 1: omega_min_rad_s = 700 must be < omega_max_rad_s = 600", False),
+        ({"motor_model": "jet"},
+         r"vehicle.motor_model: unknown actuator kind 'jet'; choose one of thrust, rotor-speed, "
+         r"thrust-command", True),
     ],
 )  # fmt: skip
-def test_bad_rotor_speed_inputs(changes, message):
+def test_bad_rotor_speed_inputs(changes, message, at_build):
+    """The vehicle's own checks at load; the actuator kind's (the registry decides which kinds
+    there are, the actuator's builder what it needs) when the scenario is built."""
     from pydantic import ValidationError
 
-    with pytest.raises(ValidationError, match=message):
-        load_vehicle("aboudonia").replace(**changes)
+    from rotorlab.experiments.runner import build
+
+    if not at_build:
+        with pytest.raises(ValidationError, match=message):
+            load_vehicle("aboudonia").replace(**changes)
+        return
+    scn = rl.load_scenario("hexa-rotor-loss").with_changes(  # hexa-x: no rotor_b_N_s2
+        **{f"vehicle.{k}": v for k, v in changes.items() if v is not None}
+    )
+    with pytest.raises(ScenarioError, match=message):
+        build(scn)
 
 
 # ---------------------------------------------------------------- re-allocation (known faults)
@@ -432,5 +447,10 @@ def test_crazyflie_command_map_quantises_thrust():
     assert abs(f[0] - 0.0785) < c1 + 2 * c2 * 65535  # within one command step
     assert f[2] == pytest.approx(c0 + c1 * 65535 + c2 * 65535**2)  # clipped at cmd_max
     assert f[3] == pytest.approx(c0)  # clipped at cmd 0
-    with pytest.raises(Exception, match="needs thrust_map_N"):
-        load_vehicle("dfall-template").replace(motor_model="thrust-command")
+    from rotorlab.experiments.runner import build
+
+    no_map = rl.load_scenario("beuchat-step").with_changes(
+        **{"vehicle.preset": "dfall-template", "vehicle.motor_model": "thrust-command"}
+    )
+    with pytest.raises(ScenarioError, match=r"'thrust-command' needs vehicle\.thrust_map_N"):
+        build(no_map)

@@ -94,7 +94,11 @@ def test_bad_scenario_refused_with_message(path, value, message):
 
 def test_bad_reference_kind():
     data = with_("reference", [{"kind": "square", "period_s": 1.0}])
-    with pytest.raises(ScenarioError, match=r"reference.0.kind: Input should be 'constant'"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"reference.0: unknown reference kind 'square'; "
+        r"choose one of constant, step, sine, sawtooth, ramp",
+    ):
         scenario_from_dict(data)
 
 

@@ -263,10 +263,11 @@ def allocate(
 def reallocation_for(faults: Any, vehicle: Vehicle) -> FloatArray | None:
     """The re-allocation record for the faults a controller is told of (or None).
 
-    ``faults``: the scenario's ``[[faults]]`` entries (``rotor`` from 1, ``kind``,
-    ``effectiveness``, ``t_s``, ``known_to_controller``).
+    ``faults``: the scenario's ``[[faults]]`` specs; those with ``known_to_controller`` true
+    give ``rotor`` (from 1), ``t_s`` and ``known_effectiveness()`` (the λ the controller
+    allocates with). A fault kind without ``known_to_controller`` is never known.
     """
-    known = [f for f in faults if f.known_to_controller]
+    known = [f for f in faults if getattr(f, "known_to_controller", False)]
     if not known:
         return None
     lam = np.ones(vehicle.n_rotors)
@@ -275,7 +276,7 @@ def reallocation_for(faults: Any, vehicle: Vehicle) -> FloatArray | None:
             raise ValueError(
                 f"faults: rotor {f.rotor} but the vehicle has {vehicle.n_rotors} rotors"
             )
-        lam[f.rotor - 1] *= f.effectiveness if f.kind == "effectiveness" else 0.0
+        lam[f.rotor - 1] *= f.known_effectiveness()
     try:
         return pack_reallocation(vehicle, known[0].t_s, lam)
     except ValueError as exc:

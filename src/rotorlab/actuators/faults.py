@@ -19,15 +19,14 @@ Parameter vector ``fp``: ``[n, (t_s, rotor index from 0, kind code, value) × n]
 
 from __future__ import annotations
 
-from typing import Annotated, Literal, Self
+from typing import Annotated, Self
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel
-from rotorlab.blocks import Block, BuildContext, Dispersible, faults
-from rotorlab.vehicles.model import StrictModel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, Dispersible, faults
 
 FloatArray = NDArray[np.float64]
 
@@ -83,16 +82,16 @@ def effectiveness_map(M: FloatArray, lam: FloatArray) -> FloatArray:
     return np.asarray(M @ np.diag(lam) @ np.linalg.pinv(M), dtype=np.float64)
 
 
-class FaultSpec(StrictModel):
+class FaultSpec(BlockSpec):
     """One ``[[faults]]`` event on a rotor (numbered from 1)."""
 
     rotor: Annotated[int, Field(ge=1)]
     """Which rotor, numbered from 1 (≤ the vehicle's N)."""
     t_s: Annotated[float, Field(ge=0, allow_inf_nan=False)]
     """When the fault starts [s] (it lasts to the end); at or after duration_s: a warning."""
-    kind: Literal["effectiveness", "stuck", "lost"]
+    kind: str
     """effectiveness: delivered thrust × λ; stuck: the rotor keeps being asked for
-    thrust_N; lost: no thrust."""
+    thrust_N; lost: no thrust (or a fault kind of your own, ``rotorlab list``)."""
     effectiveness: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False)] | None = None
     """λ of S3 eq. (17), for kind = effectiveness (acts on the delivered thrust)."""
     thrust_N: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = None
@@ -113,8 +112,11 @@ class FaultSpec(StrictModel):
             raise ValueError("kind = 'stuck' needs thrust_N")
         return self
 
+    def known_effectiveness(self) -> float:
+        """λ of this rotor a controller told of the fault allocates with (0: lost)."""
+        return float(self.effectiveness or 0.0) if self.kind == "effectiveness" else 0.0
 
-@faults.register("scheduled", description="rotor faults at given times (S3 eq. 17 and beyond)")
+
 def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
     """The ``[[faults]]`` list as a fault block (the lean kernel when there is none)."""
     n = ctx.vehicle.n_rotors
@@ -137,7 +139,7 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
         warnings=late,
         kernels={"fault": apply_faults if spec else no_faults},
         params=fp,
-        info={"effectiveness": any(f.kind == "effectiveness" for f in spec)},
+        effectiveness=any(f.kind == "effectiveness" for f in spec),
         dispersible=(
             Dispersible(
                 "faults.rotor",
@@ -151,3 +153,12 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
             Dispersible("faults.effectiveness", "1", 0.0, 1.0, description="λ of S3 eq. (17)"),
         ),
     )
+
+
+_MEANINGS = {
+    "effectiveness": "the rotor delivers λ b Ω² from t_s (S3 eq. 17)",
+    "stuck": "the rotor keeps being asked for thrust_N from t_s",
+    "lost": "the rotor is asked for nothing from t_s (spins down with its motor lag)",
+}
+for _kind in KINDS:  # one builder: the scheduled faults of any mix of these kinds
+    faults.register(_kind, spec=FaultSpec, description=_MEANINGS[_kind])(build)

@@ -244,6 +244,11 @@ def _thrust_lag_block(ctx: BuildContext, thrust_k: object, deriv_k: object) -> B
     )
 
 
+def _needs(ctx: BuildContext, kind: str, field: str, why: str) -> None:
+    if getattr(ctx.vehicle, field) is None:
+        raise ValueError(f"{kind!r} needs vehicle.{field} ({why})")
+
+
 @actuators.register("thrust", description="first-order thrust lag (S2), f = a")
 def _build_thrust(spec: object, ctx: BuildContext) -> Block:
     return _thrust_lag_block(ctx, thrust, deriv)
@@ -253,6 +258,7 @@ def _build_thrust(spec: object, ctx: BuildContext) -> Block:
     "rotor-speed", description="rotor-speed motors (S0, S3): Ω lag, f = b Ω², gyroscopic H"
 )
 def _build_speed(spec: object, ctx: BuildContext) -> Block:
+    _needs(ctx, "rotor-speed", "rotor_b_N_s2", "f = b Ω²")
     n = ctx.vehicle.n_rotors
     return Block(
         kernels={"thrust": speed_thrust, "deriv": speed_deriv, "limit": limit,
@@ -261,6 +267,7 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
         logs=(LogVar("rotor_speed", "rad/s", "real rotor speed Ω (motor state)"),),
         make_state=_speed_state,
         dispersible=SPEED_DISPERSIBLE,
+        rotor_speeds=True,
     )  # fmt: skip
 
 
@@ -268,4 +275,5 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
     "thrust-command", description="Crazyflie integer command map F(cmd), then the thrust lag"
 )
 def _build_command(spec: object, ctx: BuildContext) -> Block:
+    _needs(ctx, "thrust-command", "thrust_map_N", "the map F = c0 + c1 cmd + c2 cmd²")
     return _thrust_lag_block(ctx, command_thrust, command_deriv)

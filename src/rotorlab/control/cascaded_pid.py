@@ -359,7 +359,7 @@ def design(gains: CascadedPIDGains, ctx: BuildContext) -> tuple[CascadedPIDGains
     """Resolved gains and ``cp`` on the nominal vehicle (re-allocation if a fault is known)."""
     vehicle, rates = ctx.vehicle, ctx.rates
     g = resolve_gains(gains, vehicle, rates.inner_hz)
-    realloc = reallocation_for(ctx.scenario.faults if ctx.scenario is not None else (), vehicle)
+    realloc = reallocation_for(ctx.faults, vehicle)
     cp = pack_cascaded_pid(
         g, vehicle, outer_hz=rates.outer_hz, inner_hz=rates.inner_hz, realloc=realloc
     )

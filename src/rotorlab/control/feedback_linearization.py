@@ -57,7 +57,9 @@ from pydantic import Field, model_validator
 from rotorlab._jit import helper, kernel, scratch
 from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.blocks import Block, BlockSpec, BuildContext, LogVar, controllers
+from rotorlab.conventions import REFERENCE
 from rotorlab.math.rotations import rotmat_from_euler_k, xyz_angles_from_rotmat_k
+from rotorlab.plants import ABOUDONIA, EULER, MALKOW, RIGID_BODY
 from rotorlab.references import REF_SIZE
 from rotorlab.status import CONTROLLER_SINGULAR
 from rotorlab.vehicles.model import StrictModel, Vehicle
@@ -508,15 +510,15 @@ def _true_disturbance_vars(
     description="S3 feedback linearisation with dynamic extension and disturbance observer",
 )
 def build(spec: FeedbackLinearizationControllerSpec, ctx: BuildContext) -> Block:
-    scn = ctx.scenario
     fl = spec.fl
-    plant_model = scn.plant.model if scn is not None else "aboudonia"
-    if plant_model == "malkow":
+    plant_model = ctx.plant or ABOUDONIA.name
+    if plant_model == MALKOW.name:
         raise ValueError(
             "controller.kind: feedback-linearization needs body rates in the measurement; "
-            "plant.model = 'malkow' reports Euler rates (use 'aboudonia', 'rigid-body' or 'euler')"
+            f"plant.model = {MALKOW.name!r} reports Euler rates (use {ABOUDONIA.name!r}, "
+            f"{RIGID_BODY.name!r} or {EULER.name!r})"
         )
-    if scn is not None and any(f.known_to_controller for f in scn.faults):
+    if any(getattr(f, "known_to_controller", False) for f in ctx.faults):
         raise ValueError(
             "faults.known_to_controller: feedback-linearization does not re-allocate; "
             "its disturbance observer is what handles a fault"
@@ -524,8 +526,9 @@ def build(spec: FeedbackLinearizationControllerSpec, ctx: BuildContext) -> Block
     if fl.psi_o_deg is not None:
         psi_o = math.radians(fl.psi_o_deg)
     else:
-        psi_o = float(ctx.info["reference_at_0"][9]) if "reference_at_0" in ctx.info else 0.0
-    s3_state = plant_model == "aboudonia"
+        r0 = ctx.reference_at_0
+        psi_o = float(r0[REFERENCE.index("yaw")]) if r0 is not None else 0.0
+    s3_state = plant_model == ABOUDONIA.name
     try:
         cp = pack_feedback_linearization(
             fl, ctx.vehicle, rate_hz=ctx.rates.outer_hz, psi_o_rad=psi_o, s3_state=s3_state

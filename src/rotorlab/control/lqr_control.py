@@ -245,7 +245,7 @@ def build_full(spec: LQRFullSpec, ctx: BuildContext) -> Block:
         )  # fmt: skip
     except ValueError as exc:
         raise ValueError(f"controller.lqr: {exc}") from None
-    realloc = reallocation_for(ctx.scenario.faults if ctx.scenario is not None else (), vehicle)
+    realloc = reallocation_for(ctx.faults, vehicle)
     return Block(
         kernels={"outer": full_outer, "inner": full_inner},
         params=pack_full(vehicle, res.K, realloc),

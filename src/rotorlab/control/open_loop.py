@@ -61,7 +61,11 @@ class OpenLoopSpec(BlockSpec):
     def _one_source(self) -> Self:
         inline = self.times_s is not None or self.values is not None
         if inline == (self.file is not None):
-            raise ValueError("give the table inline (times_s and values) or as file, not both")
+            raise ValueError(
+                "give the table inline (times_s and values) or as file, not both"
+                if inline
+                else "give the table: inline (times_s and values) or as file"
+            )
         if inline and (self.times_s is None or self.values is None):
             raise ValueError("an inline table needs both times_s and values")
         return self

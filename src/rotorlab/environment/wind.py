@@ -391,6 +391,6 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
             Dispersible("disturbance.gusts.t1_s", "s", 0.0, 1e6, description="gust start"),
             Dispersible("disturbance.gusts.t2_s", "s", 0.0, 1e6, description="gust end"),
         ),
-        info={"moving_air": moving_air},
+        moving_air=bool(moving_air),
         warnings=tuple(late),
     )

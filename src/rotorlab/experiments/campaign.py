@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 
 from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab.experiments.dispersion import Dispersion, check_dispersions, set_dotted_any
-from rotorlab.experiments.metrics import METRICS, Totals, evaluate_totals, speed_coefficient
+from rotorlab.experiments.metrics import METRICS, Totals, evaluate_totals
 from rotorlab.experiments.output import OutputError, csv_column, json_safe
 from rotorlab.experiments.scenario import (
     CampaignSpec,
@@ -351,7 +351,6 @@ def run_chunk(
 ) -> ChunkResult:
     """Fly runs [lo, hi) of ``cell`` as one compiled batch."""
     from rotorlab.experiments.runner import build, setup_warnings
-    from rotorlab.references import evaluate
 
     t0 = time.perf_counter()
     c = plan.cells[cell]
@@ -366,11 +365,11 @@ def run_chunk(
     totals = Totals(
         acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],
         saturation_time=logs.stats[:, 1],
-        rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
+        rotor_b=s.speed_b,
     )  # fmt: skip
     mets = evaluate_totals(totals, TOTAL_METRICS)
     t = np.arange(s.n_log, dtype=np.float64) * (s.clock.h * s.clock.r_log)
-    ref = evaluate(s.params.rp[0], t)
+    ref = s.reference(t)
     err = logs.y[:, :, 0:3] - ref[None, :, 0:3]
     warnings = sorted({w for su in setups for w in setup_warnings(su)})
     return ChunkResult(

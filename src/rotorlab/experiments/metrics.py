@@ -38,11 +38,6 @@ def wrap_angle(a: FloatArray) -> FloatArray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-def speed_coefficient(motor_model: str | None, rotor_b: float | None) -> float | None:
-    """b [N s²] where the peak actuator metric is a rotor speed (rotor-speed motors), else None."""
-    return rotor_b if motor_model == "rotor-speed" else None
-
-
 @dataclass(frozen=True)
 class Signals:
     """What metrics read, for B runs and T log samples.
@@ -71,8 +66,7 @@ class Signals:
         """The logged runs of a result's Dataset."""
         ds = result.dataset
         keep = ds.sizes["run_logged"]
-        veh = result.scenario["vehicle"]
-        b = speed_coefficient(veh.get("motor_model"), veh.get("rotor_b_N_s2"))
+        b = ds.attrs.get("rotor_speed_b_N_s2")  # set where the rotors fly rotor speeds
         return cls(
             t=ds.time.values,
             p=ds.p_W.values,

@@ -35,19 +35,26 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from rotorlab.actuators.allocation import hover_thrusts
-from rotorlab.blocks import REGISTRIES, Block, BlockError, BuildContext
+from rotorlab.blocks import (
+    REGISTRIES,
+    Block,
+    BlockError,
+    BuildContext,
+    KernelSum,
+    PostContext,
+    reference_samples,
+    sum_disturbances,
+)  # fmt: skip
 from rotorlab.control.base import AbstractController, KernelController
-from rotorlab.conventions import MEASUREMENT, N_MEAS
+from rotorlab.conventions import MEASUREMENT
 from rotorlab.experiments.metrics import (
     METRICS,
     RUN_METRICS,
     Signals,
     Totals,
     evaluate_totals,
-    speed_coefficient,
 )
-from rotorlab.experiments.scenario import Scenario, ScenarioError, resolved_dict
-from rotorlab.references import evaluate
+from rotorlab.experiments.scenario import BLOCK_TABLES, Scenario, ScenarioError, resolved_dict
 from rotorlab.sim import accumulate
 from rotorlab.sim.engine import BINDING_NAMES, Bindings, Engine, compile_engine
 from rotorlab.sim.integrators import solve_reference
@@ -105,6 +112,24 @@ class Setup:
     def controller(self) -> Block:
         return self.blocks["controller"]
 
+    def reference(self, t: FloatArray, run: int = 0) -> FloatArray:
+        """Run ``run``'s reference vectors r at times ``t`` (T,) [s] → (T, 18), from the
+        reference block's own kernel."""
+        return reference_samples(self.blocks["reference"].kernels["ref"], self.params.rp[run], t)
+
+    @property
+    def measurement(self) -> tuple[str, ...]:
+        """Names of the entries of the measurement the controller reads (``y_ctrl``): the
+        plant's, then those the sensing block adds."""
+        return (*(self.blocks["plant"].measurement or MEASUREMENT),
+                *self.blocks["sensing"].measurement)  # fmt: skip
+
+    @property
+    def speed_b(self) -> float | None:
+        """b [N s²] of the flying vehicle where its actuator flies rotor speeds (the metrics
+        report the peak rotor speed √(f/b)), else None."""
+        return self.vehicle.rotor_b_N_s2 if self.blocks["actuator"].rotor_speeds else None
+
     @property
     def structure(self) -> tuple[Any, ...]:
         """The key of the loop before the plant's specialisation (:attr:`Block.specialise`):
@@ -122,72 +147,91 @@ def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> V
     return v.replace(mass_kg=m, inertia_kg_m2=J.tolist())
 
 
-def _build_block(family: str, spec: Any, ctx: BuildContext, kind: str | None = None) -> Block:
-    """One block from its registry; a builder's refusal becomes a one-line ScenarioError."""
-    try:
-        return REGISTRIES[family].build(spec, ctx, kind=kind)
-    except (ValueError, BlockError) as exc:
-        raise ScenarioError(str(exc)) from None
+def _context(scn: Scenario, vehicle: Vehicle) -> BuildContext:
+    """What every builder reads besides its own table (grown before the controller)."""
+    return BuildContext(
+        vehicle=vehicle, rates=scn.rates, seed=scn.seed, duration_s=scn.duration_s,
+        plant=scn.plant.model, faults=tuple(scn.faults),
+    )  # fmt: skip
 
 
-CONTROLLER_INPUTS = ("controller", "plant", "rates", "reference", "faults", "duration_s", "seed")
-"""The scenario tables a controller's builder may read besides the design vehicle (the
-contract of :class:`rotorlab.blocks.BuildContext`): a campaign reuses a built controller for
-every run whose tables these are equal in."""
+def _tables(scn: Scenario, vehicle: Vehicle) -> dict[str, Any]:
+    """Each family's spec in ``scn`` (:data:`BLOCK_TABLES`): a table, a tuple of list
+    entries, or the actuator's kind (the vehicle's ``motor_model``)."""
+    out: dict[str, Any] = {}
+    for family, (table, _key, _default) in BLOCK_TABLES.items():
+        out[family] = vehicle.motor_model if table == "vehicle" else getattr(scn, table)
+    return out
+
+
+def block_kinds(scn: Scenario, vehicle: Vehicle) -> dict[str, str]:
+    """The registered kind of each family's block in ``scn`` (what :func:`build_blocks`
+    builds, and what messages name); a list's kinds joined by ", " ("none" when empty)."""
+    out = {}
+    for family, spec in _tables(scn, vehicle).items():
+        key = BLOCK_TABLES[family][1]
+        if isinstance(spec, str):
+            out[family] = spec
+        elif isinstance(spec, tuple):
+            out[family] = ", ".join(dict.fromkeys(str(e.kind) for e in spec)) or "none"
+        else:
+            out[family] = str(getattr(spec, key, "?"))
+    return out
 
 
 def build_blocks(
     scn: Scenario, vehicle: Vehicle, cache: dict[Any, Block] | None = None
 ) -> dict[str, Block]:
-    """Every block of ``scn``, built on the nominal ``vehicle`` (reference before controller).
+    """Every block of ``scn``, built on the nominal ``vehicle``, family by family in the
+    order of :data:`BLOCK_TABLES` (one loop: a family's table is one table, a list built into
+    one block, or — disturbances — tables whose outputs add).
 
-    ``cache`` (campaigns): blocks already built for equal inputs are reused — a block's inputs
-    are its own table and the design vehicle; a controller's also the tables of
-    :data:`CONTROLLER_INPUTS` (faults it is told of, the plant, the rates, the reference).
+    ``cache`` (campaigns): a block already built from an equal table and an equal
+    :class:`BuildContext` is reused; the context is everything a builder can read, so the
+    cache key and a builder's inputs are the same.
     """
-    ctx = BuildContext(vehicle=vehicle, rates=scn.rates, seed=scn.seed, scenario=scn)
+    ctx = _context(scn, vehicle)
     dump: dict[str, Any] | None = None
+    blocks: dict[str, Block] = {}
 
-    def get(family: str, spec: Any, c: BuildContext, kind: str | None, table: str) -> Block:
+    def one(family: str, spec: Any, c: BuildContext, kind: str | None = None) -> Block:
         nonlocal dump
+        registry = REGISTRIES[family]
+
+        def make() -> Block:
+            try:
+                if isinstance(spec, tuple) and family != "disturbance":
+                    return registry.build_list(spec, c, BLOCK_TABLES[family][2])[0]
+                return registry.build(spec, c, kind=kind)
+            except (ValueError, BlockError) as exc:
+                where = "vehicle.motor_model: " if family == "actuator" else ""
+                raise ScenarioError(f"{where}{exc}") from None
+
         if cache is None:
-            return _build_block(family, spec, c, kind=kind)
-        if dump is None:
-            dump = scn.model_dump(mode="json")
-        if family == "controller":
-            inputs = {k: dump.get(k) for k in CONTROLLER_INPUTS}
-        else:
-            inputs = {"table": dump.get(table), "rates": dump["rates"], "seed": dump["seed"],
-                      "duration_s": dump["duration_s"]}  # fmt: skip
-        key = (family, kind, id(vehicle), repr(sorted(inputs.items())))
+            return make()
+        table = (spec.model_dump_json() if hasattr(spec, "model_dump_json") else
+                 repr([e.model_dump_json() for e in spec]) if isinstance(spec, tuple) else
+                 repr(spec))  # fmt: skip
+        key = (family, kind, table, c.key())
         if key not in cache:
-            cache[key] = _build_block(family, spec, c, kind=kind)
+            cache[key] = make()
         return cache[key]
 
-    kinds = block_kinds(scn, vehicle)
-    blocks = {
-        "plant": get("plant", scn.plant, ctx, kinds["plant"], "plant"),
-        "actuator": get("actuator", None, ctx, kinds["actuator"], "plant"),
-        "reference": get("reference", scn.reference, ctx, kinds["reference"], "reference"),
-    }
-    r0 = evaluate(blocks["reference"].params, np.array([0.0]))[0]
-    ctx_c = replace(ctx, info={"reference_at_0": r0})
-    blocks["controller"] = get("controller", scn.controller, ctx_c, None, "controller")
-    blocks["disturbance"] = get("disturbance", scn.disturbance, ctx, None, "disturbance")
-    blocks["fault"] = get("fault", scn.faults, ctx, kinds["fault"], "faults")
-    blocks["sensing"] = get("sensing", scn.sensors, ctx, kinds["sensing"], "sensors")
+    for family, spec in _tables(scn, vehicle).items():
+        if family == "controller":
+            r0 = reference_samples(blocks["reference"].kernels["ref"],
+                                   blocks["reference"].params, np.zeros(1))[0]  # fmt: skip
+            plant_meas = blocks["plant"].measurement or MEASUREMENT
+            ctx = replace(ctx, reference_at_0=tuple(float(v) for v in r0),
+                          measurement=(*plant_meas, *blocks["sensing"].measurement))  # fmt: skip
+        if family == "disturbance":
+            blocks[family] = sum_disturbances(tuple(one(family, d, ctx) for d in scn.disturbances))
+        elif family in ("plant", "actuator"):
+            blocks[family] = one(family, None if isinstance(spec, str) else spec, ctx,
+                                 kind=spec if isinstance(spec, str) else spec.model)  # fmt: skip
+        else:
+            blocks[family] = one(family, spec, ctx)
     return blocks
-
-
-def block_kinds(scn: Scenario, vehicle: Vehicle) -> dict[str, str]:
-    """The registered kind of each family's block in ``scn`` (what :func:`build_blocks`
-    builds, and what messages name): the plant model, the vehicle's motor model, the
-    ``kind`` of ``[controller]`` and ``[disturbance]``, and the one built-in kind of the
-    reference, fault and sensing families."""
-    return {"plant": scn.plant.model, "actuator": vehicle.motor_model,
-            "controller": str(getattr(scn.controller, "kind", "?")),
-            "disturbance": str(getattr(scn.disturbance, "kind", "?")),
-            "reference": "components", "fault": "scheduled", "sensing": "mocap-gyro"}  # fmt: skip
 
 
 def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArray) -> FloatArray:
@@ -213,11 +257,25 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
     return act.make_state(hover, vehicle)
 
 
-def _streams(seed: int, size: int, key: int, first: int = 0) -> NDArray[np.uint64]:
+def _streams(seed: int, size: int, key: int, first: int = 0, members: int = 1
+             ) -> NDArray[np.uint64]:  # fmt: skip
+    """The random streams of runs ``first`` … (RNG_WORDS words each); with several members
+    (summed disturbances) member 0's are the single block's, member m ≥ 1's its own."""
+
+    def words(b: int, m: int) -> Any:
+        spawn = (b, key) if m == 0 else (b, key, m)
+        return np.random.SeedSequence(seed, spawn_key=spawn).generate_state(RNG_WORDS, np.uint64)
+
     return np.stack([
-        np.random.SeedSequence(seed, spawn_key=(b, key)).generate_state(RNG_WORDS, np.uint64)
+        np.concatenate([words(b, m) for m in range(members)])
         for b in range(first, first + size)
     ]).astype(np.uint64)  # fmt: skip
+
+
+def _members(block: Block) -> int:
+    """How many kernels a disturbance block sums (1 unless :class:`KernelSum`)."""
+    fn = block.kernels["dist"]
+    return len(fn.kernels) if isinstance(fn, KernelSum) else 1
 
 
 @dataclass
@@ -316,7 +374,7 @@ def build(
             ds0[b] = dist.init_state(start)
         else:
             ds0[b] = dist.state0
-    r_sa, r_sb = blocks["sensing"].info.get("ticks", (rates.ratio("inner_hz"),) * 2)
+    r_sa, r_sb = blocks["sensing"].sense_ticks or (rates.ratio("inner_hz"),) * 2
 
     def tile(a: FloatArray) -> FloatArray:
         return np.tile(np.asarray(a, dtype=float), (size, 1))
@@ -334,7 +392,7 @@ def build(
         cs=tile(ctrl.state0),
         ds=ds0,
         es=tile(blocks["sensing"].state0),
-        rng_d=_streams(scn.seed, size, STREAM_KEY, first),
+        rng_d=_streams(scn.seed, size, STREAM_KEY, first, members=_members(dist)),
         rng_s=_streams(scn.seed, size, SENSOR_KEY, first),
     )
     integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
@@ -344,10 +402,12 @@ def build(
     bindings = Bindings(
         kernels,
         integrator,
-        effectiveness=bool(blocks["fault"].info.get("effectiveness", True)),
+        effectiveness=blocks["fault"].effectiveness,
         rotors=vehicle.n_rotors,
         states=int(xf0.shape[1]),
         plant_states=nx,
+        measurement=len(plant.measurement or MEASUREMENT),
+        measurement_ctrl=len(plant.measurement or MEASUREMENT) + len(blocks["sensing"].measurement),
     )
     return Setup(
         scenario=scn,
@@ -403,7 +463,8 @@ class RunLogs:
         nl = s.n_log if n_log is None else n_log
         k = size if logged is None else logged
         n_act = n if s.blocks["actuator"].logs else 0
-        per_sample = nxf + 2 * N_MEAS + 2 * n + 1 + len(s.controller.logs) + n_act
+        n_y, n_yc = s.bindings.measurement, s.bindings.measurement_ctrl
+        per_sample = nxf + n_y + n_yc + 2 * n + 1 + len(s.controller.logs) + n_act
         log_bytes = k * nl * per_sample * 8
         if log_bytes > MAX_LOG_BYTES:
             single = s.batch == 1
@@ -416,8 +477,8 @@ class RunLogs:
         return cls(
             logs=Logs(
                 x=np.full((k, nl, nxf), np.nan),
-                y=np.full((k, nl, N_MEAS), np.nan),
-                yc=np.full((k, nl, N_MEAS), np.nan),
+                y=np.full((k, nl, n_y), np.nan),
+                yc=np.full((k, nl, n_yc), np.nan),
                 cmd=np.full((k, nl, n), np.nan),
                 f=np.full((k, nl, n), np.nan),
                 sat=np.full((k, nl), np.nan),
@@ -644,23 +705,10 @@ def _message(code: int, stop_time: float, duration: float, kinds: dict[str, str]
     return f"{st.name.lower()}: {st.describe} (at t = {stop_time:.4g} s{block})"
 
 
-@dataclass(frozen=True)
-class PostContext:
-    """What a block's ``postprocess`` reads: the logged runs' time, measurements and the
-    block's logged state, and the nominal vehicle."""
-
-    time: FloatArray
-    y_ctrl: FloatArray
-    controller_state: FloatArray
-    actuator_output: FloatArray
-    x: FloatArray
-    vehicle: Vehicle
-
-
 def _quaternions(s: Setup, x: FloatArray, rpy: FloatArray) -> FloatArray:
     """q_WB [w, x, y, z] per logged sample: from the state where the plant carries it, else
     from the z-y'-x'' angles of the measurement."""
-    sl = s.blocks["plant"].info.get("q_WB_state")
+    sl = s.blocks["plant"].q_WB_slice
     if sl is not None:
         return np.asarray(x[..., sl[0] : sl[1]])
     q = np.full((*rpy.shape[:-1], 4), np.nan)
@@ -682,14 +730,14 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
     size = raw.status.shape[0]
     keep = min(raw.logged, size if keep_runs is None else keep_runs)
     t = np.arange(s.n_log, dtype=np.float64) * (s.clock.h * s.clock.r_log)
-    ref = evaluate(s.params.rp[0], t)
+    ref = s.reference(t)
     runs = np.arange(size)
     sl = slice(0, keep)
     sig = Signals(
         t=t, p=logs.y[:, :, 0:3], yaw=logs.y[:, :, 8], p_ref=ref[:, 0:3], yaw_ref=ref[:, 9],
         cmd=logs.cmd, clipped=logs.sat, stop_time=logs.stats[:, 0],
         saturation_time=logs.stats[:, 1], hover=s.hover_N,
-        rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
+        rotor_b=s.speed_b,
     )  # fmt: skip
     totals = Totals(
         acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],
@@ -717,7 +765,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
         )
     post = PostContext(
         time=t, y_ctrl=logs.yc[sl], controller_state=logs.cs[sl], actuator_output=logs.act[sl],
-        x=logs.x[sl], vehicle=s.vehicle,
+        x=logs.x[sl], vehicle=s.vehicle, measurement=s.measurement,
     )  # fmt: skip
     for family in ("plant", "actuator", "controller", "disturbance", "fault", "sensing"):
         fn = s.blocks[family].postprocess
@@ -765,7 +813,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "angle": ["roll", "pitch", "yaw"],
             "component": ["w", "x", "y", "z"],
             "rotor": np.arange(s.n_rotors),
-            "measurement": list(MEASUREMENT),
+            "measurement": list(s.measurement),
             "state": [*plant.state_names, *act.state_names],
             **({"controller_state_name": list(names)} if names else {}),
         },
@@ -777,6 +825,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "logged_runs": keep,
             "vehicle": s.vehicle.name,
             "inertia_violation": s.vehicle.inertia_violation,
+            **({"rotor_speed_b_N_s2": s.speed_b} if s.speed_b is not None else {}),
         },
     )
     statuses = tuple(Status(int(c)) for c in raw.status)
@@ -803,8 +852,8 @@ def setup_warnings(s: Setup) -> tuple[str, ...]:
     out: list[str] = []
     for family in FAMILIES:
         out += s.blocks[family].warnings
-    acts = s.blocks["plant"].info.get("wind_acts")
-    if s.blocks["disturbance"].info.get("moving_air") and acts is not None and not acts(s.vehicle):
+    acts = s.blocks["plant"].wind_acts
+    if s.blocks["disturbance"].moving_air and acts is not None and not acts(s.vehicle):
         out.append(
             f"disturbance: the wind cannot act: plant {s.scenario.plant.model!r} feels wind only "
             "through aerodynamic drag, and this vehicle's drag terms are zero (give "

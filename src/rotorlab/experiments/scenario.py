@@ -27,13 +27,10 @@ from pydantic import (
 )
 
 from rotorlab._io import read_toml
-from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES, BlockError, BlockSpec, validate_spec
 from rotorlab.experiments import builtin_blocks  # noqa: F401  (registers the built-in blocks)
 from rotorlab.experiments.dispersion import DispersionSpec, DottedKeyError, set_dotted_any
 from rotorlab.experiments.metrics import METRICS
-from rotorlab.references import ReferenceComponent
-from rotorlab.sensors import SensorSpec
 from rotorlab.vehicles.model import (
     StrictModel,
     Vehicle,
@@ -211,9 +208,63 @@ def _family_table(family: str, default_kind: str) -> Any:
     return BeforeValidator(check)
 
 
+def _family_entry(family: str) -> Any:
+    def check(v: Any) -> BlockSpec:
+        if isinstance(v, BlockSpec):
+            return v
+        if not isinstance(v, dict) or "kind" not in v:
+            raise ValueError("each entry needs a kind (rotorlab list shows the kinds there are)")
+        return validate_spec(family, v, "")
+
+    return BeforeValidator(check)
+
+
+BLOCK_TABLES: dict[str, tuple[str, str, str]] = {
+    "plant": ("plant", "model", "rigid-body"),
+    "actuator": ("vehicle", "motor_model", "thrust"),
+    "reference": ("reference", "kind", "constant"),
+    "sensing": ("sensors", "kind", "mocap-gyro"),
+    "disturbance": ("disturbance", "kind", "wind"),
+    "fault": ("faults", "kind", "effectiveness"),
+    "controller": ("controller", "kind", "cascaded-pid"),
+}
+"""Each block family's scenario table, the key that names its kind there, and the default
+kind, in build order (the controller last: it reads the reference at t = 0 and the
+measurement layout). ``[[reference]]`` and ``[[faults]]`` are lists built into one block
+(:meth:`rotorlab.blocks.Registry.build_list`); ``[disturbance]`` is one table or a list
+(``[[disturbance]]``) of blocks whose outputs add; the actuator's kind is the vehicle's
+``motor_model``."""
+
+
+def _table_or_list(v: Any) -> Any:
+    """``[disturbance]`` (one table) or ``[[disturbance]]`` (a list of tables, each with its
+    ``kind``), validated here so an error names the entry, not pydantic's union branches."""
+    if isinstance(v, list | tuple):
+        if not v:
+            raise ValueError("an empty list; give at least one [[disturbance]] table")
+        out = []
+        for k, e in enumerate(v):
+            try:
+                out.append(
+                    e if isinstance(e, BlockSpec) else validate_spec("disturbance", e, "wind")
+                )
+            except ValidationError as exc:
+                raise ValueError(format_validation_error(exc, str(k))) from None
+            except ValueError as exc:
+                raise ValueError(f"{k}: {exc}") from None
+        return tuple(out)
+    return validate_spec("disturbance", v, "wind")
+
+
 ControllerTable = Annotated[SerializeAsAny[BlockSpec], _family_table("controller", "cascaded-pid")]
-DisturbanceTable = Annotated[SerializeAsAny[BlockSpec], _family_table("disturbance", "wind")]
-FAMILY_TABLES = {"controller": "controller", "disturbance": "disturbance"}
+DisturbanceTable = Annotated[
+    SerializeAsAny[BlockSpec] | tuple[SerializeAsAny[BlockSpec], ...],
+    BeforeValidator(_table_or_list),
+]
+SensingTable = Annotated[SerializeAsAny[BlockSpec], _family_table("sensing", "mocap-gyro")]
+ReferenceEntry = Annotated[SerializeAsAny[BlockSpec], _family_entry("reference")]
+FaultEntry = Annotated[SerializeAsAny[BlockSpec], _family_entry("fault")]
+FAMILY_TABLES = {"controller": "controller", "disturbance": "disturbance", "sensors": "sensing"}
 """Scenario tables whose ``kind`` selects a registered block (family of each)."""
 
 
@@ -496,8 +547,9 @@ class Scenario(StrictModel):
     """`[rates]`: physics, controller, log and metric rates."""
     initial: InitialState = Field(default_factory=InitialState)
     """`[initial]`: the state at t = 0."""
-    reference: tuple[ReferenceComponent, ...] = ()
-    """`[[reference]]`: components summed into the position/yaw reference."""
+    reference: tuple[ReferenceEntry, ...] = ()
+    """`[[reference]]`: parts summed into the position/yaw reference, each with its ``kind``
+    (constant, step, sine, sawtooth, ramp), or one entry of a reference kind of your own."""
     controller: ControllerTable = Field(
         default_factory=lambda: validate_spec("controller", None, "cascaded-pid")
     )
@@ -505,11 +557,16 @@ class Scenario(StrictModel):
     disturbance: DisturbanceTable = Field(
         default_factory=lambda: validate_spec("disturbance", None, "wind")
     )
-    """``[disturbance]``: ``kind`` (default wind) and that kind's own keys."""
-    faults: tuple[FaultSpec, ...] = ()
-    """`[[faults]]`: scheduled rotor faults."""
-    sensors: SensorSpec = Field(default_factory=SensorSpec)
-    """`[sensors]`: measurement noise and the estimator (off by default)."""
+    """``[disturbance]``: ``kind`` (default wind) and that kind's own keys; or a list
+    ``[[disturbance]]`` of such tables whose outputs add (e.g. the Dryden wind and a push)."""
+    faults: tuple[FaultEntry, ...] = ()
+    """`[[faults]]`: scheduled rotor faults, each with its ``kind`` (effectiveness, stuck,
+    lost, or a fault kind of your own)."""
+    sensors: SensingTable = Field(
+        default_factory=lambda: validate_spec("sensing", None, "mocap-gyro")
+    )
+    """`[sensors]`: ``kind`` (default mocap-gyro: measurement noise and the estimator, off by
+    default) and that kind's own keys."""
     limits: Limits = Field(default_factory=Limits)
     """`[limits]`: when a run stops as diverged or tumbled."""
     world: World = Field(default_factory=World)
@@ -550,7 +607,8 @@ class Scenario(StrictModel):
 
     @model_validator(mode="after")
     def _one_known_fault_time(self) -> Self:
-        times = {f.t_s for f in self.faults if f.known_to_controller}
+        times = {float(getattr(f, "t_s", 0.0)) for f in self.faults
+                 if getattr(f, "known_to_controller", False)}  # fmt: skip
         if len(times) > 1:
             raise ValueError(
                 "faults: the controller re-allocates once; every fault with "
@@ -566,7 +624,8 @@ class Scenario(StrictModel):
                 f"duration_s = {self.duration_s:g} s is not a whole number of physics steps "
                 f"at physics_hz = {self.rates.physics_hz:g} Hz"
             )
-        self.sensors.check_rates(self.rates.physics_hz)  # only sensors that are enabled
+        for spec in self.block_specs():
+            spec.check_rates(self.rates.physics_hz)  # e.g. enabled sensors' rates
         if self.batch.size > 1:
             ratio = self.rates.physics_hz / self.batch.log_hz
             if abs(ratio - round(ratio)) > RATE_TOL * ratio or ratio < 1.0 - RATE_TOL:
@@ -625,6 +684,16 @@ class Scenario(StrictModel):
         return self
 
     @property
+    def disturbances(self) -> tuple[BlockSpec, ...]:
+        """The disturbance tables (one, or the ``[[disturbance]]`` list)."""
+        d = self.disturbance
+        return d if isinstance(d, tuple) else (d,)
+
+    def block_specs(self) -> tuple[BlockSpec, ...]:
+        """Every block table of the scenario that is a :class:`BlockSpec`."""
+        return (self.controller, self.sensors, *self.disturbances, *self.reference, *self.faults)
+
+    @property
     def is_comparison(self) -> bool:
         return bool(self.cases or self.variants)
 
@@ -663,7 +732,7 @@ class Scenario(StrictModel):
         data = self.model_dump(mode="python")
         for table, family in FAMILY_TABLES.items():
             new_kind = changes.get(f"{table}.kind")
-            if new_kind is not None:
+            if new_kind is not None and isinstance(data.get(table), dict):
                 data[table] = switch_kind(family, table, data[table], new_kind)
         for key, value in changes.items():
             parts = str(key).split(".")

@@ -14,13 +14,10 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
-from rotorlab.actuators.faults import FaultSpec
 from rotorlab.blocks import REGISTRIES
 from rotorlab.experiments import scenario as S
 from rotorlab.experiments.dispersion import DispersionSpec
 from rotorlab.experiments.metrics import METRICS
-from rotorlab.references import ReferenceComponent
-from rotorlab.sensors import KalmanSpec, SensorSpec
 from rotorlab.vehicles.model import Vehicle
 
 INTRO = """# Scenario files
@@ -111,14 +108,6 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ("[plant]", S.PlantSpec, "plant."),
     ("[rates]", S.Rates, "rates."),
     ("[initial]", S.InitialState, "initial."),
-    ("[[reference]] (components, summed)", ReferenceComponent, "reference[]."),
-    ("[[faults]] (scheduled rotor faults, S3 eq. 17)", FaultSpec, "faults[]."),
-    (
-        "[sensors] (S2 noise levels; the controller reads the Kalman estimate if use_estimate)",
-        SensorSpec,
-        "sensors.",
-    ),
-    ("[sensors.kalman] (S2's per-axis point-mass filter)", KalmanSpec, "sensors.kalman."),
     ("[[cases]], [[variants]] (a comparison's runs)", S.ChangeSet, "variants[]."),
     ("[report] (how a comparison is summarised)", S.ReportSpec, "report."),
     (
@@ -145,7 +134,12 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
 ]
 """Tables with a fixed shape; the block tables ([controller], [disturbance]) come from the
 registries (one section per registered kind, with its own sub-tables)."""
-KIND_TABLES = (("controller", "controller"), ("disturbance", "disturbance"))
+KIND_TABLES = (
+    ("[reference]", "reference"), ("[faults]", "fault"), ("sensors", "sensing"),
+    ("controller", "controller"), ("disturbance", "disturbance"),
+)  # fmt: skip
+"""(table as the docs write it, family) of every table whose ``kind`` selects a block; a
+list's name is bracketed twice (``[[reference]]``), its keys are written ``reference[].``."""
 
 
 _NUMBER_BOUNDS = (("gt", ">"), ("ge", "≥"), ("lt", "<"), ("le", "≤"))
@@ -292,10 +286,15 @@ def _all_tables() -> list[tuple[str, type[BaseModel], str]]:
     (what :func:`render` renders and :func:`undocumented` checks)."""
     out = list(SECTIONS)
     for table_name, family in KIND_TABLES:
+        by_spec: dict[type[BaseModel], list[str]] = {}  # kinds that share one spec: one table
         for e in REGISTRIES[family].entries():
             if e.spec is not None and e.module.startswith("rotorlab."):
-                out += _nested_tables(f'[{table_name}] kind = "{e.kind}"', e.spec,
-                                      f"{table_name}.", set())  # fmt: skip
+                by_spec.setdefault(e.spec, []).append(f'"{e.kind}"')
+        listed = table_name.startswith("[")
+        key = table_name.strip("[]") + ("[]." if listed else ".")
+        for spec, kinds in by_spec.items():
+            out += _nested_tables(f"[{table_name}] kind = {' | '.join(kinds)}", spec, key,
+                                  set())  # fmt: skip
     return out
 
 

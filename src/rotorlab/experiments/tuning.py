@@ -148,7 +148,7 @@ def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> di
     """Fly every trial's training runs of one cell as one batch: per trial × run, the
     objective's inputs."""
     from rotorlab.experiments.campaign import fly_setups
-    from rotorlab.experiments.metrics import Totals, evaluate_totals, speed_coefficient
+    from rotorlab.experiments.metrics import Totals, evaluate_totals
     from rotorlab.experiments.runner import Design, build
 
     c = plan.cells[cell]
@@ -166,7 +166,7 @@ def evaluate_cell(plan: Any, cell: int, changes: Sequence[dict[str, Any]]) -> di
         dt=s.clock.h * s.clock.r_metric,
         stop_time=logs.stats[:, 0],
         saturation_time=logs.stats[:, 1],
-        rotor_b=speed_coefficient(s.vehicle.motor_model, s.vehicle.rotor_b_N_s2),
+        rotor_b=s.speed_b,
     )
     metric = plan.scenario.tuning.metric if plan.scenario.tuning else plan.spec.metrics[0]
     m = evaluate_totals(totals, (metric, "effort_N2_s", "saturation_s"))

@@ -20,13 +20,16 @@ undetected only if |β̇| h > 2·0.02 rad (40 rad/s at 1 kHz).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab import conventions
 from rotorlab._jit import kernel
-from rotorlab.math.rotations import clear_angle, cos_below
-from rotorlab.plants.rigid_body import rigid_body_accel
+from rotorlab.math.rotations import clear_angle, cos_below, t_inv_matrix
+from rotorlab.plants.base import PlantModel, angles_of, register_plant
+from rotorlab.plants.rigid_body import body_drag_acts, rigid_body_accel
 from rotorlab.status import EULER_SINGULAR
 
 FloatArray = NDArray[np.float64]
@@ -111,3 +114,27 @@ def output(x: FloatArray, y: FloatArray) -> None:
     y[9] = x[9] - sb * x[11]
     y[10] = cg * x[10] + sg * cb * x[11]
     y[11] = -sg * x[10] + cg * cb * x[11]
+
+
+# ------------------------------------------------------------------ registration
+def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
+    rpy = angles_of(rpy, q_WB)
+    x = np.zeros(N_STATES)
+    x[0:3] = p_W
+    x[3:6] = v_W
+    x[6:9] = rpy
+    x[9:12] = t_inv_matrix(np.asarray(rpy, dtype=float)) @ np.asarray(w_B, dtype=float)
+    return x
+
+
+EULER = register_plant(PlantModel(
+    name="euler",
+    state_names=conventions.EULER_STATES,
+    deriv=deriv,
+    project=project,
+    check=check,
+    output=output,
+    make_state=_euler_state,
+    wind_acts=body_drag_acts,
+    description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
+))  # fmt: skip

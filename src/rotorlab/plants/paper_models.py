@@ -33,13 +33,15 @@ The physically consistent variant is the rigid body with the ``aboudonia`` prese
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import kernel
 from rotorlab.math.rotations import clear_angle, cos_below
-from rotorlab.plants.rigid_body import body_wrench
+from rotorlab.plants.base import PlantModel, angles_of, register_plant
+from rotorlab.plants.rigid_body import body_wrench, s3_drag_acts
 from rotorlab.status import EULER_SINGULAR
 from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_RHO
 
@@ -166,3 +168,55 @@ def aboudonia_output(x: FloatArray, y: FloatArray) -> None:
     """S3's states as they are (see the convention note in the module docstring)."""
     for i in range(12):
         y[i] = x[i]
+
+
+# ------------------------------------------------------------------ registration
+def _no_drag(v: Any) -> bool:
+    return False  # S0's model has no aerodynamic drag
+
+
+def _malkow_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
+    rpy = angles_of(rpy, q_WB)
+    x = np.zeros(12)
+    x[0::2][:3] = p_W
+    x[1::2][:3] = v_W
+    x[6:12:2] = rpy
+    x[7:12:2] = w_B  # S0: Euler rates identified with body rates
+    return x
+
+
+def _aboudonia_state(
+    p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None
+) -> NDArray[np.float64]:
+    rpy = angles_of(rpy, q_WB)
+    x = np.zeros(12)
+    x[0:3], x[3:6], x[6:9], x[9:12] = p_W, v_W, rpy, w_B
+    return x
+
+
+MALKOW = register_plant(
+    PlantModel(
+        name="malkow",
+        state_names=MALKOW_STATES,
+        deriv=malkow_deriv,
+        project=malkow_project,
+        check=malkow_check,
+        output=malkow_output,
+        make_state=_malkow_state,
+        wind_acts=_no_drag,
+        description="Malkow S0 eq. (11), literal (Euler rates = body rates, diagonal J)",
+    )
+)
+ABOUDONIA = register_plant(
+    PlantModel(
+        name="aboudonia",
+        state_names=ABOUDONIA_STATES,
+        deriv=aboudonia_deriv,
+        project=aboudonia_project,
+        check=aboudonia_check,
+        output=aboudonia_output,
+        make_state=_aboudonia_state,
+        wind_acts=s3_drag_acts,
+        description="Aboudonia S3 eq. (5), (7), (2), literal (its own XYZ/mirror conventions)",
+    )
+)

@@ -30,12 +30,15 @@ projection is a round-off-level correction that does not change the order of acc
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rotorlab import conventions
 from rotorlab._jit import helper, kernel
-from rotorlab.math.rotations import euler_from_quat_scalars
+from rotorlab.math.rotations import euler_from_quat_scalars, quat_from_euler
+from rotorlab.plants.base import PlantModel, register_plant
 from rotorlab.vehicles.kernel import (
     VP_AREA,
     VP_CD,
@@ -264,3 +267,46 @@ def output(x: FloatArray, y: FloatArray) -> None:
     y[9] = x[10]
     y[10] = x[11]
     y[11] = x[12]
+
+
+# ------------------------------------------------------------------ registration
+def _rigid_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> NDArray[np.float64]:
+    x = np.zeros(N_STATES)
+    x[0:3] = p_W
+    x[3:6] = v_W
+    if q_WB is not None:
+        q = np.asarray(q_WB, dtype=float)
+        x[6:10] = q / np.linalg.norm(q)
+    else:
+        x[6:10] = quat_from_euler(np.asarray(rpy, dtype=float))
+    x[10:13] = w_B
+    return x
+
+
+def body_drag_acts(v: Any) -> bool:
+    """Whether wind reaches vehicle ``v`` through S2's body drag."""
+    return any(c > 0.0 for c in v.body_drag_N_s2_m2)
+
+
+def s3_drag_acts(v: Any) -> bool:
+    """Whether wind reaches vehicle ``v`` through S3's inertial-axis drag."""
+    return any(a * c > 0.0 for a, c in zip(v.drag_areas_m2, v.drag_coefficients))
+
+
+def _rigid_drag(v: Any) -> bool:
+    return body_drag_acts(v) or s3_drag_acts(v)
+
+
+RIGID_BODY = register_plant(PlantModel(
+    name="rigid-body",
+    state_names=conventions.RIGID_BODY_STATES,
+    deriv=deriv,
+    project=project,
+    check=check,
+    output=output,
+    make_state=_rigid_state,
+    wind_acts=_rigid_drag,
+    specialise=specialise,
+    q_WB_slice=(6, 10),
+    description="quaternion rigid body with full inertia (the truth plant)",
+))  # fmt: skip

@@ -26,15 +26,15 @@ Parameter record: the components one after the other, ``REF_COLS`` entries each:
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
 from rotorlab._jit import kernel
-from rotorlab.blocks import Block, BuildContext, references
-from rotorlab.vehicles.model import StrictModel
+from rotorlab.blocks import Block, BlockSpec, BuildContext, reference_samples, references
+from rotorlab.conventions import N_REF
 
 FloatArray = NDArray[np.float64]
 
@@ -51,7 +51,7 @@ KINDS = {
     "ramp": KIND_RAMP,
 }
 REF_COLS = 7
-REF_SIZE = 18
+REF_SIZE = N_REF
 
 
 @kernel
@@ -108,37 +108,20 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
         r[11] += amp * acc
 
 
-COMPILED_EVALUATE_ABOVE = 2_000_000
-"""Component-samples above which :func:`evaluate` calls the compiled kernel: 20,000
-components logged at 2,000 samples took 17 s as Python, 0.9 s compiled (with its first
-load; measured); below it, Python costs less than loading the compiled copy."""
-
-
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
-    """Reference vectors at times ``t`` (T,) → (T, REF_SIZE), with the same kernel's code.
-
-    Run as Python (the kernel's ``py_func``): compiling it on its own for this call cost 0.6 s
-    of every first run (the loop inlines its own copy), and at a few thousand log samples the
-    Python calls take milliseconds. The numbers are the kernel's up to the fused multiply-adds
-    of compiled code (``rotorlab._jit.FASTMATH``: last-bit differences).
-    """
-    flat = np.ascontiguousarray(np.asarray(rp, dtype=float).ravel())
-    fn = getattr(reference, "py_func", reference)  # plain Python under NUMBA_DISABLE_JIT
-    if len(t) * (flat.size // REF_COLS) > COMPILED_EVALUATE_ABOVE:
-        fn = reference  # many components × samples: the compiled kernel (0.6 s to load once)
-    out = np.empty((len(t), REF_SIZE))
-    for i, ti in enumerate(np.asarray(t, dtype=float)):
-        fn(float(ti), flat, out[i])
-    return out
+    """Reference vectors of the built-in parts ``rp`` at times ``t`` (T,) → (T, REF_SIZE),
+    through :func:`rotorlab.blocks.reference_samples` (the kernel's own code)."""
+    return reference_samples(reference, rp, t)
 
 
-class ReferenceComponent(StrictModel):
-    """One ``[[reference]]`` component (summed with the others)."""
+class ReferenceComponent(BlockSpec):
+    """One ``[[reference]]`` part of a built-in kind (summed with the others)."""
 
-    kind: Literal["constant", "step", "sine", "sawtooth", "ramp"]
+    kind: str
     """constant: A; step: A on [delay + 2kP, delay + (2k+1)P), else 0; sine:
     A sin(2π(t − delay)/P); ramp: 0 → A over P from delay, then A; sawtooth: 0 → A over each
-    period P from delay, then back to 0."""
+    period P from delay, then back to 0. Or a reference kind of your own (``rotorlab list``,
+    ``"package.module:kind"``), which is then the whole reference."""
     period_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
     """P [s] of step, sine, ramp and sawtooth."""
     delay_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
@@ -164,9 +147,20 @@ def reference_rows(components: tuple[ReferenceComponent, ...]) -> FloatArray:
     return np.array(rows, dtype=float).ravel()
 
 
-@references.register("components", description="sum of constant/step/sine/sawtooth/ramp parts")
 def build(spec: tuple[ReferenceComponent, ...], ctx: BuildContext) -> Block:
+    """The built-in parts of ``[[reference]]`` summed by one kernel (any mix of the kinds)."""
     return Block(kernels={"ref": reference}, params=reference_rows(spec))
+
+
+_MEANINGS = {
+    "constant": "A (a set-point)",
+    "step": "A on [delay + 2kP, delay + (2k+1)P), else 0 (S2's toggling step)",
+    "sine": "A sin(2π(t − delay)/P), derivatives analytic",
+    "sawtooth": "0 → A over each period P from delay, then back to 0",
+    "ramp": "0 → A over P from delay, then A",
+}
+for _kind in KINDS:
+    references.register(_kind, spec=ReferenceComponent, description=_MEANINGS[_kind])(build)
 
 
 __all__ = [

@@ -41,7 +41,7 @@ from pydantic import Field, model_validator
 from rotorlab._jit import cold, helper, kernel, scratch
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import zoh
-from rotorlab.blocks import Block, BuildContext, Dispersible, sensing
+from rotorlab.blocks import Block, BlockSpec, BuildContext, Dispersible, sensing
 from rotorlab.environment.random import normal
 from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, point_mass_kf, steady_state_kf
 from rotorlab.math.rotations import wrap_pi
@@ -293,8 +293,12 @@ class KalmanSpec(StrictModel):
     """White angular-acceleration standard deviation of the Euler-angle filters [rad/s²]."""
 
 
-class SensorSpec(StrictModel):
-    """``[sensors]``: motion capture + gyro with S2's noise levels, and the estimator."""
+class SensorSpec(BlockSpec):
+    """``[sensors]`` of kind ``mocap-gyro`` (the default): motion capture + gyro with S2's
+    noise levels, and the estimator."""
+
+    kind: str = "mocap-gyro"
+    """The sensing kind (``rotorlab list``; or ``"package.module:kind"``)."""
 
     enabled: bool = False
     """Measure with noise (true) or give the controller the true state (false)."""
@@ -354,12 +358,14 @@ class SensorSpec(StrictModel):
 
 
 @sensing.register(
-    "mocap-gyro", description="motion capture + gyro (S2 noise), per-axis or hover-model KF"
+    "mocap-gyro",
+    spec=SensorSpec,
+    description="motion capture + gyro (S2 noise), per-axis or hover-model KF",
 )
 def build(spec: SensorSpec, ctx: BuildContext) -> Block:
     """The ``[sensors]`` table as a sensing block (the lean kernel when disabled).
 
-    ``info["ticks"]`` gives the two sensing rate ratios (physics steps per mocap and gyro
+    ``sense_ticks`` gives the two sensing rate ratios (physics steps per mocap and gyro
     sample; the inner ratio when disabled).
     """
     vehicle, rates = ctx.vehicle, ctx.rates
@@ -403,7 +409,7 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
         kernels={"sense": sense if spec.enabled else sense_off},
         params=ep,
         state0=np.zeros(ES_SIZE),
-        info={"ticks": (r_sa, r_sb)},
+        sense_ticks=(r_sa, r_sb),
         dispersible=(
             Dispersible("sensors.position_noise_m", "m", 0.0, 1.0, description="mocap noise σ"),
             Dispersible("sensors.gyro_noise_deg_s", "deg/s", 0.0, 100.0, description="gyro σ"),

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel, loop, scratch
-from rotorlab.conventions import N_DIST, N_MEAS
+from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
 from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
@@ -50,10 +50,17 @@ EFFECTIVENESS = 1  # 1: a fault block may set λ < 1 (0 compiles the product out
 N_ROTORS = 0  # the rotor count N compiled in (0: from the arrays at run time)
 N_STATES = 0  # the engine-state length compiled in (0: from the arrays at run time)
 N_PLANT = 0  # the plant-state count nx compiled in (0: from the clock at run time)
+N_Y = N_MEAS  # entries of the plant's output y (the 12 of MEASUREMENT, then its own)
+N_YC = N_MEAS  # entries of what the controller reads (y's, then the sensing block's own)
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
 N_F = N_ROTORS + 1 if N_ROTORS > 0 else 0  # entries of f (thrusts, then H) compiled in
+# the measurement entries the loop reads, by name (numba folds module integers: the machine
+# code is that of literal indices)
+Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
+Y_ROLL, Y_PITCH = MEASUREMENT.index("roll"), MEASUREMENT.index("pitch")
+Y_WX, Y_WY, Y_WZ = (MEASUREMENT.index(n) for n in ("w_B_x", "w_B_y", "w_B_z"))
 
 
 @helper
@@ -158,6 +165,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     of its own, LLVM optimised its machine code twice (alone, then again linked into
     ``run_rows``); inlined, the first compile of ``beuchat-step`` took 17 % less (measured),
     at the same speed. The Python driver runs its Python function.
+
+    One function, in the tick order of :mod:`rotorlab.sim.engine` (1 measure and check,
+    2 outer, 3 inner, 4 log, 5 disturbance and step): split into four inlined helpers
+    (measure, command, log sample, advance) it flew the same bits 6-10 % slower
+    (``benchmarks/ab_loop.py beuchat-step``, 60 interleaved rounds: 0.936 and 0.900 of this
+    loop's speed), so the tick body stays here, its steps marked by the comments below.
     """
     # unpack the records once: taking an array out of a tuple inside the loop costs two
     # atomic reference-count operations per access (measured: the loop ran at half speed)
@@ -183,8 +196,8 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     # the loop's work arrays, on its stack where their sizes are compile-time constants
     # (rotorlab._jit.scratch): LLVM then knows that a store to one changes no other array
     # and keeps values in registers through the inlined kernels (measured +5 % on the loop)
-    y = scratch(N_MEAS, N_MEAS)
-    yc = scratch(N_MEAS, N_MEAS)  # what the controller reads (truth or estimate, sensing block)
+    y = scratch(N_Y, N_Y)
+    yc = scratch(N_YC, N_YC)  # what the controller reads (truth or estimate, sensing block)
     r = scratch(REF_SIZE, REF_SIZE)  # the reference at this step's outer or metric tick
     d = scratch(N_DIST, N_DIST)
     cmd = scratch(N_ROTORS, n_rotor)  # the controller's demand
@@ -229,31 +242,33 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         n_sa = 0 if n_sa + 1 == r_sa else n_sa + 1
         n_sb = 0 if n_sb + 1 == r_sb else n_sb + 1
         n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
-        if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:
+        if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:  # 1. measure
             plant_output(xf, y)
-            dist2 = y[0] * y[0] + y[1] * y[1] + y[2] * y[2]
-            rate2 = y[9] * y[9] + y[10] * y[10] + y[11] * y[11]
+            dist2 = y[Y_X] * y[Y_X] + y[Y_Y] * y[Y_Y] + y[Y_Z] * y[Y_Z]
+            rate2 = y[Y_WX] * y[Y_WX] + y[Y_WY] * y[Y_WY] + y[Y_WZ] * y[Y_WZ]
             if dist2 > max_distance * max_distance or rate2 > max_rate * max_rate:
                 status = DIVERGED
                 break
-            if y[2] < ground_z:
+            if y[Y_Z] < ground_z:
                 status = CRASHED
                 break
             # cos γ cos β ≥ cos(|γ| + |β|) (for |γ| + |β| ≤ π): below tilt_clear no cosine is
             # needed (two per tick were measured at ~5 % of the loop); the margin covers rounding
-            if abs(y[6]) + abs(y[7]) >= tilt_clear:
-                if math.cos(y[6]) * math.cos(y[7]) < min_tilt_cos:
+            if abs(y[Y_ROLL]) + abs(y[Y_PITCH]) >= tilt_clear:
+                if math.cos(y[Y_ROLL]) * math.cos(y[Y_PITCH]) < min_tilt_cos:
                     status = TUMBLED
                     break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
-        if outer_tick or metric_tick:  # one call site: each inlined copy costs compile time
+        # 2. outer tick (the reference also at metric ticks; one call site: each inlined copy
+        # costs compile time)
+        if outer_tick or metric_tick:
             ref_fn(t, rp, r)
         if outer_tick:
             st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
                 status = known_status(st, CONTROLLER_BAD_STATUS)
                 break
-        if inner_tick:
+        if inner_tick:  # 3. inner tick: command, actuator limits, faults
             nclip = ctrl_inner(t, yc, cs, cp, cmd)
             bad = False
             for i in range(n_rotor):
@@ -269,11 +284,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                 sat_time += dt_inner
         if metric_tick:  # sampled where the log samples: after this step's inner tick
             accumulate(t, y, r, cmd, hover, last_clip, acc)
-        if log_tick:
+        if log_tick:  # 4. log tick
             for i in range(nxf):
                 log_x[j, i] = xf[i]
-            for i in range(N_MEAS):
+            for i in range(N_Y):
                 log_y[j, i] = y[i]
+            for i in range(N_YC):
                 log_yc[j, i] = yc[i]
             act_thrust(xf, nx, cmd_applied, vp, fbuf)
             for i in range(n_rotor):
@@ -287,7 +303,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             j += 1
         if k == n_steps:
             break
-        dist_fn(t, xf, ds, dp, rng_d, d)
+        dist_fn(t, xf, ds, dp, rng_d, d)  # 5. disturbance, one step, projection, checks
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import helper
+from rotorlab.conventions import MEASUREMENT, REFERENCE
 from rotorlab.math.rotations import wrap_pi
 
 FloatArray = NDArray[np.float64]
@@ -42,12 +43,21 @@ ACC_NAMES = (
 )  # fmt: skip
 N_ACC = len(ACC_NAMES)
 ACC = {name: i for i, name in enumerate(ACC_NAMES)}
+# the slots as module integers (numba folds them: the same machine code as literal indices)
+A_COUNT, A_EX2, A_EY2, A_EZ2, A_EYAW2, A_NORM2, A_NORM, A_T_NORM = (
+    ACC[n] for n in ACC_NAMES[:8]
+)  # fmt: skip
+A_MAX_EX, A_MAX_EY, A_MAX_EZ, A_MAX_EYAW, A_MAX_NORM, A_EFFORT, A_MAX_CMD, A_SAT = (
+    ACC[n] for n in ACC_NAMES[8:]
+)  # fmt: skip
+Y_X, Y_Y, Y_Z, Y_YAW = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z", "yaw"))
+R_X, R_Y, R_Z, R_YAW = (REFERENCE.index(n) for n in ("p_W_x", "p_W_y", "p_W_z", "yaw"))
 
 
 def empty(size: int) -> FloatArray:
     """Accumulators of ``size`` runs before the first sample."""
     acc = np.zeros((size, N_ACC))
-    acc[:, ACC["max_cmd"]] = -np.inf
+    acc[:, A_MAX_CMD] = -np.inf
     return acc
 
 
@@ -56,34 +66,35 @@ def accumulate(
     t: float, y: FloatArray, r: FloatArray, cmd: FloatArray, hover: FloatArray, clipped: float,
     acc: FloatArray,
 ) -> None:  # fmt: skip
-    """Add one sample: measurement ``y`` (p at 0:3, yaw at 8), reference ``r`` (p at 0:3, yaw
-    at 9), thrust demand ``cmd`` against the hover thrusts ``hover``, clipped-rotor count."""
-    ex = r[0] - y[0]
-    ey = r[1] - y[1]
-    ez = r[2] - y[2]
-    eyaw = wrap_pi(r[9] - y[8])
+    """Add one sample: measurement ``y`` and reference ``r`` (their position and yaw by name,
+    :data:`rotorlab.conventions.MEASUREMENT`, :data:`~rotorlab.conventions.REFERENCE`), thrust
+    demand ``cmd`` [N] against the hover thrusts ``hover`` [N], clipped-rotor count."""
+    ex = r[R_X] - y[Y_X]
+    ey = r[R_Y] - y[Y_Y]
+    ez = r[R_Z] - y[Y_Z]
+    eyaw = wrap_pi(r[R_YAW] - y[Y_YAW])
     n2 = ex * ex + ey * ey + ez * ez
     nrm = math.sqrt(n2)
-    acc[0] += 1.0
-    acc[1] += ex * ex
-    acc[2] += ey * ey
-    acc[3] += ez * ez
-    acc[4] += eyaw * eyaw
-    acc[5] += n2
-    acc[6] += nrm
-    acc[7] += t * nrm
-    acc[8] = max(acc[8], abs(ex))
-    acc[9] = max(acc[9], abs(ey))
-    acc[10] = max(acc[10], abs(ez))
-    acc[11] = max(acc[11], abs(eyaw))
-    acc[12] = max(acc[12], nrm)
+    acc[A_COUNT] += 1.0
+    acc[A_EX2] += ex * ex
+    acc[A_EY2] += ey * ey
+    acc[A_EZ2] += ez * ez
+    acc[A_EYAW2] += eyaw * eyaw
+    acc[A_NORM2] += n2
+    acc[A_NORM] += nrm
+    acc[A_T_NORM] += t * nrm
+    acc[A_MAX_EX] = max(acc[A_MAX_EX], abs(ex))
+    acc[A_MAX_EY] = max(acc[A_MAX_EY], abs(ey))
+    acc[A_MAX_EZ] = max(acc[A_MAX_EZ], abs(ez))
+    acc[A_MAX_EYAW] = max(acc[A_MAX_EYAW], abs(eyaw))
+    acc[A_MAX_NORM] = max(acc[A_MAX_NORM], nrm)
     eff = 0.0
-    top = acc[14]
+    top = acc[A_MAX_CMD]
     for i in range(cmd.shape[0]):
         dv = cmd[i] - hover[i]
         eff += dv * dv
         top = max(top, cmd[i])
-    acc[13] += eff
-    acc[14] = top
+    acc[A_EFFORT] += eff
+    acc[A_MAX_CMD] = top
     if clipped > 0.0:
-        acc[15] += 1.0
+        acc[A_SAT] += 1.0

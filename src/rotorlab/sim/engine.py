@@ -75,6 +75,8 @@ from numpy.typing import NDArray
 
 from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab._jit import cache_root, loop_digest
+from rotorlab.blocks import KernelSum
+from rotorlab.conventions import N_MEAS
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
@@ -130,6 +132,12 @@ class Bindings:
     actuator states' offsets ``nx + i`` become constants (measured +8 % on the loop of
     ``beuchat-step``). Refused like ``rotors`` when the clock's differs."""
 
+    measurement: int = N_MEAS
+    """Entries of the plant's output y (its ``output`` kernel's; the 12 of
+    :data:`rotorlab.conventions.MEASUREMENT` first)."""
+    measurement_ctrl: int = N_MEAS
+    """Entries of what the controller reads (y's, then those the sensing block adds)."""
+
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
 
@@ -140,6 +148,8 @@ class Bindings:
             self.rotors,
             self.states,
             self.plant_states,
+            self.measurement,
+            self.measurement_ctrl,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
 
@@ -211,8 +221,16 @@ def _source(b: Bindings) -> str:
             f"integrator: unknown {b.integrator!r}; choose one of {', '.join(INTEGRATOR_CODES)}"
         )
     lines = []
+    sums = []
     for family, slot, name in sorted(BINDING_NAMES, key=lambda r: r[2]):
-        module, qual = _import_path(f"{family}.{slot}", b.kernel(family, slot))
+        fn = b.kernel(family, slot)
+        if isinstance(fn, KernelSum):
+            for m, member in enumerate(fn.kernels):
+                module, qual = _import_path(f"{family}.{slot}.{m}", member)
+                lines.append(f"from {module} import {qual} as {name}_{m}")
+            sums.append((name, fn))
+            continue
+        module, qual = _import_path(f"{family}.{slot}", fn)
         lines.append(f"from {module} import {qual} as {name}")
     lines += [
         "",
@@ -222,19 +240,62 @@ def _source(b: Bindings) -> str:
         f"N_STATES = {int(b.states)}",
         f"N_PLANT = {int(b.plant_states)}",
     ]
+    if not N_MEAS <= int(b.measurement) <= int(b.measurement_ctrl) <= 4096:
+        raise EngineError(
+            f"measurement: 12 ≤ plant entries ({b.measurement}) ≤ controller entries "
+            f"({b.measurement_ctrl}) ≤ 4096 must hold"
+        )
+    lines += [f"N_Y = {int(b.measurement)}", f"N_YC = {int(b.measurement_ctrl)}"]
+    for name, fn in sums:
+        lines += _sum_source(name, fn)
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
     _, tail = rest.split(_END, 1)
     return head + _BEGIN + "\n" + "\n".join(lines) + "\n" + _END + tail
 
 
+def _sum_source(name: str, fn: KernelSum) -> list[str]:
+    """The loop's ``name`` as the sum of its members ``name_0`` … (``dist(t, xf, ds, dp, rng,
+    d)``; :class:`rotorlab.blocks.KernelSum`): member 0 writes d, each other one its share of
+    the work vector at the end of ``ds``, added into d. Slicing costs a little per step, only
+    in loops with several disturbances."""
+    if name != "dist_fn":
+        raise EngineError(f"{name}: only the disturbance slot can sum several kernels")
+    p, st = fn.params, fn.states
+    work = f"ds[{st[-1]}:{st[-1]} + N_DIST]"
+    body = [
+        "",
+        "",
+        "@helper",
+        f"def {name}(t, xf, ds, dp, rng, d):  # noqa: ANN001, ANN202",
+        f'    """The sum of {len(fn.kernels)} disturbance kernels (rotorlab.blocks.KernelSum)."""',
+        f"    {name}_0(t, xf, ds[{st[0]}:{st[1]}], dp[{p[0]}:{p[1]}], rng[0:4], d)",
+        f"    w = {work}",
+    ]
+    for m in range(1, len(fn.kernels)):
+        body += [
+            "    for i in range(N_DIST):",
+            "        w[i] = 0.0",
+            f"    {name}_{m}(t, xf, ds[{st[m]}:{st[m + 1]}], dp[{p[m]}:{p[m + 1]}], "
+            f"rng[{4 * m}:{4 * m + 4}], w)",
+            "    for i in range(N_DIST):",
+            "        d[i] += w[i]",
+        ]
+    return body
+
+
+def kernel_members(fn: Any) -> tuple[Any, ...]:
+    """The kernels a binding is made of (several for a :class:`~rotorlab.blocks.KernelSum`)."""
+    return tuple(fn.kernels) if isinstance(fn, KernelSum) else (fn,)
+
+
 def _user_files(b: Bindings) -> list[Path]:
     files = []
     for family, slot, _ in BINDING_NAMES:
-        fn = b.kernel(family, slot)
-        mod = sys.modules.get(getattr(getattr(fn, "py_func", fn), "__module__", "") or "")
-        f = getattr(mod, "__file__", None)
-        if f:
-            files.append(Path(f))
+        for fn in kernel_members(b.kernel(family, slot)):
+            mod = sys.modules.get(getattr(getattr(fn, "py_func", fn), "__module__", "") or "")
+            f = getattr(mod, "__file__", None)
+            if f:
+                files.append(Path(f))
     return files
 
 
@@ -355,10 +416,20 @@ class Engine:
         compiled kernels, and ``overrides`` (template names → Python callables) bound."""
         py = self.module.run_vehicle.py_func
         namespace = dict(py.__globals__)  # the compiled kernels, bound as in the loop
+        members: dict[str, dict[str, Any]] = {}  # a sum's members overridden: its Python sum
         for name, fn in (overrides or {}).items():
             if name not in namespace:
                 raise EngineError(f"python driver: no binding named {name!r}")
             namespace[name] = fn
+            head, _, index = name.rpartition("_")
+            if index.isdigit() and head in namespace and hasattr(namespace[head], "py_func"):
+                members.setdefault(head, {})[name] = fn
+        for head, fns in members.items():
+            if head in (overrides or {}):
+                continue
+            summed = namespace[head].py_func
+            ns = {**summed.__globals__, **fns}
+            namespace[head] = types.FunctionType(summed.__code__, ns, summed.__name__)
         return types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__)
 
     def run_python(

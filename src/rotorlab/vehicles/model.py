@@ -123,7 +123,9 @@ class Vehicle(StrictModel):
         Command-to-thrust polynomial F = c0 + c1 cmd + c2 cmd² [N] of an integer motor
         command 0…``thrust_map_cmd_max`` (the Crazyflie's, docs/sources.md), for
         ``motor_model = "thrust-command"``.
-    motor_model : {"thrust", "rotor-speed", "thrust-command"}
+    motor_model : str
+        The actuator kind (a registered one, ``rotorlab list``; the actuator's builder checks
+        the fields it needs). Built in:
         ``thrust``: first-order lag on thrust (S2, no rotor speeds); ``rotor-speed``: motors
         with a first-order lag on the rotor speed Ω, f = bΩ², speed limits, and gyroscopic
         torque from J_r (S0 eq. 2, 6–7; S3 eq. 6–8). Needs ``rotor_b_N_s2``.
@@ -172,7 +174,7 @@ class Vehicle(StrictModel):
     rotor_b_N_s2: PositiveFloat | None = None
     rotor_d_N_m_s2: PositiveFloat | None = None
     rotor_inertia_kg_m2: PositiveFloat | None = None
-    motor_model: Literal["thrust", "rotor-speed", "thrust-command"] = "thrust"
+    motor_model: Annotated[str, Field(min_length=1)] = "thrust"
     thrust_map_N: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     thrust_map_cmd_max: PositiveFloat = 65535.0
     """Largest integer motor command of thrust_map_N (the Crazyflie's 65535)."""
@@ -240,14 +242,10 @@ class Vehicle(StrictModel):
                 raise ValueError(
                     f"rotor {i + 1}: thrust_min_N = {lo} must be < thrust_max_N = {hi}"
                 )
-        if self.motor_model == "thrust-command":
-            if self.thrust_map_N is None:
-                raise ValueError("motor_model = 'thrust-command' needs thrust_map_N (c0, c1, c2)")
+        if self.thrust_map_N is not None:
             _c0, c1, c2 = self.thrust_map_N
             if c1 <= 0.0 or c2 < 0.0:
                 raise ValueError("thrust_map_N: needs c1 > 0 and c2 ≥ 0 (a rising map)")
-        if self.motor_model == "rotor-speed" and self.rotor_b_N_s2 is None:
-            raise ValueError("motor_model = 'rotor-speed' needs rotor_b_N_s2 (f = b Ω²)")
         wmin, wmax = self.rotor_speed_limits_rad_s
         for i in range(n):
             if not wmin[i] < wmax[i]:

@@ -130,10 +130,10 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                                  squeeze=False, layout="constrained")  # fmt: skip
         for ax, rec in zip(axes[:, 0], recs, strict=True):
             ds = rec.result.dataset
-            veh = rec.result.scenario["vehicle"]
             cmd = ds.thrust_cmd.values[0]
-            if veh.get("motor_model") == "rotor-speed" and veh.get("rotor_b_N_s2"):
-                vals, unit = np.sqrt(np.maximum(cmd, 0.0) / veh["rotor_b_N_s2"]), "Ω_cmd [rad/s]"
+            b = ds.attrs.get("rotor_speed_b_N_s2")  # set where the rotors fly rotor speeds
+            if b:
+                vals, unit = np.sqrt(np.maximum(cmd, 0.0) / b), "Ω_cmd [rad/s]"
             else:
                 vals, unit = cmd, "f_cmd [N]"
             every = max(1, len(ds.time.values) // 12)

@@ -229,7 +229,7 @@ def test_flip_through_90_deg_pitch(step_scenario):
         duration_s=1.5,
         reference=[],
         **{"vehicle.inertia_kg_m2": [[16.57e-6, 0, 0], [0, 16.66e-6, 0], [0, 0, 29.26e-6]]},
-        **{"limits.max_tilt_deg": 180.0},  # the flip is the point: no tumbled stop
+        **{"limits.tumble_tilt_deg": 180.0},  # the flip is the point: no tumbled stop
     )
     vehicle = scn.vehicle.resolve()
     ctrl = _user_controller(vehicle, 5e-5)  # ẇ_y ≈ 3 rad/s²: pitch passes 90° near t = 1 s
@@ -260,13 +260,13 @@ def test_tumbled_stops_at_the_first_tick_past_the_tilt_limit(step_scenario):
     scn = step_scenario.with_changes(
         duration_s=1.5, reference=[],
         **{"vehicle.inertia_kg_m2": [[16.57e-6, 0, 0], [0, 16.66e-6, 0], [0, 0, 29.26e-6]],
-           "rates.log_hz": 1000.0, "limits.max_tilt_deg": 180.0},
+           "rates.log_hz": 1000.0, "limits.tumble_tilt_deg": 180.0},
     )  # fmt: skip
     ctrl = _user_controller(scn.vehicle.resolve(), 5e-5)
     free = rl.simulate(scn, controller=ctrl).dataset
     rpy = free["rpy"].values[0]
     tilt_cos = np.cos(rpy[:, 0]) * np.cos(rpy[:, 1])
-    limited = rl.simulate(scn.with_changes(**{"limits.max_tilt_deg": 60.0}), controller=ctrl)
+    limited = rl.simulate(scn.with_changes(**{"limits.tumble_tilt_deg": 60.0}), controller=ctrl)
     assert limited.status == rl.Status.TUMBLED
     first = int(np.argmax(tilt_cos < np.cos(np.radians(60.0))))
     assert first > 0

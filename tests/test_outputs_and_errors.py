@@ -160,8 +160,8 @@ def test_bad_inputs_of_every_kind_are_one_line(tmp_path):
     )  # fmt: skip
     one_line_error(
         invoke("run", scenario_file(tmp_path, **{"initial.rpy_deg": [60, 0, 0]},
-                                    **{"limits.max_tilt_deg": 45}), "--out", tmp_path / "o"),
-        "limits.max_tilt_deg",
+                                    **{"limits.tumble_tilt_deg": 45}), "--out", tmp_path / "o"),
+        "limits.tumble_tilt_deg",
     )  # fmt: skip
     one_line_error(
         invoke("run", scenario_file(tmp_path, duration_s=1e5, **{"rates.log_hz": 1000}),
@@ -205,7 +205,7 @@ def test_fall_onto_the_ground_is_crashed():
 
 
 def test_tilt_past_the_bound_is_tumbled():
-    res = rl.simulate(short(**{"limits.max_tilt_deg": 5.0}))
+    res = rl.simulate(short(**{"limits.tumble_tilt_deg": 5.0}))
     assert res.status == Status.TUMBLED, res.message
     rpy = res.dataset.rpy.values[0]
     ok = np.isfinite(rpy[:, 0])
@@ -215,7 +215,7 @@ def test_tilt_past_the_bound_is_tumbled():
 
 def test_singular_start_of_the_euler_plant():
     scn = short(**{"plant.model": "euler", "initial.rpy_deg": [0.0, 90.0, 0.0],
-                   "limits.max_tilt_deg": 180.0})  # fmt: skip
+                   "limits.tumble_tilt_deg": 180.0})  # fmt: skip
     res = rl.simulate(scn)
     assert res.status == Status.EULER_SINGULAR and res.dataset.stop_time.item() == 0.0
 

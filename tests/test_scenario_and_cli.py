@@ -279,3 +279,16 @@ def test_docs_scenarios_is_current():
 
     doc = Path(__file__).parents[1] / "docs" / "scenarios.md"
     assert doc.read_text() == render(), "regenerate: python -m rotorlab.experiments.schema_doc"
+
+
+def test_the_old_name_of_the_tumble_bound_is_read_with_a_warning():
+    """``limits.max_tilt_deg`` (the former name; the command clip of the controllers keeps it)
+    is now ``limits.tumble_tilt_deg``: an old file still loads, said with a FutureWarning, and
+    means the same; both names together are refused."""
+    data = with_("limits", {"max_tilt_deg": 45.0})
+    with pytest.warns(FutureWarning, match=r"renamed limits.tumble_tilt_deg"):
+        old = scenario_from_dict(data)
+    assert old.limits.tumble_tilt_deg == 45.0
+    assert "max_tilt_deg" not in old.model_dump()["limits"]
+    with pytest.raises(ScenarioError, match=r"limits: max_tilt_deg: renamed tumble_tilt_deg"):
+        scenario_from_dict(with_("limits", {"max_tilt_deg": 45.0, "tumble_tilt_deg": 40.0}))

@@ -143,11 +143,13 @@ def realistic_scenarios(quick: bool) -> dict[str, Any]:
     duration = 0.5 if quick else 2.0
     gust = rl.load_scenario("beuchat-gust").with_changes(
         duration_s=duration,
-        **{"sensors.enabled": True, "batch.perturb.mass_rel": 0.05,
-           "batch.perturb.p_W_m": [0.05, 0.05, 0.05]},
-        faults=[{"rotor": 1, "t_s": duration / 2, "kind": "effectiveness",
-                 "effectiveness": 0.8}],
-    )  # fmt: skip
+        **{
+            "sensors.enabled": True,
+            "batch.perturb.mass_rel": 0.05,
+            "batch.perturb.p_W_m": [0.05, 0.05, 0.05],
+        },
+        faults=[{"rotor": 1, "t_s": duration / 2, "kind": "effectiveness", "effectiveness": 0.8}],
+    )
     s2 = rl.load_scenario("aboudonia-s2")
     fl = s2.run_of(s2.cases[0], next(v for v in s2.variants if v.name == "dob")).with_changes(
         duration_s=duration, **{"batch.perturb.mass_rel": 0.05}
@@ -221,29 +223,63 @@ def measure_scaling(*, quick: bool = False) -> dict[str, Any]:
     threads = []
     for k in range(1, max_threads + 1):
         numba.set_num_threads(k)
-        threads.append({"threads": k, "batch": n_thr,
-                        "vehicle_steps_per_s": _rate(scenario(n_thr), n_thr)})  # fmt: skip
+        threads.append(
+            {"threads": k, "batch": n_thr, "vehicle_steps_per_s": _rate(scenario(n_thr), n_thr)}
+        )
     numba.set_num_threads(max_threads)
     rotors = []
     for preset, n_rot in (("crazyflie", 4), ("hexa-x", 6), ("octo-x", 8)):
-        scn = base if preset == "crazyflie" else base.with_changes(
-            **{"vehicle.preset": preset, "controller.gains": {}}
-        )  # fmt: skip
+        scn = (
+            base
+            if preset == "crazyflie"
+            else base.with_changes(**{"vehicle.preset": preset, "controller.gains": {}})
+        )
         runner.run_compiled(runner.build(scn.with_changes(duration_s=0.01), batch=2))
-        rotors.append({"rotors": n_rot, "vehicle": preset, "batch": n_thr,
-                       "vehicle_steps_per_s": _rate(scenario(n_thr, scn), n_thr)})  # fmt: skip
-    grid = [(100, 10.0, "all"), (1000, 10.0, "all"), (1000, 10.0, "10")] if quick else [
-        (1000, 10.0, "all"), (10_000, 10.0, "all"), (10_000, 30.0, "all"), (1000, 10.0, "10"),
-        (10_000, 10.0, "10"), (10_000, 60.0, "10"), (100_000, 1.0, "10")]  # fmt: skip
+        rotors.append(
+            {
+                "rotors": n_rot,
+                "vehicle": preset,
+                "batch": n_thr,
+                "vehicle_steps_per_s": _rate(scenario(n_thr, scn), n_thr),
+            }
+        )
+    grid = (
+        [(100, 10.0, "all"), (1000, 10.0, "all"), (1000, 10.0, "10")]
+        if quick
+        else [
+            (1000, 10.0, "all"),
+            (10_000, 10.0, "all"),
+            (10_000, 30.0, "all"),
+            (1000, 10.0, "10"),
+            (10_000, 10.0, "10"),
+            (10_000, 60.0, "10"),
+            (100_000, 1.0, "10"),
+        ]
+    )
     memory = []
     for n, dur, keep in grid:
-        out = subprocess.run([sys.executable, "-c", _MEMORY, str(n), str(dur), keep],
-                             capture_output=True, text=True, check=True)  # fmt: skip
+        out = subprocess.run(
+            [sys.executable, "-c", _MEMORY, str(n), str(dur), keep],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         logged = n if keep == "all" else int(keep)
-        memory.append({"batch": n, "duration_s": dur, "logged_runs": logged,
-                       **json.loads(out.stdout.strip().splitlines()[-1])})  # fmt: skip
-    return {"batch_size": by_size, "threads": threads, "rotors": rotors, "memory": memory,
-            "scenario": "beuchat-step"}  # fmt: skip
+        memory.append(
+            {
+                "batch": n,
+                "duration_s": dur,
+                "logged_runs": logged,
+                **json.loads(out.stdout.strip().splitlines()[-1]),
+            }
+        )
+    return {
+        "batch_size": by_size,
+        "threads": threads,
+        "rotors": rotors,
+        "memory": memory,
+        "scenario": "beuchat-step",
+    }
 
 
 def scaling_figure(scaling: dict[str, Any], path: str) -> str:
@@ -256,18 +292,27 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
     fig, ax = plt.subplots(2, 2, figsize=(10, 7), layout="constrained")
     b = scaling["batch_size"]
     ax[0, 0].loglog([r["batch"] for r in b], [r["vehicle_steps_per_s"] for r in b], "o-")
-    ax[0, 0].set(xlabel="batch size [vehicles]", ylabel="vehicle-steps/s",
-                 title="throughput vs batch size")  # fmt: skip
+    ax[0, 0].set(
+        xlabel="batch size [vehicles]", ylabel="vehicle-steps/s", title="throughput vs batch size"
+    )
     t = scaling["threads"]
     ax[0, 1].plot([r["threads"] for r in t], [r["vehicle_steps_per_s"] for r in t], "o-")
     ax[0, 1].set_xticks([r["threads"] for r in t])
-    ax[0, 1].set(xlabel="threads", ylabel="vehicle-steps/s", yscale="log",
-                 title=f"threads (batch {t[0]['batch']})")  # fmt: skip
+    ax[0, 1].set(
+        xlabel="threads",
+        ylabel="vehicle-steps/s",
+        yscale="log",
+        title=f"threads (batch {t[0]['batch']})",
+    )
     r = scaling["rotors"]
     ax[1, 0].plot([x["rotors"] for x in r], [x["vehicle_steps_per_s"] for x in r], "o-")
     ax[1, 0].set_xticks([x["rotors"] for x in r])
-    ax[1, 0].set(xlabel="rotors", ylabel="vehicle-steps/s", yscale="log",
-                 title=f"rotor count (batch {r[0]['batch']})")  # fmt: skip
+    ax[1, 0].set(
+        xlabel="rotors",
+        ylabel="vehicle-steps/s",
+        yscale="log",
+        title=f"rotor count (batch {r[0]['batch']})",
+    )
     mem = scaling["memory"]
     for every in (True, False):
         for dur in sorted({m["duration_s"] for m in mem}):
@@ -277,12 +322,17 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
                 if m["duration_s"] == dur and (m["logged_runs"] == m["batch"]) == every
             ]
             if pts:
-                ax[1, 1].loglog([m["batch"] for m in pts], [m["max_rss_mb"] for m in pts],
-                                "o-" if every else "s--",
-                                label=f"{dur:g} s, " + ("every run logged" if every
-                                                         else "10 runs logged"))  # fmt: skip
-    ax[1, 1].set(xlabel="batch size [vehicles]", ylabel="peak memory [MB]",
-                 title="peak memory of a fresh process (logs at 10 Hz)")  # fmt: skip
+                ax[1, 1].loglog(
+                    [m["batch"] for m in pts],
+                    [m["max_rss_mb"] for m in pts],
+                    "o-" if every else "s--",
+                    label=f"{dur:g} s, " + ("every run logged" if every else "10 runs logged"),
+                )
+    ax[1, 1].set(
+        xlabel="batch size [vehicles]",
+        ylabel="peak memory [MB]",
+        title="peak memory of a fresh process (logs at 10 Hz)",
+    )
     ax[1, 1].legend(fontsize="small")
     for a in ax.ravel():
         a.grid(True, which="both", alpha=0.3)
@@ -293,9 +343,13 @@ def scaling_figure(scaling: dict[str, Any], path: str) -> str:
 
 
 def run_benchmarks(
-    *, repeats: int = 5, batch_size: int = 10_000, quick: bool = False, scaling: bool = False,
+    *,
+    repeats: int = 5,
+    batch_size: int = 10_000,
+    quick: bool = False,
+    scaling: bool = False,
     notify: Any = None,
-) -> dict[str, Any]:  # fmt: skip
+) -> dict[str, Any]:
     """Measure P1, P2, P3 (and the RotorPy ratio when available); see module docstring.
     ``notify`` hears one line as each phase starts (the whole takes minutes)."""
     import rotorlab as rl
@@ -335,8 +389,10 @@ def run_benchmarks(
         runner.run_compiled(batch, chunk=batch_size)
         p2.append(batch.batch * batch.clock.n_steps / (time.perf_counter() - t))
     phase("P6 realistic batches (wind + sensors + fault; FL + DOB)")
-    p6 = {k: _stats(batch_rate(v, batch_size, max(1, min(repeats, 3))))
-          for k, v in realistic_scenarios(quick).items()}  # fmt: skip
+    p6 = {
+        k: _stats(batch_rate(v, batch_size, max(1, min(repeats, 3))))
+        for k, v in realistic_scenarios(quick).items()
+    }
     phase("P3 first compile and cached load, in fresh processes")
     cold, warm = measure_compile()
     phase("the RotorPy peer (when installed)")

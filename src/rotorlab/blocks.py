@@ -166,10 +166,15 @@ class BuildContext:
         rates = self.rates
         rate_key = rates.model_dump_json() if hasattr(rates, "model_dump_json") else repr(rates)
         return (
-            id(self.vehicle), rate_key, self.seed, self.duration_s, self.plant,
-            tuple(f.model_dump_json() for f in self.faults), self.reference_at_0,
+            id(self.vehicle),
+            rate_key,
+            self.seed,
+            self.duration_s,
+            self.plant,
+            tuple(f.model_dump_json() for f in self.faults),
+            self.reference_at_0,
             self.measurement,
-        )  # fmt: skip
+        )
 
 
 @dataclass(frozen=True)
@@ -341,8 +346,9 @@ class Registry:
         self._check_built(name, entry, block)
         return block
 
-    def build_list(self, specs: tuple[BlockSpec, ...], ctx: BuildContext, default_kind: str
-                   ) -> tuple[Block, str]:  # fmt: skip
+    def build_list(
+        self, specs: tuple[BlockSpec, ...], ctx: BuildContext, default_kind: str
+    ) -> tuple[Block, str]:
         """The one block of a list table (``[[reference]]``, ``[[faults]]``) and its kind label.
 
         Entries whose kinds share one builder are built together by it (the built-in reference
@@ -456,10 +462,13 @@ def sum_disturbances(blocks: tuple[Block, ...]) -> Block:
         return out
 
     return Block(
-        kernels={"dist": KernelSum(
-            tuple(b.kernels["dist"] for b in blocks), tuple(int(v) for v in p_off),
-            tuple(int(v) for v in s_off),
-        )},
+        kernels={
+            "dist": KernelSum(
+                tuple(b.kernels["dist"] for b in blocks),
+                tuple(int(v) for v in p_off),
+                tuple(int(v) for v in s_off),
+            )
+        },
         params=np.concatenate([np.asarray(b.params, dtype=float) for b in blocks]),
         state0=np.concatenate([*(state0(b, None) for b in blocks), work]),
         init_state=init_state,
@@ -468,7 +477,7 @@ def sum_disturbances(blocks: tuple[Block, ...]) -> Block:
         moving_air=any(b.moving_air for b in blocks),
         warnings=tuple(w for b in blocks for w in b.warnings),
         info={"members": len(blocks)},
-    )  # fmt: skip
+    )
 
 
 COMPILED_EVALUATE_ABOVE = 14_000_000

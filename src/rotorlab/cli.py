@@ -159,9 +159,17 @@ def list_cmd() -> None:
 )
 @click.option("--quiet", is_flag=True, help="No progress bar or compile notes (for scripts).")
 def run_cmd(
-    scenario: str, out_dir: str, seed: int | None, batch: int | None, engine: str, no_plots: bool,
-    runs: int | None, resume: bool, scheduler: str | None, quiet: bool,
-) -> None:  # fmt: skip
+    scenario: str,
+    out_dir: str,
+    seed: int | None,
+    batch: int | None,
+    engine: str,
+    no_plots: bool,
+    runs: int | None,
+    resume: bool,
+    scheduler: str | None,
+    quiet: bool,
+) -> None:
     """Run SCENARIO (a built-in name, builtin:NAME, or a TOML file) and write its folder.
 
     A scenario with a [campaign] table is a campaign: every case × variant flown
@@ -278,9 +286,16 @@ def _campaign_plots() -> Any:
 
 
 def _run_campaign(
-    scn: Any, out: Path, *, runs: int | None, resume: bool, scheduler: str | None, plots: bool,
-    bar: bool, notify: Any,
-) -> None:  # fmt: skip
+    scn: Any,
+    out: Path,
+    *,
+    runs: int | None,
+    resume: bool,
+    scheduler: str | None,
+    plots: bool,
+    bar: bool,
+    notify: Any,
+) -> None:
     """A campaign into ``out`` (in place, chunk by chunk; see rotorlab.experiments.campaign)."""
     from rotorlab.experiments.campaign import run_campaign
     from rotorlab.experiments.campaign_report import verdict_lines
@@ -335,9 +350,14 @@ def _run_campaign(
 @click.option("--no-plots", is_flag=True, help="Skip the PNG plots.")
 @click.option("--quiet", is_flag=True, help="No progress bar or compile notes (for scripts).")
 def tune_cmd(
-    scenario: str, out_dir: str, storage: str | None, trials: int | None,
-    scheduler: str | None, no_plots: bool, quiet: bool,
-) -> None:  # fmt: skip
+    scenario: str,
+    out_dir: str,
+    storage: str | None,
+    trials: int | None,
+    scheduler: str | None,
+    no_plots: bool,
+    quiet: bool,
+) -> None:
     """Tune the gains of SCENARIO's [tuning] table: one Optuna study per variant, same budget
     and objective, each generation flown as one batch; then the best gains on held-out runs.
 
@@ -359,8 +379,11 @@ def tune_cmd(
             plots=None if no_plots else _campaign_plots(),
         )
     except KeyboardInterrupt:
-        again = " ".join(a for a in sys.argv[1:] if a) if sys.argv[1:2] == ["tune"] else (
-            f"tune {scenario} --out {out_dir}")  # fmt: skip
+        again = (
+            " ".join(a for a in sys.argv[1:] if a)
+            if sys.argv[1:2] == ["tune"]
+            else (f"tune {scenario} --out {out_dir}")
+        )
         click.echo(
             f"interrupted: the finished trials are kept in {out_dir}; continue with: "
             f"rotorlab {again}",
@@ -743,9 +766,13 @@ def wind_cmd(
     help="With --scaling: write the scaling figure (PNG, log axes) here.",
 )
 def bench_cmd(
-    as_json: bool, repeats: int, batch_size: int, quick: bool, scaling: bool,
+    as_json: bool,
+    repeats: int,
+    batch_size: int,
+    quick: bool,
+    scaling: bool,
     plot_path: str | None,
-) -> None:  # fmt: skip
+) -> None:
     """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
     of docs/performance.md."""
     from rotorlab.bench import run_benchmarks
@@ -753,8 +780,9 @@ def bench_cmd(
     try:
         if plot_path is not None and not scaling:
             raise ScenarioError("--plot: needs --scaling")
-        res = run_benchmarks(repeats=repeats, batch_size=batch_size, quick=quick,
-                             scaling=scaling, notify=_notify)  # fmt: skip
+        res = run_benchmarks(
+            repeats=repeats, batch_size=batch_size, quick=quick, scaling=scaling, notify=_notify
+        )
     except USER_ERRORS as exc:
         _fail(str(exc))
         return
@@ -766,8 +794,10 @@ def bench_cmd(
         click.echo(json.dumps(json_safe(res), indent=2))
         return
     for row in res.get("scaling", {}).get("batch_size", []):
-        click.echo(f"scaling: batch {row['batch']:>7d}: {row['vehicle_steps_per_s']:14,.0f} "
-                   "vehicle-steps/s")  # fmt: skip
+        click.echo(
+            f"scaling: batch {row['batch']:>7d}: {row['vehicle_steps_per_s']:14,.0f} "
+            "vehicle-steps/s"
+        )
     click.echo(f"{'what':38s} {'median':>14s} {'min':>14s} {'max':>14s}")
     for key, label in (
         ("single", "P1 single vehicle [steps/s]"),

@@ -44,9 +44,12 @@ State layouts (kernel arrays)
 * Beuchat Euler-angle plant (S2 eq. 2.15), 12 states: ``[p_W(3), ṗ_W(3), ψ(3), ψ̇(3)]``.
 * The engine appends the actuator states after the plant states (for the first-order thrust
   lag: the delivered thrust of each rotor, N states).
-* Measurement vector ``y`` (12) that every plant outputs and every controller reads:
-  ``[p_W(3), v_W(3), ψ = (roll, pitch, yaw)(3), w_B(3)]``.
-* Reference vector ``r`` (12): ``[p_W(3), v_W(3), a_W(3), yaw, yaw_rate, yaw_acc]``.
+* Measurement vector ``y``: the 12 entries every plant outputs first and every controller
+  may read, ``[p_W(3), v_W(3), ψ = (roll, pitch, yaw)(3), w_B(3)]`` (:data:`MEASUREMENT`);
+  a plant or sensing block may add named entries after them (the layout is assembled at
+  build time: :attr:`rotorlab.blocks.BuildContext.measurement`).
+* Reference vector ``r`` (18): ``[p_W(3), v_W(3), a_W(3), yaw, yaw_rate, yaw_acc,
+  jerk_W(3), snap_W(3)]`` (:data:`REFERENCE`).
 * Disturbance vector ``d`` (9), a plant input (Drake's convention): ``[wind_W(3) m/s,
   F_ext_W(3) N, tau_ext_B(3) N m]``.
 """

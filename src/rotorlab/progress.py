@@ -76,8 +76,15 @@ class Progress:
         if is_tty:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, initial=initial, unit=unit, desc=desc, leave=False,
-                             dynamic_ncols=True, file=self.stream)  # fmt: skip
+            self._bar = tqdm(
+                total=total,
+                initial=initial,
+                unit=unit,
+                desc=desc,
+                leave=False,
+                dynamic_ncols=True,
+                file=self.stream,
+            )
         self._thread = threading.Thread(target=self._tick, name="rotorlab-progress", daemon=True)
         self._thread.start()
 

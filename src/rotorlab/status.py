@@ -22,7 +22,7 @@ class Status(IntEnum):
     CONTROLLER_SINGULAR = 5
     """A controller reported a singular operating point (e.g. a feedback-linearisation guard)."""
     TUMBLED = 6
-    """The tilt passed ``limits.max_tilt_deg`` (default 90°: the thrust no longer lifts)."""
+    """The tilt passed ``limits.tumble_tilt_deg`` (default 90°: the thrust no longer lifts)."""
     CRASHED = 7
     """The vehicle reached the ground plane ``[world] ground_z_m``."""
     CONTROLLER_BAD_STATUS = 8
@@ -50,7 +50,7 @@ _DESCRIPTIONS = {
         "(det T = cos β); use the quaternion rigid-body plant for such manoeuvres"
     ),
     Status.CONTROLLER_SINGULAR: "the controller reported a singular operating point",
-    Status.TUMBLED: "the tilt passed limits.max_tilt_deg",
+    Status.TUMBLED: "the tilt passed limits.tumble_tilt_deg",
     Status.CRASHED: "the vehicle reached the ground plane (world.ground_z_m)",
     Status.CONTROLLER_BAD_STATUS: (
         "the controller's outer kernel returned a status that is not a known integer code "

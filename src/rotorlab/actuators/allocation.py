@@ -74,9 +74,14 @@ def hover_thrusts(vehicle: Vehicle) -> HoverThrusts:
         )
         b_ub = np.concatenate([-fmin, fmax])
         lp = linprog(
-            c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=u_eq,
-            bounds=[(None, None)] * (n + 1), method="highs",
-        )  # fmt: skip
+            c,
+            A_ub=A_ub,
+            b_ub=b_ub,
+            A_eq=A_eq,
+            b_eq=u_eq,
+            bounds=[(None, None)] * (n + 1),
+            method="highs",
+        )
         if lp.status != 0:
             raise TrimError(_explain_infeasible(vehicle))
         s_star = float(lp.x[-1])
@@ -191,9 +196,14 @@ def _max_margin_thrusts(
             b += [-fmin[i], fmax[i]]
     bounds = [(float(fmin[i]), float(fmax[i])) if not live[i] else (None, None) for i in range(n)]
     lp = linprog(
-        c, A_ub=np.array(rows), b_ub=np.array(b), A_eq=np.hstack([M, np.zeros((4, 1))]),
-        b_eq=u_eq, bounds=[*bounds, (None, None)], method="highs",
-    )  # fmt: skip
+        c,
+        A_ub=np.array(rows),
+        b_ub=np.array(b),
+        A_eq=np.hstack([M, np.zeros((4, 1))]),
+        b_eq=u_eq,
+        bounds=[*bounds, (None, None)],
+        method="highs",
+    )
     if lp.status != 0 or lp.x[-1] < 0.0:
         raise TrimError(
             "re-allocation after the known fault: no hover thrusts within the limits "

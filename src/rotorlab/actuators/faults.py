@@ -124,10 +124,16 @@ def build(spec: tuple[FaultSpec, ...], ctx: BuildContext) -> Block:
         if f.rotor > n:
             raise ValueError(f"faults.{k}.rotor: {f.rotor} but the vehicle has {n} rotors")
     fp = pack_faults(
-        [(f.t_s, f.rotor - 1, f.kind,
-          (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0)
-         for f in spec]
-    )  # fmt: skip
+        [
+            (
+                f.t_s,
+                f.rotor - 1,
+                f.kind,
+                (f.effectiveness if f.kind == "effectiveness" else f.thrust_N) or 0.0,
+            )
+            for f in spec
+        ]
+    )
     duration = ctx.duration_s
     late = tuple(
         f"faults.{k}: at t_s = {f.t_s:g} s, at or after the run's end (duration_s = "

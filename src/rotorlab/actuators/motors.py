@@ -212,13 +212,21 @@ def command_deriv(
 
 # ------------------------------------------------------------------------ registrations
 MOTOR_DISPERSIBLE = (
-    Dispersible("vehicle.motor_tau_s", "s", 0.0, 1.0, per_rotor=True,
-                description="motor time constant"),
-    Dispersible("vehicle.thrust_max_N", "N", 1e-6, 1e4, per_rotor=True,
-                description="rotor thrust limit"),
-    Dispersible("vehicle.rotor_c_m", "m", -1.0, 1.0, per_rotor=True,
-                description="torque-to-thrust ratio c_i (sign = spin direction)"),
-)  # fmt: skip
+    Dispersible(
+        "vehicle.motor_tau_s", "s", 0.0, 1.0, per_rotor=True, description="motor time constant"
+    ),
+    Dispersible(
+        "vehicle.thrust_max_N", "N", 1e-6, 1e4, per_rotor=True, description="rotor thrust limit"
+    ),
+    Dispersible(
+        "vehicle.rotor_c_m",
+        "m",
+        -1.0,
+        1.0,
+        per_rotor=True,
+        description="torque-to-thrust ratio c_i (sign = spin direction)",
+    ),
+)
 SPEED_DISPERSIBLE = (
     *MOTOR_DISPERSIBLE,
     Dispersible("vehicle.rotor_b_N_s2", "N s²", 1e-12, 1.0, description="thrust coefficient b"),
@@ -261,14 +269,18 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
     _needs(ctx, "rotor-speed", "rotor_b_N_s2", "f = b Ω²")
     n = ctx.vehicle.n_rotors
     return Block(
-        kernels={"thrust": speed_thrust, "deriv": speed_deriv, "limit": limit,
-                 "output": speed_output},
+        kernels={
+            "thrust": speed_thrust,
+            "deriv": speed_deriv,
+            "limit": limit,
+            "output": speed_output,
+        },
         state_names=tuple(f"omega_{i}" for i in range(n)),
         logs=(LogVar("rotor_speed", "rad/s", "real rotor speed Ω (motor state)"),),
         make_state=_speed_state,
         dispersible=SPEED_DISPERSIBLE,
         rotor_speeds=True,
-    )  # fmt: skip
+    )
 
 
 @actuators.register(

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab.actuators.allocation import hover_thrusts
-from rotorlab.math.rotations import quat_from_euler, quat_multiply
+from rotorlab.math.rotations import quat_multiply
 from rotorlab.plants import EULER, RIGID_BODY, PlantModel
 from rotorlab.vehicles.kernel import pack_vehicle
 from rotorlab.vehicles.model import Vehicle
@@ -39,9 +39,19 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 TANGENT_STATES = (
-    "p_W_x", "p_W_y", "p_W_z", "v_W_x", "v_W_y", "v_W_z",
-    "dtheta_x", "dtheta_y", "dtheta_z", "w_B_x", "w_B_y", "w_B_z",
-)  # fmt: skip
+    "p_W_x",
+    "p_W_y",
+    "p_W_z",
+    "v_W_x",
+    "v_W_y",
+    "v_W_z",
+    "dtheta_x",
+    "dtheta_y",
+    "dtheta_z",
+    "w_B_x",
+    "w_B_y",
+    "w_B_z",
+)
 ACTUATOR_INPUTS = ("f_total", "tau_x", "tau_y", "tau_z")
 DEFAULT_DELTA = 1e-6
 """Central-difference step (relative to max(1, |value|)): truncation O(δ²) ≈ 1e-12 against
@@ -88,11 +98,15 @@ class LinearModel:
 
         n = len(self.states)
         return control.ss(
-            self.A, self.B, np.eye(n), np.zeros((n, len(self.inputs))),
-            states=list(self.states), inputs=list(self.inputs),
+            self.A,
+            self.B,
+            np.eye(n),
+            np.zeros((n, len(self.inputs))),
+            states=list(self.states),
+            inputs=list(self.inputs),
             outputs=list(self.states),
             name=(self.name.replace(".", "").replace(" ", "_") or None),
-        )  # fmt: skip
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready mapping (keys of ``rotorlab linearize --json``)."""
@@ -230,9 +244,14 @@ def linearize(
 
     A, B = jacobians(g, z0, np.zeros(len(input_names)), delta=delta, u_scale=u_eq)
     return LinearModel(
-        A=A, B=B, states=state_names, inputs=input_names,
-        name=f"{vehicle.name} {plant.name} linearised ({inputs})", x0=z0, u0=u_eq,
-    )  # fmt: skip
+        A=A,
+        B=B,
+        states=state_names,
+        inputs=input_names,
+        name=f"{vehicle.name} {plant.name} linearised ({inputs})",
+        x0=z0,
+        u0=u_eq,
+    )
 
 
 # ------------------------------------------------------------------------- analytic forms
@@ -270,9 +289,14 @@ def hover_model(
     x0 = np.zeros(12)
     x0[8] = yaw_rad
     return LinearModel(
-        A=A, B=B, states=EULER.state_names, inputs=names,
-        name=f"{vehicle.name} hover (S2 eq. 4.8, {inputs})", x0=x0, u0=u0,
-    )  # fmt: skip
+        A=A,
+        B=B,
+        states=EULER.state_names,
+        inputs=names,
+        name=f"{vehicle.name} hover (S2 eq. 4.8, {inputs})",
+        x0=x0,
+        u0=u0,
+    )
 
 
 OUTER_STATES = ("p_W_x", "p_W_y", "p_W_z", "v_W_x", "v_W_y", "v_W_z", "roll", "pitch", "yaw")
@@ -287,17 +311,23 @@ def outer_model(vehicle: Vehicle, *, yaw_rad: float = 0.0) -> LinearModel:
     B[5, 0] = 1.0 / vehicle.mass_kg
     B[6:9, 1:4] = np.eye(3)
     return LinearModel(
-        A=A, B=B, states=OUTER_STATES, inputs=OUTER_INPUTS,
+        A=A,
+        B=B,
+        states=OUTER_STATES,
+        inputs=OUTER_INPUTS,
         name=f"{vehicle.name} outer (S2 eq. 4.10)",
-    )  # fmt: skip
+    )
 
 
 def inner_model(vehicle: Vehicle) -> LinearModel:
     """S2 eq. (4.11): ω̇ = J⁻¹ τ (A = 0, B = J⁻¹)."""
     return LinearModel(
-        A=np.zeros((3, 3)), B=vehicle.J_inv, states=("w_B_x", "w_B_y", "w_B_z"),
-        inputs=("tau_x", "tau_y", "tau_z"), name=f"{vehicle.name} inner (S2 eq. 4.11)",
-    )  # fmt: skip
+        A=np.zeros((3, 3)),
+        B=vehicle.J_inv,
+        states=("w_B_x", "w_B_y", "w_B_z"),
+        inputs=("tau_x", "tau_y", "tau_z"),
+        name=f"{vehicle.name} inner (S2 eq. 4.11)",
+    )
 
 
 def decoupled_models(vehicle: Vehicle) -> dict[str, LinearModel]:
@@ -344,10 +374,3 @@ def malkow_transfer_functions(vehicle: Vehicle) -> dict[str, control.TransferFun
         "pitch/u_pitch": control.tf([1.0 / J[1, 1]], s2),
         "yaw/u_yaw": control.tf([1.0 / J[2, 2]], s2),
     }
-
-
-def rigid_hover_state(yaw_rad: float = 0.0) -> FloatArray:
-    """Rigid-body hover state at the origin with yaw ``yaw_rad``."""
-    x = np.zeros(13)
-    x[6:10] = quat_from_euler([0.0, 0.0, yaw_rad])
-    return x

@@ -129,10 +129,16 @@ def lqr(model: LinearModel, q: Any, r: Any, *, rate_hz: float | None = None) -> 
         ) from None
     scale = max(1.0, float(np.max(np.abs(P))))
     return LQRResult(
-        K=K, P=P, closed_loop_eigenvalues=np.asarray(ev, dtype=np.complex128),
+        K=K,
+        P=P,
+        closed_loop_eigenvalues=np.asarray(ev, dtype=np.complex128),
         riccati_residual=float(np.max(np.abs(res)) / scale),
-        states=model.states, inputs=model.inputs, rate_hz=rate_hz, Q=Q, R=R,
-    )  # fmt: skip
+        states=model.states,
+        inputs=model.inputs,
+        rate_hz=rate_hz,
+        Q=Q,
+        R=R,
+    )
 
 
 def time_scale_separation(inner_eigs: Any, outer_eigs: Any) -> dict[str, float]:

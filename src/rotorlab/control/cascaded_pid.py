@@ -83,8 +83,9 @@ def params_end(cp: FloatArray) -> int:
 
 
 @helper
-def hold_demand(cs: FloatArray, cp: FloatArray, f_total: float, w0: float, w1: float,
-                w2: float) -> None:  # fmt: skip
+def hold_demand(
+    cs: FloatArray, cp: FloatArray, f_total: float, w0: float, w1: float, w2: float
+) -> None:
     """Set the inner loop's held demand: total thrust [N] and body-rate references [rad/s]
     (clipped to the rate limits), for an outer loop that replaces this one's."""
     cs[CS_FT] = f_total

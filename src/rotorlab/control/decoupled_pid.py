@@ -43,7 +43,7 @@ model, eqs. 16–17 and 26) and asks for a simple tuning rule. rotorlab's concre
   scale-free: with the SI units here it raises the small-signal gain by δ^(α−1) and equals
   the linear term at |s| = 1 m (or rad).
 
-Kernel layouts: ``CP_*``, ``CS_*``; the first ``CS_LOGGED`` state entries are logged.
+Kernel layouts: ``CP_*``, ``CS_*``; the first ``len(LOG_NAMES)`` state entries are logged.
 """
 
 from __future__ import annotations
@@ -79,11 +79,20 @@ FAMILIES = {"linear": 0, "fal": 1, "cosh": 2, "sech": 3}
 CS_UX, CS_UY, CS_UZ = 0, 1, 2
 CS_REF = 3  # φ_ref, θ_ref, ψ_ref, ψ̇_ref
 CS_TAU = 7  # u_φ, u_θ, u_ψ
-CS_LOGGED = 10
 CS_INT = 10  # 6 integrators
 CS_SIZE = 16
-LOG_NAMES = ("u_x", "u_y", "u_z", "roll_ref", "pitch_ref", "yaw_ref", "yaw_rate_ref",
-             "u_roll", "u_pitch", "u_yaw")  # fmt: skip
+LOG_NAMES = (
+    "u_x",
+    "u_y",
+    "u_z",
+    "roll_ref",
+    "pitch_ref",
+    "yaw_ref",
+    "yaw_rate_ref",
+    "u_roll",
+    "u_pitch",
+    "u_yaw",
+)
 LOG_UNITS = ("m/s2", "m/s2", "N", "rad", "rad", "rad", "rad/s", "N m", "N m", "N m")
 
 
@@ -204,16 +213,25 @@ class NonlinearGain(StrictModel):
 
     def pack(self) -> FloatArray:
         return np.array(
-            [FAMILIES[self.family], *self.fal_alpha, self.fal_delta, *self.cosh_omega,
-             self.cosh_e_max, *self.sech_a, *self.sech_b, *self.sech_c],
+            [
+                FAMILIES[self.family],
+                *self.fal_alpha,
+                self.fal_delta,
+                *self.cosh_omega,
+                self.cosh_e_max,
+                *self.sech_a,
+                *self.sech_b,
+                *self.sech_c,
+            ],
             dtype=float,
-        )  # fmt: skip
+        )
 
 
 def _attitude_default() -> NonlinearGain:
     """Attitude errors are radians: smaller scales than the position group's metres."""
-    return NonlinearGain(fal_delta=0.02, cosh_omega=(3.0, 3.0, 3.0), cosh_e_max=0.5,
-                         sech_c=(6.0, 6.0, 6.0))  # fmt: skip
+    return NonlinearGain(
+        fal_delta=0.02, cosh_omega=(3.0, 3.0, 3.0), cosh_e_max=0.5, sech_c=(6.0, 6.0, 6.0)
+    )
 
 
 class NonlinearSpec(StrictModel):
@@ -295,8 +313,9 @@ def authority_bandwidths(vehicle: Vehicle) -> tuple[float, float, float]:
     rad/s and flies at 10 rad/s).
     """
     hover = hover_thrusts(vehicle).thrusts_N
-    room = np.minimum(np.asarray(vehicle.thrust_max_N) - hover,
-                      hover - np.asarray(vehicle.thrust_min_N))  # fmt: skip
+    room = np.minimum(
+        np.asarray(vehicle.thrust_max_N) - hover, hover - np.asarray(vehicle.thrust_min_N)
+    )
     rows = np.vstack([vehicle.rotor_y_m, -np.asarray(vehicle.rotor_x_m), vehicle.rotor_c_m])
     tau = np.abs(rows) @ np.maximum(room, 0.0)
     w = np.sqrt(tau / (3.0 * np.diag(vehicle.J) * AUTHORITY_ERROR_RAD))
@@ -324,9 +343,13 @@ def tuning_rule(
     w = loop_bandwidths(spec, vehicle, inner_hz, outer_hz)
     J = vehicle.J
     scale = {
-        "x": (1.0, w["x"]), "y": (1.0, w["y"]), "z": (1.0, w["z"]),
-        "roll": (J[0, 0], w["roll"]), "pitch": (J[1, 1], w["pitch"]), "yaw": (J[2, 2], w["yaw"]),
-    }  # fmt: skip
+        "x": (1.0, w["x"]),
+        "y": (1.0, w["y"]),
+        "z": (1.0, w["z"]),
+        "roll": (J[0, 0], w["roll"]),
+        "pitch": (J[1, 1], w["pitch"]),
+        "yaw": (J[2, 2], w["yaw"]),
+    }
     out = {}
     for name in LOOPS:
         given = getattr(spec, name)
@@ -335,9 +358,11 @@ def tuning_rule(
             continue
         j, om = scale[name]
         out[name] = PIDAxis(
-            kp=3.0 * j * om * om, ki=j * om**3, kd=3.0 * j * om,
+            kp=3.0 * j * om * om,
+            ki=j * om**3,
+            kd=3.0 * j * om,
             integral_limit=1.0 if name in ("x", "y", "z") else 0.5,
-        )  # fmt: skip
+        )
     return out
 
 

@@ -37,7 +37,7 @@ in which S3's equations hold for a real rigid body.
   ``aboudonia`` preset), clipped to the thrust limits (the rotor-speed motors clip Ω likewise,
   the inverse of eq. 8).
 
-Kernel layouts: ``CP_*`` (parameters) and ``CS_*`` (state). The first ``CS_LOGGED`` state
+Kernel layouts: ``CP_*`` (parameters) and ``CS_*`` (state). The first ``len(LOG_NAMES)`` state
 entries — U1, U̇1, d̂ (11), v (4) — are logged by the engine. The work arrays of one call
 (S3's state and reference, w, α, β, u) are :func:`rotorlab._jit.scratch` arrays on the
 loop's stack: no allocation per call, and LLVM keeps them in registers (measured +22 % on the
@@ -84,7 +84,6 @@ CP_ALLOC = 93  # allocation record (M_layout⁻¹)
 CS_U1, CS_U1D = 0, 1
 CS_DHAT = 2  # 11 disturbance estimates, order of eq. (47)
 CS_V = 13  # 4 new inputs v
-CS_LOGGED = 17
 CS_U = 17  # 4 [U1, U2, U3, U4] sent to the mixer
 CS_Z = 21  # 11 observer states z (eq. 61)
 CS_INIT = 32
@@ -92,16 +91,43 @@ CS_U1DD = 33  # Ü1 of the last call
 CS_SIZE = 34
 
 LOG_NAMES = (
-    "U1", "U1_dot",
-    "dhat_x2", "dhat_x3", "dhat_x4", "dhat_y2", "dhat_y3", "dhat_y4",
-    "dhat_z2", "dhat_z3", "dhat_z4", "dhat_psi", "dhat_r",
-    "v_x", "v_y", "v_z", "v_psi",
-)  # fmt: skip
+    "U1",
+    "U1_dot",
+    "dhat_x2",
+    "dhat_x3",
+    "dhat_x4",
+    "dhat_y2",
+    "dhat_y3",
+    "dhat_y4",
+    "dhat_z2",
+    "dhat_z3",
+    "dhat_z4",
+    "dhat_psi",
+    "dhat_r",
+    "v_x",
+    "v_y",
+    "v_z",
+    "v_psi",
+)
 LOG_UNITS = (
-    "N", "N/s",
-    "m/s2", "m/s3", "m/s4", "m/s2", "m/s3", "m/s4", "m/s2", "m/s3", "m/s4",
-    "rad/s", "rad/s2", "m/s4", "m/s4", "m/s4", "rad/s2",
-)  # fmt: skip
+    "N",
+    "N/s",
+    "m/s2",
+    "m/s3",
+    "m/s4",
+    "m/s2",
+    "m/s3",
+    "m/s4",
+    "m/s2",
+    "m/s3",
+    "m/s4",
+    "rad/s",
+    "rad/s2",
+    "m/s4",
+    "m/s4",
+    "m/s4",
+    "rad/s2",
+)
 W_SEL = (1, 2, 3, 5, 6, 7, 9, 10, 11, 12, 13)
 """0-based rows of w that the disturbances enter (the columns e2, e3, e4, … e14 of B_d, eq. 50)."""
 
@@ -145,9 +171,18 @@ def transformed_state(
 
 @helper
 def alpha_beta(
-    att: Attitude, U1: float, U1d: float, m: float, Ix: float, Iy: float, Iz: float,
-    cpo: float, spo: float, alpha: FloatArray, beta: FloatArray,
-) -> None:  # fmt: skip
+    att: Attitude,
+    U1: float,
+    U1d: float,
+    m: float,
+    Ix: float,
+    Iy: float,
+    Iz: float,
+    cpo: float,
+    spo: float,
+    alpha: FloatArray,
+    beta: FloatArray,
+) -> None:
     """α(x) (4) and β(x) (4×4, row-major in 16 entries: β_ij = beta[4 i + j]) of S3 eq.
     (37)–(38), α_x corrected (module docstring), from the attitude terms ``att`` =
     :func:`_attitude_terms`."""
@@ -157,13 +192,15 @@ def alpha_beta(
     s2 = pn * pn + qn * qn
     alpha[0] = qn * qn * sth * a - 2.0 * qn * cth * ad  # erratum: U̇1, not U1
     alpha[1] = (
-        -s2 * sph * cth * a - 2.0 * pn * qn * cph * sth * a
+        -s2 * sph * cth * a
+        - 2.0 * pn * qn * cph * sth * a
         + 2.0 * (pn * cph * cth - qn * sph * sth) * ad
-    )  # fmt: skip
+    )
     alpha[2] = (
-        -s2 * cph * cth * a + 2.0 * pn * qn * sph * sth * a
+        -s2 * cph * cth * a
+        + 2.0 * pn * qn * sph * sth * a
         - 2.0 * (pn * sph * cth + qn * cph * sth) * ad
-    )  # fmt: skip
+    )
     alpha[3] = 0.0
     for i in range(16):
         beta[i] = 0.0

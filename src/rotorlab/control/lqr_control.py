@@ -89,10 +89,19 @@ def full_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: Flo
     for i in range(4):
         k = LF_K + 12 * i
         acc = (
-            cp[k] * dx0 + cp[k + 1] * dx1 + cp[k + 2] * dx2 + cp[k + 3] * dx3
-            + cp[k + 4] * dx4 + cp[k + 5] * dx5 + cp[k + 6] * dx6 + cp[k + 7] * dx7
-            + cp[k + 8] * dx8 + cp[k + 9] * dx9 + cp[k + 10] * dx10 + cp[k + 11] * dx11
-        )  # fmt: skip
+            cp[k] * dx0
+            + cp[k + 1] * dx1
+            + cp[k + 2] * dx2
+            + cp[k + 3] * dx3
+            + cp[k + 4] * dx4
+            + cp[k + 5] * dx5
+            + cp[k + 6] * dx6
+            + cp[k + 7] * dx7
+            + cp[k + 8] * dx8
+            + cp[k + 9] * dx9
+            + cp[k + 10] * dx10
+            + cp[k + 11] * dx11
+        )
         cs[CS_U + i] = -acc
     cs[CS_U] += cp[LF_M] * cp[LF_G]
     base = allocation_base(t, cp, LF_ALLOC)
@@ -123,10 +132,16 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     for i in range(4):
         k = base + 9 * i
         acc = (
-            cp[k] * dx0 + cp[k + 1] * dx1 + cp[k + 2] * dx2 + cp[k + 3] * dx3
-            + cp[k + 4] * dx4 + cp[k + 5] * dx5 + cp[k + 6] * dx6 + cp[k + 7] * dx7
+            cp[k] * dx0
+            + cp[k + 1] * dx1
+            + cp[k + 2] * dx2
+            + cp[k + 3] * dx3
+            + cp[k + 4] * dx4
+            + cp[k + 5] * dx5
+            + cp[k + 6] * dx6
+            + cp[k + 7] * dx7
             + cp[k + 8] * dx8
-        )  # fmt: skip
+        )
         if i == 0:
             u0 = -acc
         elif i == 1:
@@ -240,9 +255,11 @@ def build_full(spec: LQRFullSpec, ctx: BuildContext) -> Block:
     q, r, design = lqr_weights(spec.weights, "full")
     try:
         res = lqr(
-            hover_model(vehicle, inputs="actuators"), q, r,
+            hover_model(vehicle, inputs="actuators"),
+            q,
+            r,
             rate_hz=rates.inner_hz if design == "discrete" else None,
-        )  # fmt: skip
+        )
     except ValueError as exc:
         raise ValueError(f"controller.lqr: {exc}") from None
     realloc = reallocation_for(ctx.faults, vehicle)

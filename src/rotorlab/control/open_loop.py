@@ -163,8 +163,9 @@ def build(spec: OpenLoopSpec, ctx: BuildContext) -> Block:
             HeldCommandWarning,
             stacklevel=2,
         )
-    cp = np.concatenate([[len(t), n, 1.0 if spec.interpolation == "linear" else 0.0], t,
-                         thrust.ravel()])  # fmt: skip
+    cp = np.concatenate(
+        [[len(t), n, 1.0 if spec.interpolation == "linear" else 0.0], t, thrust.ravel()]
+    )
     return Block(
         kernels={"outer": outer, "inner": inner},
         params=cp,

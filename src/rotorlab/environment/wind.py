@@ -356,10 +356,13 @@ def build(spec: WindSpec, ctx: BuildContext) -> Block:
         dz = spec.dryden
         dryden = dryden_parameters(dz.w20_m_s, dz.altitude_m, dz.airspeed_m_s, form=dz.form)
     dp = pack_wind(
-        constant_W=spec.wind_W_m_s, force_W=spec.force_W_N, torque_B=spec.torque_B_N_m,
+        constant_W=spec.wind_W_m_s,
+        force_W=spec.force_W_N,
+        torque_B=spec.torque_B_N_m,
         gusts=[(g.t1_s, g.t2_s, g.v1_m_s, g.v2_m_s) for g in spec.gusts],
-        dryden=dryden, h=1.0 / ctx.rates.physics_hz,
-    )  # fmt: skip
+        dryden=dryden,
+        h=1.0 / ctx.rates.physics_hz,
+    )
     turbulent = dp[10] != 0.0
     duration = ctx.duration_s
     late = [

@@ -185,10 +185,13 @@ class Plan:
         run = self.run_index(run)
         if run == 0:
             return {
-                d.key: _plain(get_dotted(c.nominal, d.key) if get_dotted(c.nominal, d.key)
-                              is not None else d.decl.default)
+                d.key: _plain(
+                    get_dotted(c.nominal, d.key)
+                    if get_dotted(c.nominal, d.key) is not None
+                    else d.decl.default
+                )
                 for d in c.dispersions
-            }  # fmt: skip
+            }
         return {d.key: d.draw(self.scenario.seed, run) for d in c.dispersions}
 
     def payload(self) -> dict[str, Any]:
@@ -249,8 +252,9 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
 
     # the compiled code too: an edit of numeric code (even one that changes only last bits)
     # gives stored chunks another fingerprint, so a resume never mixes their numbers
-    code = tuple(sorted({code_digest(build(c.scenario, batch=1, design=c.design).bindings)
-                         for c in cells}))  # fmt: skip
+    code = tuple(
+        sorted({code_digest(build(c.scenario, batch=1, design=c.design).bindings) for c in cells})
+    )
     fp = hashlib.sha256(f"{rotorlab.__version__}\n{' '.join(code)}\n{text}".encode()).hexdigest()
     plan = Plan(scn, spec, cells, fp, code)
     for c in cells:  # a dispersion that can break a run is refused before anything flies
@@ -363,23 +367,31 @@ def run_chunk(
     s, raw = fly_setups(setups, notify=notify)
     logs = raw.logs
     totals = Totals(
-        acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],
+        acc=logs.acc,
+        dt=s.clock.h * s.clock.r_metric,
+        stop_time=logs.stats[:, 0],
         saturation_time=logs.stats[:, 1],
         rotor_b=s.speed_b,
-    )  # fmt: skip
+    )
     mets = evaluate_totals(totals, TOTAL_METRICS)
     t = np.arange(s.n_log, dtype=np.float64) * (s.clock.h * s.clock.r_log)
     ref = s.reference(t)
     err = logs.y[:, :, 0:3] - ref[None, :, 0:3]
     warnings = sorted({w for su in setups for w in setup_warnings(su)})
     return ChunkResult(
-        cell=cell, lo=lo, hi=hi, status=raw.status.copy(), stop_time=logs.stats[:, 0].copy(),
-        saturation_time=logs.stats[:, 1].copy(), metrics=mets,
+        cell=cell,
+        lo=lo,
+        hi=hi,
+        status=raw.status.copy(),
+        stop_time=logs.stats[:, 0].copy(),
+        saturation_time=logs.stats[:, 1].copy(),
+        metrics=mets,
         draws=[values for _, values in runs],
         position_error=np.linalg.norm(err, axis=-1).astype(np.float32),
-        p_W=logs.y[:, :, 0:3].astype(np.float32), warnings=warnings,
+        p_W=logs.y[:, :, 0:3].astype(np.float32),
+        warnings=warnings,
         seconds=time.perf_counter() - t0,
-    )  # fmt: skip
+    )
 
 
 _PLANS: dict[str, Plan] = {}
@@ -428,9 +440,12 @@ DASK_SAY_EVERY_S = 60.0
 
 
 def dask_results(
-    client: Any, futures: Sequence[Any], address: str, notify: Callable[[str], None] | None,
+    client: Any,
+    futures: Sequence[Any],
+    address: str,
+    notify: Callable[[str], None] | None,
     what: str = "chunk",
-) -> Any:  # fmt: skip
+) -> Any:
     """Yield ``(index, result)`` of ``futures`` as they finish. While none finishes, the
     scheduler is asked for its workers every :data:`DASK_POLL_S` s; with none connected (all
     died, or none started) ``notify`` hears so at once and every :data:`DASK_SAY_EVERY_S` s
@@ -533,19 +548,27 @@ class Store:
             shape = (1, plan.runs, n_time)
             ds = xr.Dataset(
                 {
-                    "position_error_m": (("cell", "run", "time"), _lazy_nan(shape, chunks),
-                                         {"units": "m", "long_name": "‖p_W − p_ref_W‖"}),
-                    "p_W_m": (("cell", "run", "time", "axis"),
-                              _lazy_nan((*shape, 3), {**chunks, "axis": 3}),
-                              {"units": "m", "long_name": "position, world frame"}),
+                    "position_error_m": (
+                        ("cell", "run", "time"),
+                        _lazy_nan(shape, chunks),
+                        {"units": "m", "long_name": "‖p_W − p_ref_W‖"},
+                    ),
+                    "p_W_m": (
+                        ("cell", "run", "time", "axis"),
+                        _lazy_nan((*shape, 3), {**chunks, "axis": 3}),
+                        {"units": "m", "long_name": "position, world frame"},
+                    ),
                 },
                 # integer coordinates (Zarr v3 has no stable string type): cell k is
                 # attrs["cells"][k], axis 0/1/2 is x/y/z
                 coords={"cell": [k], "run": np.arange(plan.runs), "time": t},
-                attrs={"campaign": plan.scenario.name, "time_units": "s",
-                       "cells": json.dumps([c.key for c in plan.cells]),
-                       "axis": "x, y, z (world frame, z up)"},
-            )  # fmt: skip
+                attrs={
+                    "campaign": plan.scenario.name,
+                    "time_units": "s",
+                    "cells": json.dumps([c.key for c in plan.cells]),
+                    "axis": "x, y, z (world frame, z up)",
+                },
+            )
             enc = {
                 v: {
                     "chunks": tuple(chunks.get(str(d), 3) for d in ds[v].dims),
@@ -579,11 +602,15 @@ class Store:
         path = self.chunk_path(res.cell, res.lo)
         try:
             ds.to_zarr(
-                self.zarr, region={"cell": slice(res.cell, res.cell + 1),
-                                   "run": slice(res.lo, res.hi), "time": slice(None),
-                                   "axis": slice(None)},
+                self.zarr,
+                region={
+                    "cell": slice(res.cell, res.cell + 1),
+                    "run": slice(res.lo, res.hi),
+                    "time": slice(None),
+                    "axis": slice(None),
+                },
                 consolidated=False,
-            )  # fmt: skip
+            )
             write_whole(path, _rows_csv(self.plan, res))
         except (OSError, WriteError) as exc:  # the chunk is not marked done: flown again
             reason = exc.reason if isinstance(exc, WriteError) else os_reason(exc)
@@ -743,22 +770,34 @@ def run_campaign(
     files: list[Path] = []
     if len(store.done()) == len(plan.chunks()):
         files = finish(plan, store, plots=plots, notify=say)
-    return Outcome(plan, Path(out), len(todo), len(done), time.perf_counter() - t0, files,
-                   sorted(warnings))  # fmt: skip
+    return Outcome(
+        plan, Path(out), len(todo), len(done), time.perf_counter() - t0, files, sorted(warnings)
+    )
 
 
 def _run_dask(
-    plan: Plan, todo: Sequence[tuple[int, int, int]], address: str,
-    take: Callable[[ChunkResult], None], notify: Callable[[str], None] | None = None,
-) -> None:  # fmt: skip
+    plan: Plan,
+    todo: Sequence[tuple[int, int, int]],
+    address: str,
+    take: Callable[[ChunkResult], None],
+    notify: Callable[[str], None] | None = None,
+) -> None:
     client = dask_client(address)
     payload = plan.payload()
     try:
         futures = [
-            client.submit(chunk_task, payload, cell, lo, hi, pure=False, retries=3,
-                          key=f"rotorlab-{plan.fingerprint[:10]}-{cell}-{lo}")
+            client.submit(
+                chunk_task,
+                payload,
+                cell,
+                lo,
+                hi,
+                pure=False,
+                retries=3,
+                key=f"rotorlab-{plan.fingerprint[:10]}-{cell}-{lo}",
+            )
             for cell, lo, hi in todo
-        ]  # fmt: skip
+        ]
         for _i, res in dask_results(client, futures, address, notify):
             take(res)
     finally:
@@ -773,9 +812,9 @@ def finish(
     from rotorlab.experiments.campaign_report import write_results
     from rotorlab.experiments.runner import build, setup_warnings
 
-    warnings = sorted({
-        f"{c.key}: {w}" for c in plan.cells for w in setup_warnings(build(c.scenario))
-    })  # fmt: skip
+    warnings = sorted(
+        {f"{c.key}: {w}" for c in plan.cells for w in setup_warnings(build(c.scenario))}
+    )
     return write_results(plan, store, plots=plots, notify=notify, warnings=warnings)
 
 

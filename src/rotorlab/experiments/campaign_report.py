@@ -31,8 +31,18 @@ def _csv(rows: list[dict[str, Any]]) -> str:
         w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
         w.writeheader()
         for r in rows:
-            w.writerow({k: (repr(v) if isinstance(v, float) and math.isfinite(v) else
-                            "" if isinstance(v, float) else v) for k, v in r.items()})  # fmt: skip
+            w.writerow(
+                {
+                    k: (
+                        repr(v)
+                        if isinstance(v, float) and math.isfinite(v)
+                        else ""
+                        if isinstance(v, float)
+                        else v
+                    )
+                    for k, v in r.items()
+                }
+            )
     return buf.getvalue()
 
 
@@ -52,25 +62,30 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
         sat = rows_column(rs, SATURATED) > 0 if SATURATED in rs[0] else np.zeros(len(rs), bool)
         k_sat = int(np.sum(sat))
         entry: dict[str, Any] = {
-            "key": c.key, "case": c.case_name, "variant": c.variant_name,
+            "key": c.key,
+            "case": c.case_name,
+            "variant": c.variant_name,
             **st.failures(status, spec.confidence),
-            "saturated_runs": k_sat, "saturated_rate": k_sat / len(rs),
+            "saturated_runs": k_sat,
+            "saturated_rate": k_sat / len(rs),
             "metrics": {},
-        }  # fmt: skip
+        }
         entry["saturated_rate_ci"] = list(st.wilson(k_sat, len(rs), spec.confidence))
         for m in spec.metrics:
             vals = rows_column(rs, m)[ok]
             entry["metrics"][m] = st.describe(
-                vals, seed=seed, label=f"{c.key}/{m}", resamples=spec.bootstrap_resamples,
+                vals,
+                seed=seed,
+                label=f"{c.key}/{m}",
+                resamples=spec.bootstrap_resamples,
                 confidence=spec.confidence,
-            )  # fmt: skip
+            )
         cells.append(entry)
     pairs = []
     survival: list[dict[str, Any]] = []
     base = plan.baseline
     for case in dict.fromkeys(c.case_name for c in plan.cells):
-        ref = next((c for c in plan.cells if c.case_name == case and c.variant_name == base),
-                   None)  # fmt: skip
+        ref = next((c for c in plan.cells if c.case_name == case and c.variant_name == base), None)
         if ref is None:
             continue
         rb = by_cell[ref.key]
@@ -80,20 +95,35 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
                 continue
             rv = by_cell[c.key]
             ok_v = np.array([r["status"] == "complete" for r in rv])
-            survival.append({
-                "case": case, "variant": c.variant_name, "baseline": base,
-                "both_completed": int(np.sum(ok_v & ok_b)),
-                "only_variant_completed": int(np.sum(ok_v & ~ok_b)),
-                "only_baseline_completed": int(np.sum(~ok_v & ok_b)),
-                "both_failed": int(np.sum(~ok_v & ~ok_b)),
-            })  # fmt: skip
+            survival.append(
+                {
+                    "case": case,
+                    "variant": c.variant_name,
+                    "baseline": base,
+                    "both_completed": int(np.sum(ok_v & ok_b)),
+                    "only_variant_completed": int(np.sum(ok_v & ~ok_b)),
+                    "only_baseline_completed": int(np.sum(~ok_v & ok_b)),
+                    "both_failed": int(np.sum(~ok_v & ~ok_b)),
+                }
+            )
             for m in spec.metrics:
-                pairs.append({
-                    "case": case, "variant": c.variant_name, "baseline": base, "metric": m,
-                    **st.paired(rows_column(rv, m), rows_column(rb, m), ok_v & ok_b, seed=seed,
-                                label=f"{c.key}/{m}", resamples=spec.bootstrap_resamples,
-                                confidence=spec.confidence),
-                })  # fmt: skip
+                pairs.append(
+                    {
+                        "case": case,
+                        "variant": c.variant_name,
+                        "baseline": base,
+                        "metric": m,
+                        **st.paired(
+                            rows_column(rv, m),
+                            rows_column(rb, m),
+                            ok_v & ok_b,
+                            seed=seed,
+                            label=f"{c.key}/{m}",
+                            resamples=spec.bootstrap_resamples,
+                            confidence=spec.confidence,
+                        ),
+                    }
+                )
     return {"cells": cells, "paired": pairs, "survival": survival}
 
 
@@ -128,8 +158,15 @@ def write_worst(
         write_run(result, tmp)
         shutil.rmtree(folder, ignore_errors=True)
         tmp.replace(folder)
-        found.append({"cell": c.key, "run": run, "why": why, "status": result.status.name.lower(),
-                      "folder": f"worst/{c.key}"})  # fmt: skip
+        found.append(
+            {
+                "cell": c.key,
+                "run": run,
+                "why": why,
+                "status": result.status.name.lower(),
+                "folder": f"worst/{c.key}",
+            }
+        )
     return found
 
 
@@ -193,9 +230,12 @@ def _verdict(plan: Any, stats: dict[str, Any]) -> list[str]:
 
 
 def report_text(
-    plan: Any, stats: dict[str, Any], worst: list[dict[str, Any]], figures: list[Path],
+    plan: Any,
+    stats: dict[str, Any],
+    worst: list[dict[str, Any]],
+    figures: list[Path],
     warnings: list[str],
-) -> str:  # fmt: skip
+) -> str:
     scn = plan.scenario
     spec = plan.spec
     m = plan.primary
@@ -230,8 +270,14 @@ def report_text(
             if c["case"] != case:
                 continue
             d = c["metrics"][m]
-            p = next((q for q in stats["paired"] if q["case"] == case and
-                      q["variant"] == c["variant"] and q["metric"] == m), None)  # fmt: skip
+            p = next(
+                (
+                    q
+                    for q in stats["paired"]
+                    if q["case"] == case and q["variant"] == c["variant"] and q["metric"] == m
+                ),
+                None,
+            )
             delta = (
                 "—"
                 if p is None
@@ -264,8 +310,10 @@ def report_text(
                 note = (note + "; " if note else "") + "one draw per rotor"
             elif d.decl.joint:
                 note = (note + "; " if note else "") + "one draw for the whole value"
-            out.append(f"| `{d.key}` | {s.dist} ({params}) | {s.mode} | {d.decl.unit} | "
-                       f"[{d.decl.lower:g}, {d.decl.upper:g}] | {note} |")  # fmt: skip
+            out.append(
+                f"| `{d.key}` | {s.dist} ({params}) | {s.mode} | {d.decl.unit} | "
+                f"[{d.decl.lower:g}, {d.decl.upper:g}] | {note} |"
+            )
     else:
         out.append("None: the runs differ only in their random streams (wind, sensors).")
     out += [
@@ -292,9 +340,13 @@ def report_text(
     out += ["", "## Figures", ""]
     out += [f"![{f.stem}]({f.name})" for f in figures] or ["(not drawn: --no-plots)"]
     if worst:
-        out += ["", "## Worst runs", "",
-                "Each re-run alone with full logs; `rotorlab run <folder>/scenario.toml` "
-                "replays it.", ""]  # fmt: skip
+        out += [
+            "",
+            "## Worst runs",
+            "",
+            "Each re-run alone with full logs; `rotorlab run <folder>/scenario.toml` replays it.",
+            "",
+        ]
         out += [f"- {w['cell']}: run {w['run']} ({w['why']}) → `{w['folder']}/`" for w in worst]
     out += [
         "",
@@ -316,9 +368,13 @@ def report_text(
 
 
 def write_results(
-    plan: Any, store: Any, *, plots: Any = None, notify: Callable[[str], None] | None = None,
+    plan: Any,
+    store: Any,
+    *,
+    plots: Any = None,
+    notify: Callable[[str], None] | None = None,
     warnings: list[str] | None = None,
-) -> list[Path]:  # fmt: skip
+) -> list[Path]:
     """Every final file of a finished campaign (each written whole, then renamed)."""
     out = store.out
     rows = store.rows()
@@ -331,9 +387,21 @@ def write_results(
     stats = cell_statistics(plan, rows)
     flat = []
     for c in stats["cells"]:
-        base = {k: c[k] for k in ("key", "case", "variant", "runs", "failures", "failure_rate",
-                                  "failure_rate_ci_low", "failure_rate_ci_high",
-                                  "saturated_runs", "saturated_rate")}  # fmt: skip
+        base = {
+            k: c[k]
+            for k in (
+                "key",
+                "case",
+                "variant",
+                "runs",
+                "failures",
+                "failure_rate",
+                "failure_rate_ci_low",
+                "failure_rate_ci_high",
+                "saturated_runs",
+                "saturated_rate",
+            )
+        }
         for name, d in c["metrics"].items():
             flat.append({**base, "metric": name, "unit": METRICS[name].unit, **d})
     files.append(write_whole(out / "statistics.csv", _csv(flat)))
@@ -345,8 +413,9 @@ def write_results(
     figures: list[Path] = []
     if plots is not None:  # the figure module (rotorlab.viz.campaign_plots)
         figures = plots.campaign_figures(plan, rows, stats, store.zarr, out)
-    files.append(write_whole(out / "report.md", report_text(plan, stats, worst, figures,
-                                                       warnings or [])))  # fmt: skip
+    files.append(
+        write_whole(out / "report.md", report_text(plan, stats, worst, figures, warnings or []))
+    )
     from rotorlab.experiments.output import MARKER
 
     write_whole(out / MARKER, json.dumps({"written_by": f"campaign {plan.scenario.name}"}) + "\n")

@@ -333,9 +333,11 @@ class Dispersion:
             b = np.broadcast_to(b, self.shape).ravel()[:n] if self.shape else np.array([b])
             u = rng.uniform(size=n)
             x = stats.truncnorm.ppf(u, (a - s.mean) / s.std, (b - s.mean) / s.std, s.mean, s.std)
-        x = x.reshape(()) if self.shape == () else (
-            np.full(self.shape, x[0]) if n == 1 else x.reshape(self.shape)
-        )  # fmt: skip
+        x = (
+            x.reshape(())
+            if self.shape == ()
+            else (np.full(self.shape, x[0]) if n == 1 else x.reshape(self.shape))
+        )
         v = np.clip(self._apply(x), self.decl.lower, self.decl.upper)
         if self.shape == ():
             return round(float(v)) if _int_choice(s) else float(v)
@@ -352,8 +354,11 @@ class Dispersion:
             nums = sorted(float(v) for v in s.values)
             ends = [np.full(self.shape, nums[0]), np.full(self.shape, nums[-1])]
         elif s.dist in ("normal", "truncnormal"):
-            a, b = self._x_bounds() if self.truncated or s.dist == "truncnormal" else (
-                np.full(self.shape, -np.inf), np.full(self.shape, np.inf))  # fmt: skip
+            a, b = (
+                self._x_bounds()
+                if self.truncated or s.dist == "truncnormal"
+                else (np.full(self.shape, -np.inf), np.full(self.shape, np.inf))
+            )
             if self.decl.joint:
                 a, b = np.full(self.shape, np.max(a)), np.full(self.shape, np.min(b))
             ends = [np.asarray(a, dtype=float), np.asarray(b, dtype=float)]
@@ -363,8 +368,9 @@ class Dispersion:
         out = []
         for x in ends:
             with np.errstate(invalid="ignore"):
-                v = np.clip(self._apply(np.asarray(x, dtype=float)), self.decl.lower,
-                            self.decl.upper)  # fmt: skip
+                v = np.clip(
+                    self._apply(np.asarray(x, dtype=float)), self.decl.lower, self.decl.upper
+                )
             if self.shape == ():
                 out.append(round(float(v)) if _int_choice(s) else float(v))
             else:

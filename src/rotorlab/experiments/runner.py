@@ -44,7 +44,7 @@ from rotorlab.blocks import (
     PostContext,
     reference_samples,
     sum_disturbances,
-)  # fmt: skip
+)
 from rotorlab.control.base import AbstractController, KernelController
 from rotorlab.conventions import MEASUREMENT
 from rotorlab.experiments.metrics import (
@@ -121,8 +121,10 @@ class Setup:
     def measurement(self) -> tuple[str, ...]:
         """Names of the entries of the measurement the controller reads (``y_ctrl``): the
         plant's, then those the sensing block adds."""
-        return (*(self.blocks["plant"].measurement or MEASUREMENT),
-                *self.blocks["sensing"].measurement)  # fmt: skip
+        return (
+            *(self.blocks["plant"].measurement or MEASUREMENT),
+            *self.blocks["sensing"].measurement,
+        )
 
     @property
     def speed_b(self) -> float | None:
@@ -150,9 +152,13 @@ def _perturbed_vehicle(v: Vehicle, rng: np.random.Generator, scn: Scenario) -> V
 def _context(scn: Scenario, vehicle: Vehicle) -> BuildContext:
     """What every builder reads besides its own table (grown before the controller)."""
     return BuildContext(
-        vehicle=vehicle, rates=scn.rates, seed=scn.seed, duration_s=scn.duration_s,
-        plant=scn.plant.model, faults=tuple(scn.faults),
-    )  # fmt: skip
+        vehicle=vehicle,
+        rates=scn.rates,
+        seed=scn.seed,
+        duration_s=scn.duration_s,
+        plant=scn.plant.model,
+        faults=tuple(scn.faults),
+    )
 
 
 def _tables(scn: Scenario, vehicle: Vehicle) -> dict[str, Any]:
@@ -209,9 +215,13 @@ def build_blocks(
 
         if cache is None:
             return make()
-        table = (spec.model_dump_json() if hasattr(spec, "model_dump_json") else
-                 repr([e.model_dump_json() for e in spec]) if isinstance(spec, tuple) else
-                 repr(spec))  # fmt: skip
+        table = (
+            spec.model_dump_json()
+            if hasattr(spec, "model_dump_json")
+            else repr([e.model_dump_json() for e in spec])
+            if isinstance(spec, tuple)
+            else repr(spec)
+        )
         key = (family, kind, table, c.key())
         if key not in cache:
             cache[key] = make()
@@ -219,16 +229,24 @@ def build_blocks(
 
     for family, spec in _tables(scn, vehicle).items():
         if family == "controller":
-            r0 = reference_samples(blocks["reference"].kernels["ref"],
-                                   blocks["reference"].params, np.zeros(1))[0]  # fmt: skip
+            r0 = reference_samples(
+                blocks["reference"].kernels["ref"], blocks["reference"].params, np.zeros(1)
+            )[0]
             plant_meas = blocks["plant"].measurement or MEASUREMENT
-            ctx = replace(ctx, reference_at_0=tuple(float(v) for v in r0),
-                          measurement=(*plant_meas, *blocks["sensing"].measurement))  # fmt: skip
+            ctx = replace(
+                ctx,
+                reference_at_0=tuple(float(v) for v in r0),
+                measurement=(*plant_meas, *blocks["sensing"].measurement),
+            )
         if family == "disturbance":
             blocks[family] = sum_disturbances(tuple(one(family, d, ctx) for d in scn.disturbances))
         elif family in ("plant", "actuator"):
-            blocks[family] = one(family, None if isinstance(spec, str) else spec, ctx,
-                                 kind=spec if isinstance(spec, str) else spec.model)  # fmt: skip
+            blocks[family] = one(
+                family,
+                None if isinstance(spec, str) else spec,
+                ctx,
+                kind=spec if isinstance(spec, str) else spec.model,
+            )
         else:
             blocks[family] = one(family, spec, ctx)
     return blocks
@@ -238,8 +256,10 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
     """The actuator state at t = 0: hover, or ``[initial]`` rotor speeds or thrusts."""
     init = scn.initial
     n = vehicle.n_rotors
-    for name, given in (("rotor_speeds_rad_s", init.rotor_speeds_rad_s),
-                        ("thrusts_N", init.thrusts_N)):  # fmt: skip
+    for name, given in (
+        ("rotor_speeds_rad_s", init.rotor_speeds_rad_s),
+        ("thrusts_N", init.thrusts_N),
+    ):
         if given is not None and len(given) != n:
             raise ScenarioError(f"initial.{name}: {len(given)} values, the vehicle has {n} rotors")
     assert act.make_state is not None
@@ -257,8 +277,9 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
     return act.make_state(hover, vehicle)
 
 
-def _streams(seed: int, size: int, key: int, first: int = 0, members: int = 1
-             ) -> NDArray[np.uint64]:  # fmt: skip
+def _streams(
+    seed: int, size: int, key: int, first: int = 0, members: int = 1
+) -> NDArray[np.uint64]:
     """The random streams of runs ``first`` … (RNG_WORDS words each); with several members
     (summed disturbances) member 0's are the single block's, member m ≥ 1's its own."""
 
@@ -266,10 +287,9 @@ def _streams(seed: int, size: int, key: int, first: int = 0, members: int = 1
         spawn = (b, key) if m == 0 else (b, key, m)
         return np.random.SeedSequence(seed, spawn_key=spawn).generate_state(RNG_WORDS, np.uint64)
 
-    return np.stack([
-        np.concatenate([words(b, m) for m in range(members)])
-        for b in range(first, first + size)
-    ]).astype(np.uint64)  # fmt: skip
+    return np.stack(
+        [np.concatenate([words(b, m) for m in range(members)]) for b in range(first, first + size)]
+    ).astype(np.uint64)
 
 
 def _members(block: Block) -> int:
@@ -431,8 +451,8 @@ def build(
             max_distance=scn.limits.max_distance_m,
             max_rate=math.radians(scn.limits.max_body_rate_deg_s),
             min_tilt_cos=-2.0
-            if scn.limits.max_tilt_deg >= 180.0
-            else math.cos(math.radians(scn.limits.max_tilt_deg)),
+            if scn.limits.tumble_tilt_deg >= 180.0
+            else math.cos(math.radians(scn.limits.tumble_tilt_deg)),
             ground_z=-math.inf if scn.world.ground_z_m is None else scn.world.ground_z_m,
             hover=np.asarray(hover.thrusts_N, dtype=float),
         ),
@@ -454,8 +474,9 @@ class RunLogs:
         return int(self.logs.x.shape[0])
 
     @classmethod
-    def empty(cls, s: Setup, size: int, *, logged: int | None = None, n_log: int | None = None
-              ) -> RunLogs:  # fmt: skip
+    def empty(
+        cls, s: Setup, size: int, *, logged: int | None = None, n_log: int | None = None
+    ) -> RunLogs:
         """Buffers for ``size`` runs, the first ``logged`` (default all) with ``n_log`` (default
         the setup's) log rows. Refused when the logs would exceed :data:`MAX_LOG_BYTES`."""
         nxf = s.state0.xf.shape[1]
@@ -471,9 +492,12 @@ class RunLogs:
             raise ScenarioError(
                 f"{'rates' if single else 'batch'}.log_hz: the logs of {k} run(s) would take "
                 f"{log_bytes / 1024**3:.1f} GiB (bound {MAX_LOG_BYTES / 1024**3:.0f} GiB); "
-                + ("lower rates.log_hz or duration_s" if single else
-                   "lower batch.log_hz, batch.save_runs or duration_s")
-            )  # fmt: skip
+                + (
+                    "lower rates.log_hz or duration_s"
+                    if single
+                    else "lower batch.log_hz, batch.save_runs or duration_s"
+                )
+            )
         return cls(
             logs=Logs(
                 x=np.full((k, nl, nxf), np.nan),
@@ -524,8 +548,11 @@ def probe_user_blocks(s: Setup) -> None:
     array sizes; the compiled loop then runs unchecked at full speed. The probe's cost is
     that of a few ticks in Python (~10-100 ms); it covers the first ``PROBE_TICKS`` ticks of
     every rate, not events later in the run."""
-    user = [(f, slot, name) for f, slot, name in BINDING_NAMES
-            if not _is_rotorlab(s.bindings.kernel(f, slot))]  # fmt: skip
+    user = [
+        (f, slot, name)
+        for f, slot, name in BINDING_NAMES
+        if not _is_rotorlab(s.bindings.kernel(f, slot))
+    ]
     if not user:
         return
     shapes = tuple(a.shape[1:] for rec in (s.params, s.state0) for a in rec)
@@ -533,10 +560,15 @@ def probe_user_blocks(s: Setup) -> None:
     if key in _PROBED:
         return
     kinds = block_kinds(s.scenario, s.vehicle)
-    sizes = {"controller": (s.params.cp, s.state0.cs), "disturbance": (s.params.dp, s.state0.ds),
-             "sensing": (s.params.ep, s.state0.es), "reference": (s.params.rp, None),
-             "fault": (s.params.fp, None), "plant": (s.params.vp, s.state0.xf),
-             "actuator": (s.params.vp, s.state0.xf)}  # fmt: skip
+    sizes = {
+        "controller": (s.params.cp, s.state0.cs),
+        "disturbance": (s.params.dp, s.state0.ds),
+        "sensing": (s.params.ep, s.state0.es),
+        "reference": (s.params.rp, None),
+        "fault": (s.params.fp, None),
+        "plant": (s.params.vp, s.state0.xf),
+        "actuator": (s.params.vp, s.state0.xf),
+    }
 
     def guarded(family: str, slot: str, fn: Any) -> Any:
         py = getattr(fn, "py_func", fn)
@@ -547,7 +579,8 @@ def probe_user_blocks(s: Setup) -> None:
             except Exception as exc:
                 par, st = sizes[family]
                 have = f"params has {par.shape[1]} entries" + (
-                    f", its state {st.shape[1]}" if st is not None else "")  # fmt: skip
+                    f", its state {st.shape[1]}" if st is not None else ""
+                )
                 raise _ProbeFailure(
                     f"{family} {kinds[family]!r}: kernel {slot} ({py.__module__}."
                     f"{py.__qualname__}) failed in its first-call probe: "
@@ -565,9 +598,14 @@ def probe_user_blocks(s: Setup) -> None:
     overrides = {name: guarded(f, slot, s.bindings.kernel(f, slot)) for f, slot, name in user}
     try:
         engine.run_python(
-            _slice(s.params, 0, 1, copy=True), _slice(s.state0, 0, 1, copy=True), clock,
-            s.limits, logs.logs, logs.status, overrides=overrides,
-        )  # fmt: skip
+            _slice(s.params, 0, 1, copy=True),
+            _slice(s.state0, 0, 1, copy=True),
+            clock,
+            s.limits,
+            logs.logs,
+            logs.status,
+            overrides=overrides,
+        )
     except _ProbeFailure as exc:
         raise ScenarioError(str(exc)) from None
     _PROBED.add(key)
@@ -606,9 +644,13 @@ def run_compiled(
         # one run of zero steps compiles the loop's one entry point
         probe = RunLogs.empty(s, 1)
         engine.run(
-            _slice(s.params, 0, 1), _slice(s.state0, 0, 1, copy=True),
-            s.clock._replace(n_steps=0), s.limits, probe.logs, probe.status,
-        )  # fmt: skip
+            _slice(s.params, 0, 1),
+            _slice(s.state0, 0, 1, copy=True),
+            s.clock._replace(n_steps=0),
+            s.limits,
+            probe.logs,
+            probe.status,
+        )
         notify(f"compiled in {time.perf_counter() - t0:.1f} s")
     tail = _chunks(logged, s.batch, chunk)  # runs flown with a one-row log in ``scratch``
     if tail:
@@ -654,8 +696,17 @@ def run_python(
     if s.scenario.plant.integrator == "dop853":
         module = engine.module
 
-        def step(t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray,
-                 d: FloatArray, vp: FloatArray, nx: int, *work: FloatArray) -> None:  # fmt: skip
+        def step(
+            t: float,
+            h: float,
+            xf: FloatArray,
+            cmd: FloatArray,
+            eff: FloatArray,
+            d: FloatArray,
+            vp: FloatArray,
+            nx: int,
+            *work: FloatArray,
+        ) -> None:
             xf[:] = solve_reference(module, t, t + h, xf, cmd, d, vp, nx, eff=eff)
 
         overrides["step"] = step
@@ -669,9 +720,16 @@ def run_python(
 
     state = _slice(s.state0, 0, s.batch, copy=True)
     engine.run_python(
-        s.params, state, s.clock, s.limits, out.logs, out.status,
-        overrides=overrides, per_run=per_run, progress=progress,
-    )  # fmt: skip
+        s.params,
+        state,
+        s.clock,
+        s.limits,
+        out.logs,
+        out.status,
+        overrides=overrides,
+        per_run=per_run,
+        progress=progress,
+    )
     out.xf_final[:] = state.xf
     return out
 
@@ -734,15 +792,25 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
     runs = np.arange(size)
     sl = slice(0, keep)
     sig = Signals(
-        t=t, p=logs.y[:, :, 0:3], yaw=logs.y[:, :, 8], p_ref=ref[:, 0:3], yaw_ref=ref[:, 9],
-        cmd=logs.cmd, clipped=logs.sat, stop_time=logs.stats[:, 0],
-        saturation_time=logs.stats[:, 1], hover=s.hover_N,
+        t=t,
+        p=logs.y[:, :, 0:3],
+        yaw=logs.y[:, :, 8],
+        p_ref=ref[:, 0:3],
+        yaw_ref=ref[:, 9],
+        cmd=logs.cmd,
+        clipped=logs.sat,
+        stop_time=logs.stats[:, 0],
+        saturation_time=logs.stats[:, 1],
+        hover=s.hover_N,
         rotor_b=s.speed_b,
-    )  # fmt: skip
+    )
     totals = Totals(
-        acc=logs.acc, dt=s.clock.h * s.clock.r_metric, stop_time=logs.stats[:, 0],
-        saturation_time=logs.stats[:, 1], rotor_b=sig.rotor_b,
-    )  # fmt: skip
+        acc=logs.acc,
+        dt=s.clock.h * s.clock.r_metric,
+        stop_time=logs.stats[:, 0],
+        saturation_time=logs.stats[:, 1],
+        rotor_b=sig.rotor_b,
+    )
     mets = evaluate_totals(totals, RUN_METRICS)
     metric_vars = {
         f"metric_{k}": (("run",), v, {"units": METRICS[k].unit, "long_name": METRICS[k].meaning})
@@ -764,9 +832,14 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             {"units": var.unit, "long_name": var.description},
         )
     post = PostContext(
-        time=t, y_ctrl=logs.yc[sl], controller_state=logs.cs[sl], actuator_output=logs.act[sl],
-        x=logs.x[sl], vehicle=s.vehicle, measurement=s.measurement,
-    )  # fmt: skip
+        time=t,
+        y_ctrl=logs.yc[sl],
+        controller_state=logs.cs[sl],
+        actuator_output=logs.act[sl],
+        x=logs.x[sl],
+        vehicle=s.vehicle,
+        measurement=s.measurement,
+    )
     for family in ("plant", "actuator", "controller", "disturbance", "fault", "sensing"):
         fn = s.blocks[family].postprocess
         if fn is not None:
@@ -938,8 +1011,9 @@ def simulate(
 
         def say(msg: str) -> None:  # above the bar, and in its label while compiling
             shown.write(msg, file=sys.stderr)
-            shown.set_description(f"{scenario.name} (compiling)" if msg.startswith("compiling")
-                                  else scenario.name)  # fmt: skip
+            shown.set_description(
+                f"{scenario.name} (compiling)" if msg.startswith("compiling") else scenario.name
+            )
 
     if keep_runs is None:
         keep_runs = s.batch if s.batch == 1 else scenario.batch.save_runs

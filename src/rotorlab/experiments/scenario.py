@@ -275,9 +275,29 @@ class Limits(StrictModel):
     """Fly-away: stop (``diverged``) when ‖p_W‖ passes this [m]."""
     max_body_rate_deg_s: Pos = 36000.0
     """Stop (``diverged``) when ‖ω_B‖ passes this [deg/s]."""
-    max_tilt_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 90.0
+    tumble_tilt_deg: Annotated[float, Field(gt=0, le=180, allow_inf_nan=False)] = 90.0
     """Stop (``tumbled``) when the tilt (angle between body z and world z) passes this [deg];
-    180 disables the check."""
+    180 disables the check. (Formerly ``max_tilt_deg``, the name of the
+    controllers' command clip; the old name is still read, with a warning.)"""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _renamed(cls, data: Any) -> Any:
+        """The former name ``max_tilt_deg`` is read as ``tumble_tilt_deg``, with a warning."""
+        if isinstance(data, dict) and "max_tilt_deg" in data:
+            if "tumble_tilt_deg" in data:
+                raise ValueError("max_tilt_deg: renamed tumble_tilt_deg; give only tumble_tilt_deg")
+            import warnings
+
+            warnings.warn(
+                "limits.max_tilt_deg is renamed limits.tumble_tilt_deg (the stop criterion; "
+                "max_tilt_deg stays the controllers' command clip); read as tumble_tilt_deg",
+                FutureWarning,
+                stacklevel=2,
+            )
+            data = {**data, "tumble_tilt_deg": data["max_tilt_deg"]}
+            del data["max_tilt_deg"]
+        return data
 
 
 class World(StrictModel):
@@ -358,9 +378,13 @@ class ChangeSet(StrictModel):
 
 
 DEFAULT_CAMPAIGN_METRICS = (
-    "rmse_position_m", "max_abs_error_m", "rmse_heading_deg", "itae_m_s2", "effort_N2_s",
+    "rmse_position_m",
+    "max_abs_error_m",
+    "rmse_heading_deg",
+    "itae_m_s2",
+    "effort_N2_s",
     "saturation_s",
-)  # fmt: skip
+)
 
 
 class CampaignSpec(StrictModel):
@@ -403,8 +427,9 @@ class CampaignSpec(StrictModel):
         ok = [m.name for m in METRICS.values() if m.from_totals is not None]
         for name in v:
             if name not in ok:
-                raise ValueError(f"unknown or windowed-only metric {name!r}; choose from "
-                                 f"{', '.join(ok)}")  # fmt: skip
+                raise ValueError(
+                    f"unknown or windowed-only metric {name!r}; choose from {', '.join(ok)}"
+                )
         if not v:
             raise ValueError("name at least one metric")
         return v
@@ -607,8 +632,11 @@ class Scenario(StrictModel):
 
     @model_validator(mode="after")
     def _one_known_fault_time(self) -> Self:
-        times = {float(getattr(f, "t_s", 0.0)) for f in self.faults
-                 if getattr(f, "known_to_controller", False)}  # fmt: skip
+        times = {
+            float(getattr(f, "t_s", 0.0))
+            for f in self.faults
+            if getattr(f, "known_to_controller", False)
+        }
         if len(times) > 1:
             raise ValueError(
                 "faults: the controller re-allocates once; every fault with "
@@ -649,10 +677,10 @@ class Scenario(StrictModel):
             roll, pitch = (math.radians(a) for a in self.initial.rpy_deg[:2])
             cos_tilt = math.cos(roll) * math.cos(pitch)
         tilt = math.degrees(math.acos(max(-1.0, min(1.0, cos_tilt))))
-        if tilt > self.limits.max_tilt_deg + 1e-9:
+        if tilt > self.limits.tumble_tilt_deg + 1e-9:
             raise ValueError(
-                f"initial: the start tilt {tilt:.4g}° exceeds limits.max_tilt_deg = "
-                f"{self.limits.max_tilt_deg:g}° (raise the bound to start there)"
+                f"initial: the start tilt {tilt:.4g}° exceeds limits.tumble_tilt_deg = "
+                f"{self.limits.tumble_tilt_deg:g}° (raise the bound to start there)"
             )
         return self
 
@@ -942,8 +970,9 @@ def _read_with_base(path: Path, depth: int = 0) -> dict[str, Any]:
     if depth >= 5:
         raise ScenarioError(f"{path}: extends: more than 5 levels (a loop?)")
     target = resolve_scenario_path(base)
-    if not target.is_absolute() and not (base.startswith(BUILTIN_PREFIX) or target.parent
-                                          == SCENARIO_DIR):  # fmt: skip
+    if not target.is_absolute() and not (
+        base.startswith(BUILTIN_PREFIX) or target.parent == SCENARIO_DIR
+    ):
         target = path.parent / target
     if not target.is_file():
         raise ScenarioError(f"{path}: extends: no scenario file {target}")

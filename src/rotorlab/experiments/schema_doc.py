@@ -37,7 +37,7 @@ has the metrics of the same scenario run alone. A run that stops before its firs
 no metrics (null, an empty CSV cell).
 
 Statuses: a run stops as `diverged` beyond `limits.max_distance_m` or
-`limits.max_body_rate_deg_s`, `tumbled` when its tilt passes `limits.max_tilt_deg` (default
+`limits.max_body_rate_deg_s`, `tumbled` when its tilt passes `limits.tumble_tilt_deg` (default
 90°), `crashed` below `world.ground_z_m` (if set), or with the plant's or controller's own
 status (`euler_singular`, `controller_singular`, `nan_state`, `nan_command`).
 
@@ -50,6 +50,20 @@ Reference components (`[[reference]]`, summed): `constant` holds A; `step` is A 
 [delay + 2kP, delay + (2k+1)P) and 0 otherwise (S2's toggle every P); `sine` is
 A sin(2π(t − delay)/P); `ramp` rises from 0 to A over P seconds from `delay`, then holds;
 `sawtooth` rises from 0 to A over each period P from `delay`, then drops back to 0.
+
+Every block is chosen by a kind (the table of blocks below lists the built-in ones; `rotorlab
+list` also shows those of installed plug-ins, and `kind = "package.module:name"` names your
+own): `[plant] model`, `[vehicle] motor_model` (the actuator), each `[[reference]]` entry's
+`kind`, `[sensors] kind`, `[disturbance] kind`, each `[[faults]]` entry's `kind` and
+`[controller] kind`. A list's entries must be kinds of one block (the built-in reference
+parts are summed by one; a reference kind of your own is the whole reference). Several
+disturbances add: write `[[disturbance]]` tables instead of one `[disturbance]` (e.g. the
+Dryden wind and a push), each with its own `kind` and keys and its own random stream (a
+dotted key then names the entry: `disturbance.1.force_W_N`). A sensing kind may add entries
+to the measurement the controller reads (`y_ctrl`, after the plant's 12; their names are the
+result's `measurement` coordinate), and a controller reads them by name. The stop criterion
+`limits.tumble_tilt_deg` was formerly named `limits.max_tilt_deg` (the name the
+controllers' command clip still has): a file with the old name loads, with a warning.
 
 Batches: run 0 is the nominal scenario; runs 1… are perturbed by `batch.perturb` (Gaussian
 standard deviations; `mass_rel`, `inertia_rel` relative), each from its own seeded stream. A
@@ -135,9 +149,12 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
 """Tables with a fixed shape; the block tables ([controller], [disturbance]) come from the
 registries (one section per registered kind, with its own sub-tables)."""
 KIND_TABLES = (
-    ("[reference]", "reference"), ("[faults]", "fault"), ("sensors", "sensing"),
-    ("controller", "controller"), ("disturbance", "disturbance"),
-)  # fmt: skip
+    ("[reference]", "reference"),
+    ("[faults]", "fault"),
+    ("sensors", "sensing"),
+    ("controller", "controller"),
+    ("disturbance", "disturbance"),
+)
 """(table as the docs write it, family) of every table whose ``kind`` selects a block; a
 list's name is bracketed twice (``[[reference]]``), its keys are written ``reference[].``."""
 
@@ -163,8 +180,11 @@ def _bounds(meta: list[Any]) -> str:
             v = getattr(m, attr, None)
             if v is not None:
                 parts.append(f"{sym} {_num(v)}")
-        for attr, text in (("min_length", "at least {} long"), ("max_length", "at most {} long"),
-                           ("pattern", "matches `{}`")):  # fmt: skip
+        for attr, text in (
+            ("min_length", "at least {} long"),
+            ("max_length", "at most {} long"),
+            ("pattern", "matches `{}`"),
+        ):
             v = getattr(m, attr, None)
             if v is not None:
                 parts.append(text.format(v))
@@ -215,8 +235,13 @@ def _type(ann: Any) -> tuple[str, str]:
 def _plural(text: str) -> str:
     if text.startswith("one of") or text.startswith("["):
         return f"({text})"
-    return {"number": "numbers", "integer": "integers", "table": "tables", "text": "texts",
-            "true/false": "true/false values"}.get(text, text)  # fmt: skip
+    return {
+        "number": "numbers",
+        "integer": "integers",
+        "table": "tables",
+        "text": "texts",
+        "true/false": "true/false values",
+    }.get(text, text)
 
 
 def _numpy_doc(model: type[BaseModel]) -> dict[str, str]:
@@ -293,8 +318,7 @@ def _all_tables() -> list[tuple[str, type[BaseModel], str]]:
         listed = table_name.startswith("[")
         key = table_name.strip("[]") + ("[]." if listed else ".")
         for spec, kinds in by_spec.items():
-            out += _nested_tables(f"[{table_name}] kind = {' | '.join(kinds)}", spec, key,
-                                  set())  # fmt: skip
+            out += _nested_tables(f"[{table_name}] kind = {' | '.join(kinds)}", spec, key, set())
     return out
 
 
@@ -304,8 +328,11 @@ def undocumented() -> list[str]:
     missing = []
     for title, model, prefix in _all_tables():
         numpy = _numpy_doc(model)
-        missing += [f"{title}: {prefix}{n}" for n, f in model.model_fields.items()
-                    if not _describe(model, n, f, numpy)]  # fmt: skip
+        missing += [
+            f"{title}: {prefix}{n}"
+            for n, f in model.model_fields.items()
+            if not _describe(model, n, f, numpy)
+        ]
     return missing
 
 
@@ -351,8 +378,10 @@ def dispersible_table() -> str:
     """What the built-in blocks let a campaign disperse (each block declares its own)."""
     from rotorlab.experiments.runner import build_blocks
 
-    rows = ["| key | unit | bounds | per rotor / joint | declared by | meaning |",
-            "|---|---|---|---|---|---|"]  # fmt: skip
+    rows = [
+        "| key | unit | bounds | per rotor / joint | declared by | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
     seen: set[str] = set()
     for name in DISPERSIBLE_FROM:
         scn = S.load_scenario(name)
@@ -364,8 +393,9 @@ def dispersible_table() -> str:
                 seen.add(d.name)
                 bounds = d.bounds_doc or f"[{_num(d.lower)}, {_num(d.upper)}]"
                 shape = "per rotor" if d.per_rotor else "joint" if d.joint else ""
-                rows.append(f"| `{d.name}` | {d.unit} | {bounds} | {shape} | {family} | "
-                            f"{d.description} |")  # fmt: skip
+                rows.append(
+                    f"| `{d.name}` | {d.unit} | {bounds} | {shape} | {family} | {d.description} |"
+                )
     return "\n".join(rows)
 
 
@@ -378,9 +408,14 @@ def metrics_table() -> str:
 def render() -> str:
     out = [INTRO, "## Registered blocks", "", blocks_table(), ""]
     out += ["## Metrics (`report.primary_metric` takes any of them)", "", metrics_table(), ""]
-    out += ["## Dispersible parameters (`[campaign.dispersions]` keys)", "",
-            "List entries take their index: `faults.0.t_s`, `disturbance.gusts.1.t1_s`.", "",
-            dispersible_table(), ""]  # fmt: skip
+    out += [
+        "## Dispersible parameters (`[campaign.dispersions]` keys)",
+        "",
+        "List entries take their index: `faults.0.t_s`, `disturbance.gusts.1.t1_s`.",
+        "",
+        dispersible_table(),
+        "",
+    ]
     for title, model, prefix in _all_tables():
         out += [f"## {title}", "", table(model, prefix), ""]
     return "\n".join(out)

@@ -56,9 +56,14 @@ def bootstrap_ci(
         v = float(statistic(x))
         return (v, v)
     res = stats.bootstrap(
-        (x,), statistic, n_resamples=resamples, confidence_level=confidence,
-        method="percentile", vectorized=True, rng=_rng(seed, label),
-    )  # fmt: skip
+        (x,),
+        statistic,
+        n_resamples=resamples,
+        confidence_level=confidence,
+        method="percentile",
+        vectorized=True,
+        rng=_rng(seed, label),
+    )
     return (float(res.confidence_interval.low), float(res.confidence_interval.high))
 
 
@@ -83,13 +88,25 @@ def describe(
     x = x[np.isfinite(x)]
     n = int(x.size)
     if n == 0:
-        keys = ("mean", "std", "median", "p5", "p95", "max", "mean_ci_low", "mean_ci_high",
-                "median_ci_low", "median_ci_high")  # fmt: skip
+        keys = (
+            "mean",
+            "std",
+            "median",
+            "p5",
+            "p95",
+            "max",
+            "mean_ci_low",
+            "mean_ci_high",
+            "median_ci_low",
+            "median_ci_high",
+        )
         return {"n": 0, **dict.fromkeys(keys, math.nan)}
-    m_lo, m_hi = bootstrap_ci(x, np.mean, seed=seed, label=f"{label}/mean",
-                              resamples=resamples, confidence=confidence)  # fmt: skip
-    d_lo, d_hi = bootstrap_ci(x, np.median, seed=seed, label=f"{label}/median",
-                              resamples=resamples, confidence=confidence)  # fmt: skip
+    m_lo, m_hi = bootstrap_ci(
+        x, np.mean, seed=seed, label=f"{label}/mean", resamples=resamples, confidence=confidence
+    )
+    d_lo, d_hi = bootstrap_ci(
+        x, np.median, seed=seed, label=f"{label}/median", resamples=resamples, confidence=confidence
+    )
     return {
         "n": n,
         "mean": float(np.mean(x)),
@@ -138,11 +155,19 @@ def paired(
     d = v[use] - b[use]
     n = int(d.size)
     if n == 0:
-        keys = ("mean_diff", "mean_diff_ci_low", "mean_diff_ci_high", "median_diff", "win_rate",
-                "win_rate_ci_low", "win_rate_ci_high")  # fmt: skip
+        keys = (
+            "mean_diff",
+            "mean_diff_ci_low",
+            "mean_diff_ci_high",
+            "median_diff",
+            "win_rate",
+            "win_rate_ci_low",
+            "win_rate_ci_high",
+        )
         return {"pairs": 0, **dict.fromkeys(keys, math.nan)}
-    lo, hi = bootstrap_ci(d, np.mean, seed=seed, label=f"{label}/paired",
-                          resamples=resamples, confidence=confidence)  # fmt: skip
+    lo, hi = bootstrap_ci(
+        d, np.mean, seed=seed, label=f"{label}/paired", resamples=resamples, confidence=confidence
+    )
     wins = float(np.sum(d < 0) + 0.5 * np.sum(d == 0))
     w_lo, w_hi = wilson(round(wins), n, confidence)
     return {

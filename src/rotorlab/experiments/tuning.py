@@ -359,9 +359,13 @@ def _check_space(scn: Scenario, spec: TuningSpec, vs: Any) -> None:
     for key in space:
         now = get_dotted(dump, key)
         if isinstance(now, str | bool):
-            raise fail(key, ScenarioError(
-                f"is {'text' if isinstance(now, str) else 'a boolean'} ({now!r}); only "
-                "numeric keys can be tuned (a choice between kinds is a variant)"))  # fmt: skip
+            raise fail(
+                key,
+                ScenarioError(
+                    f"is {'text' if isinstance(now, str) else 'a boolean'} ({now!r}); only "
+                    "numeric keys can be tuned (a choice between kinds is a variant)"
+                ),
+            )
     try:
         base.with_changes(**{k: r.low for k, r in space.items()}).vehicle.resolve()
     except ScenarioError as whole:
@@ -463,8 +467,9 @@ def run_tuning(
                     study.sampler = _sampler(spec, number, v)
                     t = study.ask(dists)
                     asked.append((t, dict(t.params)))
-                results = _evaluate(train, cells, [p for _n, p in asked], client, payload,
-                                    scheduler or "", say)  # fmt: skip
+                results = _evaluate(
+                    train, cells, [p for _n, p in asked], client, payload, scheduler or "", say
+                )
                 for i, (trial, _params) in enumerate(asked):
                     parts = (
                         np.concatenate([r[k][i] for r in results])
@@ -507,9 +512,14 @@ def run_tuning(
 
 
 def _evaluate(
-    plan: Any, cells: list[int], changes: list[dict[str, Any]], client: Any, payload: Any,
-    address: str = "", notify: Callable[[str], None] | None = None,
-) -> list[dict[str, np.ndarray]]:  # fmt: skip
+    plan: Any,
+    cells: list[int],
+    changes: list[dict[str, Any]],
+    client: Any,
+    payload: Any,
+    address: str = "",
+    notify: Callable[[str], None] | None = None,
+) -> list[dict[str, np.ndarray]]:
     if client is None:
         return [evaluate_cell(plan, c, changes) for c in cells]
     from rotorlab.experiments.campaign import dask_results
@@ -686,7 +696,8 @@ def _budget_text(spec: TuningSpec, report: dict[str, Any]) -> str:
     if len(counts) == 1:
         return f"{counts.pop()} trials each (tuning.trials = {spec.trials})"
     return ", ".join(f"{v} {n}" for v, n in runs.items()) + (
-        f" trials (tuning.trials = {spec.trials})")  # fmt: skip
+        f" trials (tuning.trials = {spec.trials})"
+    )
 
 
 def _sampler_text(spec: TuningSpec, variants: list[str]) -> str:
@@ -760,10 +771,16 @@ def _report_md(scn: Scenario, report: dict[str, Any], figs: list[Path]) -> str:
                 else "not comparable"
             )
             fails = {
-                v: next((t["failure_rate"] for t in report["variants"][v].get("test", [])
-                         if t["case"] == p["case"]), math.nan)
+                v: next(
+                    (
+                        t["failure_rate"]
+                        for t in report["variants"][v].get("test", [])
+                        if t["case"] == p["case"]
+                    ),
+                    math.nan,
+                )
                 for v in (p["variant"], p["baseline"])
-            }  # fmt: skip
+            }
             failed = "; failed: " + ", ".join(f"{v} {_f(100 * f)} %" for v, f in fails.items())
             out.append(
                 f"- {p['case']}: {p['variant']} − {p['baseline']}: mean {spec.metric} "

@@ -108,7 +108,7 @@ def run(
             },
             "initial": _initial(kind, size),
             "controller": {"kind": "lqr-full", "lqr": {"q": q, "r": r, "design": "discrete"}},
-            "limits": {"max_distance_m": 1e3, "max_tilt_deg": 180.0},
+            "limits": {"max_distance_m": 1e3, "tumble_tilt_deg": 180.0},
         }
         res = simulate(scenario_from_dict(data))
         ds = res.dataset
@@ -166,16 +166,23 @@ def write_report(
     for row in rows:
         w.writerow([getattr(row, f) for f in fields])
     write_whole(out / "validity.csv", buf.getvalue())
-    md = [f"# {title}", "", "| offset | max ‖p_nl − p_lin‖ [m] | relative | max attitude "
-          "divergence [deg] | saturated [s] | status | linear model |",
-          "|---|---|---|---|---|---|---|"]  # fmt: skip
+    md = [
+        f"# {title}",
+        "",
+        "| offset | max ‖p_nl − p_lin‖ [m] | relative | max attitude "
+        "divergence [deg] | saturated [s] | status | linear model |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for row in rows:
         md.append(
             f"| {row.offset:g} {row.unit} | {row.max_divergence_m:.3g} | "
             f"{row.relative_divergence:.3g} | {row.max_attitude_divergence_deg:.3g} | "
             f"{row.saturation_time_s:.3g} | {row.status} | {row.verdict} |"
         )
-    md += ["", "linear model: holds (divergence ≤ 10 % of the offset), degraded (≤ 100 %), "
-           "fails (beyond, or the nonlinear run stopped early)."]  # fmt: skip
+    md += [
+        "",
+        "linear model: holds (divergence ≤ 10 % of the offset), degraded (≤ 100 %), "
+        "fails (beyond, or the nonlinear run stopped early).",
+    ]
     write_whole(out / "validity.md", "\n".join(md) + "\n")
     return [out / "validity.csv", out / "validity.md"]

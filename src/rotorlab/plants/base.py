@@ -62,16 +62,29 @@ def _shift_com(data: dict[str, Any], offset: Any) -> None:
 
 VEHICLE_DISPERSIBLE = (
     Dispersible("vehicle.mass_kg", "kg", MASS_MIN_KG, MASS_MAX_KG, description="mass m"),
-    Dispersible("vehicle.inertia_kg_m2", "kg m²", -1e3, 1e3, joint=True,
-                description="inertia J (one draw scales the whole matrix)"),
-    Dispersible("vehicle.com_offset_m", "m", -1.0, 1.0, default=(0.0, 0.0), apply=_shift_com,
-                description="centre-of-mass offset (dx, dy) in the body frame"),
+    Dispersible(
+        "vehicle.inertia_kg_m2",
+        "kg m²",
+        -1e3,
+        1e3,
+        joint=True,
+        description="inertia J (one draw scales the whole matrix)",
+    ),
+    Dispersible(
+        "vehicle.com_offset_m",
+        "m",
+        -1.0,
+        1.0,
+        default=(0.0, 0.0),
+        apply=_shift_com,
+        description="centre-of-mass offset (dx, dy) in the body frame",
+    ),
     Dispersible("vehicle.body_drag_N_s2_m2", "N s²/m²", 0.0, 1e3, description="body drag"),
     Dispersible("initial.p_W_m", "m", -1e5, 1e5, description="initial position"),
     Dispersible("initial.v_W_m_s", "m/s", -1e3, 1e3, description="initial velocity"),
     Dispersible("initial.rpy_deg", "deg", -180.0, 180.0, description="initial roll, pitch, yaw"),
     Dispersible("initial.w_B_deg_s", "deg/s", -1e4, 1e4, description="initial body rates"),
-)  # fmt: skip
+)
 """What every plant lets a campaign disperse: the rigid body's parameters and its start."""
 
 

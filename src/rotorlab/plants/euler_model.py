@@ -127,14 +127,16 @@ def _euler_state(p_W: Any, v_W: Any, rpy: Any, w_B: Any, q_WB: Any = None) -> ND
     return x
 
 
-EULER = register_plant(PlantModel(
-    name="euler",
-    state_names=conventions.EULER_STATES,
-    deriv=deriv,
-    project=project,
-    check=check,
-    output=output,
-    make_state=_euler_state,
-    wind_acts=body_drag_acts,
-    description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
-))  # fmt: skip
+EULER = register_plant(
+    PlantModel(
+        name="euler",
+        state_names=conventions.EULER_STATES,
+        deriv=deriv,
+        project=project,
+        check=check,
+        output=output,
+        make_state=_euler_state,
+        wind_acts=body_drag_acts,
+        description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
+    )
+)

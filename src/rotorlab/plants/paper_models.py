@@ -48,12 +48,33 @@ from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_RHO
 FloatArray = NDArray[np.float64]
 
 MALKOW_STATES = (
-    "x", "x_dot", "y", "y_dot", "z", "z_dot",
-    "phi", "phi_dot", "theta", "theta_dot", "psi", "psi_dot",
-)  # fmt: skip
+    "x",
+    "x_dot",
+    "y",
+    "y_dot",
+    "z",
+    "z_dot",
+    "phi",
+    "phi_dot",
+    "theta",
+    "theta_dot",
+    "psi",
+    "psi_dot",
+)
 ABOUDONIA_STATES = (
-    "x", "y", "z", "x_dot", "y_dot", "z_dot", "phi", "theta", "psi", "p", "q", "r",
-)  # fmt: skip
+    "x",
+    "y",
+    "z",
+    "x_dot",
+    "y_dot",
+    "z_dot",
+    "phi",
+    "theta",
+    "psi",
+    "p",
+    "q",
+    "r",
+)
 COS_THETA_STOP = 0.02
 THETA_CLEAR = clear_angle(COS_THETA_STOP)  # below it no cosine is needed (cos_below)
 

@@ -297,16 +297,18 @@ def _rigid_drag(v: Any) -> bool:
     return body_drag_acts(v) or s3_drag_acts(v)
 
 
-RIGID_BODY = register_plant(PlantModel(
-    name="rigid-body",
-    state_names=conventions.RIGID_BODY_STATES,
-    deriv=deriv,
-    project=project,
-    check=check,
-    output=output,
-    make_state=_rigid_state,
-    wind_acts=_rigid_drag,
-    specialise=specialise,
-    q_WB_slice=(6, 10),
-    description="quaternion rigid body with full inertia (the truth plant)",
-))  # fmt: skip
+RIGID_BODY = register_plant(
+    PlantModel(
+        name="rigid-body",
+        state_names=conventions.RIGID_BODY_STATES,
+        deriv=deriv,
+        project=project,
+        check=check,
+        output=output,
+        make_state=_rigid_state,
+        wind_acts=_rigid_drag,
+        specialise=specialise,
+        q_WB_slice=(6, 10),
+        description="quaternion rigid body with full inertia (the truth plant)",
+    )
+)

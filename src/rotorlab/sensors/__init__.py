@@ -333,8 +333,10 @@ class SensorSpec(BlockSpec):
 
     @model_validator(mode="after")
     def _whole_delays(self) -> Self:
-        for name, rate, delay in (("mocap", self.mocap_hz, self.mocap_delay_s),
-                                  ("gyro", self.gyro_hz, self.gyro_delay_s)):  # fmt: skip
+        for name, rate, delay in (
+            ("mocap", self.mocap_hz, self.mocap_delay_s),
+            ("gyro", self.gyro_hz, self.gyro_delay_s),
+        ):
             samples = delay * rate
             if abs(samples - round(samples)) > 1e-6 or round(samples) > 31:
                 raise ValueError(
@@ -395,14 +397,18 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
             mocap_delay_samples=spec.delay_samples("mocap"),
             gyro_delay_samples=spec.delay_samples("gyro"),
             full_model=full_model,
-            enabled=spec.enabled, use_estimate=spec.use_estimate, r_mocap=r_sa, r_gyro=r_sb,
-            physics_hz=rates.physics_hz, position_std_m=spec.position_noise_m,
+            enabled=spec.enabled,
+            use_estimate=spec.use_estimate,
+            r_mocap=r_sa,
+            r_gyro=r_sb,
+            physics_hz=rates.physics_hz,
+            position_std_m=spec.position_noise_m,
             angle_std_rad=tuple(math.radians(a) for a in spec.angle_noise_deg),  # type: ignore[arg-type]
             gyro_std_rad_s=tuple(math.radians(a) for a in spec.gyro_noise_deg_s),  # type: ignore[arg-type]
             accel_std_m_s2=spec.kalman.accel_noise_m_s2,
             gyro_bias_rad_s=tuple(math.radians(a) for a in spec.gyro_bias_deg_s),  # type: ignore[arg-type]
             angular_accel_std_rad_s2=spec.kalman.angular_accel_noise_rad_s2,
-        )  # fmt: skip
+        )
     except ValueError as exc:
         raise ValueError(f"sensors: {exc}") from None
     return Block(

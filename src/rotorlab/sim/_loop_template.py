@@ -25,9 +25,15 @@ from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
 from rotorlab.sim.records import Clock, Limits, Logs, Params, State
 from rotorlab.status import (
-    CONTROLLER_BAD_STATUS, CRASHED, DIVERGED, KERNEL_STATUS_MAX, NAN_COMMAND, NAN_STATE,
-    PLANT_BAD_STATUS, TUMBLED,
-)  # fmt: skip
+    CONTROLLER_BAD_STATUS,
+    CRASHED,
+    DIVERGED,
+    KERNEL_STATUS_MAX,
+    NAN_COMMAND,
+    NAN_STATE,
+    PLANT_BAD_STATUS,
+    TUMBLED,
+)
 
 # --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---
 from rotorlab.actuators.faults import apply_faults as fault_fn
@@ -65,9 +71,16 @@ Y_WX, Y_WY, Y_WZ = (MEASUREMENT.index(n) for n in ("w_B_x", "w_B_y", "w_B_z"))
 
 @helper
 def rhs(
-    t: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray, vp: FloatArray,
-    nx: int, fbuf: FloatArray, out: FloatArray,
-) -> None:  # fmt: skip
+    t: float,
+    xf: FloatArray,
+    cmd: FloatArray,
+    eff: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
+    nx: int,
+    fbuf: FloatArray,
+    out: FloatArray,
+) -> None:
     """Derivative of the engine state: the plant driven by the delivered thrust, plus motors.
 
     The delivered thrust is the actuator's times the rotor's effectiveness λ_i (S3 eq. 17: a
@@ -83,10 +96,21 @@ def rhs(
 
 @kernel
 def step(
-    t: float, h: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray,
-    vp: FloatArray, nx: int, k1: FloatArray, k2: FloatArray, k3: FloatArray, k4: FloatArray,
-    xt: FloatArray, fbuf: FloatArray,
-) -> None:  # fmt: skip
+    t: float,
+    h: float,
+    xf: FloatArray,
+    cmd: FloatArray,
+    eff: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
+    nx: int,
+    k1: FloatArray,
+    k2: FloatArray,
+    k3: FloatArray,
+    k4: FloatArray,
+    xt: FloatArray,
+    fbuf: FloatArray,
+) -> None:
     """One step of the bound integrator in place: classical RK4 (``INTEGRATOR = 0``) or
     explicit Euler (1); k1, k2, xt (len(xf)) and fbuf (N + 1) are workspaces (k3, k4 unused).
 
@@ -131,9 +155,14 @@ def step(
 
 @kernel
 def derivative(
-    t: float, xf: FloatArray, cmd: FloatArray, eff: FloatArray, d: FloatArray, vp: FloatArray,
+    t: float,
+    xf: FloatArray,
+    cmd: FloatArray,
+    eff: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
     nx: int,
-) -> FloatArray:  # fmt: skip
+) -> FloatArray:
     """The engine-state derivative (for the adaptive reference path and tests)."""
     out = np.zeros(xf.shape[0])
     fbuf = np.zeros(cmd.shape[0] + 1)
@@ -329,9 +358,15 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
 
 @loop
 def run_rows(
-    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, status: NDArray[np.int64],
-    start: int, stop: int,
-) -> None:  # fmt: skip
+    p: Params,
+    s: State,
+    c: Clock,
+    lim: Limits,
+    lg: Logs,
+    status: NDArray[np.int64],
+    start: int,
+    stop: int,
+) -> None:
     """``run_vehicle`` for rows ``start`` … ``stop − 1`` of the batch records, in turn.
 
     The one entry point of the loop: a single run is rows 0 … 0, a batch is split into
@@ -347,6 +382,16 @@ def run_rows(
             State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b]),
             c,
             lim,
-            Logs(lg.x[b], lg.y[b], lg.yc[b], lg.cmd[b], lg.f[b], lg.sat[b], lg.cs[b], lg.act[b],
-                 lg.stats[b], lg.acc[b]),
-        )  # fmt: skip
+            Logs(
+                lg.x[b],
+                lg.y[b],
+                lg.yc[b],
+                lg.cmd[b],
+                lg.f[b],
+                lg.sat[b],
+                lg.cs[b],
+                lg.act[b],
+                lg.stats[b],
+                lg.acc[b],
+            ),
+        )

@@ -173,10 +173,18 @@ class Bindings:
         p = plant if plant is not None else RIGID_BODY
         return cls(
             {
-                "plant": {"deriv": p.deriv, "project": p.project, "check": p.check,
-                          "output": p.output},
-                "actuator": {"thrust": motors.thrust, "deriv": motors.deriv,
-                             "limit": motors.limit, "output": motors.no_output},
+                "plant": {
+                    "deriv": p.deriv,
+                    "project": p.project,
+                    "check": p.check,
+                    "output": p.output,
+                },
+                "actuator": {
+                    "thrust": motors.thrust,
+                    "deriv": motors.deriv,
+                    "limit": motors.limit,
+                    "output": motors.no_output,
+                },
                 "controller": {"outer": cascaded_pid.outer, "inner": cascaded_pid.inner},
                 "reference": {"ref": reference},
                 "disturbance": {"dist": wind.wind_disturbance},
@@ -184,7 +192,7 @@ class Bindings:
                 "sensing": {"sense": sense},
             },
             integrator,
-        )  # fmt: skip
+        )
 
 
 def _import_path(name: str, fn: Any) -> tuple[str, str]:
@@ -568,6 +576,11 @@ def compile_engine(bindings: Bindings) -> Engine:
 
 
 __all__ = [
-    "BINDING_NAMES", "Bindings", "Engine", "EngineError", "cache_dir", "code_digest",
+    "BINDING_NAMES",
+    "Bindings",
+    "Engine",
+    "EngineError",
+    "cache_dir",
+    "code_digest",
     "compile_engine",
-]  # fmt: skip
+]

@@ -198,8 +198,11 @@ class Vehicle(StrictModel):
         xs = data["rotor_x_m"]
         if isinstance(xs, int | float):
             raise ValueError("rotor_x_m must be a list with one entry per rotor")
-        lens = {k: len(data[k]) for k in ("rotor_x_m", "rotor_y_m", "rotor_c_m")
-                if isinstance(data.get(k), list | tuple)}  # fmt: skip
+        lens = {
+            k: len(data[k])
+            for k in ("rotor_x_m", "rotor_y_m", "rotor_c_m")
+            if isinstance(data.get(k), list | tuple)
+        }
         if len(set(lens.values())) > 1:  # the layout lists disagree: name the odd one out
             counts = sorted(lens.values(), key=list(lens.values()).count)
             odd = [k for k, v in lens.items() if v == counts[0]]

@@ -41,15 +41,21 @@ def _colors(plan: Any) -> dict[str, Any]:
 
 def _legend(fig: Any, handles: list[Any], labels: list[str]) -> None:
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", ncol=min(4, len(labels)),
-                   frameon=False)  # fmt: skip
+        fig.legend(
+            handles, labels, loc="outside lower center", ncol=min(4, len(labels)), frameon=False
+        )
 
 
 def _case_panels(plan: Any) -> tuple[Any, list[tuple[Any, str]], dict[str, Any]]:
     """One panel per case, side by side: (figure, [(axes, case)], variant colours)."""
     cases = _cases(plan)
-    fig, axes = plt.subplots(1, len(cases), figsize=(max(7.0, 4.6 * len(cases)), 4.2),
-                             layout="constrained", squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        1,
+        len(cases),
+        figsize=(max(7.0, 4.6 * len(cases)), 4.2),
+        layout="constrained",
+        squeeze=False,
+    )
     return fig, list(zip(axes[0], cases)), _colors(plan)
 
 
@@ -68,8 +74,13 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     colors = _colors(plan)
     ncol = min(3, len(metrics))
     nrow = math.ceil(len(metrics) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(max(7.0, 4.2 * ncol), 3.4 * nrow + 0.8),
-                             layout="constrained", squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        nrow,
+        ncol,
+        figsize=(max(7.0, 4.2 * ncol), 3.4 * nrow + 0.8),
+        layout="constrained",
+        squeeze=False,
+    )
     for ax, m in zip(axes.ravel(), metrics):
         data, labels, cols = [], [], []
         for c in plan.cells:
@@ -78,16 +89,35 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
             data.append(v[np.isfinite(v)])
             labels.append(c.case_name if len(_cases(plan)) > 1 else c.variant_name)
             cols.append(colors[c.variant_name])
-        bp = ax.boxplot(data, whis=(5, 95), showfliers=False, patch_artist=True, showmeans=True,
-                        meanprops={"marker": "o", "markerfacecolor": "white",
-                                   "markeredgecolor": "black", "markersize": 4})  # fmt: skip
+        bp = ax.boxplot(
+            data,
+            whis=(5, 95),
+            showfliers=False,
+            patch_artist=True,
+            showmeans=True,
+            meanprops={
+                "marker": "o",
+                "markerfacecolor": "white",
+                "markeredgecolor": "black",
+                "markersize": 4,
+            },
+        )
         for patch, col in zip(bp["boxes"], cols):
             patch.set_facecolor(col)
             patch.set_alpha(0.6)
         for k, d in enumerate(data):  # a cell with no completed run says so, not a gap
             if d.size == 0:
-                ax.text(k + 1, 0.5, "no completed run", transform=ax.get_xaxis_transform(),
-                        rotation=90, ha="center", va="center", fontsize=7, color="0.3")  # fmt: skip
+                ax.text(
+                    k + 1,
+                    0.5,
+                    "no completed run",
+                    transform=ax.get_xaxis_transform(),
+                    rotation=90,
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="0.3",
+                )
         ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
         ax.set_title(f"{m} [{METRICS[m].unit}]", fontsize=9)
         ax.grid(True, axis="y", alpha=0.3)
@@ -114,15 +144,21 @@ def ecdf_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
             v = np.where([r["status"] == "complete" for r in rs], rows_column(rs, m), np.inf)
             v = np.sort(v)
             y = np.arange(1, v.size + 1) / v.size
-            ax.step(v[np.isfinite(v)], y[np.isfinite(v)], where="post",
-                    color=colors[c.variant_name], label=c.variant_name)  # fmt: skip
+            ax.step(
+                v[np.isfinite(v)],
+                y[np.isfinite(v)],
+                where="post",
+                color=colors[c.variant_name],
+                label=c.variant_name,
+            )
         ax.set_xlabel(f"{m} [{METRICS[m].unit}]")
         ax.set_ylabel("fraction of runs ≤ x")
         ax.set_title(case, fontsize=9)
         ax.set_ylim(0, 1.02)
         ax.grid(True, alpha=0.3)
-    return _save(fig, panels, f"{plan.scenario.name}: empirical CDF of {m} (failed runs never "
-                 "reach 1)", path)  # fmt: skip
+    return _save(
+        fig, panels, f"{plan.scenario.name}: empirical CDF of {m} (failed runs never reach 1)", path
+    )
 
 
 def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
@@ -139,22 +175,36 @@ def envelope_figure(plan: Any, zarr_path: Path, path: Path) -> Path:
             e = ds["position_error_m"].isel(cell=c.index).values.astype(float)
             with warnings.catch_warnings():  # times after every run stopped: all NaN
                 warnings.simplefilter("ignore", RuntimeWarning)
-                lo, med, hi = (np.nanpercentile(e, q, axis=0) if np.isfinite(e).any() else
-                               np.full(t.shape, np.nan) for q in (5, 50, 95))  # fmt: skip
+                lo, med, hi = (
+                    np.nanpercentile(e, q, axis=0)
+                    if np.isfinite(e).any()
+                    else np.full(t.shape, np.nan)
+                    for q in (5, 50, 95)
+                )
             col = colors[c.variant_name]
             ax.fill_between(t, lo, hi, color=col, alpha=0.2, lw=0)
             ax.plot(t, med, color=col, label=f"{c.variant_name} (median, p5–p95)")
             flying = np.isfinite(e).sum(axis=0)
             if flying.size and flying[-1] < e.shape[0]:  # some runs stopped early
-                ax.plot([], [], " ", label=f"{c.variant_name}: {flying[-1]}/{e.shape[0]} runs "
-                        "still flying at the end")  # fmt: skip
+                ax.plot(
+                    [],
+                    [],
+                    " ",
+                    label=f"{c.variant_name}: {flying[-1]}/{e.shape[0]} runs "
+                    "still flying at the end",
+                )
         ax.set_xlabel("t [s]")
         ax.set_ylabel("‖p − p_ref‖ [m]")
         ax.set_title(case, fontsize=9)
         ax.grid(True, alpha=0.3)
-    return _save(fig, panels, f"{plan.scenario.name}: position error over time across the runs "
-                 "(median and p5–p95 of the runs still flying at t: a run that stopped drops "
-                 "out)", path)  # fmt: skip
+    return _save(
+        fig,
+        panels,
+        f"{plan.scenario.name}: position error over time across the runs "
+        "(median and p5–p95 of the runs still flying at t: a run that stopped drops "
+        "out)",
+        path,
+    )
 
 
 def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
@@ -169,21 +219,32 @@ def failures_figure(plan: Any, stats: dict[str, Any], path: Path) -> Path:
     ):
         vals = np.array([100 * c[key] for c in cells])
         if lo is not None:
-            err = np.array([[100 * (c[key] - c[lo]) for c in cells],
-                            [100 * (c[hi] - c[key]) for c in cells]])  # fmt: skip
+            err = np.array(
+                [[100 * (c[key] - c[lo]) for c in cells], [100 * (c[hi] - c[key]) for c in cells]]
+            )
         else:
             ci = np.array([c["saturated_rate_ci"] for c in cells]) * 100
             err = np.array([vals - ci[:, 0], ci[:, 1] - vals])
-        ax.bar(x + off, vals, width=0.4, yerr=np.maximum(err, 0), capsize=3, color=cols,
-               alpha=0.9 if not hatch else 0.35, hatch=hatch, edgecolor=cols)  # fmt: skip
+        ax.bar(
+            x + off,
+            vals,
+            width=0.4,
+            yerr=np.maximum(err, 0),
+            capsize=3,
+            color=cols,
+            alpha=0.9 if not hatch else 0.35,
+            hatch=hatch,
+            edgecolor=cols,
+        )
     ax.set_xticks(x, [c["key"] for c in cells], rotation=30, ha="right", fontsize=7)
     ax.set_ylabel("runs [%]")
     ax.set_ylim(0, 105)
     ax.grid(True, axis="y", alpha=0.3)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors.values()]
-    handles += [plt.Rectangle((0, 0), 1, 1, facecolor="0.4", edgecolor="0.4"),
-                plt.Rectangle((0, 0), 1, 1, facecolor="0.4", alpha=0.35, hatch="///",
-                              edgecolor="0.4")]  # fmt: skip
+    handles += [
+        plt.Rectangle((0, 0), 1, 1, facecolor="0.4", edgecolor="0.4"),
+        plt.Rectangle((0, 0), 1, 1, facecolor="0.4", alpha=0.35, hatch="///", edgecolor="0.4"),
+    ]
     _legend(fig, handles, [*colors, "failed (solid)", "saturated (hatched)"])
     fig.suptitle(
         f"{plan.scenario.name}: failure and saturation rates (Wilson intervals)", fontsize=10
@@ -217,8 +278,9 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
         fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.0, 4.4), layout="constrained")
         finals = []
         for v, s in studies.items():
-            vals = np.array([t.value for t in s.trials
-                             if t.state == optuna.trial.TrialState.COMPLETE])  # fmt: skip
+            vals = np.array(
+                [t.value for t in s.trials if t.state == optuna.trial.TrialState.COMPLETE]
+            )
             if vals.size == 0:
                 continue
             best = np.minimum.accumulate(vals)
@@ -243,8 +305,12 @@ def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:
             fontsize=9,
         )
         ax2.grid(True, alpha=0.3)
-        fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center",
-                   ncol=min(6, len(studies)), frameon=False)  # fmt: skip
+        fig.legend(
+            *ax.get_legend_handles_labels(),
+            loc="outside lower center",
+            ncol=min(6, len(studies)),
+            frameon=False,
+        )
         fig.suptitle("optimisation history per variant (same budget, same objective)", fontsize=10)
         paths.append(out / "history.png")
         fig.savefig(paths[-1], dpi=110)
@@ -293,11 +359,13 @@ def short_study(study: Any) -> Any:
     names = short_labels(list(dict.fromkeys(k for t in done for k in t.params)))
     copy = optuna.create_study(direction=study.direction)
     for t in done:
-        copy.add_trial(optuna.trial.create_trial(
-            params={names[k]: v for k, v in t.params.items()},
-            distributions={names[k]: d for k, d in t.distributions.items()},
-            value=t.value,
-        ))  # fmt: skip
+        copy.add_trial(
+            optuna.trial.create_trial(
+                params={names[k]: v for k, v in t.params.items()},
+                distributions={names[k]: d for k, d in t.distributions.items()},
+                value=t.value,
+            )
+        )
     return copy
 
 

@@ -23,9 +23,13 @@ from rotorlab.experiments.comparison import RunRecord
 from rotorlab.experiments.scenario import Scenario
 from rotorlab.viz.plots import rotor_style
 
-DIST_SHOWN = (("dhat_x2", "x accel. [m/s²]"), ("dhat_y2", "y accel. [m/s²]"),
-              ("dhat_z2", "z accel. [m/s²]"), ("dhat_psi", "heading rate [rad/s]"),
-              ("dhat_r", "yaw accel. [rad/s²]"))  # fmt: skip
+DIST_SHOWN = (
+    ("dhat_x2", "x accel. [m/s²]"),
+    ("dhat_y2", "y accel. [m/s²]"),
+    ("dhat_z2", "z accel. [m/s²]"),
+    ("dhat_psi", "heading rate [rad/s]"),
+    ("dhat_r", "yaw accel. [rad/s²]"),
+)
 
 
 def _by_case(records: list[RunRecord]) -> dict[str, list[RunRecord]]:
@@ -58,8 +62,9 @@ def _legend(fig: Any, ax: Any, ncol: int = 3) -> None:
     """The axes' legend below all axes, outside the data (constrained layout)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        fig.legend(handles, labels, loc="outside lower center", fontsize=8,
-                   ncol=min(ncol, len(handles)))  # fmt: skip
+        fig.legend(
+            handles, labels, loc="outside lower center", fontsize=8, ncol=min(ncol, len(handles))
+        )
 
 
 def _save(fig: Any, path: Path) -> Path:
@@ -83,8 +88,10 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                 ds = rec.result.dataset
                 ax.plot(ds.time.values, ds.p_W.values[0, :, i], lw=1.0, label=_label(rec))
             if len(ok) < len(recs):
-                _limits(ax, [ds0.p_ref_W.values[:, i]]
-                        + [r.result.dataset.p_W.values[0, :, i] for r in ok])  # fmt: skip
+                _limits(
+                    ax,
+                    [ds0.p_ref_W.values[:, i]] + [r.result.dataset.p_W.values[0, :, i] for r in ok],
+                )
             ax.set_ylabel(f"{'xyz'[i]} [m]")
             ax.grid(alpha=0.3)
         _legend(fig, axes[0])
@@ -113,21 +120,29 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
                 ax.plot(t, np.degrees(ds0.yaw_ref.values), "k--", lw=1.2, label="reference")
             for rec in recs:
                 ds = rec.result.dataset
-                ax.plot(ds.time.values, np.degrees(ds.rpy.values[0, :, i]), lw=1.0,
-                        label=_label(rec))  # fmt: skip
+                ax.plot(
+                    ds.time.values, np.degrees(ds.rpy.values[0, :, i]), lw=1.0, label=_label(rec)
+                )
             if len(ok) < len(recs):
                 _limits(ax, [np.degrees(r.result.dataset.rpy.values[0, :, i]) for r in ok])
             ax.set_ylabel(f"{name} [deg]")
             ax.grid(alpha=0.3)
         handles, labels = axes[2].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside lower center", fontsize=8,
-                   ncol=min(3, len(handles)))  # fmt: skip
+        fig.legend(
+            handles, labels, loc="outside lower center", fontsize=8, ncol=min(3, len(handles))
+        )
         fig.suptitle(f"{scn.name} · {case}: attitude")
         axes[-1].set_xlabel("t [s]")
         paths.append(_save(fig, out / f"{case}-attitude.png"))
 
-        fig, axes = plt.subplots(len(recs), 1, figsize=(9, 2.2 * len(recs) + 1.4), sharex=True,
-                                 squeeze=False, layout="constrained")  # fmt: skip
+        fig, axes = plt.subplots(
+            len(recs),
+            1,
+            figsize=(9, 2.2 * len(recs) + 1.4),
+            sharex=True,
+            squeeze=False,
+            layout="constrained",
+        )
         for ax, rec in zip(axes[:, 0], recs, strict=True):
             ds = rec.result.dataset
             cmd = ds.thrust_cmd.values[0]
@@ -139,9 +154,17 @@ def comparison_figures(scn: Scenario, records: list[RunRecord], out: Path) -> li
             every = max(1, len(ds.time.values) // 12)
             for j in range(vals.shape[1]):
                 st = rotor_style(j)
-                ax.plot(ds.time.values, vals[:, j], lw=0.9, color=st["color"], ls=st["ls"],
-                        marker=st["marker"], markevery=every, ms=3.5,
-                        label=f"rotor {j + 1}")  # fmt: skip
+                ax.plot(
+                    ds.time.values,
+                    vals[:, j],
+                    lw=0.9,
+                    color=st["color"],
+                    ls=st["ls"],
+                    marker=st["marker"],
+                    markevery=every,
+                    ms=3.5,
+                    label=f"rotor {j + 1}",
+                )
             ax.set_ylabel(unit)
             ax.set_title(_label(rec), fontsize=9)
             ax.grid(alpha=0.3)
@@ -189,8 +212,14 @@ def _disturbance_figure(scn: Scenario, case: str, recs: list[RunRecord], out: Pa
         for ax, (name, label) in zip(axes, DIST_SHOWN, strict=True):
             j = names.index(name)
             line = ax.plot(t[ok], cs[ok, j], lw=1.0, label=f"estimate, {rec.variant_title}")
-            ax.plot(t[ok], d_true[ok, j], lw=0.8, ls=":", color=line[0].get_color(),
-                    label=f"true (eq. 58), {rec.variant_title}")  # fmt: skip
+            ax.plot(
+                t[ok],
+                d_true[ok, j],
+                lw=0.8,
+                ls=":",
+                color=line[0].get_color(),
+                label=f"true (eq. 58), {rec.variant_title}",
+            )
             ax.set_ylabel(label, fontsize=8)
             ax.grid(alpha=0.3)
     _legend(fig, axes[0], ncol=2)

@@ -45,9 +45,15 @@ def _batch_handles(result: SimulationResult, runs: list[int], color: str) -> lis
         return [Line2D([], [], color=color, lw=1.2, label="vehicle")]
     return [
         Line2D([], [], color=color, lw=1.2, label="run 0 (nominal)"),
-        Line2D([], [], color=color, lw=0.7, alpha=0.35,
-               label=f"runs {runs[1]}–{runs[-1]} (perturbed, of {result.n_runs})"),
-    ]  # fmt: skip
+        Line2D(
+            [],
+            [],
+            color=color,
+            lw=0.7,
+            alpha=0.35,
+            label=f"runs {runs[1]}–{runs[-1]} (perturbed, of {result.n_runs})",
+        ),
+    ]
 
 
 def plot_position(result: SimulationResult, path: Path, *, max_runs: int = 20) -> Path:
@@ -61,21 +67,35 @@ def plot_position(result: SimulationResult, path: Path, *, max_runs: int = 20) -
         ax = axes[i]
         for k, _r in enumerate(runs):
             first = k == 0
-            ax.plot(t, p[k, :, i], color="C0", alpha=1.0 if first else 0.25,
-                    lw=1.2 if first else 0.7, zorder=3 if first else 2)  # fmt: skip
+            ax.plot(
+                t,
+                p[k, :, i],
+                color="C0",
+                alpha=1.0 if first else 0.25,
+                lw=1.2 if first else 0.7,
+                zorder=3 if first else 2,
+            )
         ax.plot(t, ds["p_ref_W"].values[:, i], "k--", lw=1.0)
         ax.set_ylabel(f"{ax_name} [m]")
         ax.grid(alpha=0.3)
     for k, _r in enumerate(runs):
         first = k == 0
-        axes[3].plot(t, yaw[k], color="C0", alpha=1.0 if first else 0.25,
-                     lw=1.2 if first else 0.7, zorder=3 if first else 2)  # fmt: skip
+        axes[3].plot(
+            t,
+            yaw[k],
+            color="C0",
+            alpha=1.0 if first else 0.25,
+            lw=1.2 if first else 0.7,
+            zorder=3 if first else 2,
+        )
     axes[3].plot(t, np.degrees(ds["yaw_ref"].values), "k--", lw=1.0)
     axes[3].set_ylabel("yaw [deg]")
     axes[3].set_xlabel("time [s]")
     axes[3].grid(alpha=0.3)
-    handles = [*_batch_handles(result, runs, "C0"),
-               Line2D([], [], color="k", ls="--", lw=1.0, label="reference")]  # fmt: skip
+    handles = [
+        *_batch_handles(result, runs, "C0"),
+        Line2D([], [], color="k", ls="--", lw=1.0, label="reference"),
+    ]
     fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8)
     fig.suptitle(
         f"{result.scenario.get('name', '')}: position and yaw vs reference "
@@ -95,8 +115,14 @@ def plot_attitude(result: SimulationResult, path: Path, *, max_runs: int = 20) -
     for i, name in enumerate(("roll", "pitch", "yaw")):
         for k, _r in enumerate(runs):
             first = k == 0
-            axes[i].plot(t, rpy[k, :, i], color="C1", alpha=1.0 if first else 0.25,
-                         lw=1.2 if first else 0.7, zorder=3 if first else 2)  # fmt: skip
+            axes[i].plot(
+                t,
+                rpy[k, :, i],
+                color="C1",
+                alpha=1.0 if first else 0.25,
+                lw=1.2 if first else 0.7,
+                zorder=3 if first else 2,
+            )
         axes[i].set_ylabel(f"{name} [deg]")
         axes[i].grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
@@ -118,9 +144,15 @@ def thrust_figure(result: SimulationResult) -> Figure:
     n = f.shape[1]
     ncol = 1 if n <= 4 else 2
     nrow = -(-n // ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(9 if ncol == 1 else 11, 1.6 * nrow + 1.2),
-                             sharex=True, sharey=True, squeeze=False,
-                             layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        nrow,
+        ncol,
+        figsize=(9 if ncol == 1 else 11, 1.6 * nrow + 1.2),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
     veh = result.scenario.get("vehicle", {})
     lo, hi = veh.get("thrust_min_N"), veh.get("thrust_max_N")
     every = max(1, len(t) // 12)
@@ -128,8 +160,17 @@ def thrust_figure(result: SimulationResult) -> Figure:
         ax = axes[i // ncol, i % ncol] if ncol > 1 else axes[i, 0]
         st = rotor_style(i)
         ax.plot(t, c[:, i], color="0.45", lw=0.8, ls="--", label="command")
-        ax.plot(t, f[:, i], color=st["color"], ls="-", marker=st["marker"], markevery=every,
-                ms=4, lw=1.2, label=f"rotor {i + 1} delivered")  # fmt: skip
+        ax.plot(
+            t,
+            f[:, i],
+            color=st["color"],
+            ls="-",
+            marker=st["marker"],
+            markevery=every,
+            ms=4,
+            lw=1.2,
+            label=f"rotor {i + 1} delivered",
+        )
         for vals in (lo, hi):
             if vals:
                 ax.axhline(vals[i], color="k", lw=0.8, ls=":")
@@ -139,9 +180,11 @@ def thrust_figure(result: SimulationResult) -> Figure:
         axes[j // ncol, j % ncol].set_visible(False)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    handles = [Line2D([], [], color="C0", lw=1.2, label="delivered (rotor's colour)"),
-               Line2D([], [], color="0.45", lw=0.8, ls="--", label="command"),
-               Line2D([], [], color="k", lw=0.8, ls=":", label="limits")]  # fmt: skip
+    handles = [
+        Line2D([], [], color="C0", lw=1.2, label="delivered (rotor's colour)"),
+        Line2D([], [], color="0.45", lw=0.8, ls="--", label="command"),
+        Line2D([], [], color="k", lw=0.8, ls=":", label="limits"),
+    ]
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8)
     fig.suptitle("per-rotor thrust [N] (run 0)")
     return fig

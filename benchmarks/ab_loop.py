@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=100)
     a = ap.parse_args()
 
-    from rotorlab.experiments import runner
+    from rotorlab.experiments import drive, runner
     from rotorlab.sim import engine as E
 
     s = runner.build(_scenario(a.scenario, a.duration), batch=a.batch)
@@ -72,7 +72,7 @@ def main() -> None:
         eng = E.compile_engine(b)
         out = runner.RunLogs.empty(s, s.batch)
         t0 = time.perf_counter()
-        eng.run(s.params, runner._slice(s.state0, 0, s.batch, copy=True), s.clock, s.limits,
+        eng.run(s.params, drive._slice(s.state0, 0, s.batch, copy=True), s.clock, s.limits,
                 out.logs, out.status)  # fmt: skip
         steps = out.logs.stats[:, 2]
         same = "" if not loops else (
@@ -87,7 +87,7 @@ def main() -> None:
         order = range(len(loops)) if r % 2 == 0 else reversed(range(len(loops)))
         for i in order:
             eng, out = loops[i]
-            state = runner._slice(s.state0, 0, s.batch, copy=True)
+            state = drive._slice(s.state0, 0, s.batch, copy=True)
             t = time.perf_counter()
             eng.run(s.params, state, s.clock, s.limits, out.logs, out.status)
             rates[i].append(s.batch * s.clock.n_steps / (time.perf_counter() - t))

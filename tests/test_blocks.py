@@ -279,7 +279,7 @@ def test_every_metric_has_unit_and_meaning_and_a_window_without_samples_is_nan()
 
 # ------------------------------------------------------------------ import direction
 LAYERS = [
-    {"conventions", "status", "_jit", "_io", "math", "progress"},
+    {"conventions", "status", "_jit", "_io", "_version", "math", "progress"},
     {"vehicles"},
     {"blocks"},
     {"plants", "actuators", "environment"},
@@ -289,8 +289,18 @@ LAYERS = [
     {"sim"},
     {"experiments"},
     {"viz"},
-    {"cli", "bench", "__init__"},
+    {"cli", "bench", "api", "__init__"},
 ]
+DYNAMIC_LOADS = {
+    # module: what it loads with importlib, by design (checked like its imports)
+    "rotorlab": "every module named in its _LAZY table (the public API, loaded lazily)",
+    "rotorlab.blocks": "a scenario's 'package.module:kind' and the rotorlab.blocks entry "
+    "points: a user's modules, never rotorlab's own",
+    "rotorlab.sim.engine": "the generated loop file (spec_from_file_location): the template "
+    "bound to kernels, outside the package",
+}
+"""Every importlib use in ``src``: a new one fails :func:`test_importlib_loads_are_listed`
+until it is listed here with what it loads."""
 
 
 def _layer(module: str) -> int:
@@ -302,16 +312,30 @@ def _layer(module: str) -> int:
 
 
 def _imports(path: Path) -> set[str]:
-    """Every rotorlab module a file imports, at the top or inside functions."""
+    """Every rotorlab module a file imports, at the top or inside functions (also under
+    ``TYPE_CHECKING``), and for the root package the modules of its lazy table."""
     out = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out |= {a.name for a in node.names if a.name.startswith("rotorlab")}
+        elif isinstance(node, ast.ImportFrom) and node.module == "rotorlab":
+            for a in node.names:  # a submodule, or (no such file) an attribute of the root
+                sub = SRC / a.name
+                is_module = sub.with_suffix(".py").exists() or (sub / "__init__.py").exists()
+                out.add(f"rotorlab.{a.name}" if is_module else "rotorlab")
         elif (
             isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rotorlab")
         ):
             out.add(node.module)
             out |= {f"{node.module}.{a.name}" for a in node.names}
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if (
+                path.name == "__init__.py"
+                and path.parent == SRC
+                and node.value.startswith("rotorlab.")
+            ):
+                out.add(node.value)  # the root's _LAZY table: importlib loads
     return out
 
 
@@ -324,20 +348,22 @@ def _module_name(path: Path) -> str:
 
 
 def test_imports_run_one_way_and_have_no_cycle():
+    """Every module, the loop template (its default bindings are imports like any other) and
+    the root package (its lazy table) included."""
     files = [f for f in SRC.rglob("*.py") if "__pycache__" not in f.parts]
     modules = {_module_name(f): f for f in files}
     graph = {}
     bad = []
     for name, f in modules.items():
-        deps = {d for d in _imports(f) if d in modules and d not in (name, "rotorlab")}
-        if name == "rotorlab.sim._loop_template":
-            deps = {d for d in deps if _layer(d) < _layer("rotorlab.sim")}  # default bindings
+        deps = {d for d in _imports(f) if d in modules and d != name}
         graph[name] = deps
         for d in deps:
-            if name != "rotorlab" and _layer(d) > _layer(name):
+            if _layer(d) > _layer(name):
                 bad.append(f"{name} imports {d} (upward)")
     assert not bad, "\n".join(sorted(bad))
-    # no cycle (depth-first search)
+    assert {"rotorlab.experiments.runner", "rotorlab.api"} <= graph["rotorlab"]
+    assert "rotorlab.plants.rigid_body" in graph["rotorlab.sim._loop_template"]
+    # no cycle (depth-first search); the root package is the top, importing lazily
     state: dict[str, int] = {}
 
     def visit(n, path):
@@ -350,8 +376,21 @@ def test_imports_run_one_way_and_have_no_cycle():
         state[n] = 2
 
     for n in graph:
-        if n not in state and n != "rotorlab":
+        if n not in state:
             visit(n, [])
+
+
+def test_importlib_loads_are_listed():
+    """No module loads code past the import graph above except those listed, for the reason
+    listed (an ``importlib`` load is invisible to the import-direction check)."""
+    found = set()
+    for f in SRC.rglob("*.py"):
+        if "__pycache__" in f.parts:
+            continue
+        text = f.read_text()
+        if "importlib" in text and ("import_module" in text or "spec_from_file" in text):
+            found.add(_module_name(f))
+    assert found == set(DYNAMIC_LOADS), found ^ set(DYNAMIC_LOADS)
 
 
 def test_viz_imports_no_controller():

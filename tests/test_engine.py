@@ -96,14 +96,14 @@ def test_rows_on_threads_in_blocks_agree_bit_for_bit(step_scenario):
     """Engine.run hands blocks of rows to its threads; every row runs the one compiled entry
     point, so 1, 2 or 3 threads (blocks of 1 row up to the whole batch) give the same bits,
     and a thread count below 1 is refused."""
-    from rotorlab.experiments import runner
+    from rotorlab.experiments import drive, runner
 
     s = runner.build(step_scenario.with_changes(duration_s=0.5), batch=7)
     eng = compile_engine(s.bindings)
     finals = []
     for threads in (1, 2, 3):
         out = runner.RunLogs.empty(s, s.batch)
-        state = runner._slice(s.state0, 0, s.batch, copy=True)
+        state = drive._slice(s.state0, 0, s.batch, copy=True)
         eng.run(s.params, state, s.clock, s.limits, out.logs, out.status, threads=threads)
         assert set(out.status) == {0}
         finals.append((state.xf, out.logs.x))

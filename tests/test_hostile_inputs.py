@@ -912,7 +912,8 @@ def test_campaign_figures_keep_variant_colours_and_say_what_is_missing(tmp_path,
 # ------------------------------------------------------------------ 13. a fair tuning
 def test_a_variant_may_have_its_own_sampler_and_the_report_says_so(tmp_path):
     optuna = pytest.importorskip("optuna")
-    from rotorlab.experiments.tuning import _budget_text, _sampler, _sampler_text
+    from rotorlab.experiments.tuning_core import _sampler
+    from rotorlab.experiments.tuning_report import _budget_text, _sampler_text
 
     scn = load_scenario("malkow-tuned")
     spec = scn.tuning
@@ -947,7 +948,7 @@ def test_tuned_keys_are_checked_together(tmp_path):
     """``x.ki`` alone cannot create the unset table x (its kp is required); tuned with
     ``x.kp`` it can, in either order."""
     from rotorlab.experiments.scenario import TuneParameter
-    from rotorlab.experiments.tuning import _check_space
+    from rotorlab.experiments.tuning_core import _check_space
 
     scn = load_scenario("malkow-tuned")
     lpid = next(v for v in scn.variants if v.name == "lpid")
@@ -1049,7 +1050,7 @@ def test_any_dotted_change_is_accepted_or_one_scenario_error():
     """The class, not the examples: random keys from the scenario's vocabulary with values of
     every kind either give a valid scenario or one ScenarioError line (a fuzz of 4,000 found
     two other outcomes, fixed)."""
-    from hypothesis import given, settings
+    from hypothesis import example, given, settings
     from hypothesis import strategies as st
 
     scn = load_scenario("beuchat-step")
@@ -1064,8 +1065,10 @@ def test_any_dotted_change_is_accepted_or_one_scenario_error():
         st.dictionaries(st.sampled_from(["a", "kp"]), st.integers(), max_size=2),
     )
 
-    @settings(max_examples=300)
+    @settings(max_examples=300, derandomize=True)  # its examples vary with hypothesis versions
     @given(keys, values)
+    @example("vehicle.motor_tau_s", None)  # found by CI's draw (a TypeError), now one line
+    @example("vehicle.motor_tau_s", [True, 0.1, 0.1, 0.1])
     def check(key, value):
         try:
             scn.with_changes(**{key: value}).vehicle.resolve()

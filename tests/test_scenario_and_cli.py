@@ -292,3 +292,28 @@ def test_the_old_name_of_the_tumble_bound_is_read_with_a_warning():
     assert "max_tilt_deg" not in old.model_dump()["limits"]
     with pytest.raises(ScenarioError, match=r"limits: max_tilt_deg: renamed tumble_tilt_deg"):
         scenario_from_dict(with_("limits", {"max_tilt_deg": 45.0, "tumble_tilt_deg": 40.0}))
+
+
+def test_run_scenario_is_what_the_cli_runs(tmp_path):
+    """``rotorlab.run_scenario`` runs any scenario into its folder — a single run and a
+    comparison here — and returns the lines ``rotorlab run`` prints, the same ones."""
+    single = rl.load_scenario("beuchat-step").with_changes(duration_s=1.0)
+    o = rl.run_scenario(single, tmp_path / "one", plots=False)
+    assert o.kind == "run" and o.ok and o.result is not None
+    assert {p.name for p in (tmp_path / "one").iterdir()} >= {"log.nc", "metrics.json"}
+    assert o.lines[0].startswith("beuchat-step: complete")
+    (tmp_path / "one.toml").write_text(tomli_w.dumps(o.result.scenario))
+    cli = CliRunner().invoke(
+        main, ["run", str(tmp_path / "one.toml"), "--out", str(tmp_path / "cli"), "--no-plots",
+               "--quiet"],
+    )  # fmt: skip
+    assert cli.exit_code == 0, cli.output
+    assert cli.output.splitlines()[1:3] == list(o.lines[1:3])  # the same numbers, printed
+    two = single.with_changes(
+        variants=[{"name": "a"}, {"name": "b", "set": {"controller.gains.kp_z_1_s2": 4.0}}]
+    )
+    c = rl.run_scenario(two, tmp_path / "two", plots=False)
+    assert c.kind == "comparison" and (tmp_path / "two" / "comparison.csv").exists()
+    assert str(tmp_path / "two") in c.lines[-1]
+    with pytest.raises(ScenarioError, match=r"--runs: applies to campaigns"):
+        rl.run_scenario(single, tmp_path / "x", runs=3)

@@ -146,7 +146,7 @@ def test_each_sampler_tunes_and_writes_its_outputs(sampler: str, tmp_path: Path)
 
 def test_train_and_test_see_different_runs(tmp_path: Path):
     from rotorlab.experiments.campaign import plan_campaign
-    from rotorlab.experiments.tuning import TEST_FIRST_RUN, _campaign_view
+    from rotorlab.experiments.tuning_core import TEST_FIRST_RUN, _campaign_view
 
     scn = load_scenario(_file(tmp_path))
     train = plan_campaign(_campaign_view(scn, runs=2, first_run=0))
@@ -248,11 +248,11 @@ def test_builtin_tunings_end_to_end_shortened(name: str, tmp_path: Path):
 
 def test_fingerprint_of_settings_and_compiled_code_not_trials(tmp_path: Path):
     """More trials continue a study; other compiled code (``Plan.code``) does not."""
-    from rotorlab.experiments import tuning
+    from rotorlab.experiments import tuning_core
 
     scn = load_scenario(_file(tmp_path))
     assert scn.tuning is not None
     code = ("a" * 16,)
     more = scn.model_copy(update={"tuning": scn.tuning.model_copy(update={"trials": 99})})
-    assert tuning._fingerprint(more, code) == tuning._fingerprint(scn, code)
-    assert tuning._fingerprint(scn, ("b" * 16,)) != tuning._fingerprint(scn, code)
+    assert tuning_core._fingerprint(more, code) == tuning_core._fingerprint(scn, code)
+    assert tuning_core._fingerprint(scn, ("b" * 16,)) != tuning_core._fingerprint(scn, code)

@@ -7,13 +7,15 @@ The small top-level API::
     res = rl.simulate(scn)            # one SimulationResult
     res.dataset                        # xarray.Dataset with units
     rl.metrics(res)                    # {"status": ..., "metrics": {...}}
+    rl.run_scenario("beuchat-course", "out/")  # any scenario (run, comparison, campaign)
+                                               # into its folder, as `rotorlab run` does
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-__version__ = "0.1.0"
+from rotorlab._version import __version__
 
 _LAZY = {
     "load_vehicle": ("rotorlab.vehicles.model", "load_vehicle"),
@@ -22,6 +24,7 @@ _LAZY = {
     "Scenario": ("rotorlab.experiments.scenario", "Scenario"),
     "scenario_from_dict": ("rotorlab.experiments.scenario", "scenario_from_dict"),
     "simulate": ("rotorlab.experiments.runner", "simulate"),
+    "run_scenario": ("rotorlab.api", "run_scenario"),
     "load_result": ("rotorlab.sim.result", "load_result"),
     "SimulationResult": ("rotorlab.sim.result", "SimulationResult"),
     "Status": ("rotorlab.status", "Status"),

@@ -318,7 +318,8 @@ class _InlinerCopies:
     same IR copied again), starts a new memo. Measured on
     the first compile of ``beuchat-step``, fresh processes, empty caches: 17.0/19.6 s →
     13.7/17.1 s (the machine in a slow phase); the compiled loops are the same (bit-for-bit
-    logs, the whole test suite). Only the inliner's module sees this object (``install``);
+    logs, the whole test suite). Only the inliner's module sees this object (``install``), and
+    other numba users in the process get the same bits (``tests/test_jit_patch.py``);
     every other attribute is the ``copy`` module's.
     """
 

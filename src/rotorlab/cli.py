@@ -176,153 +176,48 @@ def run_cmd(
     campaign.runs times with dispersions, stored chunk by chunk (--resume continues a killed
     one), summarised with confidence intervals in report.md.
     """
-    from rotorlab.experiments.metrics import summary
-    from rotorlab.experiments.output import staged_output, write_run
-    from rotorlab.experiments.runner import simulate
-    from rotorlab.experiments.scenario import load_scenario
+    from rotorlab.api import run_scenario
 
-    out = Path(out_dir)
-    scn = load_scenario(scenario)
-    if seed is not None and seed < 0:
-        raise ScenarioError(f"--seed: must be ≥ 0, got {seed}")
-    if batch is not None and batch < 1:
-        raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
-    notify = None if quiet else _notify
-    bar = not quiet  # a bar on a terminal, a line every 10 s on a pipe (rotorlab.progress)
-    if scn.campaign is not None:
-        if batch is not None or engine != "compiled":
-            raise ScenarioError(
-                f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "
-                "from [campaign]; --runs sets how many)"
-            )
-        try:
-            _run_campaign(
-                scn.with_changes(seed=seed) if seed is not None else scn,
-                out,
-                runs=runs,
-                resume=resume,
-                scheduler=scheduler,
-                plots=not no_plots,
-                bar=bar,
-                notify=notify,
-            )
-        except KeyboardInterrupt:
-            again = [scenario, "--out", str(out), "--resume"]
-            again += [f"--seed {seed}"] if seed is not None else []
-            again += [f"--runs {runs}"] if runs is not None else []
-            again += [f"--scheduler {scheduler}"] if scheduler else []
-            click.echo(
-                f"interrupted: the chunks stored so far are kept in {out}; continue with: "
-                f"rotorlab run {' '.join(again)}",
-                err=True,
-            )
-            sys.exit(130)
-        return
-    for name, given in (("--runs", runs), ("--scheduler", scheduler)):
-        if given is not None:
-            raise ScenarioError(f"{name}: applies to campaigns (a scenario with [campaign])")
-    if resume:
-        raise ScenarioError("--resume: applies to campaigns (a scenario with [campaign])")
-    if scn.is_comparison:
-        if batch is not None or engine != "compiled":
-            raise ScenarioError(
-                f"{scn.name} is a comparison (cases × variants): --batch and --engine "
-                "apply to single scenarios; run one row's runs/<row>/scenario.toml instead"
-            )
-        with staged_output(out, what=f"rotorlab run {scenario}") as stage:
-            lines = _run_comparison(
-                scn.with_changes(seed=seed) if seed is not None else scn,
-                stage,
-                plots=not no_plots,
-                bar=bar,
-                notify=notify,
-            )
-        for line in lines:
-            click.echo(line.replace("{out}", str(out)))
-        return
-    with staged_output(out, what=f"rotorlab run {scenario}") as stage:
-        result = simulate(
-            scn,
+    try:
+        o = run_scenario(
+            scenario,
+            out_dir,
             seed=seed,
             batch=batch,
             engine=engine,  # type: ignore[arg-type]
-            progress=bar,
-            notify=notify,
+            plots=not no_plots,
+            runs=runs,
+            resume=resume,
+            scheduler=scheduler,
+            progress=not quiet,  # a bar on a terminal, a line every 10 s on a pipe
+            notify=None if quiet else _notify,
         )
-        if result.n_runs > 1000 and notify is not None:
-            notify(f"writing {result.n_runs} runs' metrics and logs...")
-        figures = []
-        if not no_plots:
-            from rotorlab.viz.plots import write_plots
-
-            figures = write_plots(result, stage)
-        write_run(result, stage, figures=figures)
-    summ = json_safe(summary(result))
-    m = summ["metrics"]
-    click.echo(f"{result.scenario['name']}: {result.message}")
-    for w in result.warnings:
-        click.echo(f"  warning: {w}")
-    click.echo(
-        "  rmse x/y/z = {:.4g}/{:.4g}/{:.4g} m, rmse yaw = {:.4g} rad, saturated {:.4g} s".format(
-            *(
-                m[k] if m[k] is not None else float("nan")
-                for k in ("rmse_x_m", "rmse_y_m", "rmse_z_m", "rmse_yaw_rad", "saturation_time_s")
-            )
+    except KeyboardInterrupt:
+        if runs is None and scheduler is None and not _is_campaign(scenario):
+            raise
+        again = [scenario, "--out", str(out_dir), "--resume"]
+        again += [f"--seed {seed}"] if seed is not None else []
+        again += [f"--runs {runs}"] if runs is not None else []
+        again += [f"--scheduler {scheduler}"] if scheduler else []
+        click.echo(
+            f"interrupted: the chunks stored so far are kept in {out_dir}; continue with: "
+            f"rotorlab run {' '.join(again)}",
+            err=True,
         )
-    )
-    click.echo(
-        f"  wrote {out}/: scenario.toml log.nc metrics.json metrics.csv"
-        + ("" if no_plots else " " + " ".join(p.name for p in figures))
-    )
-    if not result.ok:
+        sys.exit(130)
+    for line in o.lines:
+        click.echo(line)
+    if not o.ok:
         sys.exit(1)
 
 
-def _campaign_plots() -> Any:
-    """The figure module campaigns and tunings draw with (the CLI joins the layers)."""
-    from rotorlab.viz import campaign_plots
+def _is_campaign(scenario: str) -> bool:
+    from rotorlab.experiments.scenario import load_scenario
 
-    return campaign_plots
-
-
-def _run_campaign(
-    scn: Any,
-    out: Path,
-    *,
-    runs: int | None,
-    resume: bool,
-    scheduler: str | None,
-    plots: bool,
-    bar: bool,
-    notify: Any,
-) -> None:
-    """A campaign into ``out`` (in place, chunk by chunk; see rotorlab.experiments.campaign)."""
-    from rotorlab.experiments.campaign import run_campaign
-    from rotorlab.experiments.campaign_report import verdict_lines
-
-    o = run_campaign(
-        scn,
-        out,
-        runs=runs,
-        resume=resume,
-        scheduler=scheduler,
-        progress=bar,
-        notify=notify,
-        plots=_campaign_plots() if plots else None,
-    )
-    p = o.plan
-    kept = f", {o.kept_chunks} kept from before" if o.kept_chunks else ""
-    click.echo(
-        f"{p.scenario.name}: {len(p.cells)} cells × {p.runs} runs, {o.flown_chunks} chunks "
-        f"flown{kept} in {o.seconds:.1f} s" + (f" on {scheduler}" if scheduler else "")
-    )
-    for line in verdict_lines(o):
-        click.echo("  " + line)
-    for w in o.warnings[:5]:
-        click.echo(f"  warning: {w}")
-    if len(o.warnings) > 5:
-        click.echo(f"  ({len(o.warnings) - 5} more warnings in report.md)")
-    click.echo(f"  wrote {out}/: " + " ".join(f.name for f in o.files) + " logs.zarr worst/")
+    try:
+        return load_scenario(scenario).campaign is not None
+    except (ScenarioError, OSError):
+        return False
 
 
 @main.command("tune")
@@ -363,6 +258,7 @@ def tune_cmd(
 
     Kill it and run the same command again: finished trials are kept, the study continues.
     """
+    from rotorlab.api import campaign_plots
     from rotorlab.experiments.scenario import load_scenario
     from rotorlab.experiments.tuning import run_tuning
 
@@ -376,7 +272,7 @@ def tune_cmd(
             scheduler=scheduler,
             progress=not quiet,
             notify=None if quiet else _notify,
-            plots=None if no_plots else _campaign_plots(),
+            plots=None if no_plots else campaign_plots(),
         )
     except KeyboardInterrupt:
         again = (
@@ -400,31 +296,6 @@ def tune_cmd(
         )
         click.echo(f"  {v}: best J (train) {e['best_value']:.4g}; test mean {t}")
     click.echo(f"  wrote {out_dir}/: " + " ".join(f.name for f in o.files) + " test/")
-
-
-def _run_comparison(
-    scn: Any, out: Path, *, plots: bool, bar: bool = False, notify: Any = None
-) -> list[str]:
-    """Every case × variant into ``out``; returns the lines to print once it is in place."""
-    from rotorlab.experiments.comparison import (
-        comparison_rows,
-        run_comparison,
-        verdict,
-        write_comparison,
-    )
-
-    records = run_comparison(scn, progress=bar, notify=notify)
-    figures = []
-    if plots:
-        from rotorlab.viz.comparison_plots import comparison_figures
-
-        figures = comparison_figures(scn, records, out)
-    written = write_comparison(scn, records, out, figures=figures)
-    lines = [f"{scn.name}: {len(records)} runs"]
-    for line in verdict(scn, comparison_rows(scn, records)):
-        lines.append("  " + line.lstrip("- ").replace("**", ""))
-    lines.append("  wrote {out}/: " + " ".join(p.name for p in written) + " runs/")
-    return lines
 
 
 def _vehicle(name: str) -> Any:

@@ -121,10 +121,10 @@ def versions() -> dict[str, str]:
     import numba
     import scipy
 
-    import rotorlab
+    from rotorlab._version import __version__
 
     return {
-        "rotorlab": rotorlab.__version__,
+        "rotorlab": __version__,
         "numpy": np.__version__,
         "numba": numba.__version__,
         "scipy": scipy.__version__,

@@ -86,8 +86,14 @@ def _has_bool(v: Any) -> bool:
 
 
 def _broadcast(name: str, value: Any, n: int) -> tuple[float, ...]:
-    if isinstance(value, int | float):
+    if isinstance(value, int | float) and not isinstance(value, bool):
         return tuple(float(value) for _ in range(n))
+    if not isinstance(value, list | tuple) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    ):
+        raise ValueError(
+            f"{name}: must be a number or a list of {n} numbers (one per rotor), got {value!r}"
+        )
     vals = tuple(float(v) for v in value)
     if len(vals) != n:
         raise ValueError(f"{name} has {len(vals)} entries, expected {n} (one per rotor)")

@@ -288,7 +288,15 @@ class Registry:
         description: str = "",
         replace: bool = False,
     ) -> Callable[[Callable[[Any, BuildContext], Block]], Callable[[Any, BuildContext], Block]]:
-        """Decorator: register ``builder`` under ``kind`` (once; ``replace`` to override)."""
+        """Decorator: register ``builder`` under ``kind`` (once; ``replace`` to override).
+
+        ``kind``: the name a scenario selects (non-empty, no ``:``); ``spec``: the
+        :class:`BlockSpec` subclass that validates the block's table (its fields carry their
+        units in their names, e.g. ``kp_N_m_rad``; None: a table with only ``kind``);
+        ``description``: one line for ``rotorlab list`` and the docs. The builder is
+        ``builder(spec, ctx: BuildContext) -> Block`` (for the list families ``reference``
+        and ``fault``, ``spec`` is the tuple of the list's entries of its kinds). Registering
+        a kind another module registered is refused unless ``replace``."""
         if not kind or ":" in kind:
             raise BlockError(f"{self.family}: kind {kind!r} must be non-empty and have no ':'")
 
@@ -339,7 +347,12 @@ class Registry:
         return self._entries[kind]
 
     def build(self, spec: Any, ctx: BuildContext, *, kind: str | None = None) -> Block:
-        """Build the block ``spec`` selects and check it against the family's rules."""
+        """Build the block ``spec`` selects (its ``kind``, or ``kind`` given) and check it
+        against the family's rules (:func:`check_block`: the slots of :data:`SLOTS`, 1-D
+        float64 ``params`` and ``state0``, a controller's logs within its state, a plant's
+        measurement starting with the 12 entries of ``MEASUREMENT``). A builder's
+        ``ValueError`` passes through (the runner makes it one line); a builder returning
+        anything but a :class:`Block` is a :class:`BlockError`."""
         name = kind if kind is not None else spec.kind
         entry = self.get(name)
         block = entry.builder(spec, ctx)

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from rotorlab.actuators.allocation import TrimError, hover_thrusts
 from rotorlab.vehicles.model import Vehicle
 
-__all__ = ["TrimError", "TrimResult", "trim"]
+__all__ = ["TrimError", "TrimResult", "hover_thrusts", "trim"]
 
 
 @dataclass(frozen=True)

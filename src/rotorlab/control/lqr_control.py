@@ -41,6 +41,7 @@ from rotorlab.analysis.linearize import hover_model, outer_model
 from rotorlab.analysis.lqr import PRESETS, lqr
 from rotorlab.blocks import Block, BlockSpec, BuildContext, controllers
 from rotorlab.control import cascaded_pid
+from rotorlab.conventions import MEASUREMENT, REFERENCE
 from rotorlab.math.rotations import to_yaw_frame, wrap_pi
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
@@ -50,6 +51,10 @@ LF_M, LF_G, LF_K = 0, 1, 2
 LF_ALLOC = LF_K + 48
 CS_U = 0  # 4: [f_total, τx, τy, τz] of the last inner tick
 CS_REF = 4  # 12 entries: the reference sampled at the last outer tick
+Y_X, Y_V, Y_W = MEASUREMENT.index("p_W_x"), MEASUREMENT.index("v_W_x"), MEASUREMENT.index("w_B_x")
+Y_ROLL, Y_PITCH, Y_YAW = (MEASUREMENT.index(n) for n in ("roll", "pitch", "yaw"))
+R_X, R_V = REFERENCE.index("p_W_x"), REFERENCE.index("v_W_x")
+R_YAW, R_YAW_RATE = REFERENCE.index("yaw"), REFERENCE.index("yaw_rate")
 CS_SIZE = CS_REF + 12
 
 
@@ -64,28 +69,31 @@ def full_outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: Float
 @kernel
 def full_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
     """u = u0 − K Δx on the 12-state hover model, then allocation with clipping."""
-    yaw = y[8]
+    yaw = y[Y_YAW]
     c, s = math.cos(yaw), math.sin(yaw)
-    ex = y[0] - cs[CS_REF]
-    ey = y[1] - cs[CS_REF + 1]
-    evx = y[3] - cs[CS_REF + 3]
-    evy = y[4] - cs[CS_REF + 4]
+    ex = y[Y_X] - cs[CS_REF + R_X]
+    ey = y[Y_X + 1] - cs[CS_REF + R_X + 1]
+    evx = y[Y_V] - cs[CS_REF + R_V]
+    evy = y[Y_V + 1] - cs[CS_REF + R_V + 1]
     # body-yaw-frame errors (the design is at yaw 0)
     dx0, dx1 = to_yaw_frame(c, s, ex, ey)
-    dx2 = y[2] - cs[CS_REF + 2]
+    dx2 = y[Y_X + 2] - cs[CS_REF + R_X + 2]
     dx3, dx4 = to_yaw_frame(c, s, evx, evy)
-    dx5 = y[5] - cs[CS_REF + 5]
-    dx6 = y[6]
-    dx7 = y[7]
-    dx8 = wrap_pi(yaw - cs[CS_REF + 9])
+    dx5 = y[Y_V + 2] - cs[CS_REF + R_V + 2]
+    dx6 = y[Y_ROLL]
+    dx7 = y[Y_PITCH]
+    dx8 = wrap_pi(yaw - cs[CS_REF + R_YAW])
     # ψ̇ = T⁻¹(ψ) w (S2 eq. 2.13)
-    sg, cg = math.sin(y[6]), math.cos(y[6])
-    tb = math.tan(y[7])
-    cb = math.cos(y[7])
-    wx, wy, wz = y[9], y[10], y[11]
+    sg, cg = math.sin(y[Y_ROLL]), math.cos(y[Y_ROLL])
+    tb = math.tan(y[Y_PITCH])
+    cb = math.cos(y[Y_PITCH])
+    wx, wy, wz = y[Y_W], y[Y_W + 1], y[Y_W + 2]
     dx9 = wx + sg * tb * wy + cg * tb * wz
     dx10 = cg * wy - sg * wz
-    dx11 = (sg * wy + cg * wz) / cb - cs[CS_REF + 10]
+    dx11 = (sg * wy + cg * wz) / cb - cs[CS_REF + R_YAW_RATE]
+    # u = −K Δx with the twelve products written out, not a loop over a work vector: the same
+    # sum, but a loop is summed (and its multiply-adds fused) in another order, which would
+    # move the LQR variants' numbers in the last bits
     for i in range(4):
         k = LF_K + 12 * i
         acc = (

@@ -115,7 +115,7 @@ def window_metrics(
 
 
 def _hover_thrusts(result: SimulationResult) -> FloatArray:
-    from rotorlab.actuators.allocation import hover_thrusts
+    from rotorlab.analysis.trim import hover_thrusts
     from rotorlab.vehicles.model import Vehicle
 
     vehicle = Vehicle.model_validate(result.scenario["vehicle"])

@@ -42,6 +42,7 @@ from rotorlab._jit import cold, helper, kernel, scratch
 from rotorlab.analysis.linearize import hover_model
 from rotorlab.analysis.lqr import zoh
 from rotorlab.blocks import Block, BlockSpec, BuildContext, Dispersible, sensing
+from rotorlab.conventions import MEASUREMENT
 from rotorlab.environment.random import normal
 from rotorlab.estimation import HOVER_KF_H, hover_kf_noise, point_mass_kf, steady_state_kf
 from rotorlab.math.rotations import wrap_pi
@@ -55,8 +56,21 @@ RATE_TOL = 1e-9
 
 FloatArray = NDArray[np.float64]
 
+# the parameter record ep (the module docstring's layout), by name
+EP_ENABLED, EP_USE_ESTIMATE, EP_R_MOCAP, EP_R_GYRO = 0, 1, 2, 3
+EP_SIGMA_P, EP_SIGMA_ANGLE, EP_SIGMA_GYRO = 4, 7, 10  # 3 each
+EP_K_POS, EP_K_ANGLE = 13, 19  # 3 × (K_p, K_v) each
+EP_GYRO_BIAS, EP_T, EP_ESTIMATOR, EP_DELAY_MOCAP, EP_DELAY_GYRO = 25, 28, 29, 30, 31
 EP_SIZE_BASE = 32
 EP_AD, EP_BD, EP_KF, EP_M = 32, 176, 224, 332
+# the state es, by name: the per-axis filters, the latest gyro sample, the initialised flag,
+# the hover-KF state, the two ring indices, then the delay lines (ES_RING)
+ES_POS, ES_ANGLE, ES_GYRO, ES_INIT, ES_KF = 0, 6, 12, 15, 16  # (p, ṗ) / (q, q̇) pairs by axis
+ES_I_MOCAP, ES_I_GYRO = 28, 29
+# the measurement entries it reads and writes
+Y_P, Y_V = MEASUREMENT.index("p_W_x"), MEASUREMENT.index("v_W_x")  # 3 each from there
+Y_ANGLE, Y_W = MEASUREMENT.index("roll"), MEASUREMENT.index("w_B_x")
+Y_YAW = MEASUREMENT.index("yaw")
 MIN_NOISE_STD = 1e-6
 """Floor of a sensor's noise standard deviation inside the filter design (SI units)."""
 DMAX = 32
@@ -97,7 +111,7 @@ def sense(
     yc: FloatArray,
 ) -> None:
     """One sensing step (see module docstring)."""
-    if ep[0] == 0.0:
+    if ep[EP_ENABLED] == 0.0:
         for i in range(12):
             yc[i] = y[i]
         return
@@ -118,29 +132,29 @@ def sense_update(
     ``sense``): measured +6 % on the P6 batch against a call, for +3–5 s of that loop's first
     compile. The full KF's update, the big rarely chosen branch, stays a call
     (:func:`full_kf_update`)."""
-    r_m = int(ep[2])
-    r_g = int(ep[3])
-    d_m = int(ep[30])
-    d_g = int(ep[31])
+    r_m = int(ep[EP_R_MOCAP])
+    r_g = int(ep[EP_R_GYRO])
+    d_m = int(ep[EP_DELAY_MOCAP])
+    d_g = int(ep[EP_DELAY_GYRO])
     g_ring = ES_RING + 6 * DMAX
-    fresh = es[15] == 0.0
+    fresh = es[ES_INIT] == 0.0
     if fresh:  # initialise filters and delay lines at the first (noise-free) state
         for a in range(3):
-            es[2 * a] = y[a]
-            es[2 * a + 1] = y[3 + a]
-            es[6 + 2 * a] = y[6 + a]
-            es[6 + 2 * a + 1] = 0.0
-            es[12 + a] = y[9 + a]
-            es[16 + a] = y[a]
-            es[19 + a] = y[3 + a]
-            es[22 + a] = y[6 + a]
-            es[25 + a] = 0.0
+            es[ES_POS + 2 * a] = y[Y_P + a]
+            es[ES_POS + 2 * a + 1] = y[Y_V + a]
+            es[ES_ANGLE + 2 * a] = y[Y_ANGLE + a]
+            es[ES_ANGLE + 2 * a + 1] = 0.0
+            es[ES_GYRO + a] = y[Y_W + a]
+            es[ES_KF + a] = y[Y_P + a]
+            es[ES_KF + 3 + a] = y[Y_V + a]
+            es[ES_KF + 6 + a] = y[Y_ANGLE + a]
+            es[ES_KF + 9 + a] = 0.0
         for j in range(DMAX):
             for a in range(3):
-                es[ES_RING + 6 * j + a] = y[a]
-                es[ES_RING + 6 * j + 3 + a] = y[6 + a]
-                es[g_ring + 3 * j + a] = y[9 + a]
-        es[15] = 1.0
+                es[ES_RING + 6 * j + a] = y[Y_P + a]
+                es[ES_RING + 6 * j + 3 + a] = y[Y_ANGLE + a]
+                es[g_ring + 3 * j + a] = y[Y_W + a]
+        es[ES_INIT] = 1.0
     gyro = k % r_g == 0
     meas = k % r_m == 0 and not fresh  # the first sample is the (noise-free) initial state
     n_g = 3 if gyro else 0
@@ -149,45 +163,49 @@ def sense_update(
         w[j] = normal(rng)
     if gyro:
         # gyro sample into its delay line; the one d_g samples old is what the filter sees
-        i = int(es[29])
+        i = int(es[ES_I_GYRO])
         for a in range(3):
-            es[g_ring + 3 * i + a] = y[9 + a] + ep[25 + a] + ep[10 + a] * w[a]
+            es[g_ring + 3 * i + a] = (
+                y[Y_W + a] + ep[EP_GYRO_BIAS + a] + ep[EP_SIGMA_GYRO + a] * w[a]
+            )
         old = (i - d_g) % DMAX
         for a in range(3):
-            es[12 + a] = es[g_ring + 3 * old + a]
-        es[29] = float((i + 1) % DMAX)
+            es[ES_GYRO + a] = es[g_ring + 3 * old + a]
+        es[ES_I_GYRO] = float((i + 1) % DMAX)
     if meas:
-        i = int(es[28])
+        i = int(es[ES_I_MOCAP])
         for a in range(3):
-            es[ES_RING + 6 * i + a] = y[a] + ep[4 + a] * w[n_g + 2 * a]
-            es[ES_RING + 6 * i + 3 + a] = y[6 + a] + ep[7 + a] * w[n_g + 2 * a + 1]
+            es[ES_RING + 6 * i + a] = y[Y_P + a] + ep[EP_SIGMA_P + a] * w[n_g + 2 * a]
+            es[ES_RING + 6 * i + 3 + a] = (
+                y[Y_ANGLE + a] + ep[EP_SIGMA_ANGLE + a] * w[n_g + 2 * a + 1]
+            )
         old = ES_RING + 6 * ((i - d_m) % DMAX)
-        es[28] = float((i + 1) % DMAX)
-        T = ep[28]
-        if ep[29] == 0.0:
+        es[ES_I_MOCAP] = float((i + 1) % DMAX)
+        T = ep[EP_T]
+        if ep[EP_ESTIMATOR] == 0.0:
             for a in range(3):
                 # S2's per-axis point-mass filter: position axis a, then Euler angle a
-                p, v = es[2 * a], es[2 * a + 1]
+                p, v = es[ES_POS + 2 * a], es[ES_POS + 2 * a + 1]
                 p = p + T * v
                 innov = es[old + a] - p
-                es[2 * a] = p + ep[13 + 2 * a] * innov
-                es[2 * a + 1] = v + ep[14 + 2 * a] * innov
-                q, w = es[6 + 2 * a], es[6 + 2 * a + 1]
+                es[ES_POS + 2 * a] = p + ep[EP_K_POS + 2 * a] * innov
+                es[ES_POS + 2 * a + 1] = v + ep[EP_K_POS + 1 + 2 * a] * innov
+                q, w = es[ES_ANGLE + 2 * a], es[ES_ANGLE + 2 * a + 1]
                 q = q + T * w
                 innov = es[old + 3 + a] - q
                 if a == 2:
                     innov = wrap_pi(innov)
-                es[6 + 2 * a] = q + ep[19 + 2 * a] * innov
-                es[6 + 2 * a + 1] = w + ep[20 + 2 * a] * innov
+                es[ES_ANGLE + 2 * a] = q + ep[EP_K_ANGLE + 2 * a] * innov
+                es[ES_ANGLE + 2 * a + 1] = w + ep[EP_K_ANGLE + 1 + 2 * a] * innov
         else:
             full_kf_update(cmd, es, ep, old)
-    if ep[1] != 0.0:
+    if ep[EP_USE_ESTIMATE] != 0.0:
         for a in range(3):
-            yc[a] = es[2 * a]
-            yc[3 + a] = es[2 * a + 1]
-            yc[6 + a] = es[6 + 2 * a]
-            yc[9 + a] = es[12 + a]
-        yc[8] = wrap_pi(yc[8])
+            yc[Y_P + a] = es[ES_POS + 2 * a]
+            yc[Y_V + a] = es[ES_POS + 2 * a + 1]
+            yc[Y_ANGLE + a] = es[ES_ANGLE + 2 * a]
+            yc[Y_W + a] = es[ES_GYRO + a]
+        yc[Y_YAW] = wrap_pi(yc[Y_YAW])
     else:
         for i in range(12):
             yc[i] = y[i]
@@ -209,7 +227,7 @@ def full_kf_update(cmd: FloatArray, es: FloatArray, ep: FloatArray, old: int) ->
     for r in range(12):
         acc = 0.0
         for c in range(12):
-            acc += ep[EP_AD + 12 * r + c] * es[16 + c]
+            acc += ep[EP_AD + 12 * r + c] * es[ES_KF + c]
         for c in range(4):
             acc += ep[EP_BD + 4 * r + c] * u[c]
         xp[r] = acc
@@ -217,17 +235,17 @@ def full_kf_update(cmd: FloatArray, es: FloatArray, ep: FloatArray, old: int) ->
     for a in range(3):
         innov[a] = es[old + a] - xp[a]
         innov[3 + a] = es[old + 3 + a] - xp[6 + a]
-        innov[6 + a] = es[12 + a] - xp[9 + a]
+        innov[6 + a] = es[ES_GYRO + a] - xp[9 + a]
     innov[5] = wrap_pi(innov[5])
     for r in range(12):
         acc = xp[r]
         for c in range(9):
             acc += ep[EP_KF + 9 * r + c] * innov[c]
-        es[16 + r] = acc
+        es[ES_KF + r] = acc
     for a in range(3):
-        es[2 * a] = es[16 + a]
-        es[2 * a + 1] = es[19 + a]
-        es[6 + 2 * a] = es[22 + a]
+        es[ES_POS + 2 * a] = es[ES_KF + a]
+        es[ES_POS + 2 * a + 1] = es[ES_KF + 3 + a]
+        es[ES_ANGLE + 2 * a] = es[ES_KF + 6 + a]
 
 
 def pack_sensing(
@@ -258,29 +276,32 @@ def pack_sensing(
     for name, dly in (("mocap", mocap_delay_samples), ("gyro", gyro_delay_samples)):
         if not 0 <= dly < DMAX:
             raise ValueError(f"{name} delay: {dly} samples outside [0, {DMAX - 1}]")
-    ep[30], ep[31] = mocap_delay_samples, gyro_delay_samples
+    ep[EP_DELAY_MOCAP], ep[EP_DELAY_GYRO] = mocap_delay_samples, gyro_delay_samples
     if full_model is not None:
         Ad, Bd, K, M, u_eq = full_model
-        ep[29] = 1.0
+        ep[EP_ESTIMATOR] = 1.0
         ep[EP_AD : EP_AD + 144] = Ad.ravel()
         ep[EP_BD : EP_BD + 48] = Bd.ravel()
         ep[EP_KF : EP_KF + 108] = K.ravel()
         ep[EP_M : EP_M + 4 * n_rotors] = M.ravel()
         ep[EP_M + 4 * n_rotors : EP_M + 4 * n_rotors + 4] = u_eq
     T = r_mocap / physics_hz
-    ep[0], ep[1], ep[2], ep[3] = 1.0, float(use_estimate), r_mocap, r_gyro
-    ep[4:7], ep[7:10], ep[10:13] = position_std_m, angle_std_rad, gyro_std_rad_s
-    ep[25:28] = gyro_bias_rad_s
+    ep[EP_ENABLED], ep[EP_USE_ESTIMATE] = 1.0, float(use_estimate)
+    ep[EP_R_MOCAP], ep[EP_R_GYRO] = r_mocap, r_gyro
+    ep[EP_SIGMA_P : EP_SIGMA_P + 3] = position_std_m
+    ep[EP_SIGMA_ANGLE : EP_SIGMA_ANGLE + 3] = angle_std_rad
+    ep[EP_SIGMA_GYRO : EP_SIGMA_GYRO + 3] = gyro_std_rad_s
+    ep[EP_GYRO_BIAS : EP_GYRO_BIAS + 3] = gyro_bias_rad_s
     for a in range(3):
         # a noise-free sensor still needs R > 0 for the Riccati equation; 1e-6 (µm, µrad) keeps
         # it well conditioned and gives near-unit (deadbeat) gains
-        ep[13 + 2 * a : 15 + 2 * a] = point_mass_kf(
+        ep[EP_K_POS + 2 * a : EP_K_POS + 2 + 2 * a] = point_mass_kf(
             T, accel_std_m_s2, max(position_std_m[a], MIN_NOISE_STD)
         ).gain
-        ep[19 + 2 * a : 21 + 2 * a] = point_mass_kf(
+        ep[EP_K_ANGLE + 2 * a : EP_K_ANGLE + 2 + 2 * a] = point_mass_kf(
             T, angular_accel_std_rad_s2, max(angle_std_rad[a], MIN_NOISE_STD)
         ).gain
-    ep[28] = T
+    ep[EP_T] = T
     return ep
 
 

@@ -308,7 +308,9 @@ def test_run_scenario_is_what_the_cli_runs(tmp_path):
                "--quiet"],
     )  # fmt: skip
     assert cli.exit_code == 0, cli.output
-    assert cli.output.splitlines()[1:3] == list(o.lines[1:3])  # the same numbers, printed
+    printed = cli.output.splitlines()
+    assert printed[:2] == list(o.lines[:2])  # the same status and numbers, printed
+    assert printed[2] == o.lines[2].replace(str(tmp_path / "one"), str(tmp_path / "cli"))
     two = single.with_changes(
         variants=[{"name": "a"}, {"name": "b", "set": {"controller.gains.kp_z_1_s2": 4.0}}]
     )

@@ -41,7 +41,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Protocol
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -74,6 +74,10 @@ class BlockSpec(StrictModel):
 
     kind: str
     """The registered kind (``rotorlab list``), or ``"package.module:kind"``."""
+
+    inner_at_physics_rate: ClassVar[bool] = False
+    """Controllers: True when the inner loop should run at every physics step unless the
+    scenario gives ``rates.inner_hz`` (an open-loop table of commands)."""
 
     def check_rates(self, physics_hz: float) -> None:
         """Refuse (``ValueError`` naming the key) settings this block cannot run at the

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Annotated, Literal, Self
+from typing import Annotated, ClassVar, Literal, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,7 @@ class OpenLoopSpec(BlockSpec):
     """``[controller]`` of kind open-loop."""
 
     kind: str = "open-loop"
+    inner_at_physics_rate: ClassVar[bool] = True  # the table applies at every physics step
     quantity: Literal["rotor_speed_rad_s", "thrust_N"] = "rotor_speed_rad_s"
     """What the table's values are: rotor speeds [rad/s] (turned into thrust b Ω²) or
     thrusts [N]."""

@@ -387,12 +387,18 @@ class Scenario(StrictModel):
     @model_validator(mode="before")
     @classmethod
     def _open_loop_rates(cls, data: Any) -> Any:
-        """Open loop: the table applies at every physics step unless rates.inner_hz is given."""
+        """A controller whose spec says ``inner_at_physics_rate`` (open loop: the table applies
+        at every physics step) gets ``rates.inner_hz`` = the physics rate unless it is given."""
         if isinstance(data, dict):
             ctrl = data.get("controller")
             kind = ctrl.get("kind") if isinstance(ctrl, dict) else getattr(ctrl, "kind", None)
             rates = data.get("rates", {})
-            if kind == "open-loop" and isinstance(rates, dict) and "inner_hz" not in rates:
+            try:
+                spec = REGISTRIES["controller"].get(kind).spec if isinstance(kind, str) else None
+            except BlockError:
+                spec = None  # an unknown kind: refused with its message by the field's check
+            at_physics = bool(getattr(spec, "inner_at_physics_rate", False))
+            if at_physics and isinstance(rates, dict) and "inner_hz" not in rates:
                 physics = rates.get("physics_hz", Rates.model_fields["physics_hz"].default)
                 data = {**data, "rates": {**rates, "inner_hz": physics}}
         return data

@@ -227,6 +227,20 @@ def test_a_list_family_refuses_kinds_of_two_blocks_and_empty_disturbance_lists()
         scenario_from_dict({**HOVER, "disturbance": [{"kind": "wind"}, {"kind": "gale"}]})
 
 
+def test_a_plant_and_a_sensing_block_both_add_entries_in_order():
+    """The layout: the plant's 12, the plant's own (speed_W), then the sensing block's
+    (baro_z); the truth of the plant's entry reaches the controller unchanged."""
+    data = {**HOVER, "plant": {"model": "test-rigid-speed"}, "sensors": {"kind": "test-baro"},
+            "initial": {"p_W_m": [0.0, 0.0, 1.0], "v_W_m_s": [0.3, 0.0, 0.4]}}  # fmt: skip
+    s, res = _fly_python(scenario_from_dict(data))
+    assert s.measurement[12:] == ("speed_W", "baro_z")
+    ds = res.dataset
+    speed = np.linalg.norm(ds.v_W.values[0], axis=-1)
+    np.testing.assert_allclose(ds.y_ctrl.sel(measurement="speed_W").values[0], speed, rtol=1e-15)
+    np.testing.assert_array_equal(ds.y_ctrl.sel(measurement="baro_z").values[0],
+                                  ds.p_W.values[0, :, 2])  # no bias, no noise: the truth
+
+
 def test_a_controller_that_reads_an_added_entry_refuses_a_scenario_without_it():
     data = {**HOVER, "controller": {"kind": "test-baro-pd"}}
     with pytest.raises(

@@ -6,14 +6,15 @@ entries of ``xdot``. Bundle them as a ``rotorlab.plants.PlantModel`` and registe
 same module, so that a scenario selects it with ``[plant] model = "my-plant"`` (or
 ``"my_module:my-plant"``)::
 
-    from rotorlab.blocks import plants
-    from rotorlab.plants import PlantModel, plant_block
+    from rotorlab.plants import PlantModel, register_plant
 
-    MODEL = PlantModel("my-plant", ("z", "z_dot"), deriv, project, check, output, make_state)
+    MODEL = register_plant(PlantModel("my-plant", ("z", "z_dot"), deriv, project, check,
+                                      output, make_state, description="vertical point mass"))
 
-    @plants.register("my-plant", description="vertical point mass")
-    def build(spec, ctx):
-        return plant_block(MODEL)
+(as the built-in plants do in their own modules). ``output`` writes the 12 entries of
+``rotorlab.conventions.MEASUREMENT``; a plant that measures more names all its entries in
+``PlantModel(..., measurement=(...))``, those 12 first, and a controller reads the others by
+name (``BuildContext.measurement``).
 
 Optional: ``PlantModel(..., specialise=fn)`` with ``fn(vp) -> {slot: kernel}`` binds other
 kernels for runs whose packed vehicle parameters are the rows of ``vp`` (the rigid body binds a

@@ -35,6 +35,9 @@ class PlantModel:
     specialise: Callable[[NDArray[np.float64]], Mapping[str, Any]] | None = None
     """Kernels to bind in place of some of the above for runs whose packed vehicle
     parameters are the given rows (:attr:`rotorlab.blocks.Block.specialise`)."""
+    measurement: tuple[str, ...] = ()
+    """The names of the entries ``output`` writes when it writes more than the 12 of
+    :data:`rotorlab.conventions.MEASUREMENT` (those first; empty: just the 12)."""
     q_WB_slice: tuple[int, int] | None = None
     """Where the state holds the attitude quaternion (:attr:`rotorlab.blocks.Block.q_WB_slice`)."""
 
@@ -103,6 +106,7 @@ def plant_block(model: PlantModel) -> Block:
         dispersible=VEHICLE_DISPERSIBLE,
         wind_acts=model.wind_acts,
         q_WB_slice=model.q_WB_slice,
+        measurement=model.measurement,
         info={"description": model.description},
     )
 

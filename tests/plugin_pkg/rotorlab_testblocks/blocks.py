@@ -6,7 +6,8 @@
 * disturbance ``test-push``: a constant world-frame force from ``t_on_s`` on;
 * reference ``test-circle``: a horizontal circle with its derivatives up to snap;
 * sensing ``test-baro``: the truth, plus one measurement entry ``baro_z`` (a barometer with
-  bias and seeded noise), which the controller ``test-baro-pd`` reads by name.
+  bias and seeded noise), which the controller ``test-baro-pd`` reads by name;
+* plant ``test-rigid-speed``: the rigid body whose output adds its speed (a 13th entry).
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ from rotorlab.blocks import (
     references,
     sensing,
 )  # fmt: skip
+from rotorlab.conventions import MEASUREMENT
 from rotorlab.environment.random import normal
+from rotorlab.plants import PlantModel, register_plant, rigid_body
 
 # controller parameter record: [m, g, kp, kd, scale, allocation record...]
 P_M, P_G, P_KP, P_KD, P_SCALE, P_ALLOC = 0, 1, 2, 3, 4, 5
@@ -207,3 +210,27 @@ def build_baro_pd(spec: BaroPDSpec, ctx: BuildContext) -> Block:
         state0=np.array([v.weight_N, 0.0, 0.0, 0.0]),
         resolved=spec.model_dump(mode="python"),
     )
+
+
+# ------------------------------------------ a plant whose output adds a measurement entry
+@kernel
+def output_with_speed(x, y):
+    """The rigid body's 12 entries, then the speed ‖v_W‖ [m/s] (its own 13th entry)."""
+    rigid_body.output(x, y)
+    y[12] = np.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5])
+
+
+SPEEDY = register_plant(
+    PlantModel(
+        name="test-rigid-speed",
+        state_names=rigid_body.RIGID_BODY.state_names,
+        deriv=rigid_body.deriv,
+        project=rigid_body.project,
+        check=rigid_body.check,
+        output=output_with_speed,
+        make_state=rigid_body.RIGID_BODY.make_state,
+        q_WB_slice=(6, 10),
+        measurement=(*MEASUREMENT, "speed_W"),
+        description="the rigid body, measuring its speed too (tests)",
+    )
+)

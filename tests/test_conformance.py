@@ -249,3 +249,20 @@ def test_a_controller_that_reads_an_added_entry_refuses_a_scenario_without_it():
         r"\[sensors\] kind = 'test-baro'",
     ):
         build(scenario_from_dict(data))
+
+
+@pytest.mark.parametrize(
+    ("family", "where"),
+    [("plant", "plant.model"), ("actuator", "vehicle.motor_model"), ("reference", "reference.0"),
+     ("sensing", "sensors"), ("disturbance", "disturbance"), ("fault", "faults.0"),
+     ("controller", "controller")],
+)  # fmt: skip
+def test_an_unknown_kind_in_any_family_is_one_line_naming_the_field_and_the_kinds(
+    family, where
+):
+    data = _select(family, "nope")
+    with pytest.raises(ScenarioError) as err:
+        build(scenario_from_dict(data))
+    msg = str(err.value)
+    assert "\n" not in msg and where in msg and f"unknown {family} kind 'nope'" in msg, msg
+    assert all(k in msg for k in REGISTRIES[family].kinds()[:2]), msg

@@ -237,8 +237,9 @@ def test_a_plant_and_a_sensing_block_both_add_entries_in_order():
     ds = res.dataset
     speed = np.linalg.norm(ds.v_W.values[0], axis=-1)
     np.testing.assert_allclose(ds.y_ctrl.sel(measurement="speed_W").values[0], speed, rtol=1e-15)
-    np.testing.assert_array_equal(ds.y_ctrl.sel(measurement="baro_z").values[0],
-                                  ds.p_W.values[0, :, 2])  # no bias, no noise: the truth
+    np.testing.assert_array_equal(
+        ds.y_ctrl.sel(measurement="baro_z").values[0], ds.p_W.values[0, :, 2]
+    )  # no bias, no noise: the truth
 
 
 def test_a_controller_that_reads_an_added_entry_refuses_a_scenario_without_it():
@@ -257,9 +258,7 @@ def test_a_controller_that_reads_an_added_entry_refuses_a_scenario_without_it():
      ("sensing", "sensors"), ("disturbance", "disturbance"), ("fault", "faults.0"),
      ("controller", "controller")],
 )  # fmt: skip
-def test_an_unknown_kind_in_any_family_is_one_line_naming_the_field_and_the_kinds(
-    family, where
-):
+def test_an_unknown_kind_in_any_family_is_one_line_naming_the_field_and_the_kinds(family, where):
     data = _select(family, "nope")
     with pytest.raises(ScenarioError) as err:
         build(scenario_from_dict(data))

@@ -4,6 +4,7 @@ registers it (:func:`register_plant`)."""
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -112,12 +113,14 @@ def plant_block(model: PlantModel) -> Block:
 
 
 def register_plant(model: PlantModel) -> PlantModel:
-    """Register ``model`` as the plant kind ``model.name`` (from the plant's own module,
-    which the registry then names as the kind's origin)."""
+    """Register ``model`` as the plant kind ``model.name``, from the plant's own module: the
+    registry names the calling module as the kind's origin (in messages, ``rotorlab list``
+    and the docs' table of blocks)."""
 
     def _build(spec: object, ctx: BuildContext) -> Block:
         return plant_block(model)
 
-    _build.__module__ = getattr(getattr(model.deriv, "py_func", model.deriv), "__module__", "")
+    caller = sys._getframe(1).f_globals.get("__name__", "")  # the module that registers it
+    _build.__module__ = caller or __name__
     plants.register(model.name, description=model.description)(_build)
     return model

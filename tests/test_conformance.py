@@ -213,6 +213,14 @@ def test_summed_disturbances_add_exactly_and_keep_each_stream():
     assert not np.array_equal(a.dataset.p_W.values, c.dataset.p_W.values)  # it did blow
 
 
+def test_a_listed_disturbances_warning_names_its_entry():
+    late = {"kind": "wind", "gusts": [{"t1_s": 5.0, "t2_s": 6.0, "v1_m_s": [0, 0, 0],
+                                        "v2_m_s": [1, 0, 0]}]}  # fmt: skip
+    s = build(scenario_from_dict({**HOVER, "disturbance": [{"kind": "test-push"}, late]}))
+    assert any(w.startswith("disturbance.1.gusts.0: starts at t1_s = 5 s") for w in
+               s.blocks["disturbance"].warnings), s.blocks["disturbance"].warnings  # fmt: skip
+
+
 def test_a_list_family_refuses_kinds_of_two_blocks_and_empty_disturbance_lists():
     data = {**HOVER, "reference": [{"kind": "constant"}, {"kind": "test-circle"}]}
     with pytest.raises(

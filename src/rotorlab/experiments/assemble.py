@@ -15,6 +15,7 @@ the thread count or the driver.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, replace
 from typing import Any
@@ -169,6 +170,16 @@ def block_kinds(scn: Scenario, vehicle: Vehicle) -> dict[str, str]:
     return out
 
 
+def _entry_warnings(block: Block, table: str, m: int) -> Block:
+    """A list entry's block whose warnings name ``table.m.…`` (a builder knows its table, not
+    its place in the list)."""
+    said = tuple(
+        w.replace(f"{table}.", f"{table}.{m}.", 1) if w.startswith(f"{table}.") else w
+        for w in block.warnings
+    )
+    return dataclasses.replace(block, warnings=said) if said != block.warnings else block
+
+
 def build_blocks(
     scn: Scenario, vehicle: Vehicle, cache: dict[Any, Block] | None = None
 ) -> dict[str, Block]:
@@ -223,7 +234,10 @@ def build_blocks(
                 measurement=(*plant_meas, *blocks["sensing"].measurement),
             )
         if family == "disturbance":
-            blocks[family] = sum_disturbances(tuple(one(family, d, ctx) for d in scn.disturbances))
+            members = tuple(one(family, d, ctx) for d in scn.disturbances)
+            if isinstance(scn.disturbance, tuple):  # a list: its warnings name the entry
+                members = tuple(_entry_warnings(b, "disturbance", m) for m, b in enumerate(members))
+            blocks[family] = sum_disturbances(members)
         elif family in ("plant", "actuator"):
             blocks[family] = one(
                 family,

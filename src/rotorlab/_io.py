@@ -23,6 +23,8 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
         ) from None
     except OSError as exc:
         raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if _bracket_depth(text) > PARSE_DEPTH:  # refused before the parser recurses that deep
+        raise error(f"{path}: not valid TOML here (arrays or tables nested too deeply)")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -36,6 +38,35 @@ def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
 
 MAX_DEPTH = 32
 """The deepest nesting of tables and arrays a rotorlab file may have (a scenario needs 6)."""
+PARSE_DEPTH = 150
+"""Inline arrays/tables nested deeper than this are refused before parsing: the parser
+recurses per level, and the RecursionError of a 5,000-deep file, caught, could still surface
+from a finaliser as "Exception ignored in sys.unraisablehook" on stderr (seen once in CI)."""
+
+
+def _bracket_depth(text: str) -> int:
+    """The deepest nesting of ``[`` / ``{`` outside strings and comments (a cheap scan)."""
+    depth = top = 0
+    i, n = 0, len(text)
+    while i < n:
+        ch = text[i]
+        if ch == "#":
+            j = text.find("\n", i)
+            i = n if j < 0 else j
+        elif ch in "\"'":
+            quote = ch * 3 if text.startswith(ch * 3, i) else ch
+            j = i + len(quote)
+            while j < n and not text.startswith(quote, j):
+                j += 2 if (ch == '"' and text[j] == "\\") else 1
+            i = j + len(quote)
+            continue
+        elif ch in "[{":
+            depth += 1
+            top = max(top, depth)
+        elif ch in "]}":
+            depth -= 1
+        i += 1
+    return top
 
 
 def _depth(obj: Any, level: int = 0) -> int:

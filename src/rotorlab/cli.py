@@ -177,10 +177,12 @@ def run_cmd(
     one), summarised with confidence intervals in report.md.
     """
     from rotorlab.api import run_scenario
+    from rotorlab.experiments.scenario import load_scenario
 
+    scn = load_scenario(scenario)
     try:
         o = run_scenario(
-            scenario,
+            scn,
             out_dir,
             seed=seed,
             batch=batch,
@@ -193,7 +195,7 @@ def run_cmd(
             notify=None if quiet else _notify,
         )
     except KeyboardInterrupt:
-        if runs is None and scheduler is None and not _is_campaign(scenario):
+        if scn.campaign is None:
             raise
         again = [scenario, "--out", str(out_dir), "--resume"]
         again += [f"--seed {seed}"] if seed is not None else []
@@ -209,15 +211,6 @@ def run_cmd(
         click.echo(line)
     if not o.ok:
         sys.exit(1)
-
-
-def _is_campaign(scenario: str) -> bool:
-    from rotorlab.experiments.scenario import load_scenario
-
-    try:
-        return load_scenario(scenario).campaign is not None
-    except (ScenarioError, OSError):
-        return False
 
 
 @main.command("tune")

@@ -95,10 +95,7 @@ class Setup:
     def measurement(self) -> tuple[str, ...]:
         """Names of the entries of the measurement the controller reads (``y_ctrl``): the
         plant's, then those the sensing block adds."""
-        return (
-            *(self.blocks["plant"].measurement or MEASUREMENT),
-            *self.blocks["sensing"].measurement,
-        )
+        return measurement_layout(self.blocks)
 
     def totals(self, logs: Logs) -> Totals:
         """The metric accumulators of flown ``logs`` with what turns them into metrics (the
@@ -170,6 +167,12 @@ def block_kinds(scn: Scenario, vehicle: Vehicle) -> dict[str, str]:
     return out
 
 
+def measurement_layout(blocks: dict[str, Block]) -> tuple[str, ...]:
+    """The names of what the controller reads (``y_ctrl``): the plant's entries (the 12 of
+    MEASUREMENT when it declares none), then those the sensing block adds."""
+    return (*(blocks["plant"].measurement or MEASUREMENT), *blocks["sensing"].measurement)
+
+
 def _entry_warnings(block: Block, table: str, m: int) -> Block:
     """A list entry's block whose warnings name ``table.m.…`` (a builder knows its table, not
     its place in the list)."""
@@ -227,11 +230,10 @@ def build_blocks(
             r0 = reference_samples(
                 blocks["reference"].kernels["ref"], blocks["reference"].params, np.zeros(1)
             )[0]
-            plant_meas = blocks["plant"].measurement or MEASUREMENT
             ctx = replace(
                 ctx,
                 reference_at_0=tuple(float(v) for v in r0),
-                measurement=(*plant_meas, *blocks["sensing"].measurement),
+                measurement=measurement_layout(blocks),
             )
         if family == "disturbance":
             members = tuple(one(family, d, ctx) for d in scn.disturbances)
@@ -425,7 +427,7 @@ def build(
         states=int(xf0.shape[1]),
         plant_states=nx,
         measurement=len(plant.measurement or MEASUREMENT),
-        measurement_ctrl=len(plant.measurement or MEASUREMENT) + len(blocks["sensing"].measurement),
+        measurement_ctrl=len(measurement_layout(blocks)),
     )
     return Setup(
         scenario=scn,

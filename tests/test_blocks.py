@@ -289,6 +289,8 @@ LAYERS = [
     {"sim"},
     {"experiments"},
     {"viz"},
+    {"world"},
+    {"envs"},
     {"cli", "bench", "api", "__init__"},
 ]
 DYNAMIC_LOADS = {

@@ -35,6 +35,7 @@ from rotorlab.experiments.scenario import (
 )  # fmt: skip
 from rotorlab.status import Status
 
+DATA = Path(__file__).parent / "data"
 HOVER = {
     "name": "conformance",
     "duration_s": 0.5,
@@ -61,6 +62,8 @@ RECIPES: dict[tuple[str, str], dict] = {
     # open loop: the hover thrusts, held (a 0.5 s hover drifts only by round-off)
     ("controller", "open-loop"): {"controller": {"quantity": "thrust_N", "times_s": [0.0],
                                                  "values": [[0.07848] * 4]}},
+    # a trained policy needs its file (a small fixed network, tests/data/tiny_policy.npz)
+    ("controller", "mlp-policy"): {"controller": {"file": str(DATA / "tiny_policy.npz")}},
     # the LQR kinds need their weights (a preset of the Crazyflie's)
     ("controller", "lqr-full"): {"controller": {"lqr": {"preset": "template-full"}}},
     ("controller", "lqr-outer"): {"controller": {"lqr": {"preset": "crazyflie-outer"}}},

@@ -25,6 +25,7 @@ _LAZY = {
     "scenario_from_dict": ("rotorlab.experiments.scenario", "scenario_from_dict"),
     "simulate": ("rotorlab.experiments.runner", "simulate"),
     "run_scenario": ("rotorlab.api", "run_scenario"),
+    "World": ("rotorlab.world", "World"),
     "load_result": ("rotorlab.sim.result", "load_result"),
     "SimulationResult": ("rotorlab.sim.result", "SimulationResult"),
     "Status": ("rotorlab.status", "Status"),

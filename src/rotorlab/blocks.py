@@ -199,6 +199,26 @@ class PostContext:
 
 
 @dataclass(frozen=True)
+class Command:
+    """What a controller that takes an outside command (``Block.command``) declares: where in
+    its state the command goes, and what each entry means. Every entry is normalised to
+    [−1, 1]; the block turns it into its units (``meaning``)."""
+
+    slot: tuple[int, int]
+    """[start, stop) of the command's entries in the controller's state ``cs``."""
+    names: tuple[str, ...]
+    """One name per entry (e.g. ``f_total``, ``w_B_x``)."""
+    meaning: tuple[str, ...]
+    """One line per entry: what −1, 0 and +1 mean, with units."""
+    level: str
+    """The level the command acts at (e.g. ``ctbr``)."""
+
+    @property
+    def size(self) -> int:
+        return self.slot[1] - self.slot[0]
+
+
+@dataclass(frozen=True)
 class Block:
     """A built block: kernels, parameter record, initial state, logs, post-processing, and
     the typed facts the engine reads of some families (each says which family sets it)."""
@@ -256,6 +276,9 @@ class Block:
     rotor_speeds: bool = False
     """Actuators: whether the rotors fly rotor speeds with f = b Ω² (the metrics then report
     the peak rotor speed √(f/b), with the flying vehicle's b)."""
+    command: Command | None = None
+    """Controllers: the command an outside agent sends (the ``external`` kind; the steppable
+    world writes it into the controller's state), or None: the controller takes none."""
     info: Mapping[str, Any] = field(default_factory=dict)
     """Anything else the block reports (e.g. an LQR design) — never read by the engine."""
     warnings: tuple[str, ...] = ()
@@ -580,6 +603,7 @@ __all__ = [
     "BlockError",
     "BlockSpec",
     "BuildContext",
+    "Command",
     "Dispersible",
     "Entry",
     "LogVar",

@@ -83,6 +83,12 @@ def params_end(cp: FloatArray) -> int:
 
 
 @helper
+def rotor_count(cp: FloatArray) -> int:
+    """N of the vehicle model this record is packed for."""
+    return int(cp[CP_ALLOC])
+
+
+@helper
 def hold_demand(
     cs: FloatArray, cp: FloatArray, f_total: float, w0: float, w1: float, w2: float
 ) -> None:
@@ -92,6 +98,30 @@ def hold_demand(
     cs[CS_WREF] = clip_abs(w0, cp[CP_MAX_RATE_XY])
     cs[CS_WREF + 1] = clip_abs(w1, cp[CP_MAX_RATE_XY])
     cs[CS_WREF + 2] = clip_abs(w2, cp[CP_MAX_RATE_Z])
+
+
+@helper
+def attitude_demand(
+    cs: FloatArray,
+    cp: FloatArray,
+    y: FloatArray,
+    f_total: float,
+    roll_ref: float,
+    pitch_ref: float,
+    yaw_ref: float,
+) -> None:
+    """Set the inner loop's held demand from attitude references [rad] through this
+    controller's attitude P loop (ω_ref = k_att (angle_ref − angle), yaw k_yaw wrap(α_ref − α),
+    as :func:`outer`), for an outer loop that sets attitudes (the external controller)."""
+    k_att = cp[CP_K_ATT]
+    hold_demand(
+        cs,
+        cp,
+        f_total,
+        k_att * (roll_ref - y[6]),
+        k_att * (pitch_ref - y[7]),
+        cp[CP_K_YAW] * wrap_pi(yaw_ref - y[8]),
+    )
 
 
 @helper

@@ -34,11 +34,11 @@ from rotorlab.blocks import (
     reference_samples,
     sum_disturbances,
 )
-from rotorlab.conventions import MEASUREMENT
+from rotorlab.conventions import MEASUREMENT, REFERENCE
 from rotorlab.experiments.metrics import Totals
 from rotorlab.experiments.scenario import BLOCK_TABLES, Scenario, ScenarioError
 from rotorlab.sim.engine import Bindings
-from rotorlab.sim.records import Clock, Limits, Logs, Params, State
+from rotorlab.sim.records import Clock, Limits, Logs, LoopState, Params, State
 from rotorlab.vehicles.kernel import pack_vehicle
 from rotorlab.vehicles.model import MASS_MIN_KG, Vehicle
 
@@ -171,6 +171,12 @@ def measurement_layout(blocks: dict[str, Block]) -> tuple[str, ...]:
     """The names of what the controller reads (``y_ctrl``): the plant's entries (the 12 of
     MEASUREMENT when it declares none), then those the sensing block adds."""
     return (*(blocks["plant"].measurement or MEASUREMENT), *blocks["sensing"].measurement)
+
+
+def loop_state(n_rotors: int, blocks: dict[str, Block]) -> LoopState:
+    """The layout of the loop's state between calls for these blocks."""
+    n_y = len(blocks["plant"].measurement or MEASUREMENT)
+    return LoopState(n_rotors, n_y, len(measurement_layout(blocks)), len(REFERENCE))
 
 
 def _entry_warnings(block: Block, table: str, m: int) -> Block:
@@ -321,6 +327,53 @@ def _hover(vehicle: Vehicle) -> Any:
         raise ScenarioError(f"vehicle: {exc}") from None
 
 
+def run_start(
+    scn: Scenario,
+    vehicle: Vehicle,
+    blocks: dict[str, Block],
+    actuator_start: FloatArray,
+    run: int,
+    seed: int | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Run ``run``'s vehicle record, engine state and disturbance state at t = 0 (``seed``:
+    the scenario's unless given): run 0 is the nominal scenario, runs ≥ 1 perturbed copies
+    (``batch.perturb``) with the disturbance's stationary start drawn from the run's stream.
+    What :func:`build` fills a batch's rows with, and the steppable world a reset row."""
+    seed = scn.seed if seed is None else seed
+    init = scn.initial
+    pert = scn.batch.perturb
+    plant, act, dist = blocks["plant"], blocks["actuator"], blocks["disturbance"]
+    nx = len(plant.state_names)
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, PERTURB_KEY)))
+    gain = 0.0 if run == 0 else 1.0
+    p = np.array(init.p_W_m) + gain * np.array(pert.p_W_m) * rng.standard_normal(3)
+    v = np.array(init.v_W_m_s) + gain * np.array(pert.v_W_m_s) * rng.standard_normal(3)
+    rpy = np.radians(
+        np.array(init.rpy_deg) + gain * np.array(pert.rpy_deg) * rng.standard_normal(3)
+    )
+    w = np.radians(
+        np.array(init.w_B_deg_s) + gain * np.array(pert.w_B_deg_s) * rng.standard_normal(3)
+    )
+    q = None
+    if init.q_WB is not None:
+        q = np.asarray(init.q_WB, dtype=float)
+        if gain and any(pert.rpy_deg):  # perturb about the given attitude
+            dq = Rotation.from_euler("ZYX", rpy[::-1]).as_quat(scalar_first=True)
+            rot = Rotation.from_quat(q, scalar_first=True)
+            q = (rot * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)
+    vb = vehicle if run == 0 else _perturbed_vehicle(vehicle, rng, scn)
+    assert plant.make_state is not None
+    xf = np.empty(nx + len(act.state_names))
+    xf[:nx] = plant.make_state(p, v, rpy, w, q)
+    xf[nx:] = actuator_start
+    if dist.init_state is not None:
+        start = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, WIND_START_KEY)))
+        ds = np.asarray(dist.init_state(start), dtype=float)
+    else:
+        ds = np.asarray(dist.state0, dtype=float)
+    return pack_vehicle(vb), xf, ds
+
+
 def build(
     scn: Scenario,
     *,
@@ -355,8 +408,6 @@ def build(
     n_steps = scn.n_steps
     nx = len(plant.state_names)
     nxf = nx + len(act.state_names)
-    init = scn.initial
-    pert = scn.batch.perturb
     actuator_start = _actuator_start(scn, vehicle, act, hover.thrusts_N)
     assert plant.make_state is not None
     vp = np.empty((size, len(pack_vehicle(vehicle))))
@@ -364,36 +415,7 @@ def build(
     ds0 = np.empty((size, len(blocks["disturbance"].state0)))
     dist = blocks["disturbance"]
     for b in range(size):
-        # run 0 is the nominal scenario; runs b >= 1 are perturbed copies (batch.perturb)
-        run = first + b
-        rng = np.random.default_rng(np.random.SeedSequence(scn.seed, spawn_key=(run, PERTURB_KEY)))
-        gain = 0.0 if run == 0 else 1.0
-        p = np.array(init.p_W_m) + gain * np.array(pert.p_W_m) * rng.standard_normal(3)
-        v = np.array(init.v_W_m_s) + gain * np.array(pert.v_W_m_s) * rng.standard_normal(3)
-        rpy = np.radians(
-            np.array(init.rpy_deg) + gain * np.array(pert.rpy_deg) * rng.standard_normal(3)
-        )
-        w = np.radians(
-            np.array(init.w_B_deg_s) + gain * np.array(pert.w_B_deg_s) * rng.standard_normal(3)
-        )
-        q = None
-        if init.q_WB is not None:
-            q = np.asarray(init.q_WB, dtype=float)
-            if gain and any(pert.rpy_deg):  # perturb about the given attitude
-                dq = Rotation.from_euler("ZYX", rpy[::-1]).as_quat(scalar_first=True)
-                rot = Rotation.from_quat(q, scalar_first=True)
-                q = (rot * Rotation.from_quat(dq, scalar_first=True)).as_quat(scalar_first=True)
-        vb = vehicle if run == 0 else _perturbed_vehicle(vehicle, rng, scn)
-        vp[b] = pack_vehicle(vb)
-        xf0[b, :nx] = plant.make_state(p, v, rpy, w, q)
-        xf0[b, nx:] = actuator_start
-        if dist.init_state is not None:
-            start = np.random.default_rng(
-                np.random.SeedSequence(scn.seed, spawn_key=(run, WIND_START_KEY))
-            )
-            ds0[b] = dist.init_state(start)
-        else:
-            ds0[b] = dist.state0
+        vp[b], xf0[b], ds0[b] = run_start(scn, vehicle, blocks, actuator_start, first + b)
     r_sa, r_sb = blocks["sensing"].sense_ticks or (rates.ratio("inner_hz"),) * 2
 
     def tile(a: FloatArray) -> FloatArray:
@@ -414,6 +436,7 @@ def build(
         es=tile(blocks["sensing"].state0),
         rng_d=_streams(scn.seed, size, STREAM_KEY, first, members=_members(dist)),
         rng_s=_streams(scn.seed, size, SENSOR_KEY, first),
+        ls=loop_state(vehicle.n_rotors, blocks).zeros(size),
     )
     integrator = "rk4" if scn.plant.integrator == "dop853" else scn.plant.integrator
     kernels = {f: dict(blocks[f].kernels) for f in FAMILIES}
@@ -457,3 +480,32 @@ def build(
             hover=np.asarray(hover.thrusts_N, dtype=float),
         ),
     )
+
+
+def start_of(s: Setup, run: int, seed: int) -> tuple[Params, State]:
+    """Run ``run``'s parameter and state rows at t = 0 (1-D arrays) for the setup's scenario
+    flown with ``seed``: exactly the row :func:`build` makes for that run (its perturbation,
+    disturbance start, random streams; the blocks' own params and states), without building
+    the blocks again. The steppable world resets a vehicle with it."""
+    scn, blocks = s.scenario, s.blocks
+    act, dist = blocks["actuator"], blocks["disturbance"]
+    actuator_start = _actuator_start(scn, s.vehicle, act, s.limits.hover)
+    vp, xf, ds = run_start(scn, s.vehicle, blocks, actuator_start, run, seed=seed)
+    params = Params(
+        vp=vp,
+        cp=np.asarray(blocks["controller"].params, dtype=float),
+        rp=np.asarray(blocks["reference"].params, dtype=float),
+        dp=np.asarray(dist.params, dtype=float),
+        fp=np.asarray(blocks["fault"].params, dtype=float),
+        ep=np.asarray(blocks["sensing"].params, dtype=float),
+    )
+    state = State(
+        xf=xf,
+        cs=np.asarray(blocks["controller"].state0, dtype=float),
+        ds=ds,
+        es=np.asarray(blocks["sensing"].state0, dtype=float),
+        rng_d=_streams(seed, 1, STREAM_KEY, run, members=_members(dist))[0],
+        rng_s=_streams(seed, 1, SENSOR_KEY, run)[0],
+        ls=loop_state(s.n_rotors, blocks).zeros(1)[0],
+    )
+    return params, state

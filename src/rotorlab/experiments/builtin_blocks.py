@@ -10,8 +10,10 @@ from rotorlab.actuators import faults, motors  # noqa: F401
 from rotorlab.control import (  # noqa: F401
     cascaded_pid,
     decoupled_pid,
+    external,
     feedback_linearization,
     lqr_control,
+    mlp_policy,
     open_loop,
 )
 from rotorlab.environment import wind  # noqa: F401

@@ -104,20 +104,28 @@ class Plan:
         return self.spec.first_run + run
 
     def run(
-        self, cell: int, run: int, changes: dict[str, Any] | None = None
+        self,
+        cell: int,
+        run: int,
+        changes: dict[str, Any] | None = None,
+        *,
+        seed: int | None = None,
     ) -> tuple[Scenario, dict[str, Any]]:
         """The plain scenario of run ``run`` of ``cell`` — the draws applied, ``run_index``
         set (re-runnable on its own with the same numbers) — and the values drawn (the
         nominal ones for stream 0). ``changes`` (dotted keys, e.g. a tuning trial's gains)
-        are applied to the nominal before the draws."""
+        are applied to the nominal before the draws. ``seed`` (the steppable world's
+        vehicles): the draws and the scenario of the same campaign with that seed."""
         c = self.cells[cell]
         data = copy.deepcopy(c.nominal)
+        if seed is not None:
+            data["seed"] = int(seed)
         for key, value in (changes or {}).items():
             try:
                 set_dotted_any(data, key, value)
             except ValueError as exc:
                 raise ScenarioError(f"{c.key}: {exc}") from None
-        values = self.draws(cell, run)
+        values = self.draws(cell, run, seed=seed)
         idx = self.run_index(run)
         if idx > 0:
             for d in c.dispersions:
@@ -138,8 +146,9 @@ class Plan:
         """The scenario of :meth:`run` alone."""
         return self.run(cell, run, changes)[0]
 
-    def draws(self, cell: int, run: int) -> dict[str, Any]:
-        """The values the dispersions give run ``run`` (the nominal for stream 0)."""
+    def draws(self, cell: int, run: int, *, seed: int | None = None) -> dict[str, Any]:
+        """The values the dispersions give run ``run`` (the nominal for stream 0) of this
+        campaign, or of the same campaign with ``seed``."""
         c = self.cells[cell]
         from rotorlab.experiments.dispersion import get_dotted
 
@@ -153,7 +162,8 @@ class Plan:
                 )
                 for d in c.dispersions
             }
-        return {d.key: d.draw(self.scenario.seed, run) for d in c.dispersions}
+        seed = self.scenario.seed if seed is None else int(seed)
+        return {d.key: d.draw(seed, run) for d in c.dispersions}
 
     def payload(self) -> dict[str, Any]:
         """What a worker needs to rebuild this plan (:func:`plan_from_payload`)."""

@@ -711,7 +711,12 @@ def _anchor_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
     (also in ``[[cases]]`` / ``[[variants]]`` ``set`` tables)."""
 
     def anchor(value: Any) -> Any:
-        if isinstance(value, str) and value and not Path(value).is_absolute():
+        if (
+            isinstance(value, str)
+            and value
+            and not Path(value).is_absolute()
+            and not value.startswith("builtin:")  # a file shipped with rotorlab
+        ):
             return str((folder / value).absolute())
         return value
 

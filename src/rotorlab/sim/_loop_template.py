@@ -23,7 +23,7 @@ from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
 from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
-from rotorlab.sim.records import Clock, Limits, Logs, Params, State
+from rotorlab.sim.records import Clock, Limits, LoopState, Logs, Params, State
 from rotorlab.status import (
     CONTROLLER_BAD_STATUS,
     CRASHED,
@@ -67,6 +67,9 @@ N_F = N_ROTORS + 1 if N_ROTORS > 0 else 0  # entries of f (thrusts, then H) comp
 Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
 Y_ROLL, Y_PITCH = MEASUREMENT.index("roll"), MEASUREMENT.index("pitch")
 Y_WX, Y_WY, Y_WZ = (MEASUREMENT.index(n) for n in ("w_B_x", "w_B_y", "w_B_z"))
+# the loop state's fixed entries (rotorlab.sim.records.LoopState), by name
+LS_K, LS_J, LS_STATUS, LS_PHASE = LoopState.K, LoopState.J, LoopState.STATUS, LoopState.PHASE
+LS_DONE, LS_SAT, LS_CLIP, LS_HEAD = LoopState.DONE, LoopState.SAT, LoopState.CLIP, LoopState.HEAD
 
 
 @helper
@@ -204,7 +207,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     # unpack the records once: taking an array out of a tuple inside the loop costs two
     # atomic reference-count operations per access (measured: the loop ran at half speed)
     vp, cp, rp, dp, fp, ep = p.vp, p.cp, p.rp, p.dp, p.fp, p.ep
-    xf_run, cs, ds, es, rng_d, rng_s = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s
+    xf_run, cs, ds, es, rng_d, rng_s, ls = s.xf, s.cs, s.ds, s.es, s.rng_d, s.rng_s, s.ls
     h, n_steps = c.h, c.n_steps
     nx = N_PLANT if N_PLANT > 0 else c.nx  # constant: the actuator states' offsets fold
     r_inner, r_outer, r_log, r_sa, r_sb = c.r_inner, c.r_outer, c.r_log, c.r_sa, c.r_sb
@@ -213,6 +216,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     min_tilt_cos, ground_z, hover = lim.min_tilt_cos, lim.ground_z, lim.hover
     log_x, log_y, log_yc, log_cmd, log_f = lg.x, lg.y, lg.yc, lg.cmd, lg.f
     log_sat, log_cs, log_act, stats, acc = lg.sat, lg.cs, lg.act, lg.stats, lg.acc
+    # a run stopped or ended earlier stays so (the steppable world calls again until reset)
+    if ls[LS_DONE] != 0.0 or ls[LS_STATUS] != 0.0:
+        return int(ls[LS_STATUS])
     # a compile-time N gives the per-rotor arrays a constant size, and the kernels' rotor
     # loops constant trip counts (Bindings.rotors; measured −29 % on the RK4 step)
     n_rotor = N_ROTORS if N_ROTORS > 0 else log_cmd.shape[1]
@@ -233,8 +239,6 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     cmd_lim = scratch(N_ROTORS, n_rotor)  # within the actuators' limits
     cmd_applied = scratch(N_ROTORS, n_rotor)  # what the rotors are asked for, after faults
     eff = scratch(N_ROTORS, n_rotor)  # rotor effectiveness λ (fault block)
-    for i in range(n_rotor):
-        eff[i] = 1.0
     fbuf = scratch(N_F, n_rotor + 1)  # thrusts, then the rotors' momentum (motor block)
     k1 = scratch(N_STATES, nxf)
     k2 = scratch(N_STATES, nxf)
@@ -244,21 +248,56 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     fstage = scratch(N_F, n_rotor + 1)
     dt_inner = h * r_inner
     tilt_clear = clear_angle(min_tilt_cos)  # |γ| + |β| below it: no cosine needed
-    sat_time = 0.0
-    last_clip = 0.0
-    k = 0
-    status = 0
-    st0 = plant_check(xf, vp)  # a start at a singular state stops with the plant's status
-    if st0 != 0:
-        stats[0] = 0.0
-        stats[1] = 0.0
-        stats[2] = 0
-        return known_status(st0, PLANT_BAD_STATUS)
+    # the loop state (rotorlab.sim.records.LoopState): a fresh run, or one resumed where an
+    # earlier call paused it (everything the loop holds from one tick to the next)
+    o_cmd = LS_HEAD
+    o_app = o_cmd + n_rotor
+    o_eff = o_app + n_rotor
+    o_y = o_eff + n_rotor
+    o_yc = o_y + N_Y
+    o_r = o_yc + N_YC
+    k0 = int(ls[LS_K])
+    measured = ls[LS_PHASE] != 0.0  # step k0's measurement is taken: the controller is next
+    if k0 == 0 and not measured:
+        sat_time = 0.0
+        last_clip = 0.0
+        j = 0  # the next log row
+        for i in range(n_rotor):
+            eff[i] = 1.0
+        st0 = plant_check(xf, vp)  # a start at a singular state stops with the plant's status
+        if st0 != 0:
+            stats[0] = 0.0
+            stats[1] = 0.0
+            stats[2] = 0
+            status = known_status(st0, PLANT_BAD_STATUS)
+            ls[LS_STATUS] = status
+            return status
+    else:
+        sat_time = ls[LS_SAT]
+        last_clip = ls[LS_CLIP]
+        j = int(ls[LS_J])
+        for i in range(n_rotor):
+            cmd[i] = ls[o_cmd + i]
+            cmd_applied[i] = ls[o_app + i]
+            eff[i] = ls[o_eff + i]
+        for i in range(N_Y):
+            y[i] = ls[o_y + i]
+        for i in range(N_YC):
+            yc[i] = ls[o_yc + i]
+    # where this call pauses: after measuring step k_pause (never, for a whole run)
+    k_pause = n_steps + 1 if c.ticks < 0 else k0 + c.ticks
     # the ticks come from one counter per rate (n_x = k mod r_x, j = k // r_log): five integer
     # divisions per step by rates known only at run time were measured at 3-4 % of the loop
-    n_outer = n_inner = n_log = n_sa = n_sb = n_metric = 0
-    j = 0  # the next log row
-    for k in range(n_steps + 1):
+    n_outer = k0 % r_outer
+    n_inner = k0 % r_inner
+    n_log = k0 % r_log
+    n_sa = k0 % r_sa
+    n_sb = k0 % r_sb
+    n_metric = k0 % r_metric
+    status = 0
+    paused = False
+    k = k0
+    for k in range(k0, n_steps + 1):
         t = k * h
         outer_tick = n_outer == 0
         inner_tick = n_inner == 0
@@ -271,7 +310,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         n_sa = 0 if n_sa + 1 == r_sa else n_sa + 1
         n_sb = 0 if n_sb + 1 == r_sb else n_sb + 1
         n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
-        if outer_tick or inner_tick or log_tick or sense_tick or metric_tick:  # 1. measure
+        if measured:  # resumed after this step's measurement (taken by the previous call)
+            measured = False
+        elif outer_tick or inner_tick or log_tick or sense_tick or metric_tick:  # 1. measure
             plant_output(xf, y)
             dist2 = y[Y_X] * y[Y_X] + y[Y_Y] * y[Y_Y] + y[Y_Z] * y[Y_Z]
             rate2 = y[Y_WX] * y[Y_WX] + y[Y_WY] * y[Y_WY] + y[Y_WZ] * y[Y_WZ]
@@ -288,10 +329,13 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                     status = TUMBLED
                     break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
-        # 2. outer tick (the reference also at metric ticks; one call site: each inlined copy
-        # costs compile time)
-        if outer_tick or metric_tick:
+        paused = k == k_pause  # a pause: what the world observes is what was measured here
+        # 2. outer tick (the reference also at metric ticks and at a pause, for the world's
+        # observation; one call site: each inlined copy costs compile time)
+        if outer_tick or metric_tick or paused:
             ref_fn(t, rp, r)
+        if paused:
+            break
         if outer_tick:
             st = ctrl_outer(t, yc, r, cs, cp)
             if st != 0:
@@ -331,6 +375,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
                 log_cs[j, i] = cs[i]
             j += 1
         if k == n_steps:
+            ls[LS_DONE] = 1.0
             break
         dist_fn(t, xf, ds, dp, rng_d, d)  # 5. disturbance, one step, projection, checks
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
@@ -353,6 +398,24 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     stats[0] = k * h
     stats[1] = sat_time
     stats[2] = k
+    # the loop state, for a later call (rotorlab.sim.records.LoopState)
+    ls[LS_K] = k
+    ls[LS_J] = j
+    ls[LS_STATUS] = status
+    ls[LS_PHASE] = 1.0 if paused else 0.0
+    ls[LS_SAT] = sat_time
+    ls[LS_CLIP] = last_clip
+    for i in range(n_rotor):
+        ls[o_cmd + i] = cmd[i]
+        ls[o_app + i] = cmd_applied[i]
+        ls[o_eff + i] = eff[i]
+    for i in range(N_Y):
+        ls[o_y + i] = y[i]
+    for i in range(N_YC):
+        ls[o_yc + i] = yc[i]
+    if paused:  # the reference at the pause's time, for the world's observation
+        for i in range(REF_SIZE):
+            ls[o_r + i] = r[i]
     return status
 
 
@@ -379,7 +442,7 @@ def run_rows(
     for b in range(start, stop):
         status[b] = run_vehicle(
             Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
-            State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b]),
+            State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b], s.ls[b]),
             c,
             lim,
             Logs(

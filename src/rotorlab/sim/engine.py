@@ -373,6 +373,7 @@ class Engine:
         status: NDArray[np.int64],
         *,
         threads: int | None = None,
+        pool: ThreadPoolExecutor | None = None,
     ) -> None:
         """Run every row of the batch records in place.
 
@@ -381,8 +382,10 @@ class Engine:
         count, ``NUMBA_NUM_THREADS`` or :func:`numba.set_num_threads`) take blocks of rows in
         turn until none is left, so runs that stop early do not leave a thread idle. Each
         row depends only on its own inputs: the numbers do not depend on threads or blocks.
-        An interruption (Ctrl-C) or a failed block stops the threads at their next block (a
-        block runs to its end) and is raised here.
+        ``pool``: threads kept by the caller (the steppable world calls this every few
+        physics steps; starting threads per call was measured at ~0.7 ms, 10x a step of 64
+        vehicles). An interruption (Ctrl-C) or a failed block stops the threads at their next
+        block (a block runs to its end) and is raised here.
         """
         self.check_sizes(s, c, lg)
         n = int(s.xf.shape[0])
@@ -409,14 +412,20 @@ class Engine:
                     return
                 entry(p, s, c, lim, lg, status, lo, min(n, lo + block))
 
-        with ThreadPoolExecutor(k, thread_name_prefix="rotorlab-engine") as pool:
-            futures = [pool.submit(worker) for _ in range(k)]
+        def fly(executor: ThreadPoolExecutor) -> None:
+            futures = [executor.submit(worker) for _ in range(k)]
             try:
                 wait(futures, return_when=FIRST_EXCEPTION)
             finally:  # all done, a block failed, or Ctrl-C: no thread takes a new block
                 stop.set()
             for f in futures:
                 f.result()  # raises a failed block's error
+
+        if pool is not None:
+            fly(pool)
+            return
+        with ThreadPoolExecutor(k, thread_name_prefix="rotorlab-engine") as own:
+            fly(own)
 
     # ----------------------------------------------------------- Python driver
     def python_loop(self, overrides: Mapping[str, Any] | None = None) -> Callable[..., int]:

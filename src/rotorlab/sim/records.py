@@ -31,7 +31,9 @@ class Params(NamedTuple):
 
 class State(NamedTuple):
     """Block states, changed in place: engine state (plant then actuator states), controller,
-    disturbance and sensing states, and the disturbance's and sensing's random streams."""
+    disturbance and sensing states, the disturbance's and sensing's random streams, and the
+    loop's own state between calls (``ls``, :class:`LoopState`; zeros: a run not yet
+    started)."""
 
     xf: FloatArray
     cs: FloatArray
@@ -39,6 +41,7 @@ class State(NamedTuple):
     es: FloatArray
     rng_d: UIntArray
     rng_s: UIntArray
+    ls: FloatArray
 
 
 class Clock(NamedTuple):
@@ -54,6 +57,11 @@ class Clock(NamedTuple):
     r_sa: int
     r_sb: int
     r_metric: int
+    ticks: int = -1
+    """How far one call flies: −1 to the run's end (``rotorlab run``); n ≥ 0 pauses a run
+    n physics steps later, after measuring there (the steppable world,
+    :class:`rotorlab.world.World`): a later call resumes it from that point, so a run flown
+    in pieces of any size is the run flown whole, bit for bit."""
 
 
 class Limits(NamedTuple):
@@ -86,3 +94,35 @@ class Logs(NamedTuple):
     act: FloatArray
     stats: FloatArray
     acc: FloatArray
+
+
+class LoopState:
+    """The layout of a run's loop state ``State.ls`` (owned by the loop template; read by
+    name, never by offset outside this class): what ``run_vehicle`` holds between ticks,
+    stored when a call pauses or ends and restored when the next call resumes.
+
+    ``[k, log row j, status, phase, done, saturation time [s], last clipped count,
+    cmd (N) [N], cmd_applied (N) [N], λ (N), y (N_Y), y_ctrl (N_YC), r (18)]``: k the next
+    physics step, phase 1 when step k's measurement is taken (a pause: the controller ticks
+    next), done 1 once the run's last step is logged, status the stop status (0 while
+    flying), r the reference at the pause's time.
+    """
+
+    K, J, STATUS, PHASE, DONE, SAT, CLIP = range(7)
+    HEAD = 7
+
+    def __init__(self, n_rotors: int, n_y: int, n_yc: int, n_ref: int) -> None:
+        self.n_rotors, self.n_y, self.n_yc, self.n_ref = n_rotors, n_y, n_yc, n_ref
+        o = self.HEAD
+        self.cmd = slice(o, o + n_rotors)
+        self.cmd_applied = slice(o + n_rotors, o + 2 * n_rotors)
+        self.eff = slice(o + 2 * n_rotors, o + 3 * n_rotors)
+        o += 3 * n_rotors
+        self.y = slice(o, o + n_y)
+        self.yc = slice(o + n_y, o + n_y + n_yc)
+        self.r = slice(o + n_y + n_yc, o + n_y + n_yc + n_ref)
+        self.size = o + n_y + n_yc + n_ref
+
+    def zeros(self, rows: int) -> FloatArray:
+        """The loop state of ``rows`` runs not yet started."""
+        return np.zeros((rows, self.size))

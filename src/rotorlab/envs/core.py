@@ -1,0 +1,345 @@
+"""What every rotorlab environment shares, without Gymnasium: the task (which world, which
+reference), the batch of vehicles (:class:`rotorlab.world.World`), observations, rewards,
+terminations and truncations as arrays over the vehicles.
+
+Tasks (``task=``):
+
+* ``hover`` — hold the scenario's reference (default scenario ``rl-hover``: the Crazyflie at
+  [0, 0, 1 m]) from a start perturbed per episode (``batch.perturb``: σ 0.3 m, 0.2 m/s, 10°
+  roll and pitch, 20° yaw, 20°/s), 5 s episodes;
+* ``track`` — fly the scenario's own reference (default ``beuchat-step``; any scenario: steps,
+  sines, Malkow's helix and figure-eight ``scenario="malkow-lpid-vs-nlpid", case=...``) for its
+  ``duration_s`` (or ``episode_s``);
+* ``waypoints`` — a fresh set of ``waypoints`` random waypoints per episode (uniform in a box
+  of ±``box_m`` about the start, z ≥ 0.3 m above the ground), each held ``hold_s`` seconds, on
+  ``rl-hover``'s world.
+
+Reward per step (every term per step, not per second; ``reward=`` overrides the weights):
+
+    r = alive − w_p ‖e_p‖ − w_v ‖e_v‖ − w_w ‖ω_B‖ − w_yaw |e_yaw| − w_a ‖a‖² − w_da ‖a − a_prev‖²
+        − crash   (once, when the vehicle stops: tumbled, crashed, diverged, …)
+
+with the defaults of :data:`REWARD` (e_p, e_v, e_yaw, ω_B of the observation, a the command
+in [−1, 1]). ``terminated`` is a stop status (rotorlab's ``tumbled``, ``crashed``,
+``diverged``, …, named in the info); ``truncated`` is the end of the episode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rotorlab.control import mlp_policy
+from rotorlab.envs.kernels import post_step
+from rotorlab.experiments.scenario import Scenario, ScenarioError
+from rotorlab.sim.records import LoopState
+from rotorlab.status import Status
+from rotorlab.world import World, WorldError, put_command
+
+FloatArray = NDArray[np.float64]
+
+TASKS = ("hover", "track", "waypoints")
+LEVELS = ("rotor-thrusts", "rotor-speeds", "ctbr", "attitude", "velocity", "position")
+REWARD = {
+    "alive": 1.0,
+    "position": 1.0,
+    "velocity": 0.1,
+    "rate": 0.05,
+    "yaw": 0.1,
+    "action": 0.02,
+    "action_change": 0.05,
+    "crash": 10.0,
+}
+"""Default reward weights (module docstring): alive bonus, [1/m], [s/m], [s/rad], [1/rad], the
+two action terms, and the one-off stop penalty."""
+WAYPOINT_KEY = 5
+"""The spawn-key slot of the waypoints' stream (the runner uses 0-3, dispersions 4)."""
+START_DISPERSIONS = {
+    "initial.p_W_m": {"dist": "normal", "std": 0.3, "mode": "offset"},
+    "initial.v_W_m_s": {"dist": "normal", "std": 0.2, "mode": "offset"},
+    "initial.w_B_deg_s": {"dist": "normal", "std": 20.0, "mode": "offset"},
+}
+"""The hover and waypoint tasks' start randomisation as dispersions, used when the world
+draws dispersions (a campaign's draws replace ``batch.perturb``)."""
+
+
+@dataclass
+class Task:
+    """One task's settings (what ``gymnasium.make`` keyword arguments set)."""
+
+    name: str
+    scenario: Scenario
+    action: str
+    control_hz: float
+    episode_s: float
+    reward: dict[str, float] = field(default_factory=lambda: dict(REWARD))
+    waypoints: int = 0
+    hold_s: float = 2.5
+    box_m: float = 1.0
+
+
+def _load(scenario: Scenario | str | Path, case: str | None, variant: str | None) -> Scenario:
+    from rotorlab.world import _scenario
+
+    return _scenario(scenario, case, variant)
+
+
+def make_task(
+    task: str,
+    *,
+    scenario: Scenario | str | Path | None = None,
+    action: str = "ctbr",
+    control_hz: float = 100.0,
+    episode_s: float | None = None,
+    reward: dict[str, float] | None = None,
+    waypoints: int = 4,
+    hold_s: float = 2.5,
+    box_m: float = 1.0,
+    case: str | None = None,
+    variant: str | None = None,
+) -> Task:
+    """The task's world scenario: ``scenario`` with the external controller at ``action``'s
+    level (its cascaded-PID gains kept), the outer rate at ``control_hz`` and the episode's
+    length as ``duration_s``. Bad arguments raise :class:`WorldError` naming them."""
+    if task not in TASKS:
+        raise WorldError(f"task: {task!r} is not one of {', '.join(TASKS)}")
+    if action not in LEVELS:
+        raise WorldError(f"action: {action!r} is not one of {', '.join(LEVELS)}")
+    if not (isinstance(control_hz, int | float) and math.isfinite(control_hz) and control_hz > 0):
+        raise WorldError(f"control_hz: must be a positive number [Hz], got {control_hz!r}")
+    weights = dict(REWARD)
+    for k, v in (reward or {}).items():
+        if k not in REWARD:
+            raise WorldError(f"reward: unknown term {k!r} (terms: {', '.join(REWARD)})")
+        if not (isinstance(v, int | float) and math.isfinite(v)):
+            raise WorldError(f"reward.{k}: must be a finite number, got {v!r}")
+        weights[k] = float(v)
+    default = "beuchat-step" if task == "track" else "rl-hover"
+    scn = _load(default if scenario is None else scenario, case, variant)
+    if episode_s is None:
+        episode_s = {"hover": 5.0, "track": scn.duration_s}.get(task, waypoints * hold_s)
+    if not (isinstance(episode_s, int | float) and math.isfinite(episode_s) and episode_s > 0):
+        raise WorldError(f"episode_s: must be a positive number [s], got {episode_s!r}")
+    if task == "waypoints":
+        if not (isinstance(waypoints, int) and 1 <= waypoints <= 64):
+            raise WorldError(f"waypoints: must be an integer in [1, 64], got {waypoints!r}")
+        if not (isinstance(box_m, int | float) and 0 < box_m <= 100):
+            raise WorldError(f"box_m: must be in (0, 100] m, got {box_m!r}")
+        if not (isinstance(hold_s, int | float) and hold_s > 0):
+            raise WorldError(f"hold_s: must be positive [s], got {hold_s!r}")
+    changes: dict[str, Any] = {
+        "duration_s": float(episode_s),
+        "rates.outer_hz": float(control_hz),
+        "batch.size": 1,
+    }
+    if scn.controller.kind != "external" or getattr(scn.controller, "level", None) != action:
+        changes["controller.kind"] = "external"
+        changes["controller.level"] = action
+    if task == "waypoints":  # one constant and a held step per later waypoint (reset fills)
+        changes["reference"] = [{"kind": "constant", "xyz_m": list(scn.initial.p_W_m)}] + [
+            {"kind": "step", "period_s": 1e9, "delay_s": hold_s * (i + 1)}
+            for i in range(waypoints - 1)
+        ]
+    try:
+        world_scn = scn.with_changes(**changes)
+    except ScenarioError as exc:
+        raise WorldError(f"scenario: {scn.name} cannot serve the {task} task: {exc}") from None
+    return Task(
+        task,
+        world_scn,
+        action,
+        float(control_hz),
+        float(episode_s),
+        weights,
+        waypoints if task == "waypoints" else 0,
+        float(hold_s),
+        float(box_m),
+    )
+
+
+class Core:
+    """A batch of ``num`` environments of one task: arrays in, arrays out (float64)."""
+
+    def __init__(
+        self,
+        task: Task,
+        num: int,
+        *,
+        seed: int | None = None,
+        dispersions: dict[str, Any] | None = None,
+        threads: int | None = None,
+    ) -> None:
+        self.task = task
+        scn = task.scenario
+        ratio = scn.rates.physics_hz / task.control_hz
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise WorldError(
+                f"control_hz: physics_hz / control_hz = {ratio:g} must be an integer ≥ 1"
+            )
+        self.ticks = round(ratio)
+        table = dispersions
+        if table is None and scn.campaign is not None:
+            table = dict(scn.campaign.dispersions)
+        if table and task.name in ("hover", "waypoints"):
+            table = {**START_DISPERSIONS, **table}
+        self.world = World(
+            scn,
+            num,
+            seed=seed,
+            dispersions=table if table is not None else {},
+            first_run=1,
+            threads=threads,
+        )
+        w = self.world
+        spec = w.command_spec
+        if spec is None:  # make_task always sets the external controller
+            raise WorldError("action: the task's controller takes no command")
+        names = w.measurement_names
+        for need in ("p_W_x", "v_W_x", "roll", "pitch", "yaw", "w_B_x"):
+            if need not in names:
+                raise WorldError(
+                    f"scenario: {scn.name}'s plant does not measure {need!r}, which the "
+                    "observation needs"
+                )
+        self.num = num
+        self.n_act = spec.size
+        self.n_obs = mlp_policy.OBS_BASE + self.n_act
+        self.obs_names = (*mlp_policy.OBS_NAMES, *(f"a_prev_{n}" for n in spec.names))
+        lim = scn.limits
+        reach = lim.max_distance_m + 1e3  # the reference may lie beyond the divergence bound
+        rate = math.radians(lim.max_body_rate_deg_s)
+        self.obs_bound = np.array(
+            [reach] * 3 + [1e3] * 3 + [1.0] * 6 + [rate] * 3 + [math.pi] + [1.0] * self.n_act,
+            dtype=np.float32,
+        )
+        """|entry| bounds of the observation space (a run stops before p or ω pass its limits;
+        speeds are bounded at 1 km/s)."""
+        _, lay = w.loop_view()
+        self._o_yc, self._o_r = lay.yc.start, lay.r.start
+        self._o_a = spec.slot[0]
+        self._obs = np.zeros((num, self.n_obs))
+        self._prev = np.zeros((num, self.n_act))
+        self.episode_steps = round(task.episode_s * task.control_hz)
+        self.steps = np.zeros(num, dtype=np.int64)
+        self.returns = np.zeros(num)
+        self._rew = np.zeros(num)
+        self._term = np.zeros(num, dtype=np.bool_)
+        self._trunc = np.zeros(num, dtype=np.bool_)
+        self._was = np.zeros(num, dtype=np.bool_)
+        self._weights = np.array([task.reward[k] for k in REWARD], dtype=float)
+        self._fresh = np.ones(num, dtype=np.bool_)  # still in the world's first episode
+        if task.waypoints:  # the world's first reset drew none: this episode's waypoints
+            w.reset(prepare=self._prepare, next_episode=False)
+
+    # ------------------------------------------------------------------ arrays
+    def observation(self) -> FloatArray:
+        """(num, n_obs) the observation of every vehicle (module table of
+        :mod:`rotorlab.control.mlp_policy`)."""
+        ls, _ = self.world.loop_view()
+        mlp_policy.observe_batch(
+            ls, self._o_yc, self._o_r, self.world.state.cs, self._o_a, self.n_act, self._obs
+        )
+        return self._obs
+
+    def reset(self, rows: NDArray[np.int64] | None, seed: Any = None) -> FloatArray:
+        """Reset ``rows`` (None: all) and return every vehicle's observation."""
+        sel = np.arange(self.num) if rows is None else rows
+        if sel.size == 0:
+            return self.observation()
+        fresh = self._fresh[sel].all() and seed is None  # the world's own first episode
+        self.world.reset(mask=sel, seed=seed, prepare=self._prepare, next_episode=not fresh)
+        self._fresh[sel] = False
+        self._prev[sel] = 0.0
+        self.steps[sel] = 0
+        self.returns[sel] = 0.0
+        return self.observation()
+
+    def _prepare(self, rows: NDArray[np.int64]) -> None:
+        """Before a reset row's t = 0 measurement: a zero command, the episode's waypoints."""
+        self.world.state.cs[rows, self._o_a : self._o_a + self.n_act] = 0.0
+        if self.task.waypoints:
+            self._waypoints(rows)
+
+    def step(
+        self, action: Any
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+        """Hold ``action`` (num, n_act) for one control period; returns observation, reward,
+        terminated, truncated (the core's own buffers: copy to keep them)."""
+        w = self.world
+        w._check_open("step")
+        a = np.asarray(action)
+        if a.dtype not in (np.float32, np.float64):
+            if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
+                raise WorldError(f"action: must be a float array, got dtype {a.dtype}")
+            a = a.astype(np.float64)
+        if a.shape != (self.num, self.n_act):
+            raise WorldError(
+                f"action: shape must be {(self.num, self.n_act)} "
+                f"({self.num} envs × {self.task.action} entries), got {a.shape}"
+            )
+        ls = w.state.ls
+        np.not_equal(ls[:, LoopState.STATUS], 0.0, out=self._was)
+        bad = int(put_command(a, w.state.cs, self._o_a, w.clipped))
+        if bad >= 0:
+            b, i = divmod(bad, self.n_act)
+            raise WorldError(f"action[{b}, {i}]: {a[b, i]} is not finite (actions are in [−1, 1])")
+        w.advance(self.ticks)
+        post_step(
+            ls,
+            w.state.cs,
+            self._o_yc,
+            self._o_r,
+            self._o_a,
+            self.n_act,
+            LoopState.STATUS,
+            self._prev,
+            self._was,
+            self._weights,
+            self.steps,
+            self.episode_steps,
+            self._obs,
+            self._rew,
+            self._term,
+            self._trunc,
+        )
+        self.returns += self._rew
+        return self._obs, self._rew, self._term, self._trunc
+
+    def status_name(self, b: int) -> str:
+        s = int(self.world.state.ls[b, LoopState.STATUS])
+        return Status(s).name.lower() if s else "flying"
+
+    # ------------------------------------------------------------------ waypoints
+    def _waypoints(self, rows: NDArray[np.int64]) -> None:
+        """Draw each row's waypoints for its episode and write its reference."""
+        from rotorlab.references import ReferenceComponent, reference_rows
+
+        t = self.task
+        w = self.world
+        start = np.asarray(t.scenario.initial.p_W_m, dtype=float)
+        ground = t.scenario.world.ground_z_m
+        for b in rows:
+            rng = np.random.default_rng(
+                np.random.SeedSequence(
+                    int(w.seeds[b]), spawn_key=(int(w.run_index()[b]), WAYPOINT_KEY)
+                )
+            )
+            pts = start + rng.uniform(-t.box_m, t.box_m, size=(t.waypoints, 3))
+            if ground is not None:
+                pts[:, 2] = np.maximum(pts[:, 2], ground + 0.3)
+            comps = [ReferenceComponent(kind="constant", xyz_m=tuple(pts[0]))]
+            comps += [
+                ReferenceComponent(
+                    kind="step",
+                    period_s=1e9,
+                    delay_s=t.hold_s * (i + 1),
+                    xyz_m=tuple(pts[i + 1] - pts[i]),
+                )
+                for i in range(t.waypoints - 1)
+            ]
+            w.params.rp[b] = reference_rows(tuple(comps))

@@ -60,9 +60,27 @@ two action terms, and the one-off stop penalty."""
 WAYPOINT_KEY = 5
 """The spawn-key slot of the waypoints' stream (the runner uses 0-3, dispersions 4)."""
 START_DISPERSIONS = {
-    "initial.p_W_m": {"dist": "normal", "std": 0.3, "mode": "offset"},
-    "initial.v_W_m_s": {"dist": "normal", "std": 0.2, "mode": "offset"},
-    "initial.w_B_deg_s": {"dist": "normal", "std": 20.0, "mode": "offset"},
+    "initial.p_W_m": {
+        "dist": "truncnormal",
+        "std": 0.3,
+        "low": -0.6,
+        "high": 0.6,
+        "mode": "offset",
+    },
+    "initial.v_W_m_s": {
+        "dist": "truncnormal",
+        "std": 0.2,
+        "low": -0.5,
+        "high": 0.5,
+        "mode": "offset",
+    },
+    "initial.w_B_deg_s": {
+        "dist": "truncnormal",
+        "std": 20.0,
+        "low": -60.0,
+        "high": 60.0,
+        "mode": "offset",
+    },
 }
 """The hover and waypoint tasks' start randomisation as dispersions, used when the world
 draws dispersions (a campaign's draws replace ``batch.perturb``)."""

@@ -240,9 +240,10 @@ class Env(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         self._check("reset")
-        super().reset(seed=seed)
+        seed = _seed(seed)
         _options(options)
-        obs = self.core.reset(None, seed=_seed(seed))
+        super().reset(seed=seed)
+        obs = self.core.reset(None, seed=seed)
         if self._renderer is not None:
             self._renderer.clear()
         return obs[0].astype(np.float32), self._info()

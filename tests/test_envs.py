@@ -86,7 +86,7 @@ def test_registered_ids_take_their_keyword_arguments():
     assert vec.unwrapped.core.world.seeds.tolist() == [5, 6, 7, 8]
     vec.close()
     way = gym.make("rotorlab/Waypoints-v0", waypoints=3, hold_s=0.5)
-    o, _ = way.reset(seed=1)
+    way.reset(seed=1)
     ref0 = way.unwrapped.core.world.observe().reference[0, :3].copy()
     for _ in range(60):  # past the first switch at 0.5 s
         way.step(np.zeros(4, dtype=np.float32))
@@ -143,7 +143,7 @@ def test_actions_are_clipped_and_counted_and_bad_input_refused():
         Env("hover", action="thrust")
     with pytest.raises(WorldError, match="task: 'fly' is not one of"):
         Env("fly")
-    with pytest.raises(WorldError, match="cannot serve the hover task: .*outer_hz = 1000 / 300"):
+    with pytest.raises(WorldError, match=r"cannot serve the hover task: .*outer_hz = 1000 / 300"):
         Env("hover", control_hz=300.0)
     with pytest.raises(WorldError, match="reward: unknown term 'speed'"):
         Env("hover", reward={"speed": 1.0})

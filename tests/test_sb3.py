@@ -36,7 +36,7 @@ def test_vec_env_api_same_step_reset_and_attributes():
     done_seen = False
     for _ in range(25):
         env.step_async(np.zeros((3, 4), dtype=np.float32))
-        obs, rew, done, infos = env.step_wait()
+        obs, _rew, done, infos = env.step_wait()
         if done.any():
             done_seen = True
             b = int(np.flatnonzero(done)[0])

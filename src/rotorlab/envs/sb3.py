@@ -33,7 +33,7 @@ from rotorlab.envs.gym_env import _seed, _spaces
 from rotorlab.world import WorldError
 
 
-class VecEnv(_SB3VecEnv):  # type: ignore[misc]
+class VecEnv(_SB3VecEnv):
     """``num_envs`` vehicles of a registered task (``"rotorlab/Hover-v0"``, …, or a task name)
     with the Gymnasium environments' keyword arguments."""
 
@@ -67,14 +67,14 @@ class VecEnv(_SB3VecEnv):  # type: ignore[misc]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is None:
-            seed = int(np.random.randint(0, np.iinfo(np.uint32).max, dtype=np.uint32))
+            seed = int(np.random.default_rng().integers(0, np.iinfo(np.uint32).max))
         self._seed_next = _seed(seed)
         return [int(seed) + i for i in range(self.num_envs)]
 
     def step_async(self, actions: Any) -> None:
         self._actions = actions
 
-    def step_wait(self) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.bool_], list[dict[str, Any]]]:  # fmt: skip
+    def step_wait(self) -> tuple[Any, Any, NDArray[np.bool_], list[dict[str, Any]]]:
         if self._actions is None:
             raise WorldError("VecEnv.step_wait: call step_async first")
         core = self.core
@@ -149,7 +149,9 @@ class VecEnv(_SB3VecEnv):  # type: ignore[misc]
             return [int(self.core.world.episode[b]) for b in rows]
         raise AttributeError(f"env_method: no method {method_name!r} (status, episode)")
 
-    def env_is_wrapped(self, wrapper_class: type, indices: int | Iterable[int] | None = None) -> list[bool]:  # fmt: skip
+    def env_is_wrapped(
+        self, wrapper_class: type, indices: int | Iterable[int] | None = None
+    ) -> list[bool]:
         return [False for _ in self._indices(indices)]
 
     def get_images(self) -> Sequence[NDArray[np.uint8] | None]:

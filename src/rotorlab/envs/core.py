@@ -59,7 +59,7 @@ REWARD = {
 two action terms, and the one-off stop penalty."""
 WAYPOINT_KEY = 5
 """The spawn-key slot of the waypoints' stream (the runner uses 0-3, dispersions 4)."""
-START_DISPERSIONS = {  # fmt: skip
+START_DISPERSIONS = {
     "initial.p_W_m": {
         "dist": "truncnormal",
         "std": 0.3,

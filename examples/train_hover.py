@@ -3,7 +3,7 @@ dispersions of ``rl-hover-gusty`` drawn per episode, and write its learning curv
 policy file and its hyper-parameters (docs/rl.md quotes what this wrote).
 
     pip install -e '.[rl-train]'
-    python examples/train_hover.py [--steps 3000000] [--envs 32] [--out examples/results/hover]
+    python examples/train_hover.py [--steps 5000000] [--envs 64] [--out examples/results/hover]
         [--install]   # also copy the policy to rotorlab's shipped policies (builtin:hover-ctbr)
 
 Writes into ``--out``: ``curve.csv`` (timesteps, wall time [s], mean episode return and
@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 HYPER = {
-    "n_steps": 256,
+    "n_steps": 128,
     "batch_size": 2048,
     "n_epochs": 10,
-    "learning_rate": 3e-4,
+    "learning_rate": "linear 3e-4 → 0",
     "gamma": 0.99,
     "gae_lambda": 0.95,
     "clip_range": 0.2,
@@ -45,8 +45,8 @@ HYPER = {
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--steps", type=int, default=3_000_000)
-    ap.add_argument("--envs", type=int, default=32)
+    ap.add_argument("--steps", type=int, default=5_000_000)
+    ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--scenario", default="rl-hover-gusty")
     ap.add_argument("--out", default="examples/results/hover")
     ap.add_argument("--seed", type=int, default=0)
@@ -72,7 +72,7 @@ def main() -> None:
         n_steps=HYPER["n_steps"],
         batch_size=HYPER["batch_size"],
         n_epochs=HYPER["n_epochs"],
-        learning_rate=HYPER["learning_rate"],
+        learning_rate=lambda progress: 3e-4 * progress,  # progress: 1 → 0 over the run
         gamma=HYPER["gamma"],
         gae_lambda=HYPER["gae_lambda"],
         clip_range=HYPER["clip_range"],

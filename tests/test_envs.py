@@ -223,3 +223,39 @@ def test_policy_file_errors_name_the_entry(tmp_path):
         match="the policy gives 4 actions; level 'rotor-thrusts' on this vehicle takes 6",
     ):
         rl.simulate(hexa)
+
+
+def test_reward_is_the_documented_formula():
+    """Each term of docs/rl.md's reward, recomputed in numpy from the observation and the
+    actions, equals the compiled reward; the stop penalty comes once."""
+    from rotorlab.envs import REWARD, Core, make_task
+
+    core = Core(make_task("hover", episode_s=2.0), 4, seed=2)
+    core.reset(None, seed=2)
+    rng = np.random.default_rng(1)
+    c = REWARD
+    prev = np.zeros((4, 4))
+    penalties = 0
+    for _ in range(150):
+        a = rng.uniform(-1.0, 1.0, size=(4, 4)) * np.array([0.3, 1.0, 1.0, 0.2])
+        was = core.world.observe().stopped
+        obs, rew, term, _trunc = core.step(a)
+        ep = np.linalg.norm(obs[:, 0:3], axis=1)
+        want = (
+            c["alive"]
+            - c["position"] * ep
+            - c["velocity"] * np.linalg.norm(obs[:, 3:6], axis=1)
+            - c["rate"] * np.linalg.norm(obs[:, 12:15], axis=1)
+            - c["yaw"] * np.abs(obs[:, 15])
+            - c["action"] * np.sum(a * a, axis=1)
+            - c["action_change"] * np.sum((a - prev) ** 2, axis=1)
+            + c["precision"] * np.exp(-((ep / c["precision_m"]) ** 2))
+        )
+        first = term & ~was
+        want = np.where(first, want - c["crash"], want)
+        penalties += int(first.sum())
+        live = ~was
+        np.testing.assert_allclose(rew[live], want[live], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(obs[:, 16:][live], a[live])  # the last action, held
+        prev = np.where(live[:, None], a, prev)
+    assert penalties >= 1  # the rate commands above tumble some of them

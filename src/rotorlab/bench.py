@@ -437,3 +437,73 @@ def run_benchmarks(
         res["rotorpy_stats"] = _stats(peer)
         res["ratio_vs_rotorpy"] = p1s["median"] / statistics.median(peer)
     return res
+
+
+ENV_SIZES = (1, 64, 1024, 4096, 16384)
+"""``rotorlab bench --env``: the numbers of environments measured."""
+
+
+def measure_env(
+    sizes: tuple[int, ...] = ENV_SIZES, *, seconds: float = 3.0, repeats: int = 3
+) -> dict[str, Any]:
+    """Gymnasium ``rotorlab/Hover-v0`` throughput (``rotorlab bench --env``): for each
+    ``num_envs``, env-steps/s and physics vehicle-steps/s (100 Hz control, 10 physics steps of
+    1 kHz per env step, observation, reward and autoresets included; actions a fixed random
+    array of ±0.1), the median of ``repeats`` runs of ``seconds`` each; memory per env (the
+    world's and the environment's arrays); and, in the same process, the engine's own batch
+    rate on the same world (4,096 vehicles, 1,000 physics steps per call) and P2."""
+    import gymnasium as gym
+
+    import rotorlab.envs  # noqa: F401  (registers the ids)
+    from rotorlab.world import World
+
+    rows = []
+    for n in sizes:
+        env = gym.make_vec("rotorlab/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        env.reset(seed=0)
+        a = np.random.default_rng(0).uniform(-0.1, 0.1, size=(n, 4)).astype(np.float32)
+        for _ in range(5):
+            env.step(a)
+        rates = []
+        for _ in range(repeats):
+            steps = 0
+            t0 = time.perf_counter()
+            while time.perf_counter() - t0 < seconds:
+                for _ in range(20):
+                    env.step(a)
+                steps += 20
+            rates.append(n * steps / (time.perf_counter() - t0))
+        core = env.unwrapped.core
+        w = core.world
+        records = (*w.params, *w.state, *w._raw.logs, w._raw.status, w._raw.xf_final)
+        nbytes = sum(int(x.nbytes) for x in records)
+        nbytes += sum(int(x.nbytes) for x in (core._obs, core._prev, core._rew))
+        env.close()
+        med = float(np.median(rates))
+        rows.append(
+            {
+                "num_envs": n,
+                "env_steps_per_s": med,
+                "env_steps_per_s_range": [float(min(rates)), float(max(rates))],
+                "physics_vehicle_steps_per_s": med * core.ticks,
+                "bytes_per_env": nbytes / n,
+            }
+        )
+    w = World("rl-hover", num=4096, seed=0, first_run=1)
+    engine = []
+    for _ in range(repeats):
+        w.reset(seed=0)
+        t0 = time.perf_counter()
+        w.advance(w.n_steps + 1)
+        engine.append(4096 * w.n_steps / (time.perf_counter() - t0))
+    w.close()
+    from rotorlab.experiments.scenario import load_scenario
+
+    p2 = batch_rate(load_scenario("beuchat-step").with_changes(duration_s=2.0), 10_000, repeats)
+    return {
+        "envs": rows,
+        "engine_world_vehicle_steps_per_s": float(np.median(engine)),
+        "p2_vehicle_steps_per_s": float(np.median(p2)),
+        "control_hz": 100.0,
+        "physics_steps_per_env_step": 10,
+    }

@@ -623,6 +623,12 @@ def wind_cmd(
 @click.option("--quick", is_flag=True, help="Short runs (for smoke tests; numbers are noisier).")
 @click.option("--scaling", is_flag=True, help="Also measure how throughput and memory grow.")
 @click.option(
+    "--env",
+    "env_bench",
+    is_flag=True,
+    help="Measure the Gymnasium environments instead (needs rotorlab[rl]; docs/performance.md).",
+)
+@click.option(
     "--plot",
     "plot_path",
     type=click.Path(dir_okay=False),
@@ -635,11 +641,16 @@ def bench_cmd(
     batch_size: int,
     quick: bool,
     scaling: bool,
+    env_bench: bool,
     plot_path: str | None,
 ) -> None:
     """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
     of docs/performance.md."""
     from rotorlab.bench import run_benchmarks
+
+    if env_bench:
+        _bench_env(as_json, repeats, quick)
+        return
 
     try:
         if plot_path is not None and not scaling:
@@ -678,6 +689,35 @@ def bench_cmd(
         click.echo(f"{'ratio P1 / rotorpy':38s} {res['ratio_vs_rotorpy']:14,.0f}")
     else:
         click.echo("rotorpy not installed (pip install 'rotorlab[bench]'): no peer ratio")
+
+
+def _bench_env(as_json: bool, repeats: int, quick: bool) -> None:
+    """``rotorlab bench --env``: the Gymnasium environments' throughput."""
+    try:
+        from rotorlab.bench import ENV_SIZES, measure_env
+
+        sizes = (1, 64, 1024) if quick else ENV_SIZES
+        res = measure_env(sizes, seconds=0.5 if quick else 3.0, repeats=1 if quick else repeats)
+    except ImportError as exc:
+        _fail(f"--env: {exc}")
+        return
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
+    if as_json:
+        click.echo(json.dumps(json_safe(res), indent=2))
+        return
+    click.echo(f"{'num_envs':>9s} {'env-steps/s':>14s} {'physics veh-steps/s':>20s} {'kB/env':>8s}")
+    for r in res["envs"]:
+        click.echo(
+            f"{r['num_envs']:>9d} {r['env_steps_per_s']:14,.0f} "
+            f"{r['physics_vehicle_steps_per_s']:20,.0f} {r['bytes_per_env'] / 1024:8.1f}"
+        )
+    click.echo(
+        f"engine, same world (4,096 vehicles, whole episodes): "
+        f"{res['engine_world_vehicle_steps_per_s']:,.0f} vehicle-steps/s"
+    )
+    click.echo(f"P2 (beuchat-step, batch 10,000): {res['p2_vehicle_steps_per_s']:,.0f} vehicle-steps/s")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -15,7 +15,7 @@ the keyword arguments ``scenario=``, ``action=``, ``dispersions=``, ``seed=`` (a
 
     import gymnasium as gym, rotorlab.envs
     envs = gym.make_vec("rotorlab/Track-v0", num_envs=1024, scenario="aboudonia-s2",
-                        variant="printed", action="ctbr")
+                        action="ctbr")
 
 Stable-Baselines3: :class:`rotorlab.envs.sb3.VecEnv`. A trained policy flies in the compiled
 loop as ``[controller] kind = "mlp-policy"`` after :func:`export_policy`. See docs/rl.md.

@@ -17,6 +17,7 @@ Tasks (``task=``):
 Reward per step (every term per step, not per second; ``reward=`` overrides the weights):
 
     r = alive − w_p ‖e_p‖ − w_v ‖e_v‖ − w_w ‖ω_B‖ − w_yaw |e_yaw| − w_a ‖a‖² − w_da ‖a − a_prev‖²
+        + w_prec exp(−(‖e_p‖ / precision_m)²)
         − crash   (once, when the vehicle stops: tumbled, crashed, diverged, …)
 
 with the defaults of :data:`REWARD` (e_p, e_v, e_yaw, ω_B of the observation, a the command
@@ -36,7 +37,7 @@ from numpy.typing import NDArray
 
 from rotorlab.control import mlp_policy
 from rotorlab.envs.kernels import post_step
-from rotorlab.experiments.scenario import Scenario, ScenarioError
+from rotorlab.experiments.scenario import Scenario, ScenarioError, load_scenario
 from rotorlab.sim.records import LoopState
 from rotorlab.status import Status
 from rotorlab.world import World, WorldError, put_command
@@ -51,12 +52,17 @@ REWARD = {
     "velocity": 0.1,
     "rate": 0.05,
     "yaw": 0.1,
-    "action": 0.02,
+    "action": 0.01,
     "action_change": 0.05,
     "crash": 10.0,
+    "precision": 1.0,
+    "precision_m": 0.1,
 }
 """Default reward weights (module docstring): alive bonus, [1/m], [s/m], [s/rad], [1/rad], the
-two action terms, and the one-off stop penalty."""
+two action terms, the one-off stop penalty, and the precision bonus with its length [m].
+Every term but the stop penalty keeps a hovering vehicle's reward positive, so surviving
+always pays (with a negative per-step reward a policy learns to crash early: measured, a run
+with alive 1.5 and position 2.5 shortened its episodes from 360 to 130 steps)."""
 WAYPOINT_KEY = 5
 """The spawn-key slot of the waypoints' stream (the runner uses 0-3, dispersions 4)."""
 START_DISPERSIONS = {
@@ -102,9 +108,16 @@ class Task:
 
 
 def _load(scenario: Scenario | str | Path, case: str | None, variant: str | None) -> Scenario:
+    """The task's scenario; of a comparison, the chosen (default: the first) case and variant
+    (the environment replaces the controller, so a variant matters only for its other keys)."""
     from rotorlab.world import _scenario
 
-    return _scenario(scenario, case, variant)
+    scn = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if scn.cases and case is None:
+        case = scn.cases[0].name
+    if scn.variants and variant is None:
+        variant = scn.variants[0].name
+    return _scenario(scn, case, variant)
 
 
 def make_task(
@@ -137,6 +150,8 @@ def make_task(
         if not (isinstance(v, int | float) and math.isfinite(v)):
             raise WorldError(f"reward.{k}: must be a finite number, got {v!r}")
         weights[k] = float(v)
+    if weights["precision_m"] <= 0:
+        raise WorldError(f"reward.precision_m: must be > 0 [m], got {weights['precision_m']}")
     default = "beuchat-step" if task == "track" else "rl-hover"
     scn = _load(default if scenario is None else scenario, case, variant)
     if episode_s is None:

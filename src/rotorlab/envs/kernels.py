@@ -17,7 +17,7 @@ from rotorlab.control.mlp_policy import policy_observation
 FloatArray = NDArray[np.float64]
 
 # reward weights, in the order of rotorlab.envs.core.REWARD
-W_ALIVE, W_POS, W_VEL, W_RATE, W_YAW, W_ACT, W_DACT, W_CRASH = range(8)
+W_ALIVE, W_POS, W_VEL, W_RATE, W_YAW, W_ACT, W_DACT, W_CRASH, W_PREC, W_PREC_M = range(10)
 
 
 @kernel
@@ -64,6 +64,7 @@ def post_step(
             - weights[W_YAW] * abs(o[15])
             - weights[W_ACT] * aa
             - weights[W_DACT] * da
+            + weights[W_PREC] * math.exp(-((ep / weights[W_PREC_M]) ** 2))
         )
         stopped = ls[b, k_status] != 0.0
         if stopped and not was_stopped[b]:

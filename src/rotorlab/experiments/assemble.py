@@ -64,6 +64,9 @@ class Setup:
     state0: State
     clock: Clock
     limits: Limits
+    packed: FloatArray | None = None
+    """The flying (nominal) vehicle's packed record (runs without a mass or inertia
+    perturbation fly it; kept so a reset of the steppable world need not pack it again)."""
 
     @property
     def hover_N(self) -> FloatArray:
@@ -298,6 +301,12 @@ def _streams(
     ).astype(np.uint64)
 
 
+def _stream(seed: int, run: int, key: int) -> NDArray[np.uint64]:
+    """Run ``run``'s one stream of ``key`` (the row :func:`_streams` gives it, faster)."""
+    words = np.random.SeedSequence(seed, spawn_key=(run, key)).generate_state(RNG_WORDS, np.uint64)
+    return np.asarray(words, dtype=np.uint64)
+
+
 def _members(block: Block) -> int:
     """How many kernels a disturbance block sums (1 unless :class:`KernelSum`)."""
     fn = block.kernels["dist"]
@@ -334,6 +343,7 @@ def run_start(
     actuator_start: FloatArray,
     run: int,
     seed: int | None = None,
+    packed: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Run ``run``'s vehicle record, engine state and disturbance state at t = 0 (``seed``:
     the scenario's unless given): run 0 is the nominal scenario, runs ≥ 1 perturbed copies
@@ -371,7 +381,8 @@ def run_start(
         ds = np.asarray(dist.init_state(start), dtype=float)
     else:
         ds = np.asarray(dist.state0, dtype=float)
-    return pack_vehicle(vb), xf, ds
+    vp = packed.copy() if vb is vehicle and packed is not None else pack_vehicle(vb)
+    return vp, xf, ds
 
 
 def build(
@@ -453,6 +464,7 @@ def build(
         measurement_ctrl=len(measurement_layout(blocks)),
     )
     return Setup(
+        packed=pack_vehicle(vehicle),
         scenario=scn,
         vehicle=vehicle,
         blocks=blocks,
@@ -490,7 +502,7 @@ def start_of(s: Setup, run: int, seed: int) -> tuple[Params, State]:
     scn, blocks = s.scenario, s.blocks
     act, dist = blocks["actuator"], blocks["disturbance"]
     actuator_start = _actuator_start(scn, s.vehicle, act, s.limits.hover)
-    vp, xf, ds = run_start(scn, s.vehicle, blocks, actuator_start, run, seed=seed)
+    vp, xf, ds = run_start(scn, s.vehicle, blocks, actuator_start, run, seed=seed, packed=s.packed)
     params = Params(
         vp=vp,
         cp=np.asarray(blocks["controller"].params, dtype=float),
@@ -505,7 +517,7 @@ def start_of(s: Setup, run: int, seed: int) -> tuple[Params, State]:
         ds=ds,
         es=np.asarray(blocks["sensing"].state0, dtype=float),
         rng_d=_streams(seed, 1, STREAM_KEY, run, members=_members(dist))[0],
-        rng_s=_streams(seed, 1, SENSOR_KEY, run)[0],
+        rng_s=_stream(seed, run, SENSOR_KEY),
         ls=loop_state(s.n_rotors, blocks).zeros(1)[0],
     )
     return params, state

@@ -40,7 +40,8 @@ def main() -> None:
     ap.add_argument("--scenario", default="rl-hover-gusty")
     ap.add_argument("--after-s", type=float, default=2.0)
     args = ap.parse_args()
-    path = str(Path(args.policy).resolve()) if not args.policy.startswith("builtin:") else args.policy
+    shipped = args.policy.startswith("builtin:")
+    path = args.policy if shipped else str(Path(args.policy).resolve())
     scn = rl.load_scenario(args.scenario).with_changes(
         **{"controller.kind": "mlp-policy", "controller.file": path}
     )
@@ -61,6 +62,8 @@ def main() -> None:
     rms[stopped] = np.inf
     n = args.episodes
     ok = int(np.sum(rms <= 0.1))
+    names = [x for x in w.status_names() if x not in ("flying", "finished")]
+    stops = {str(k): int(v) for k, v in zip(*np.unique(names, return_counts=True))} if names else {}
     alive = int(np.sum(~stopped))
     res = {
         "policy": args.policy,
@@ -75,9 +78,9 @@ def main() -> None:
         "rms_m_median": float(np.median(rms)),
         "rms_m_p90": float(np.percentile(rms, 90)),
         "rms_m_p99": float(np.percentile(rms, 99)),
-        "stops": {s: int(v) for s, v in zip(*np.unique([x for x in w.status_names() if x not in ("flying", "finished")] or ["none"], return_counts=True))},
+        "stops": stops,
     }
-    out = Path(args.policy).with_name("evaluation.json") if not args.policy.startswith("builtin:") else Path("evaluation.json")
+    out = Path("evaluation.json") if shipped else Path(args.policy).with_name("evaluation.json")
     out.write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))
 

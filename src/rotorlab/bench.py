@@ -39,6 +39,8 @@ import tempfile
 import time
 from typing import Any
 
+import numpy as np
+
 from rotorlab._jit import loop
 
 _FRESH = """

@@ -717,7 +717,8 @@ def _bench_env(as_json: bool, repeats: int, quick: bool) -> None:
         f"engine, same world (4,096 vehicles, whole episodes): "
         f"{res['engine_world_vehicle_steps_per_s']:,.0f} vehicle-steps/s"
     )
-    click.echo(f"P2 (beuchat-step, batch 10,000): {res['p2_vehicle_steps_per_s']:,.0f} vehicle-steps/s")
+    p2 = res["p2_vehicle_steps_per_s"]
+    click.echo(f"P2 (beuchat-step, batch 10,000): {p2:,.0f} vehicle-steps/s")
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -475,7 +475,7 @@ def measure_env(
                     env.step(a)
                 steps += 20
             rates.append(n * steps / (time.perf_counter() - t0))
-        core = env.unwrapped.core
+        core: Any = getattr(env.unwrapped, "core")  # noqa: B009 (a rotorlab VectorEnv)
         w = core.world
         records = (*w.params, *w.state, *w._raw.logs, w._raw.status, w._raw.xf_final)
         nbytes = sum(int(x.nbytes) for x in records)

@@ -54,7 +54,30 @@ def _options(options: Any) -> None:
         )
 
 
-class VectorEnv(gym.vector.VectorEnv):
+class _OnCore:
+    """What both environment classes do with their core: frames, closing, the closed check."""
+
+    core: Core
+    _renderer: Any
+
+    def _frames(self) -> Any:
+        if self._renderer is None:
+            from rotorlab.envs.render import Renderer
+
+            self._renderer = Renderer(self.core)
+        return self._renderer
+
+    def _shutdown(self) -> None:
+        self.core.world.close()
+        if self._renderer is not None:
+            self._renderer.close()
+
+    def _check(self, what: str) -> None:
+        if self.core.world._closed:
+            raise WorldError(f"{type(self).__name__}.{what}: the environment is closed")
+
+
+class VectorEnv(_OnCore, gym.vector.VectorEnv):
     """``num_envs`` vehicles of one task in one compiled batch (module docstring).
 
     Keyword arguments (also through ``gymnasium.make_vec(id, num_envs=..., ...)``):
@@ -187,21 +210,8 @@ class VectorEnv(gym.vector.VectorEnv):
             return None
         return (self._frames().frame(self, 0),)
 
-    def _frames(self) -> Any:
-        if self._renderer is None:
-            from rotorlab.envs.render import Renderer
-
-            self._renderer = Renderer(self.core)
-        return self._renderer
-
     def close_extras(self, **kwargs: Any) -> None:
-        self.core.world.close()
-        if self._renderer is not None:
-            self._renderer.close()
-
-    def _check(self, what: str) -> None:
-        if self.core.world._closed:
-            raise WorldError(f"{type(self).__name__}.{what}: the environment is closed")
+        self._shutdown()
 
     # SB3-style access for wrappers that ask
     @property
@@ -210,7 +220,7 @@ class VectorEnv(gym.vector.VectorEnv):
         return self.core.world
 
 
-class Env(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class Env(_OnCore, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """One vehicle of a task (a ``gymnasium.Env``; passes ``check_env``). Keyword arguments
     as :class:`VectorEnv`'s."""
 
@@ -276,17 +286,7 @@ class Env(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._check("render")
         if self.render_mode != "rgb_array":
             return None
-        if self._renderer is None:
-            from rotorlab.envs.render import Renderer
-
-            self._renderer = Renderer(self.core)
-        return self._renderer.frame(self, 0)
+        return self._frames().frame(self, 0)
 
     def close(self) -> None:
-        self.core.world.close()
-        if self._renderer is not None:
-            self._renderer.close()
-
-    def _check(self, what: str) -> None:
-        if self.core.world._closed:
-            raise WorldError(f"{type(self).__name__}.{what}: the environment is closed")
+        self._shutdown()

@@ -1,7 +1,9 @@
 """Evaluate a hover policy file on held-out episodes, in the compiled loop (mlp-policy).
 
-    python examples/evaluate_hover.py [POLICY] [--episodes 1000] [--seed 1000]
+    python examples/evaluate_hover.py [POLICY|pid] [--episodes 1000] [--seed 1000]
         [--scenario rl-hover-gusty]
+
+``pid`` evaluates the scenario's cascaded PID (the course's gains) on the same episodes.
 
 Each episode is a vehicle of a rotorlab World with the scenario's dispersions drawn per
 episode: vehicle b flies seed ``seed + b`` from stream index 1 (training used seeds 0 … 63,
@@ -39,12 +41,16 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--scenario", default="rl-hover-gusty")
     ap.add_argument("--after-s", type=float, default=2.0)
+    ap.add_argument("--out", default=None, help="folder of the JSON (default: the policy's)")
     args = ap.parse_args()
-    shipped = args.policy.startswith("builtin:")
+    shipped = args.policy.startswith("builtin:") or args.policy == "pid"
     path = args.policy if shipped else str(Path(args.policy).resolve())
-    scn = rl.load_scenario(args.scenario).with_changes(
-        **{"controller.kind": "mlp-policy", "controller.file": path}
-    )
+    if args.policy == "pid":
+        scn = rl.load_scenario(args.scenario).with_changes(**{"controller.kind": "cascaded-pid"})
+    else:
+        scn = rl.load_scenario(args.scenario).with_changes(
+            **{"controller.kind": "mlp-policy", "controller.file": path}
+        )
     w = World(scn, num=args.episodes, seed=args.seed, first_run=1)
     ticks = round(scn.rates.physics_hz / scn.rates.outer_hz)
     sq = np.zeros(args.episodes)
@@ -80,7 +86,8 @@ def main() -> None:
         "rms_m_p99": float(np.percentile(rms, 99)),
         "stops": stops,
     }
-    out = Path("evaluation.json") if shipped else Path(args.policy).with_name("evaluation.json")
+    name = "evaluation-pid.json" if args.policy == "pid" else "evaluation.json"
+    out = Path(args.out) / name if args.out else Path(args.policy).with_name(name)
     out.write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))
 

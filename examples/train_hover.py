@@ -3,8 +3,8 @@ dispersions of ``rl-hover-gusty`` drawn per episode, and write its learning curv
 policy file and its hyper-parameters (docs/rl.md quotes what this wrote).
 
     pip install -e '.[rl-train]'
-    python examples/train_hover.py [--steps 5000000] [--envs 64] [--out examples/results/hover]
-        [--install]   # also copy the policy to rotorlab's shipped policies (builtin:hover-ctbr)
+    python examples/train_hover.py [--steps 4000000] [--envs 64] [--out examples/results/hover]
+        [--install]   # also copy the policy to rotorlab's shipped policies (builtin:hover-attitude)
 
 Writes into ``--out``: ``curve.csv`` (timesteps, wall time [s], mean episode return and
 length over the last 100 episodes), ``curve.png``, ``policy.npz`` (the exported actor with
@@ -39,15 +39,16 @@ HYPER = {
     "max_grad_norm": 0.5,
     "net_arch": [64, 64],
     "activation": "tanh",
-    "log_std_init": -1.0,
+    "log_std_init": -1.5,
 }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--steps", type=int, default=5_000_000)
+    ap.add_argument("--steps", type=int, default=4_000_000)
     ap.add_argument("--envs", type=int, default=64)
     ap.add_argument("--scenario", default="rl-hover-gusty")
+    ap.add_argument("--action", default="attitude", help="the command level (docs/rl.md)")
     ap.add_argument("--out", default="examples/results/hover")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--install", action="store_true")
@@ -64,7 +65,13 @@ def main() -> None:
     torch.set_num_threads(1)  # the physics threads take the other core
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    venv = VecEnv("rotorlab/Hover-v0", num_envs=args.envs, seed=args.seed, scenario=args.scenario)
+    venv = VecEnv(
+        "rotorlab/Hover-v0",
+        num_envs=args.envs,
+        seed=args.seed,
+        scenario=args.scenario,
+        action=args.action,
+    )
     venv = VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=True, clip_obs=10.0)
     model = PPO(
         "MlpPolicy",
@@ -121,6 +128,7 @@ def main() -> None:
         "algorithm": "PPO (stable-baselines3)",
         "envs": args.envs,
         "scenario": args.scenario,
+        "action": args.action,
         "steps": model.num_timesteps,
         "wall_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall),
@@ -134,8 +142,9 @@ def main() -> None:
         from rotorlab.control.mlp_policy import POLICIES
 
         POLICIES.mkdir(exist_ok=True)
-        shutil.copy(policy, POLICIES / "hover-ctbr.npz")
-        print(f"installed {POLICIES / 'hover-ctbr.npz'}")
+        target = POLICIES / f"hover-{args.action}.npz"
+        shutil.copy(policy, target)
+        print(f"installed {target}")
 
 
 def _plot(rows: list[list[float]], path: Path, run: dict) -> None:

@@ -259,3 +259,25 @@ def test_reward_is_the_documented_formula():
         np.testing.assert_array_equal(obs[:, 16:][live], a[live])  # the last action, held
         prev = np.where(live[:, None], a, prev)
     assert penalties >= 1  # the rate commands above tumble some of them
+
+
+def test_a_policy_flown_at_another_rate_than_trained_is_warned(tmp_path):
+    W = [np.zeros((8, 20)), np.zeros((4, 8))]
+    path = mlp_policy.write_policy(
+        tmp_path / "p.npz",
+        W,
+        [np.zeros(8), np.zeros(4)],
+        level="attitude",
+        gains={},
+        extra={"control_hz": 100.0},
+    )
+    base = rl.load_scenario("rl-hover").with_changes(
+        duration_s=0.2, **{"controller.kind": "mlp-policy", "controller.file": str(path)}
+    )
+    assert not any("trained acting" in w for w in rl.simulate(base).warnings)
+    fast = base.with_changes(**{"rates.outer_hz": 250.0})
+    said = [w for w in rl.simulate(fast).warnings if "trained acting" in w]
+    assert said == [
+        "controller.file: the policy was trained acting at 100 Hz; this scenario's outer loop "
+        "(where it acts) runs at 250 Hz"
+    ]

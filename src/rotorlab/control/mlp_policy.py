@@ -283,7 +283,7 @@ class MLPPolicySpec(BlockSpec):
     file: str
     """The policy file (``.npz`` from :func:`rotorlab.envs.export_policy`), relative to the
     scenario file or absolute; ``builtin:NAME`` for a policy shipped with rotorlab
-    (``builtin:hover-ctbr``)."""
+    (``builtin:hover-attitude``)."""
     gains: pid.CascadedPIDGains | None = Field(default=None)
     """`[controller.gains]`: the loops the action goes through (default: those the policy was
     trained with, stored in its file)."""
@@ -338,10 +338,18 @@ def build(spec: MLPPolicySpec, ctx: BuildContext) -> Block:
     g, cp = external.pack(ext, ctx)
     cp = np.concatenate([cp, pack_network(data)])
     names, lines = external.meaning(level, ext.scale, ctx.vehicle.n_rotors)
+    said: tuple[str, ...] = ()
+    trained_hz = float(data["control_hz"]) if "control_hz" in data else None
+    if trained_hz is not None and abs(trained_hz - ctx.rates.outer_hz) > 1e-9 * trained_hz:
+        said = (
+            f"controller.file: the policy was trained acting at {trained_hz:g} Hz; this "
+            f"scenario's outer loop (where it acts) runs at {ctx.rates.outer_hz:g} Hz",
+        )
     return Block(
         kernels={"outer": outer, "inner": inner},
         params=cp,
         state0=np.concatenate([pid.initial_state(ctx.vehicle), np.zeros(n_act)]),
         resolved={"kind": spec.kind, "file": spec.file, "gains": g.model_dump(mode="python")},
         info={"level": level, "widths": data["_widths"], "command": (names, lines)},
+        warnings=said,
     )

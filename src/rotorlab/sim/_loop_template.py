@@ -198,6 +198,11 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     ``run_rows``); inlined, the first compile of ``beuchat-step`` took 17 % less (measured),
     at the same speed. The Python driver runs its Python function.
 
+    ``c.ticks`` ≥ 0 pauses the run that many physics steps after where it stands, after
+    measuring there; the loop state ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds
+    what the loop keeps between ticks, so the next call resumes exactly there (−1: to the end).
+    A run already stopped or finished returns its status at once.
+
     One function, in the tick order of :mod:`rotorlab.sim.engine` (1 measure and check,
     2 outer, 3 inner, 4 log, 5 disturbance and step): split into four inlined helpers
     (measure, command, log sample, advance) it flew the same bits 6-10 % slower

@@ -50,6 +50,11 @@ other choice): at physics step k (t = k h), in this order,
 5. d = dist(t, ...) (held over the step), one integrator step, plant projection, NaN check,
    plant check (e.g. the Euler model's singularity).
 
+A call may fly a run in pieces (``Clock.ticks``): it pauses after step 1 of a physics step
+(the measurement taken, the controller next), stores what the loop holds between ticks in the
+run's ``State.ls`` (:class:`rotorlab.sim.records.LoopState`) and a later call resumes there —
+bit for bit the run flown whole (the steppable world, :mod:`rotorlab.world`).
+
 Every vehicle's run depends only on its own rows of the inputs, and every run flies the one
 compiled entry point ``run_rows`` (rows of a batch, from :meth:`Engine.run`'s threads), so a
 result does not depend on batch size, batch position, chunking or thread count, bit for bit.

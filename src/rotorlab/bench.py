@@ -451,9 +451,11 @@ def measure_env(
     """Gymnasium ``rotorlab/Hover-v0`` throughput (``rotorlab bench --env``): for each
     ``num_envs``, env-steps/s and physics vehicle-steps/s (100 Hz control, 10 physics steps of
     1 kHz per env step, observation, reward and autoresets included; actions a fixed random
-    array of ±0.1), the median of ``repeats`` runs of ``seconds`` each; memory per env (the
-    world's and the environment's arrays); and, in the same process, the engine's own batch
-    rate on the same world (4,096 vehicles, 1,000 physics steps per call) and P2."""
+    array of ±0.1 at the attitude level, which every vehicle survives, so resets come at the
+    5 s truncations as for a trained policy), the median of ``repeats`` runs of ``seconds``
+    each; memory per env (the world's and the environment's arrays); and, in the same process,
+    the engine's own batch rate on the same loop (4,096 vehicles, whole 5 s episodes in one
+    call) and P2."""
     import gymnasium as gym
 
     import rotorlab.envs  # noqa: F401  (registers the ids)
@@ -461,7 +463,12 @@ def measure_env(
 
     rows = []
     for n in sizes:
-        env = gym.make_vec("rotorlab/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point")
+        env = gym.make_vec(
+            "rotorlab/Hover-v0",
+            num_envs=n,
+            vectorization_mode="vector_entry_point",
+            action="attitude",
+        )
         env.reset(seed=0)
         a = np.random.default_rng(0).uniform(-0.1, 0.1, size=(n, 4)).astype(np.float32)
         for _ in range(5):
@@ -491,7 +498,12 @@ def measure_env(
                 "bytes_per_env": nbytes / n,
             }
         )
-    w = World("rl-hover", num=4096, seed=0, first_run=1)
+    from rotorlab.experiments.scenario import load_scenario
+
+    # the same compiled loop as the environments' (the level is a parameter): at the position
+    # level with a zero command the cascaded PID flies every vehicle through its 5 s
+    held = load_scenario("rl-hover").with_changes(**{"controller.level": "position"})
+    w = World(held, num=4096, seed=0, first_run=1)
     engine = []
     for _ in range(repeats):
         w.reset(seed=0)
@@ -499,8 +511,6 @@ def measure_env(
         w.advance(w.n_steps + 1)
         engine.append(4096 * w.n_steps / (time.perf_counter() - t0))
     w.close()
-    from rotorlab.experiments.scenario import load_scenario
-
     p2 = batch_rate(load_scenario("beuchat-step").with_changes(duration_s=2.0), 10_000, repeats)
     return {
         "envs": rows,

@@ -323,8 +323,8 @@ class World:
         elif not self._first and next_episode:
             self.episode[rows] += 1
         self._first = False
-        for b in rows:
-            self._reset_row(int(b))
+        if rows.size:
+            self._reset_rows(rows)
         if prepare is not None:
             prepare(rows)
         self._measure(rows)
@@ -344,34 +344,40 @@ class World:
             raise WorldError(f"mask: vehicle indices must be in [0, {self.num - 1}]")
         return np.unique(m.astype(np.int64))
 
-    def _reset_row(self, b: int) -> None:
+    def _start(self, b: int) -> tuple[Params, State]:
+        """Vehicle b's parameter and state rows at the start of its episode."""
         run = int(self.first_run + self.episode[b])
         seed = int(self.seeds[b])
         if self._plan is None:
-            p, s = start_of(self.setup, run, seed)
             self.draws[b] = {}
-        else:
-            scn, draws = self._plan.run(0, run, seed=seed)
-            one = build(scn, batch=1, design=self._plan.cells[0].design)
-            if one.bindings.key() != self._key or one.clock != self.setup.clock._replace(
-                r_log=one.clock.r_log
-            ):
-                raise ScenarioError(
-                    f"dispersions: run {run} (seed {seed}) draws values that change the compiled "
-                    "loop or its clock (e.g. drag switched on or off, or duration_s); a world "
-                    "flies one loop: disperse these within one structure"
-                )
-            p, s = _row(one.params, 0), _row(one.state0, 0)
-            self.draws[b] = draws
-        _put(self.params, b, p)
-        _put(self.state, b, s)
+            return start_of(self.setup, run, seed)
+        scn, draws = self._plan.run(0, run, seed=seed)
+        one = build(scn, batch=1, design=self._plan.cells[0].design)
+        if one.bindings.key() != self._key or one.clock != self.setup.clock._replace(
+            r_log=one.clock.r_log
+        ):
+            raise ScenarioError(
+                f"dispersions: run {run} (seed {seed}) draws values that change the compiled "
+                "loop or its clock (e.g. drag switched on or off, or duration_s); a world "
+                "flies one loop: disperse these within one structure"
+            )
+        self.draws[b] = draws
+        return _row(one.params, 0), _row(one.state0, 0)
+
+    def _reset_rows(self, rows: NDArray[np.int64]) -> None:
+        """Every reset row's records at t = 0, written field by field for all rows at once."""
+        starts = [self._start(int(b)) for b in rows]
+        for k, dst in enumerate(self.params):
+            dst[rows] = np.stack([p[k] for p, _ in starts])
+        for k, dst in enumerate(self.state):
+            dst[rows] = np.stack([s[k] for _, s in starts])
         logs = self._raw.logs
         for a in (logs.x, logs.y, logs.yc, logs.cmd, logs.f, logs.sat, logs.cs, logs.act):
-            a[b] = np.nan
-        logs.stats[b] = 0.0
-        logs.acc[b] = accumulate.empty(1)[0]
-        self._raw.status[b] = 0
-        self.clipped[b] = 0
+            a[rows] = np.nan
+        logs.stats[rows] = 0.0
+        logs.acc[rows] = accumulate.empty(1)[0]
+        self._raw.status[rows] = 0
+        self.clipped[rows] = 0
 
     def _measure(self, rows: NDArray[np.int64]) -> None:
         """Take the measurement at t = 0 of freshly reset ``rows`` (a call of zero steps)."""

@@ -367,10 +367,10 @@ class World:
     def _reset_rows(self, rows: NDArray[np.int64]) -> None:
         """Every reset row's records at t = 0, written field by field for all rows at once."""
         starts = [self._start(int(b)) for b in rows]
-        for k, dst in enumerate(self.params):
-            dst[rows] = np.stack([p[k] for p, _ in starts])
-        for k, dst in enumerate(self.state):
-            dst[rows] = np.stack([s[k] for _, s in starts])
+        for k, field in enumerate(self.params):
+            field[rows] = np.stack([p[k] for p, _ in starts])
+        for k, column in enumerate(self.state):
+            column[rows] = np.stack([st[k] for _, st in starts])
         logs = self._raw.logs
         for a in (logs.x, logs.y, logs.yc, logs.cmd, logs.f, logs.sat, logs.cs, logs.act):
             a[rows] = np.nan

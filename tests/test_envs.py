@@ -117,6 +117,15 @@ def test_dispersions_at_reset_are_the_campaign_draws_of_each_env():
         assert w.draws[b] == plan_campaign(camp.with_changes(seed=4 + b)).draws(0, 1)
     masses = {round(d["vehicle.mass_kg"], 12) for d in w.draws}
     assert len(masses) == 2
+    # recorded in the info: at reset, and for each sub-environment when it is reset again
+    _, info = vec.reset(seed=4)
+    assert info["_draws"].all() and info["draws"][1] == w.draws[1]
+    first = [dict(d) for d in w.draws]
+    a = np.zeros((2, 4), dtype=np.float32)
+    for _ in range(31):  # the 30-step episodes end; next-step resets them on this step
+        _, _, _, _, info = vec.step(a)
+    assert info["_draws"].all() and info["draws"][0] == w.draws[0]
+    assert w.episode.tolist() == [1, 1] and info["draws"][0] != first[0]  # a fresh draw
 
 
 def test_actions_are_clipped_and_counted_and_bad_input_refused():

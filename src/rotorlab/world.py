@@ -276,6 +276,11 @@ class World:
         return int(self.clock.n_steps)
 
     @property
+    def dispersed(self) -> bool:
+        """Whether every reset draws the dispersions anew (:attr:`draws`)."""
+        return self._plan is not None
+
+    @property
     def command_size(self) -> int:
         """Entries of one vehicle's command (0: the controller takes none)."""
         return 0 if self.command_spec is None else self.command_spec.size

@@ -146,7 +146,7 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
         self._autoreset[:] = False
         if self._renderer is not None:
             self._renderer.clear()
-        return obs.astype(np.float32), self._info()
+        return obs.astype(np.float32), self._info(np.arange(self.num_envs))
 
     def step(
         self, actions: Any
@@ -164,7 +164,7 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
             rows = np.flatnonzero(again)
             obs = core.reset(rows)
             rew[rows], term[rows], trunc[rows] = 0.0, False, False
-            infos = self._info()
+            infos = self._info(rows)
         elif mode == AutoresetMode.SAME_STEP:
             done = term | trunc
             if done.any():
@@ -172,7 +172,7 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
                 final = obs[rows].astype(np.float32)
                 status = [core.status_name(int(b)) for b in rows]
                 obs = core.reset(rows)
-                infos = self._info()
+                infos = self._info(rows)
                 fo = np.full(self.num_envs, None, dtype=object)
                 st = np.full(self.num_envs, None, dtype=object)
                 for k, b in enumerate(rows):
@@ -190,10 +190,12 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
             self._renderer.record(self)
         return obs.astype(np.float32), rew, term, trunc, infos
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, reset: NDArray[np.int64] | None = None) -> dict[str, Any]:
+        """Per step: t_s, episode, clipped; for the sub-environments just reset, with
+        dispersions, ``draws`` (each its episode's dispersed values, masked by ``_draws``)."""
         w = self.core.world
         yes = np.ones(self.num_envs, dtype=np.bool_)
-        return {
+        info: dict[str, Any] = {
             "t_s": w.state.ls[:, LoopState.K] * w.h,
             "_t_s": yes,
             "episode": w.episode.copy(),
@@ -201,6 +203,14 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
             "clipped": w.clipped.copy(),
             "_clipped": yes.copy(),
         }
+        if reset is not None and w.dispersed:
+            draws = np.full(self.num_envs, None, dtype=object)
+            mask = np.zeros(self.num_envs, dtype=np.bool_)
+            for b in reset:
+                draws[b] = dict(w.draws[b])
+                mask[b] = True
+            info["draws"], info["_draws"] = draws, mask
+        return info
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         """``rgb_array``: a frame of the first vehicle (arms in rotor colours, reference,
@@ -256,7 +266,10 @@ class Env(_OnCore, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         obs = self.core.reset(None, seed=seed)
         if self._renderer is not None:
             self._renderer.clear()
-        return obs[0].astype(np.float32), self._info()
+        info = self._info()
+        if self.core.world.dispersed:
+            info["draws"] = dict(self.core.world.draws[0])
+        return obs[0].astype(np.float32), info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         self._check("step")

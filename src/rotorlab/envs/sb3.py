@@ -62,8 +62,13 @@ class VecEnv(_SB3VecEnv):
         seed = self._seed_next
         self._seed_next = None
         obs = self.core.reset(None, seed=seed)
-        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self.reset_infos = [self._reset_info(b) for b in range(self.num_envs)]
         return obs.astype(np.float32)
+
+    def _reset_info(self, b: int) -> dict[str, Any]:
+        """What SB3 keeps of a reset: the episode's dispersed values (``draws``), if any."""
+        w = self.core.world
+        return {"draws": dict(w.draws[b])} if w.dispersed else {}
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is None:
@@ -93,6 +98,8 @@ class VecEnv(_SB3VecEnv):
                 if term[b]:
                     info["status"] = core.status_name(int(b))
             obs = core.reset(rows).astype(np.float32)
+            for b in rows:
+                self.reset_infos[b] = self._reset_info(int(b))
         return obs, rew, done.copy(), infos
 
     def close(self) -> None:

@@ -37,6 +37,8 @@ class VecEnv(_SB3VecEnv):
     """``num_envs`` vehicles of a registered task (``"rotorlab/Hover-v0"``, …, or a task name)
     with the Gymnasium environments' keyword arguments."""
 
+    reset_infos: list[dict[str, Any]]
+
     def __init__(
         self,
         env_id: str = "rotorlab/Hover-v0",

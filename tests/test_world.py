@@ -236,3 +236,18 @@ def test_world_is_deterministic_across_processes():
         for _ in range(2)
     ]
     assert out[0] == out[1] and len(out[0]) > 100
+
+
+def test_a_loop_state_of_another_size_is_refused():
+    """The loop writes its state between calls without bounds checks: the engine refuses a
+    record of another size before the compiled code runs."""
+    from rotorlab.experiments.assemble import build
+    from rotorlab.experiments.drive import RunLogs
+    from rotorlab.sim.engine import EngineError, compile_engine
+
+    s = build(_scn(), batch=1)
+    raw = RunLogs.empty(s, 1)
+    engine = compile_engine(s.bindings)
+    short = s.state0._replace(ls=s.state0.ls[:, :-1].copy())
+    with pytest.raises(EngineError, match=r"ls: the loop state of this loop has \d+ entries"):
+        engine.run(s.params, short, s.clock, s.limits, raw.logs, raw.status)

@@ -81,8 +81,8 @@ from numpy.typing import NDArray
 from rotorlab._io import WriteError, os_reason, write_whole
 from rotorlab._jit import cache_root, loop_digest
 from rotorlab.blocks import KernelSum
-from rotorlab.conventions import N_MEAS
-from rotorlab.sim.records import Clock, Limits, Logs, Params, State
+from rotorlab.conventions import N_MEAS, REFERENCE
+from rotorlab.sim.records import Clock, Limits, Logs, LoopState, Params, State
 
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
 _BEGIN = "# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---"
@@ -354,6 +354,18 @@ class Engine:
             raise EngineError(
                 f"plant_states: this loop is compiled for {nx} plant states, the clock has "
                 f"nx = {c.nx}"
+            )
+        # the loop writes its state between calls into s.ls unchecked (compiled code has no
+        # bounds checks): a record of another size is refused here
+        b = self.bindings
+        want = LoopState(
+            int(lg.cmd.shape[-1]), b.measurement, b.measurement_ctrl, len(REFERENCE)
+        ).size
+        if s.ls.shape[-1] != want:
+            raise EngineError(
+                f"ls: the loop state of this loop has {want} entries "
+                "(rotorlab.sim.records.LoopState), the run's has "
+                f"{s.ls.shape[-1]}"
             )
 
     # ----------------------------------------------------------- compiled

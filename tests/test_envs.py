@@ -290,3 +290,23 @@ def test_a_policy_flown_at_another_rate_than_trained_is_warned(tmp_path):
         "controller.file: the policy was trained acting at 100 Hz; this scenario's outer loop "
         "(where it acts) runs at 250 Hz"
     ]
+
+
+def test_the_threaded_observation_pass_equals_the_single_one(monkeypatch):
+    """From SPLIT_ROWS envs the observation/reward pass runs across the world's threads:
+    the same numbers as one pass, bit for bit."""
+    from rotorlab.envs import core as env_core
+
+    n = env_core.SPLIT_ROWS
+    a = np.random.default_rng(3).uniform(-0.3, 0.3, (n, 4))
+    out = {}
+    for split in (False, True):
+        monkeypatch.setattr(env_core, "SPLIT", split)
+        c = env_core.Core(env_core.make_task("hover", action="attitude"), n, seed=1, threads=2)
+        c.reset(None, seed=1)
+        steps = [tuple(x.copy() for x in c.step(a)) for _ in range(5)]
+        out[split] = steps
+        c.world.close()
+    for s1, s2 in zip(out[False], out[True]):
+        for x, y in zip(s1, s2):
+            np.testing.assert_array_equal(x, y)

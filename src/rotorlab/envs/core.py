@@ -27,6 +27,7 @@ in [−1, 1]). ``terminated`` is a stop status (rotorlab's ``tumbled``, ``crashe
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -63,6 +64,9 @@ two action terms, the one-off stop penalty, and the precision bonus with its len
 Every term but the stop penalty keeps a hovering vehicle's reward positive, so surviving
 always pays (with a negative per-step reward a policy learns to crash early: measured, a run
 with alive 1.5 and position 2.5 shortened its episodes from 360 to 130 steps)."""
+SPLIT_ROWS = 1024
+"""From this many environments the observation and reward pass is split across threads."""
+SPLIT = True
 WAYPOINT_KEY = 5
 """The spawn-key slot of the waypoints' stream (the runner uses 0-3, dispersions 4)."""
 START_DISPERSIONS = {
@@ -322,26 +326,40 @@ class Core:
             b, i = divmod(bad, self.n_act)
             raise WorldError(f"action[{b}, {i}]: {a[b, i]} is not finite (actions are in [−1, 1])")
         w.advance(self.ticks)
+        pool = w._pool
+        if pool is None or self.num < SPLIT_ROWS or not SPLIT:
+            self._post(0, self.num)
+        else:  # the observation and reward pass across the world's threads
+            k = pool._max_workers
+            bounds = [int(v) for v in np.linspace(0, self.num, k + 1)]
+            parts = [pool.submit(self._post, a, b) for a, b in itertools.pairwise(bounds)]
+            for f in parts:
+                f.result()
+        self.returns += self._rew
+        return self._obs, self._rew, self._term, self._trunc
+
+    def _post(self, lo: int, hi: int) -> None:
+        """:func:`rotorlab.envs.kernels.post_step` on rows lo … hi − 1."""
+        w = self.world
+        r = slice(lo, hi)
         post_step(
-            ls,
-            w.state.cs,
+            w.state.ls[r],
+            w.state.cs[r],
             self._o_yc,
             self._o_r,
             self._o_a,
             self.n_act,
             LoopState.STATUS,
-            self._prev,
-            self._was,
+            self._prev[r],
+            self._was[r],
             self._weights,
-            self.steps,
+            self.steps[r],
             self.episode_steps,
-            self._obs,
-            self._rew,
-            self._term,
-            self._trunc,
+            self._obs[r],
+            self._rew[r],
+            self._term[r],
+            self._trunc[r],
         )
-        self.returns += self._rew
-        return self._obs, self._rew, self._term, self._trunc
 
     def status_name(self, b: int) -> str:
         s = int(self.world.state.ls[b, LoopState.STATUS])

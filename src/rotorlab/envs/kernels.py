@@ -2,7 +2,8 @@
 written by :func:`rotorlab.world.put_command`): the observation, reward, termination and
 truncation after a step (the reward of :mod:`rotorlab.envs.core`; the
 observation is :func:`rotorlab.control.mlp_policy.policy_observation`, the compiled policy's
-own code). Measured on one environment: the same work in numpy took ~60 µs a step, here ~2."""
+own code). Measured on one environment: the same work in numpy took ~60 µs a step, here ~2.
+It releases the GIL, so a large batch is split across the world's threads."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import kernel
+from rotorlab._jit import loop
 from rotorlab.control.mlp_policy import policy_observation
 
 FloatArray = NDArray[np.float64]
@@ -20,7 +21,7 @@ FloatArray = NDArray[np.float64]
 W_ALIVE, W_POS, W_VEL, W_RATE, W_YAW, W_ACT, W_DACT, W_CRASH, W_PREC, W_PREC_M = range(10)
 
 
-@kernel
+@loop
 def post_step(
     ls: FloatArray,
     cs: FloatArray,

@@ -15,7 +15,7 @@ from rotorlab.sim.records import LoopState
 
 SIZE_PX = 320
 TRAIL = 200
-VIEW_M = 1.5
+VIEW_M = 0.8
 """Half-width of the view about the vehicle [m]."""
 
 
@@ -57,6 +57,7 @@ class Renderer:
         R = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
         self.fig.clear()
         ax = self.fig.add_subplot(projection="3d")
+        self.fig.subplots_adjust(left=0.0, right=0.88, bottom=0.04, top=0.94)
         arms = (self.arms * self.arm_scale) @ R.T + p
         for i, tip in enumerate(arms):
             ax.plot(*np.column_stack([p, tip]), color=f"C{i % 10}", lw=3)
@@ -71,7 +72,7 @@ class Renderer:
             getattr(ax, f"set_{axis}lim")(c - VIEW_M, c + VIEW_M)
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
+        ax.set_zlabel("z [m]", labelpad=2)
         ax.set_title(f"t = {w.state.ls[b, LoopState.K] * w.h:5.2f} s", fontsize=9)
         self.canvas.draw()
         buf = np.asarray(self.canvas.buffer_rgba())

@@ -135,7 +135,7 @@ def test_actions_are_clipped_and_counted_and_bad_input_refused():
     assert info["clipped"] == 2
     with pytest.raises(WorldError, match=r"action: shape must be \(4,\)"):
         env.step(np.zeros(3, dtype=np.float32))
-    with pytest.raises(WorldError, match=r"action\[0, 1\]: nan is not finite"):
+    with pytest.raises(WorldError, match=r"action\[0, 1\] \(w_B_x\): nan is not finite"):
         env.step(np.array([0.0, np.nan, 0.0, 0.0]))
     with pytest.raises(WorldError, match="action: must be a float array"):
         env.step(np.array(["a", "b", "c", "d"]))

@@ -261,8 +261,7 @@ class World:
         self.draws: list[dict[str, Any]] = [{} for _ in range(rows)]
         """Each vehicle's dispersed values this episode (empty without dispersions)."""
         self._closed = False
-        self._first = True
-        self.reset(seed=seed)
+        self.reset(seed=seed)  # a seed: every vehicle's episode 0
 
     # ------------------------------------------------------------------ properties
     @property
@@ -325,9 +324,8 @@ class World:
                     )
                 self.seeds[rows] = [_int("seed", v, 0, 2**63 - 1) for v in given]
             self.episode[rows] = 0
-        elif not self._first and next_episode:
+        elif next_episode:
             self.episode[rows] += 1
-        self._first = False
         if rows.size:
             self._reset_rows(rows)
         if prepare is not None:
@@ -452,23 +450,34 @@ class World:
         if command is None:
             return  # the command held from the last step
         a = np.asarray(command)
-        if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
-            raise WorldError(f"command: must be a float array, got dtype {a.dtype}")
         want = (self.num, spec.size)
         if a.shape == (spec.size,) and self.num == 1:
             a = a.reshape(want)
+        self.write_command(a, "command", "vehicles")
+
+    def write_command(self, a: Any, name: str = "command", who: str = "vehicles") -> None:
+        """Write ``a`` ((B, size), normalised to [−1, 1]) into each vehicle's external
+        controller: a float array of that shape or refused (messages name ``name``), NaN/±inf
+        refused naming the entry, entries outside [−1, 1] clipped and counted in
+        :attr:`clipped` (compiled, one pass)."""
+        spec = self.command_spec
+        assert spec is not None
+        a = np.asarray(a)
+        if a.dtype not in (np.float32, np.float64):
+            if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
+                raise WorldError(f"{name}: must be a float array, got dtype {a.dtype}")
+            a = a.astype(np.float64)
+        want = (self.num, spec.size)
         if a.shape != want:
             raise WorldError(
-                f"command: shape must be {want} (vehicles × {spec.level} entries), got {a.shape}"
+                f"{name}: shape must be {want} ({self.num} {who} × {spec.level} entries), "
+                f"got {a.shape}"
             )
-        if a.dtype not in (np.float32, np.float64):
-            a = a.astype(np.float64)
-        lo, _ = spec.slot
-        bad = int(put_command(a, self.state.cs, lo, self.clipped))
+        bad = int(put_command(a, self.state.cs, spec.slot[0], self.clipped))
         if bad >= 0:
             b, i = divmod(bad, spec.size)
             raise WorldError(
-                f"command[{b}, {i}] ({spec.names[i]}): {a[b, i]} is not finite; commands are "
+                f"{name}[{b}, {i}] ({spec.names[i]}): {a[b, i]} is not finite; commands are "
                 "normalised to [−1, 1]"
             )
 

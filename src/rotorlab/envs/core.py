@@ -41,7 +41,7 @@ from rotorlab.envs.kernels import post_step
 from rotorlab.experiments.scenario import Scenario, ScenarioError, load_scenario
 from rotorlab.sim.records import LoopState
 from rotorlab.status import Status
-from rotorlab.world import World, WorldError, put_command
+from rotorlab.world import World, WorldError
 
 FloatArray = NDArray[np.float64]
 
@@ -263,7 +263,6 @@ class Core:
         self._prev = np.zeros((num, self.n_act))
         self.episode_steps = round(task.episode_s * task.control_hz)
         self.steps = np.zeros(num, dtype=np.int64)
-        self.returns = np.zeros(num)
         self._rew = np.zeros(num)
         self._term = np.zeros(num, dtype=np.bool_)
         self._trunc = np.zeros(num, dtype=np.bool_)
@@ -293,7 +292,6 @@ class Core:
         self._fresh[sel] = False
         self._prev[sel] = 0.0
         self.steps[sel] = 0
-        self.returns[sel] = 0.0
         return self.observation()
 
     def _prepare(self, rows: NDArray[np.int64]) -> None:
@@ -309,22 +307,9 @@ class Core:
         terminated, truncated (the core's own buffers: copy to keep them)."""
         w = self.world
         w._check_open("step")
-        a = np.asarray(action)
-        if a.dtype not in (np.float32, np.float64):
-            if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
-                raise WorldError(f"action: must be a float array, got dtype {a.dtype}")
-            a = a.astype(np.float64)
-        if a.shape != (self.num, self.n_act):
-            raise WorldError(
-                f"action: shape must be {(self.num, self.n_act)} "
-                f"({self.num} envs × {self.task.action} entries), got {a.shape}"
-            )
         ls = w.state.ls
         np.not_equal(ls[:, LoopState.STATUS], 0.0, out=self._was)
-        bad = int(put_command(a, w.state.cs, self._o_a, w.clipped))
-        if bad >= 0:
-            b, i = divmod(bad, self.n_act)
-            raise WorldError(f"action[{b}, {i}]: {a[b, i]} is not finite (actions are in [−1, 1])")
+        w.write_command(action, "action", "envs")
         w.advance(self.ticks)
         pool = w._pool
         if pool is None or self.num < SPLIT_ROWS or not SPLIT:
@@ -335,7 +320,6 @@ class Core:
             parts = [pool.submit(self._post, a, b) for a, b in itertools.pairwise(bounds)]
             for f in parts:
                 f.result()
-        self.returns += self._rew
         return self._obs, self._rew, self._term, self._trunc
 
     def _post(self, lo: int, hi: int) -> None:

@@ -187,7 +187,7 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
                 )
         self._autoreset = (term | trunc) if mode == AutoresetMode.NEXT_STEP else self._autoreset
         if self._renderer is not None:
-            self._renderer.record(self)
+            self._renderer.record()
         return obs.astype(np.float32), rew, term, trunc, infos
 
     def _info(self, reset: NDArray[np.int64] | None = None) -> dict[str, Any]:
@@ -218,7 +218,7 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
         self._check("render")
         if self.render_mode != "rgb_array":
             return None
-        return (self._frames().frame(self, 0),)
+        return (self._frames().frame(0),)
 
     def close_extras(self, **kwargs: Any) -> None:
         self._shutdown()
@@ -284,7 +284,7 @@ class Env(_OnCore, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if term[0]:
             info["status"] = self.core.status_name(0)
         if self._renderer is not None:
-            self._renderer.record(self)
+            self._renderer.record()
         return obs[0].astype(np.float32), float(rew[0]), bool(term[0]), bool(trunc[0]), info
 
     def _info(self) -> dict[str, Any]:
@@ -299,7 +299,7 @@ class Env(_OnCore, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._check("render")
         if self.render_mode != "rgb_array":
             return None
-        return self._frames().frame(self, 0)
+        return self._frames().frame(0)
 
     def close(self) -> None:
         self._shutdown()

@@ -40,12 +40,12 @@ class Renderer:
     def clear(self) -> None:
         self.trail.clear()
 
-    def record(self, env: Any) -> None:
+    def record(self) -> None:
         y = self.core.world.state.ls[0, self.core.world.loop_view()[1].y]
         self.trail.append(y[0:3].copy())
         del self.trail[:-TRAIL]
 
-    def frame(self, env: Any, b: int) -> NDArray[np.uint8]:
+    def frame(self, b: int) -> NDArray[np.uint8]:
         w = self.core.world
         _, lay = w.loop_view()
         y = w.state.ls[b, lay.y]

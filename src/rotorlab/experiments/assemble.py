@@ -16,6 +16,7 @@ the thread count or the driver.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Any
@@ -64,9 +65,17 @@ class Setup:
     state0: State
     clock: Clock
     limits: Limits
-    packed: FloatArray | None = None
-    """The flying (nominal) vehicle's packed record (runs without a mass or inertia
-    perturbation fly it; kept so a reset of the steppable world need not pack it again)."""
+
+    @functools.cached_property
+    def packed(self) -> FloatArray:
+        """The flying (nominal) vehicle's packed record (runs without a mass or inertia
+        perturbation fly it), packed once for the steppable world's resets."""
+        return pack_vehicle(self.vehicle)
+
+    @functools.cached_property
+    def actuator_start(self) -> FloatArray:
+        """The actuator state at t = 0 (:func:`_actuator_start`), once for the resets."""
+        return _actuator_start(self.scenario, self.vehicle, self.blocks["actuator"], self.hover_N)
 
     @property
     def hover_N(self) -> FloatArray:
@@ -286,25 +295,25 @@ def _actuator_start(scn: Scenario, vehicle: Vehicle, act: Block, hover: FloatArr
     return act.make_state(hover, vehicle)
 
 
+def _stream(seed: int, run: int, key: int, member: int = 0) -> NDArray[np.uint64]:
+    """Run ``run``'s stream of ``key`` (RNG_WORDS words); member m ≥ 1 of summed
+    disturbances has its own (member 0's is the single block's)."""
+    spawn = (run, key) if member == 0 else (run, key, member)
+    words = np.random.SeedSequence(seed, spawn_key=spawn).generate_state(RNG_WORDS, np.uint64)
+    return np.asarray(words, dtype=np.uint64)
+
+
 def _streams(
     seed: int, size: int, key: int, first: int = 0, members: int = 1
 ) -> NDArray[np.uint64]:
-    """The random streams of runs ``first`` … (RNG_WORDS words each); with several members
-    (summed disturbances) member 0's are the single block's, member m ≥ 1's its own."""
-
-    def words(b: int, m: int) -> Any:
-        spawn = (b, key) if m == 0 else (b, key, m)
-        return np.random.SeedSequence(seed, spawn_key=spawn).generate_state(RNG_WORDS, np.uint64)
-
+    """The random streams of runs ``first`` … (:func:`_stream`, every member's one after
+    the other)."""
     return np.stack(
-        [np.concatenate([words(b, m) for m in range(members)]) for b in range(first, first + size)]
+        [
+            np.concatenate([_stream(seed, b, key, m) for m in range(members)])
+            for b in range(first, first + size)
+        ]
     ).astype(np.uint64)
-
-
-def _stream(seed: int, run: int, key: int) -> NDArray[np.uint64]:
-    """Run ``run``'s one stream of ``key`` (the row :func:`_streams` gives it, faster)."""
-    words = np.random.SeedSequence(seed, spawn_key=(run, key)).generate_state(RNG_WORDS, np.uint64)
-    return np.asarray(words, dtype=np.uint64)
 
 
 def _members(block: Block) -> int:
@@ -464,7 +473,6 @@ def build(
         measurement_ctrl=len(measurement_layout(blocks)),
     )
     return Setup(
-        packed=pack_vehicle(vehicle),
         scenario=scn,
         vehicle=vehicle,
         blocks=blocks,
@@ -499,10 +507,10 @@ def start_of(s: Setup, run: int, seed: int) -> tuple[Params, State]:
     flown with ``seed``: exactly the row :func:`build` makes for that run (its perturbation,
     disturbance start, random streams; the blocks' own params and states), without building
     the blocks again. The steppable world resets a vehicle with it."""
-    scn, blocks = s.scenario, s.blocks
-    act, dist = blocks["actuator"], blocks["disturbance"]
-    actuator_start = _actuator_start(scn, s.vehicle, act, s.limits.hover)
-    vp, xf, ds = run_start(scn, s.vehicle, blocks, actuator_start, run, seed=seed, packed=s.packed)
+    blocks, dist = s.blocks, s.blocks["disturbance"]
+    vp, xf, ds = run_start(
+        s.scenario, s.vehicle, blocks, s.actuator_start, run, seed=seed, packed=s.packed
+    )
     params = Params(
         vp=vp,
         cp=np.asarray(blocks["controller"].params, dtype=float),

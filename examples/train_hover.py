@@ -52,6 +52,19 @@ def main() -> None:
     ap.add_argument("--out", default="examples/results/hover")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--install", action="store_true")
+    ap.add_argument(
+        "--integral-m-s",
+        type=float,
+        default=0.5,
+        help="observe the position error's integral, clipped to ± this [m s] (0: not)",
+    )
+    ap.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="TERM=VALUE",
+        help="override a reward weight (rotorlab.envs.REWARD), repeatable",
+    )
     args = ap.parse_args()
 
     import torch
@@ -62,6 +75,7 @@ def main() -> None:
     from rotorlab.envs import export_policy
     from rotorlab.envs.sb3 import VecEnv
 
+    reward = {k: float(v) for k, v in (item.split("=", 1) for item in args.reward)}
     torch.set_num_threads(1)  # the physics threads take the other core
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -71,6 +85,8 @@ def main() -> None:
         seed=args.seed,
         scenario=args.scenario,
         action=args.action,
+        reward=reward,
+        integral_m_s=args.integral_m_s,
     )
     venv = VecNormalize(VecMonitor(venv), norm_obs=True, norm_reward=True, clip_obs=10.0)
     model = PPO(
@@ -129,6 +145,8 @@ def main() -> None:
         "envs": args.envs,
         "scenario": args.scenario,
         "action": args.action,
+        "reward": reward,
+        "integral_m_s": args.integral_m_s,
         "steps": model.num_timesteps,
         "wall_s": round(wall, 1),
         "steps_per_s": round(model.num_timesteps / wall),

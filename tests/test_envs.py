@@ -37,7 +37,7 @@ def test_single_env_passes_check_env_without_warnings():
 @pytest.mark.parametrize("mode", ["next-step", "same-step"])
 def test_vector_env_is_a_sync_vector_env_of_single_envs(mode):
     """Same seeds → same observations, rewards, terminations and truncations, through
-    truncations and crashes (large random actions) and their autoresets."""
+    truncations and their autoresets (large random actions)."""
     from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
     n = 3
@@ -66,6 +66,25 @@ def test_vector_env_is_a_sync_vector_env_of_single_envs(mode):
     assert ends >= 6  # the episodes of 30 steps ended and were reset several times
     want = AutoresetMode.NEXT_STEP if mode == "next-step" else AutoresetMode.SAME_STEP
     assert vec.metadata["autoreset_mode"] == want
+
+
+def test_a_terminated_env_says_why_in_its_info():
+    """next-step mode: on the step a sub-environment stops, info["status"] names the stop
+    (masked by "_status"), as the single environment's info does."""
+    vec = VectorEnv("hover", 2, episode_s=2.0)
+    one = Env("hover", episode_s=2.0)
+    vec.reset(seed=4)
+    one.reset(seed=4)
+    a = np.array([[-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]], dtype=np.float32)  # no thrust
+    for _ in range(100):
+        _, _, term, _, info = vec.step(a)
+        _, _, term1, _, info1 = one.step(a[0])
+        assert term[0] == term1
+        if term.any():
+            break
+    assert term.tolist() == [True, False]
+    assert info["_status"].tolist() == [True, False]
+    assert info["status"][0] == info1["status"] == "crashed"
 
 
 def test_registered_ids_take_their_keyword_arguments():
@@ -197,13 +216,62 @@ def test_compiled_policy_acts_as_its_numpy_forward_pass():
     obs = np.zeros((2, 20))
     worst = 0.0
     for _ in range(90):
-        mlp_policy.observe_batch(ls, lay.yc.start, lay.r.start, w.state.cs, a_slot.start, 4, obs)
+        mlp_policy.observe_batch(
+            ls, lay.yc.start, lay.r.start, w.state.cs, a_slot.start, 4, np.zeros((2, 0)), obs
+        )
         want = mlp_policy.numpy_forward(data, obs)
         w.step(ticks=10)  # the outer tick at the pause computes the action
         got = w.state.cs[:, a_slot]
         worst = max(worst, float(np.abs(got - want).max()))
     assert worst < 1e-12
     assert np.abs(got).max() > 1e-3  # the network acts (not a zero command)
+
+
+def test_integral_observation_in_the_env_is_the_compiled_policys(tmp_path):
+    """With integral_m_s, the environment's observation ends with the clipped integral of the
+    position error, and a policy reading it flies the same in the compiled loop as an agent
+    acting with it through the environment (the two integrals agree step by step)."""
+    from rotorlab.envs import Core, make_task
+
+    core = Core(make_task("hover", integral_m_s=0.05, episode_s=1.5), 2, seed=3)
+    assert core.n_obs == 23 and core.obs_names[-3:] == mlp_policy.INTEGRAL_NAMES
+    rng = np.random.default_rng(0)
+    W = [rng.normal(0, 0.4, (16, 23)), rng.normal(0, 0.2, (4, 16))]
+    W[0][:, 20:] *= 60.0  # the integral entries (a few cm s) steer the action
+    gains = dict(core.world.setup.blocks["controller"].resolved["gains"])
+    path = mlp_policy.write_policy(
+        tmp_path / "i.npz", W, [np.zeros(16), np.zeros(4)], level="ctbr", gains=gains,
+        integral_m_s=0.05,
+    )  # fmt: skip
+    data = mlp_policy.load_policy(path)
+    scn = core.task.scenario.with_changes(
+        **{"controller.kind": "mlp-policy", "controller.file": str(path)}
+    )
+    w = World(scn, num=2, seed=3, first_run=1)
+    obs = core.reset(None).copy()
+    assert np.all(obs[:, 20:] == 0.0)  # I_0 = 0
+    integ = np.zeros((2, 3))
+    clipped = False
+    worst = 0.0
+    for _ in range(120):
+        obs, *_ = core.step(mlp_policy.numpy_forward(data, obs))
+        o = w.step(ticks=core.ticks)
+        # the documented recursion, in numpy, on the environment's own errors
+        integ = np.clip(integ + obs[:, 0:3] / core.task.control_hz, -0.05, 0.05)
+        assert np.allclose(obs[:, 20:], integ, rtol=0, atol=1e-12)
+        clipped |= bool(np.any(np.abs(integ) == 0.05))
+        worst = max(worst, float(np.abs(o.y - core.world.observe().y).max()))
+    assert clipped  # the bound was reached and held
+    assert worst < 1e-9
+    # the integral matters: a policy that ignores it flies elsewhere
+    data0 = dict(data)
+    data0["W0"] = data["W0"].copy()
+    data0["W0"][:, 20:] = 0.0
+    core0 = Core(make_task("hover", integral_m_s=0.05, episode_s=1.5), 2, seed=3)
+    obs = core0.reset(None).copy()
+    for _ in range(120):
+        obs, *_ = core0.step(mlp_policy.numpy_forward(data0, obs))
+    assert np.abs(core0.world.observe().y - o.y).max() > 1e-3
 
 
 def test_policy_file_errors_name_the_entry(tmp_path):

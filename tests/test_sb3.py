@@ -74,7 +74,9 @@ def test_ppo_learns_a_little_exports_and_flies_compiled(tmp_path):
     obs = np.zeros((3, 20))
     worst = 0.0
     for _ in range(60):
-        mlp_policy.observe_batch(ls, lay.yc.start, lay.r.start, w.state.cs, lo, 4, obs)
+        mlp_policy.observe_batch(
+            ls, lay.yc.start, lay.r.start, w.state.cs, lo, 4, np.zeros((3, 0)), obs
+        )
         want, _ = model.predict(venv.normalize_obs(obs.astype(np.float32)), deterministic=True)
         w.step(ticks=10)
         worst = max(worst, float(np.abs(w.state.cs[:, lo : lo + 4] - want).max()))

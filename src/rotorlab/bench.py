@@ -450,11 +450,14 @@ def measure_env(
 ) -> dict[str, Any]:
     """Gymnasium ``rotorlab/Hover-v0`` throughput (``rotorlab bench --env``): for each
     ``num_envs``, env-steps/s and physics vehicle-steps/s (100 Hz control, 10 physics steps of
-    1 kHz per env step, observation, reward and autoresets included; actions a fixed random
-    array of ±0.1 at the attitude level, which every vehicle survives, so resets come at the
-    5 s truncations as for a trained policy), the median of ``repeats`` runs of ``seconds``
-    each; memory per env (the world's and the environment's arrays); and, in the same process,
-    the engine's own batch rate on the same loop (4,096 vehicles, whole 5 s episodes in one
+    1 kHz per env step, observation, reward and autoresets included; the action a zero
+    command at the position level — the cascaded PID holds every vehicle through its episode
+    as a trained policy would (``terminations`` counts those that stopped: a few perturbed
+    starts in ~20,000 episodes; a held random attitude command let ~20 % of them sink to the
+    ground) — so resets
+    come at the 5 s truncations), the median of ``repeats`` runs of ``seconds`` each; memory
+    per env (the world's and the environment's arrays); and, in the same process, the
+    engine's own batch rate on the same loop (4,096 vehicles, whole 5 s episodes in one
     call) and P2."""
     import gymnasium as gym
 
@@ -467,19 +470,20 @@ def measure_env(
             "rotorlab/Hover-v0",
             num_envs=n,
             vectorization_mode="vector_entry_point",
-            action="attitude",
+            action="position",
         )
         env.reset(seed=0)
-        a = np.random.default_rng(0).uniform(-0.1, 0.1, size=(n, 4)).astype(np.float32)
+        a = np.zeros((n, 4), dtype=np.float32)
         for _ in range(5):
             env.step(a)
         rates = []
+        stopped = 0
         for _ in range(repeats):
             steps = 0
             t0 = time.perf_counter()
             while time.perf_counter() - t0 < seconds:
                 for _ in range(20):
-                    env.step(a)
+                    stopped += int(env.step(a)[2].sum())
                 steps += 20
             rates.append(n * steps / (time.perf_counter() - t0))
         core: Any = getattr(env.unwrapped, "core")  # noqa: B009 (a rotorlab VectorEnv)
@@ -496,6 +500,7 @@ def measure_env(
                 "env_steps_per_s_range": [float(min(rates)), float(max(rates))],
                 "physics_vehicle_steps_per_s": med * core.ticks,
                 "bytes_per_env": nbytes / n,
+                "terminations": stopped,
             }
         )
     from rotorlab.experiments.scenario import load_scenario

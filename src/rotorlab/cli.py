@@ -707,15 +707,19 @@ def _bench_env(as_json: bool, repeats: int, quick: bool) -> None:
     if as_json:
         click.echo(json.dumps(json_safe(res), indent=2))
         return
-    click.echo(f"{'num_envs':>9s} {'env-steps/s':>14s} {'physics veh-steps/s':>20s} {'kB/env':>8s}")
+    click.echo(
+        f"{'num_envs':>9s} {'env-steps/s':>14s} {'physics veh-steps/s':>20s} {'kB/env':>8s} "
+        f"{'of engine':>10s} {'stopped':>8s}"
+    )
+    engine = res["engine_world_vehicle_steps_per_s"]
     for r in res["envs"]:
         click.echo(
             f"{r['num_envs']:>9d} {r['env_steps_per_s']:14,.0f} "
-            f"{r['physics_vehicle_steps_per_s']:20,.0f} {r['bytes_per_env'] / 1024:8.1f}"
+            f"{r['physics_vehicle_steps_per_s']:20,.0f} {r['bytes_per_env'] / 1024:8.1f} "
+            f"{r['physics_vehicle_steps_per_s'] / engine:10.0%} {r['terminations']:8d}"
         )
     click.echo(
-        f"engine, same world (4,096 vehicles, whole episodes): "
-        f"{res['engine_world_vehicle_steps_per_s']:,.0f} vehicle-steps/s"
+        f"engine, same world (4,096 vehicles, whole episodes): {engine:,.0f} vehicle-steps/s"
     )
     p2 = res["p2_vehicle_steps_per_s"]
     click.echo(f"P2 (beuchat-step, batch 10,000): {p2:,.0f} vehicle-steps/s")

@@ -50,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import kernel
-from rotorlab.experiments.assemble import Setup, build, loop_state, start_of
+from rotorlab.experiments.assemble import Setup, build, start_of
 from rotorlab.experiments.drive import RunLogs, probe_user_blocks
 from rotorlab.experiments.results import to_result
 from rotorlab.experiments.scenario import Scenario, ScenarioError, load_scenario
@@ -86,6 +86,12 @@ def put_command(a: FloatArray, cs: FloatArray, lo: int, clipped: NDArray[np.int6
                 clipped[b] += 1
             cs[b, lo + i] = v
     return -1
+
+
+VIEW_ROWS = 16
+"""Up to this many reset rows are measured one by one on views of the records (each call
+~15 µs); more are copied out, measured in one call and copied back (measured: the copies
+of a few rows out of 4,096 took ~1 ms)."""
 
 
 class WorldError(ValueError):
@@ -233,7 +239,7 @@ class World:
         self._engine = compile_engine(base.bindings)
         probe_user_blocks(base)
         self._key = base.bindings.key()
-        self._layout: LoopState = loop_state(base.n_rotors, base.blocks)
+        self._layout: LoopState = base.loop_layout
         rows = num
 
         def tile(rec: Any) -> Any:
@@ -389,11 +395,13 @@ class World:
         if rows.size == self.num:
             self._run(self.params, self.state, self._raw, 0)
             return
-        if rows.size == 1:  # a view: no copy of the row's records
-            b = int(rows[0])
-            sl = slice(b, b + 1)
-            one = RunLogs(_row(self._raw.logs, sl), self._raw.status[sl], self._raw.xf_final[sl])
-            self._run(_row(self.params, sl), _row(self.state, sl), one, 0)
+        if rows.size <= VIEW_ROWS:  # views, row by row: no copies of the records
+            for b in rows.tolist():
+                sl = slice(b, b + 1)
+                one = RunLogs(
+                    _row(self._raw.logs, sl), self._raw.status[sl], self._raw.xf_final[sl]
+                )
+                self._run(_row(self.params, sl), _row(self.state, sl), one, 0)
             return
         p, s, logs = _row(self.params, rows), _row(self.state, rows), _row(self._raw.logs, rows)
         raw = RunLogs(logs, self._raw.status[rows], self._raw.xf_final[rows])

@@ -14,6 +14,10 @@ index  name        meaning [unit]
 12-14  w_B         body rates [rad/s]
 15     e_yaw       wrap(yaw_ref − yaw) [rad]
 16-    a_prev      the command held since the last step (A entries, in [−1, 1])
+16+A-  i_p_W       optional (``integral_m_s`` = L > 0): the position error's integral,
+                   I_k = clip(I_{k−1} + e_p,k / f_c, ±L) with I_0 = 0 at the episode's start,
+                   f_c the control rate [m s] — what lets a policy cancel a steady force
+                   (wind, a mass error) without a standing error, as a PID's I term does
 =====  ==========  ======================================================================
 
 The network (an exported Stable-Baselines3 policy, :func:`rotorlab.envs.export_policy`):
@@ -26,7 +30,9 @@ flies in the compiled loop exactly where the environment's agent acted.
 
 Policy file (``.npz``, :data:`FORMAT`): ``format``, ``level``, ``scale``, ``max_speed_m_s``,
 ``max_offset_m``, ``gains`` (JSON of the cascaded PID gains it was trained through),
-``activation``, ``obs_mean``, ``obs_var``, ``obs_eps``, ``clip_obs``, ``W0``, ``b0``, … .
+``activation``, ``obs_mean``, ``obs_var``, ``obs_eps``, ``clip_obs``, ``W0``, ``b0``, …, and
+optionally ``control_hz`` (the rate it acted at) and ``integral_m_s`` (L above; absent or 0:
+no integral entries).
 """
 
 from __future__ import annotations
@@ -58,6 +64,8 @@ OBS_NAMES = (
     "w_B_x", "w_B_y", "w_B_z", "e_yaw",
 )  # fmt: skip
 OBS_UNITS = ("m",) * 3 + ("m/s",) * 3 + ("1",) * 6 + ("rad/s",) * 3 + ("rad",)
+INTEGRAL_NAMES = ("i_p_W_x", "i_p_W_y", "i_p_W_z")
+"""The optional integral entries (after the last command), unit m s."""
 MAX_WIDTH = 256
 """The widest layer (and observation) the compiled network takes."""
 ACTIVATIONS = {"tanh": 0, "relu": 1}
@@ -68,8 +76,8 @@ Y_W = MEASUREMENT.index("w_B_x")
 R_P, R_V, R_YAW = REFERENCE.index("p_W_x"), REFERENCE.index("v_W_x"), REFERENCE.index("yaw")
 
 # the network's record, after the external controller's (at external.params_end(cp))
-NP_OBS, NP_ACT, NP_LAYERS, NP_ACTIVATION, NP_CLIP = range(5)
-NP_SIZES = 5  # n_layers + 1 widths, then μ (n_obs), 1/√(σ² + ε) (n_obs), then W, b per layer
+NP_OBS, NP_ACT, NP_LAYERS, NP_ACTIVATION, NP_CLIP, NP_ILIM, NP_DT = range(7)
+NP_SIZES = 7  # n_layers + 1 widths, then μ (n_obs), 1/√(σ² + ε) (n_obs), then W, b per layer
 
 
 @helper
@@ -95,16 +103,34 @@ def policy_observation(yc: FloatArray, r: FloatArray, a_prev: FloatArray, out: F
         out[OBS_BASE + i] = a_prev[i]
 
 
+@helper
+def integrate(integ: FloatArray, e: FloatArray, dt: float, lim: float) -> None:
+    """One step of the optional integral entries (module table): I ← clip(I + e dt, ±lim)."""
+    for i in range(integ.shape[0]):
+        v = integ[i] + e[i] * dt
+        integ[i] = -lim if v < -lim else (lim if v > lim else v)
+
+
 @kernel
 def observe_batch(
-    ls: FloatArray, o_yc: int, o_r: int, cs: FloatArray, o_a: int, n_a: int, out: FloatArray
+    ls: FloatArray,
+    o_yc: int,
+    o_r: int,
+    cs: FloatArray,
+    o_a: int,
+    n_a: int,
+    integ: FloatArray,
+    out: FloatArray,
 ) -> None:
     """:func:`policy_observation` of every row of a world: y_ctrl and r from the loop state
     ``ls`` (B, ·) at offsets ``o_yc``, ``o_r``, the held command from ``cs`` (B, ·) at
-    ``o_a`` (n_a entries) into ``out`` (B, 16 + n_a) — the environments' observation, with the
-    compiled policy's own code."""
+    ``o_a`` (n_a entries), then the integral entries ``integ`` (B, 0 or 3) as they stand, into
+    ``out`` (B, 16 + n_a [+ 3]) — the environments' observation, with the compiled policy's own
+    code."""
     for b in range(ls.shape[0]):
         policy_observation(ls[b, o_yc:], ls[b, o_r:], cs[b, o_a : o_a + n_a], out[b])
+        for i in range(integ.shape[1]):
+            out[b, OBS_BASE + n_a + i] = integ[b, i]
 
 
 @helper
@@ -144,12 +170,21 @@ def forward(cp: FloatArray, e: int, obs: FloatArray, a: FloatArray) -> None:
 
 @kernel
 def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
-    """Outer tick: the policy's action from the observation, held as the external command."""
+    """Outer tick: the policy's action from the observation, held as the external command;
+    with integral entries, their state (after the command) steps first (not at t = 0)."""
     e = external.params_end(cp)
     n_act = int(cp[e + NP_ACT])
     a = cs[external.CS_COMMAND : external.CS_COMMAND + n_act]
     obs = scratch(MAX_WIDTH, MAX_WIDTH)
     policy_observation(y, r, a, obs)
+    lim = cp[e + NP_ILIM]
+    if lim > 0.0:
+        o = external.CS_COMMAND + n_act
+        integ = cs[o : o + 3]
+        if t > 0.0:
+            integrate(integ, obs, cp[e + NP_DT], lim)
+        for i in range(3):
+            obs[OBS_BASE + n_act + i] = integ[i]
     forward(cp, e, obs, a)
     return external.command_outer(t, y, r, cs, cp, a)
 
@@ -197,6 +232,9 @@ def load_policy(path: str | Path) -> dict[str, Any]:
     level = str(data["level"])
     if level not in external.LEVELS:
         raise BlockError(f"controller.file: {path}: level {level!r} is not an external level")
+    lim = float(data.get("integral_m_s", 0.0))
+    if not (math.isfinite(lim) and lim >= 0.0):
+        raise BlockError(f"controller.file: {path}: integral_m_s must be ≥ 0 [m s], got {lim}")
     data["_widths"] = widths
     return data
 
@@ -216,6 +254,7 @@ def write_policy(
     obs_var: Any = None,
     obs_eps: float = 0.0,
     clip_obs: float = math.inf,
+    integral_m_s: float = 0.0,
     extra: dict[str, Any] | None = None,
 ) -> Path:
     """Write a policy file (the format of the module docstring) and check it loads."""
@@ -234,6 +273,7 @@ def write_policy(
         "obs_var": np.ones(n_obs) if obs_var is None else np.asarray(obs_var, float),
         "obs_eps": float(obs_eps),
         "clip_obs": float(clip_obs),
+        "integral_m_s": float(integral_m_s),
     }
     for i, (W, b) in enumerate(zip(weights, biases, strict=True)):
         data[f"W{i}"] = np.asarray(W, dtype=np.float64)
@@ -247,14 +287,20 @@ def write_policy(
     return path
 
 
-def pack_network(data: dict[str, Any]) -> FloatArray:
-    """The network's record (:data:`NP_SIZES` layout)."""
+def integral_limit(data: dict[str, Any]) -> float:
+    """A policy's integral bound L [m s] (0: it reads no integral entries)."""
+    return float(data.get("integral_m_s", 0.0))
+
+
+def pack_network(data: dict[str, Any], outer_hz: float) -> FloatArray:
+    """The network's record (:data:`NP_SIZES` layout), acting at ``outer_hz``."""
     widths = data["_widths"]
     var = np.asarray(data["obs_var"], dtype=float)
     inv = 1.0 / np.sqrt(var + float(data["obs_eps"]))
     clip = float(data["clip_obs"])
     head = [float(widths[0]), float(widths[-1]), float(len(widths) - 1)]
     head += [float(ACTIVATIONS[str(data["activation"])]), clip if math.isfinite(clip) else 1e300]
+    head += [integral_limit(data), 1.0 / outer_hz]
     parts = [np.array(head), np.array(widths, dtype=float)]
     parts += [np.asarray(data["obs_mean"], dtype=float), inv]
     for i in range(len(widths) - 1):
@@ -320,10 +366,12 @@ def build(spec: MLPPolicySpec, ctx: BuildContext) -> Block:
             f"controller.file: the policy gives {n_act} actions; level {level!r} on this "
             f"vehicle takes {want}"
         )
-    if data["_widths"][0] != OBS_BASE + n_act:
+    n_int = 3 if integral_limit(data) > 0.0 else 0
+    if data["_widths"][0] != OBS_BASE + n_act + n_int:
+        said_int = " + 3 integral entries" if n_int else ""
         raise BlockError(
             f"controller.file: the policy reads {data['_widths'][0]} observations; rotorlab's "
-            f"observation has {OBS_BASE + n_act} (16 + the last action)"
+            f"observation has {OBS_BASE + n_act + n_int} (16 + the last action{said_int})"
         )
     gains = spec.gains
     if gains is None:
@@ -336,7 +384,7 @@ def build(spec: MLPPolicySpec, ctx: BuildContext) -> Block:
         gains=gains,
     )
     g, cp = external.pack(ext, ctx)
-    cp = np.concatenate([cp, pack_network(data)])
+    cp = np.concatenate([cp, pack_network(data, ctx.rates.outer_hz)])
     names, lines = external.meaning(level, ext.scale, ctx.vehicle.n_rotors)
     said: tuple[str, ...] = ()
     trained_hz = float(data["control_hz"]) if "control_hz" in data else None
@@ -348,7 +396,7 @@ def build(spec: MLPPolicySpec, ctx: BuildContext) -> Block:
     return Block(
         kernels={"outer": outer, "inner": inner},
         params=cp,
-        state0=np.concatenate([pid.initial_state(ctx.vehicle), np.zeros(n_act)]),
+        state0=np.concatenate([pid.initial_state(ctx.vehicle), np.zeros(n_act + n_int)]),
         resolved={"kind": spec.kind, "file": spec.file, "gains": g.model_dump(mode="python")},
         info={"level": level, "widths": data["_widths"], "command": (names, lines)},
         warnings=said,

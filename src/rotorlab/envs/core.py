@@ -109,6 +109,9 @@ class Task:
     waypoints: int = 0
     hold_s: float = 2.5
     box_m: float = 1.0
+    integral_m_s: float = 0.0
+    """L > 0: the observation ends with the position error's integral, clipped to ±L [m s]
+    (:mod:`rotorlab.control.mlp_policy`'s table); 0: it does not."""
 
 
 def _load(scenario: Scenario | str | Path, case: str | None, variant: str | None) -> Scenario:
@@ -137,6 +140,7 @@ def make_task(
     box_m: float = 1.0,
     case: str | None = None,
     variant: str | None = None,
+    integral_m_s: float = 0.0,
 ) -> Task:
     """The task's world scenario: ``scenario`` with the external controller at ``action``'s
     level (its cascaded-PID gains kept), the outer rate at ``control_hz`` and the episode's
@@ -156,6 +160,9 @@ def make_task(
         weights[k] = float(v)
     if weights["precision_m"] <= 0:
         raise WorldError(f"reward.precision_m: must be > 0 [m], got {weights['precision_m']}")
+    ok = isinstance(integral_m_s, int | float) and not isinstance(integral_m_s, bool)
+    if not (ok and math.isfinite(integral_m_s) and 0 <= integral_m_s <= 100):
+        raise WorldError(f"integral_m_s: must be a number in [0, 100] [m s], got {integral_m_s!r}")
     default = "beuchat-step" if task == "track" else "rl-hover"
     scn = _load(default if scenario is None else scenario, case, variant)
     if episode_s is None:
@@ -196,6 +203,7 @@ def make_task(
         waypoints if task == "waypoints" else 0,
         float(hold_s),
         float(box_m),
+        float(integral_m_s),
     )
 
 
@@ -245,13 +253,24 @@ class Core:
                 )
         self.num = num
         self.n_act = spec.size
-        self.n_obs = mlp_policy.OBS_BASE + self.n_act
-        self.obs_names = (*mlp_policy.OBS_NAMES, *(f"a_prev_{n}" for n in spec.names))
+        self.n_int = 3 if task.integral_m_s > 0 else 0
+        self.n_obs = mlp_policy.OBS_BASE + self.n_act + self.n_int
+        self.obs_names = (
+            *mlp_policy.OBS_NAMES,
+            *(f"a_prev_{n}" for n in spec.names),
+            *mlp_policy.INTEGRAL_NAMES[: self.n_int],
+        )
         lim = scn.limits
         reach = lim.max_distance_m + 1e3  # the reference may lie beyond the divergence bound
         rate = math.radians(lim.max_body_rate_deg_s)
         self.obs_bound = np.array(
-            [reach] * 3 + [1e3] * 3 + [1.0] * 6 + [rate] * 3 + [math.pi] + [1.0] * self.n_act,
+            [reach] * 3
+            + [1e3] * 3
+            + [1.0] * 6
+            + [rate] * 3
+            + [math.pi]
+            + [1.0] * self.n_act
+            + [task.integral_m_s] * self.n_int,
             dtype=np.float32,
         )
         """|entry| bounds of the observation space (a run stops before p or ω pass its limits;
@@ -261,6 +280,7 @@ class Core:
         self._o_a = spec.slot[0]
         self._obs = np.zeros((num, self.n_obs))
         self._prev = np.zeros((num, self.n_act))
+        self._integ = np.zeros((num, self.n_int))
         self.episode_steps = round(task.episode_s * task.control_hz)
         self.steps = np.zeros(num, dtype=np.int64)
         self._rew = np.zeros(num)
@@ -278,7 +298,14 @@ class Core:
         :mod:`rotorlab.control.mlp_policy`)."""
         ls, _ = self.world.loop_view()
         mlp_policy.observe_batch(
-            ls, self._o_yc, self._o_r, self.world.state.cs, self._o_a, self.n_act, self._obs
+            ls,
+            self._o_yc,
+            self._o_r,
+            self.world.state.cs,
+            self._o_a,
+            self.n_act,
+            self._integ,
+            self._obs,
         )
         return self._obs
 
@@ -291,6 +318,7 @@ class Core:
         self.world.reset(mask=sel, seed=seed, prepare=self._prepare, next_episode=not fresh)
         self._fresh[sel] = False
         self._prev[sel] = 0.0
+        self._integ[sel] = 0.0
         self.steps[sel] = 0
         return self.observation()
 
@@ -335,6 +363,9 @@ class Core:
             self.n_act,
             LoopState.STATUS,
             self._prev[r],
+            self._integ[r],
+            1.0 / self.task.control_hz,
+            self.task.integral_m_s,
             self._was[r],
             self._weights,
             self.steps[r],

@@ -100,6 +100,7 @@ def export_policy(model: Any, path: str | Path, env: Any = None) -> Path:
         scale=spec.scale,
         max_speed_m_s=spec.max_speed_m_s,
         max_offset_m=spec.max_offset_m,
+        integral_m_s=core.task.integral_m_s,
         extra={"task": core.task.name, "control_hz": core.task.control_hz},
         **stats,
     )

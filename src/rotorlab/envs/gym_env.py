@@ -165,6 +165,11 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
             obs = core.reset(rows)
             rew[rows], term[rows], trunc[rows] = 0.0, False, False
             infos = self._info(rows)
+        if mode == AutoresetMode.NEXT_STEP and term.any():  # why each one stopped
+            st = np.full(self.num_envs, None, dtype=object)
+            for b in np.flatnonzero(term):
+                st[b] = core.status_name(int(b))
+            infos.update(status=st, _status=term.copy())
         elif mode == AutoresetMode.SAME_STEP:
             done = term | trunc
             if done.any():

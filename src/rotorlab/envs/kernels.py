@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab._jit import loop
-from rotorlab.control.mlp_policy import policy_observation
+from rotorlab.control.mlp_policy import OBS_BASE, integrate, policy_observation
 
 FloatArray = NDArray[np.float64]
 
@@ -31,6 +31,9 @@ def post_step(
     n_a: int,
     k_status: int,
     prev: FloatArray,
+    integ: FloatArray,
+    dt: float,
+    lim: float,
     was_stopped: NDArray[np.bool_],
     weights: FloatArray,
     steps: NDArray[np.int64],
@@ -42,11 +45,16 @@ def post_step(
 ) -> None:
     """After a step: every row's observation, reward (stop penalty once, on the step that
     stopped it), terminated (a stop status), truncated (the episode's length reached); the
-    held command becomes ``prev``; ``steps`` counts the row's steps."""
+    held command becomes ``prev``; ``steps`` counts the row's steps; the integral entries
+    ``integ`` (B, 0 or 3) step by the new error (dt, bound lim) as the compiled policy's do."""
     for b in range(ls.shape[0]):
         a = cs[b, o_a : o_a + n_a]
         o = obs[b]
         policy_observation(ls[b, o_yc:], ls[b, o_r:], a, o)
+        if integ.shape[1] > 0:
+            integrate(integ[b], o, dt, lim)
+            for i in range(integ.shape[1]):
+                o[OBS_BASE + n_a + i] = integ[b, i]
         ep = math.sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2])
         ev = math.sqrt(o[3] * o[3] + o[4] * o[4] + o[5] * o[5])
         ew = math.sqrt(o[12] * o[12] + o[13] * o[13] + o[14] * o[14])

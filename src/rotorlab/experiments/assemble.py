@@ -73,6 +73,11 @@ class Setup:
         return pack_vehicle(self.vehicle)
 
     @functools.cached_property
+    def loop_layout(self) -> LoopState:
+        """The loop state's layout (:func:`loop_state`), once for the resets."""
+        return loop_state(self.n_rotors, self.blocks)
+
+    @functools.cached_property
     def actuator_start(self) -> FloatArray:
         """The actuator state at t = 0 (:func:`_actuator_start`), once for the resets."""
         return _actuator_start(self.scenario, self.vehicle, self.blocks["actuator"], self.hover_N)
@@ -524,8 +529,8 @@ def start_of(s: Setup, run: int, seed: int) -> tuple[Params, State]:
         cs=np.asarray(blocks["controller"].state0, dtype=float),
         ds=ds,
         es=np.asarray(blocks["sensing"].state0, dtype=float),
-        rng_d=_streams(seed, 1, STREAM_KEY, run, members=_members(dist))[0],
+        rng_d=np.concatenate([_stream(seed, run, STREAM_KEY, m) for m in range(_members(dist))]),
         rng_s=_stream(seed, run, SENSOR_KEY),
-        ls=loop_state(s.n_rotors, blocks).zeros(1)[0],
+        ls=s.loop_layout.zeros(1)[0],
     )
     return params, state

@@ -294,8 +294,8 @@ def euler_from_quat(q: object, *, warn: bool = True) -> FloatArray:
 
 def quat_from_euler(psi: object) -> FloatArray:
     """q_WB (scalar first, w ≥ 0) from ψ = [roll, pitch, yaw], shapes (..., 3) → (..., 4)."""
-    psi_ = _as_float(psi)
-    g, b, a = np.moveaxis(psi_ / 2.0, -1, 0)
+    half = _as_float(psi) / 2.0
+    g, b, a = half[..., 0], half[..., 1], half[..., 2]  # (np.moveaxis: 25 µs a call)
     cg, sg, cb, sb, ca, sa = np.cos(g), np.sin(g), np.cos(b), np.sin(b), np.cos(a), np.sin(a)
     # q = qz(α) ⊗ qy(β) ⊗ qx(γ), the quaternion form of S2 eq. (2.3)
     q = np.stack(

@@ -282,7 +282,7 @@ LAYERS = [
     {"conventions", "status", "_jit", "_io", "_version", "math", "progress"},
     {"vehicles"},
     {"blocks"},
-    {"plants", "actuators", "environment"},
+    {"plants", "actuators", "environment", "interactions"},
     {"analysis"},
     {"estimation", "references"},
     {"sensors", "control"},

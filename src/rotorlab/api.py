@@ -24,7 +24,7 @@ class RunOutcome:
     (what ``rotorlab run`` prints), whether every run completed, and the in-memory result of a
     single run or batch (None otherwise) or a campaign's outcome."""
 
-    kind: Literal["run", "comparison", "campaign"]
+    kind: Literal["run", "comparison", "campaign", "world"]
     out: Path
     lines: tuple[str, ...]
     ok: bool
@@ -62,6 +62,11 @@ def run_scenario(
     if batch is not None and batch < 1:
         raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
     if scn.campaign is not None:
+        if scn.is_world:
+            raise ScenarioError(
+                f"{scn.name}: campaigns of worlds ([[vehicles]] or [interactions] with "
+                "[campaign]) are not supported yet; fly a batch of worlds (--batch)"
+            )
         if batch is not None or engine != "compiled":
             raise ScenarioError(
                 f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "
@@ -85,6 +90,28 @@ def run_scenario(
     from rotorlab.experiments.output import staged_output
 
     what = f"rotorlab run {scn.name}"
+    if scn.is_world:
+        if engine != "compiled":
+            raise ScenarioError(f"{scn.name} is a world: it flies the compiled engine only")
+        if scn.is_comparison:
+            if batch is not None:
+                raise ScenarioError(f"{scn.name} is a comparison of worlds: --batch does not apply")
+            from rotorlab.experiments.worlds import world_comparison
+            from rotorlab.viz.worlds import world_figures
+
+            with staged_output(out, what=what) as stage:
+                lines = world_comparison(
+                    scn.with_changes(seed=seed) if seed is not None else scn,
+                    stage,
+                    draw=world_figures if plots else None,
+                    notify=notify,
+                )
+            return RunOutcome(
+                "comparison", out, tuple(line.replace("{out}", str(out)) for line in lines), True
+            )
+        if engine != "compiled":
+            raise ScenarioError(f"{scn.name} is a world: it flies the compiled engine only")
+        return _world(scn, out, seed=seed, batch=batch, plots=plots, notify=notify)
     if scn.is_comparison:
         if batch is not None or engine != "compiled":
             raise ScenarioError(
@@ -145,6 +172,34 @@ def _single(
         + "".join(" " + p.name for p in figures),
     ]
     return RunOutcome("run", out, tuple(lines), bool(result.ok), result=result)
+
+
+def _world(
+    scn: Scenario, out: Path, *, seed: int | None, batch: int | None, plots: bool, notify: Any
+) -> RunOutcome:
+    from rotorlab.experiments.output import staged_output
+    from rotorlab.experiments.worlds import simulate_world, world_summary, write_world
+
+    with staged_output(out, what=f"rotorlab run {scn.name}") as stage:
+        result = simulate_world(scn, seed=seed, batch=batch, notify=notify)
+        figures = []
+        if plots:
+            from rotorlab.viz.worlds import world_figures
+
+            figures = world_figures(result, stage)
+        write_world(result, stage, figures=figures)
+    w = json_safe(world_summary(result))["world"]
+    sag = w["worst_height_sag_m"]
+    lines = [
+        f"{scn.name}: {result.message}",
+        *(f"  warning: {x}" for x in result.warnings),
+        f"  closest approach {w['min_separation_m']:.4g} m at {w['min_separation_time_s']:.4g} s"
+        f" ({' and '.join(str(n) for n in w['min_separation_pair'])}); collisions "
+        f"{w['collisions']}; worst height sag " + (f"{sag:.4g} m" if sag is not None else "n/a"),
+        f"  wrote {out}/: scenario.toml log.nc metrics.json metrics.csv"
+        + "".join(" " + p.name for p in figures),
+    ]
+    return RunOutcome("world", out, tuple(lines), bool(result.ok), result=result)
 
 
 def _comparison(scn: Scenario, out: Path, *, plots: bool, bar: bool, notify: Any) -> list[str]:

@@ -30,6 +30,9 @@ class Status(IntEnum):
     fraction such as 0.5, or an integer the engine does not know such as 99)."""
     PLANT_BAD_STATUS = 9
     """The plant's ``check`` kernel returned a status that is not a code of 1–7."""
+    COLLIDED = 10
+    """Two vehicles of one world touched (their spheres, ``[interactions.collisions]``, with
+    no contact response): both stop; the world's record names the pair and the time."""
 
     @property
     def describe(self) -> str:
@@ -60,6 +63,10 @@ _DESCRIPTIONS = {
         "the plant's check kernel returned a status that is not a known integer code "
         "(a kernel returns 0 to go on, or one of the codes 1-7 of rotorlab.status.Status)"
     ),
+    Status.COLLIDED: (
+        "collided with another vehicle of its world (interactions.collisions; the world's "
+        "record names the pair and the time)"
+    ),
 }
 
 # integer codes for kernels (numba reads module-level ints as compile-time constants)
@@ -73,6 +80,7 @@ TUMBLED = int(Status.TUMBLED)
 CRASHED = int(Status.CRASHED)
 CONTROLLER_BAD_STATUS = int(Status.CONTROLLER_BAD_STATUS)
 PLANT_BAD_STATUS = int(Status.PLANT_BAD_STATUS)
+COLLIDED = int(Status.COLLIDED)
 KERNEL_STATUS_MAX = CRASHED
 """A kernel may return 0 (go on) or a code 1 … KERNEL_STATUS_MAX; the loop turns anything
 else into the ``*_BAD_STATUS`` of the block that returned it."""

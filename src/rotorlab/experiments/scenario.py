@@ -43,6 +43,7 @@ from rotorlab.experiments.scenario_tables import (
 )
 from rotorlab.experiments.scenario_tables import Perturbation as Perturbation
 from rotorlab.experiments.scenario_tables import TuneParameter as TuneParameter
+from rotorlab.interactions import InteractionsSpec
 from rotorlab.vehicles.model import (
     StrictModel,
     Vehicle,
@@ -61,6 +62,15 @@ NonNegVec3 = tuple[NonNeg, NonNeg, NonNeg]
 
 RATE_TOL = 1e-9
 """Relative tolerance when checking that a rate ratio is an integer (decimal round-off)."""
+
+
+MAX_WORLD_VEHICLES = 256
+"""The most vehicles one world holds (its pairs are O(M²) per step)."""
+WORLD_SHARED = frozenset(
+    {"vehicles", "interactions", "world", "duration_s", "rates", "seed", "batch", "cases",
+     "variants", "campaign", "tuning", "report", "name", "description", "limits", "plant"}
+)  # fmt: skip
+"""Top-level keys a world's vehicles share (a ``[[vehicles]]`` entry may not set them)."""
 
 
 class ScenarioError(ValueError):
@@ -363,6 +373,14 @@ class Scenario(StrictModel):
     """`[limits]`: when a run stops as diverged or tumbled."""
     world: World = Field(default_factory=World)
     """`[world]`: an optional ground plane."""
+    vehicles: tuple[ChangeSet, ...] = ()
+    """`[[vehicles]]`: several vehicles in one world, flown in lockstep (``docs/worlds.md``):
+    each entry a ``name`` and a ``set`` of dotted changes to this scenario that make that
+    vehicle's own (its ``vehicle``, ``initial``, ``reference``, ``controller``, …); empty:
+    one vehicle, the scenario itself."""
+    interactions: InteractionsSpec = Field(default_factory=InteractionsSpec)
+    """`[interactions]`: ground contact, collisions between vehicles, downwash (each off by
+    default; ``docs/worlds.md``)."""
     batch: BatchSpec = Field(default_factory=BatchSpec)
     """`[batch]`: perturbed copies, their log rate and how many to keep."""
     cases: tuple[ChangeSet, ...] = ()
@@ -456,6 +474,30 @@ class Scenario(StrictModel):
                 f"{self.limits.tumble_tilt_deg:g}° (raise the bound to start there)"
             )
         return self
+
+    @model_validator(mode="after")
+    def _vehicles_valid(self) -> Self:
+        names = [v.name for v in self.vehicles]
+        if len(set(names)) != len(names):
+            raise ValueError(f"vehicles: names must be unique, got {names}")
+        if len(names) > MAX_WORLD_VEHICLES:
+            raise ValueError(
+                f"vehicles: at most {MAX_WORLD_VEHICLES} vehicles in one world, got {len(names)}"
+            )
+        for v in self.vehicles:
+            for key in v.set:
+                top = str(key).split(".")[0]
+                if top in WORLD_SHARED:
+                    raise ValueError(
+                        f"vehicles.{v.name}.set: {key!r} is the world's, shared by every "
+                        f"vehicle ({', '.join(sorted(WORLD_SHARED))}); set it on the scenario"
+                    )
+        return self
+
+    @property
+    def is_world(self) -> bool:
+        """Several vehicles (``[[vehicles]]``) or interactions on: flown by the world driver."""
+        return bool(self.vehicles) or self.interactions.active
 
     @model_validator(mode="after")
     def _comparison_runs_valid(self) -> Self:

@@ -18,6 +18,7 @@ from rotorlab.blocks import REGISTRIES
 from rotorlab.experiments import scenario as S
 from rotorlab.experiments.dispersion import DispersionSpec
 from rotorlab.experiments.metrics import METRICS
+from rotorlab.interactions import CollisionSpec, ContactSpec, DownwashSpec
 from rotorlab.vehicles.model import Vehicle
 
 INTRO = """# Scenario files
@@ -142,6 +143,10 @@ SECTIONS: list[tuple[str, type[BaseModel], str]] = [
     ),
     ("[limits]", S.Limits, "limits."),
     ("[world]", S.World, "world."),
+    ("[[vehicles]] (several vehicles in one world; docs/worlds.md)", S.ChangeSet, "vehicles[]."),
+    ("[interactions.contact] (docs/worlds.md)", ContactSpec, "interactions.contact."),
+    ("[interactions.collisions]", CollisionSpec, "interactions.collisions."),
+    ("[interactions.downwash]", DownwashSpec, "interactions.downwash."),
     ("[batch]", S.BatchSpec, "batch."),
     ("[batch.perturb]", S.Perturbation, "batch.perturb."),
     ("[vehicle] fields", Vehicle, "vehicle."),

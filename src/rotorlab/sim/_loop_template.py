@@ -50,6 +50,7 @@ from rotorlab.plants.rigid_body import output as plant_output
 from rotorlab.plants.rigid_body import project as plant_project
 from rotorlab.references import reference as ref_fn
 from rotorlab.sensors import sense as sense_fn
+from rotorlab.sim.worlds import no_interaction as interact_fn
 
 INTEGRATOR = 0  # 0: RK4, 1: explicit Euler
 EFFECTIVENESS = 1  # 1: a fault block may set λ < 1 (0 compiles the product out)
@@ -58,6 +59,7 @@ N_STATES = 0  # the engine-state length compiled in (0: from the arrays at run t
 N_PLANT = 0  # the plant-state count nx compiled in (0: from the clock at run time)
 N_Y = N_MEAS  # entries of the plant's output y (the 12 of MEASUREMENT, then its own)
 N_YC = N_MEAS  # entries of what the controller reads (y's, then the sensing block's own)
+INTERACT = 0  # 1: the world's interactions (loop state iw) add to d at every physics step
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
@@ -185,7 +187,7 @@ def known_status(st: float, bad: int) -> int:
 
 
 @kernel
-def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
+def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
 
     ``lg.stats`` (3) receives [time of stop or end [s], saturation time [s], steps done];
@@ -198,9 +200,10 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     ``run_rows``); inlined, the first compile of ``beuchat-step`` took 17 % less (measured),
     at the same speed. The Python driver runs its Python function.
 
-    ``c.ticks`` ≥ 0 pauses the run that many physics steps after where it stands, after
-    measuring there; the loop state ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds
-    what the loop keeps between ticks, so the next call resumes exactly there (−1: to the end).
+    ``ticks`` (``c.ticks`` for a batch, 1 for the vehicles of a world) ≥ 0 pauses the run
+    that many physics steps after where it stands, after measuring there; the loop state
+    ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds what the loop keeps between ticks,
+    so the next call resumes exactly there (−1: to the end).
     A run already stopped or finished returns its status at once.
 
     One function, in the tick order of :mod:`rotorlab.sim.engine` (1 measure and check,
@@ -261,6 +264,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
     o_y = o_eff + n_rotor
     o_yc = o_y + N_Y
     o_r = o_yc + N_YC
+    o_iw = o_r + REF_SIZE
     k0 = int(ls[LS_K])
     measured = ls[LS_PHASE] != 0.0  # step k0's measurement is taken: the controller is next
     if k0 == 0 and not measured:
@@ -290,7 +294,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
         for i in range(N_YC):
             yc[i] = ls[o_yc + i]
     # where this call pauses: after measuring step k_pause (never, for a whole run)
-    k_pause = n_steps + 1 if c.ticks < 0 else k0 + c.ticks
+    k_pause = n_steps + 1 if ticks < 0 else k0 + ticks
     # the ticks come from one counter per rate (n_x = k mod r_x, j = k // r_log): five integer
     # divisions per step by rates known only at run time were measured at 3-4 % of the loop
     n_outer = k0 % r_outer
@@ -383,6 +387,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs) -> int:
             ls[LS_DONE] = 1.0
             break
         dist_fn(t, xf, ds, dp, rng_d, d)  # 5. disturbance, one step, projection, checks
+        if INTERACT:  # the world's share, from the other vehicles and the ground
+            for i in range(N_DIST):
+                d[i] += ls[o_iw + i]
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True
@@ -462,4 +469,101 @@ def run_rows(
                 lg.stats[b],
                 lg.acc[b],
             ),
+            c.ticks,
         )
+
+
+@helper
+def world_row(
+    p: Params, s: State, c: Clock, lim: Limits, hv: FloatArray, lg: Logs, b: int, ticks: int
+) -> int:
+    """``run_vehicle`` on row b of the batch records for ``ticks`` steps, with its own
+    hover thrusts ``hv[b]`` (a world's vehicles may differ)."""
+    return run_vehicle(
+        Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
+        State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b], s.ls[b]),
+        c,
+        Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, hv[b]),
+        Logs(
+            lg.x[b],
+            lg.y[b],
+            lg.yc[b],
+            lg.cmd[b],
+            lg.f[b],
+            lg.sat[b],
+            lg.cs[b],
+            lg.act[b],
+            lg.stats[b],
+            lg.acc[b],
+        ),
+        ticks,
+    )
+
+
+@loop
+def run_worlds(
+    p: Params,
+    s: State,
+    c: Clock,
+    lim: Limits,
+    lg: Logs,
+    status: NDArray[np.int64],
+    wp: FloatArray,
+    ip: FloatArray,
+    wr: FloatArray,
+    hv: FloatArray,
+    m: int,
+    start: int,
+    stop: int,
+) -> None:
+    """Worlds ``start`` … ``stop − 1`` of ``m`` vehicles each (world w: rows w m … w m + m − 1
+    of the batch records), flown in lockstep: before every physics step the interaction
+    kernel reads every flying vehicle's true output at the step's start and writes what each
+    one's world adds to its disturbance input (loop state ``iw``) and any stop it causes
+    (collided, crashed at touchdown), then every vehicle flies that one step (its own loop,
+    paused after measuring). ``c.ticks`` as for :func:`run_rows` (−1: to the end); 0 only
+    measures. ``wp`` the world's interaction parameters, ``ip`` (rows, ·) each vehicle's,
+    ``wr`` (worlds, ·) each world's record (:mod:`rotorlab.interactions`), ``hv`` (rows, N)
+    each vehicle's hover thrusts (the effort metric's zero)."""
+    nls = s.ls.shape[1]
+    o_iw = nls - N_DIST
+    ys = np.zeros((m, N_Y))
+    iw = np.zeros((m, N_DIST))
+    st = np.zeros(m, dtype=np.int64)
+    alive = np.zeros(m, dtype=np.bool_)
+    yrow = np.zeros(N_Y)
+    for w in range(start, stop):
+        r0 = w * m
+        if c.ticks == 0:
+            for j in range(m):
+                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0)
+            continue
+        done = 0
+        while c.ticks < 0 or done < c.ticks:
+            k = -1
+            for j in range(m):
+                ls = s.ls[r0 + j]
+                alive[j] = ls[LS_STATUS] == 0.0 and ls[LS_DONE] == 0.0
+                if alive[j]:
+                    k = int(ls[LS_K])
+                    plant_output(s.xf[r0 + j], yrow)
+                    for i in range(N_Y):
+                        ys[j, i] = yrow[i]
+            if k < 0:  # every vehicle stopped or finished
+                break
+            t = k * c.h
+            interact_fn(t, ys, alive, ip[r0 : r0 + m], wp, iw, st, wr[w])
+            for j in range(m):
+                if not alive[j]:
+                    continue
+                ls = s.ls[r0 + j]
+                for i in range(N_DIST):
+                    ls[o_iw + i] = iw[j, i]
+                if st[j] != 0:  # stopped by its world: the time is the step's start
+                    ls[LS_STATUS] = st[j]
+                    status[r0 + j] = st[j]
+                    lg.stats[r0 + j, 0] = t
+                    lg.stats[r0 + j, 2] = k
+                    continue
+                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 1)
+            done += 1

@@ -84,6 +84,8 @@ from rotorlab.blocks import KernelSum
 from rotorlab.conventions import N_MEAS, REFERENCE
 from rotorlab.sim.records import Clock, Limits, Logs, LoopState, Params, State
 
+FloatArray = NDArray[np.float64]
+
 TEMPLATE = Path(__file__).with_name("_loop_template.py")
 _BEGIN = "# --- BINDINGS (replaced by rotorlab.sim.engine.compile_engine) ---"
 _END = "# --- END BINDINGS ---"
@@ -142,6 +144,10 @@ class Bindings:
     :data:`rotorlab.conventions.MEASUREMENT` first)."""
     measurement_ctrl: int = N_MEAS
     """Entries of what the controller reads (y's, then those the sensing block adds)."""
+    interact: Any = None
+    """The world's interaction kernel (:func:`rotorlab.interactions.interact`) for a loop
+    whose vehicles share a world (``run_worlds``), its output added to d at every step; None:
+    none (:func:`rotorlab.sim.worlds.no_interaction`, nothing added, compiled out)."""
 
     def kernel(self, family: str, slot: str) -> Any:
         return self.kernels[family][slot]
@@ -155,6 +161,7 @@ class Bindings:
             self.plant_states,
             self.measurement,
             self.measurement_ctrl,
+            self.interact,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
 
@@ -245,6 +252,11 @@ def _source(b: Bindings) -> str:
             continue
         module, qual = _import_path(f"{family}.{slot}", fn)
         lines.append(f"from {module} import {qual} as {name}")
+    if b.interact is not None:
+        module, qual = _import_path("world.interact", b.interact)
+        lines.append(f"from {module} import {qual} as interact_fn")
+    else:
+        lines.append("from rotorlab.sim.worlds import no_interaction as interact_fn")
     lines += [
         "",
         f"INTEGRATOR = {INTEGRATOR_CODES[b.integrator]}",
@@ -259,6 +271,7 @@ def _source(b: Bindings) -> str:
             f"({b.measurement_ctrl}) ≤ 4096 must hold"
         )
     lines += [f"N_Y = {int(b.measurement)}", f"N_YC = {int(b.measurement_ctrl)}"]
+    lines += [f"INTERACT = {int(b.interact is not None)}"]
     for name, fn in sums:
         lines += _sum_source(name, fn)
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)
@@ -417,32 +430,56 @@ class Engine:
         # blocks small enough to balance early stops, large enough that the ~10 µs of a
         # call from Python stays negligible (a 2 s run of beuchat-step takes ~0.4 ms)
         block = max(1, min(256, n // (8 * k)))
-        starts = iter(range(0, n, block))
-        lock = threading.Lock()
-        stop = threading.Event()  # set when the caller is interrupted or a block failed
+        _fan_out(
+            n, block, k, lambda lo, hi: entry(p, s, c, lim, lg, status, lo, hi), pool, "engine"
+        )
 
-        def worker() -> None:
-            while not stop.is_set():
-                with lock:
-                    lo = next(starts, None)
-                if lo is None:
-                    return
-                entry(p, s, c, lim, lg, status, lo, min(n, lo + block))
-
-        def fly(executor: ThreadPoolExecutor) -> None:
-            futures = [executor.submit(worker) for _ in range(k)]
-            try:
-                wait(futures, return_when=FIRST_EXCEPTION)
-            finally:  # all done, a block failed, or Ctrl-C: no thread takes a new block
-                stop.set()
-            for f in futures:
-                f.result()  # raises a failed block's error
-
-        if pool is not None:
-            fly(pool)
+    def run_worlds(
+        self,
+        p: Params,
+        s: State,
+        c: Clock,
+        lim: Limits,
+        lg: Logs,
+        status: NDArray[np.int64],
+        wp: FloatArray,
+        ip: FloatArray,
+        wr: FloatArray,
+        hv: FloatArray,
+        m: int,
+        *,
+        threads: int | None = None,
+        pool: ThreadPoolExecutor | None = None,
+    ) -> None:
+        """Run every world of ``m`` vehicles in the batch records in place (``run_worlds``
+        of the template: rows w m … w m + m − 1 are world w's vehicles, in lockstep with
+        their interactions). Worlds go to threads in blocks as :meth:`run` sends rows."""
+        self.check_sizes(s, c, lg)
+        n = int(s.xf.shape[0])
+        if m < 1 or n % m:
+            raise EngineError(f"vehicles: {n} rows are not worlds of {m} vehicles")
+        if self.bindings.interact is None:
+            raise EngineError("vehicles: this loop is compiled without a world's interactions")
+        worlds = n // m
+        if wr.shape[0] != worlds or ip.shape[0] != n or hv.shape != (n, lg.cmd.shape[-1]):
+            raise EngineError(
+                f"world records: {wr.shape[0]} world rows, {ip.shape[0]} vehicle rows and "
+                f"hover thrusts {hv.shape} for {worlds} worlds of {m}"
+            )
+        k = 1 if worlds <= 1 else min(worlds, int(threads) if threads is not None else _threads())
+        entry = self.module.run_worlds
+        if k == 1:
+            entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, 0, worlds)
             return
-        with ThreadPoolExecutor(k, thread_name_prefix="rotorlab-engine") as own:
-            fly(own)
+        block = max(1, min(64, worlds // (8 * k)))
+        _fan_out(
+            worlds,
+            block,
+            k,
+            lambda lo, hi: entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, lo, hi),
+            pool,
+            "worlds",
+        )
 
     # ----------------------------------------------------------- Python driver
     def python_loop(self, overrides: Mapping[str, Any] | None = None) -> Callable[..., int]:
@@ -488,9 +525,49 @@ class Engine:
         loop = None if per_run is not None else self.python_loop(base)
         for b in range(s.xf.shape[0]):
             fn = loop if loop is not None else self.python_loop({**base, **per_run(b)})  # type: ignore[misc]
-            status[b] = fn(_row(p, b), _row(s, b), c, lim, _row(lg, b))
+            status[b] = fn(_row(p, b), _row(s, b), c, lim, _row(lg, b), c.ticks)
             if progress is not None:
                 progress(1)
+
+
+def _fan_out(
+    n: int,
+    block: int,
+    k: int,
+    call: Callable[[int, int], None],
+    pool: ThreadPoolExecutor | None,
+    name: str,
+) -> None:
+    """``call(lo, hi)`` over blocks of ``block`` items of 0 … n − 1 on ``k`` threads (the
+    caller's ``pool`` or threads of its own), each thread taking the next block until none
+    is left. An interruption (Ctrl-C) or a failed block stops the threads at their next block
+    (a block runs to its end) and is raised here."""
+    starts = iter(range(0, n, block))
+    lock = threading.Lock()
+    stop = threading.Event()  # set when the caller is interrupted or a block failed
+
+    def worker() -> None:
+        while not stop.is_set():
+            with lock:
+                lo = next(starts, None)
+            if lo is None:
+                return
+            call(lo, min(n, lo + block))
+
+    def fly(executor: ThreadPoolExecutor) -> None:
+        futures = [executor.submit(worker) for _ in range(k)]
+        try:
+            wait(futures, return_when=FIRST_EXCEPTION)
+        finally:  # all done, a block failed, or Ctrl-C: no thread takes a new block
+            stop.set()
+        for f in futures:
+            f.result()  # raises a failed block's error
+
+    if pool is not None:
+        fly(pool)
+        return
+    with ThreadPoolExecutor(k, thread_name_prefix=f"rotorlab-{name}") as own:
+        fly(own)
 
 
 def _threads() -> int:

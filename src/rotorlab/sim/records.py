@@ -1,6 +1,6 @@
 """The typed records the compiled loop takes (NamedTuples of arrays and scalars).
 
-One vehicle's loop ``run_vehicle(params, state, clock, limits, logs)`` reads rows; the entry
+One vehicle's loop ``run_vehicle(params, state, clock, limits, logs, ticks)`` reads rows; the entry
 point ``run_rows(params, state, clock, limits, logs, status, start, stop)`` takes the same
 records with a leading run axis on every array (and an extra ``status`` array). The fields
 are the blocks' own records, untouched by the engine.
@@ -12,6 +12,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rotorlab.conventions import N_DIST
 
 FloatArray = NDArray[np.float64]
 UIntArray = NDArray[np.uint64]
@@ -102,10 +104,13 @@ class LoopState:
     stored when a call pauses or ends and restored when the next call resumes.
 
     ``[k, log row j, status, phase, done, saturation time [s], last clipped count,
-    cmd (N) [N], cmd_applied (N) [N], λ (N), y (N_Y), y_ctrl (N_YC), r (18)]``: k the next
-    physics step, phase 1 when step k's measurement is taken (a pause: the controller ticks
-    next), done 1 once the run's last step is logged, status the stop status (0 while
-    flying), r the reference at the pause's time.
+    cmd (N) [N], cmd_applied (N) [N], λ (N), y (N_Y), y_ctrl (N_YC), r (18), iw (9)]``: k the
+    next physics step, phase 1 when step k's measurement is taken (a pause: the controller
+    ticks next), done 1 once the run's last step is logged, status the stop status (0 while
+    flying), r the reference at the pause's time, iw what the vehicle's world adds to its
+    disturbance input d at the next step (:data:`rotorlab.conventions.DISTURBANCE` layout:
+    wind, force, torque; written by the world driver from the other vehicles and the ground,
+    :mod:`rotorlab.interactions`; read only by loops compiled with interactions).
     """
 
     K, J, STATUS, PHASE, DONE, SAT, CLIP = range(7)
@@ -121,7 +126,9 @@ class LoopState:
         self.y = slice(o, o + n_y)
         self.yc = slice(o + n_y, o + n_y + n_yc)
         self.r = slice(o + n_y + n_yc, o + n_y + n_yc + n_ref)
-        self.size = o + n_y + n_yc + n_ref
+        o += n_y + n_yc + n_ref
+        self.iw = slice(o, o + N_DIST)
+        self.size = o + N_DIST
 
     def zeros(self, rows: int) -> FloatArray:
         """The loop state of ``rows`` runs not yet started."""

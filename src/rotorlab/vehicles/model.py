@@ -125,6 +125,9 @@ class Vehicle(StrictModel):
         Rotor-speed constants f = bΩ², τ = dΩ² (S0 eq. 2, S3 eq. 8); later issues use them.
     rotor_inertia_kg_m2 : float, optional
         Rotor inertia J_r (S0) / I_p (S3) for the gyroscopic terms.
+    rotor_radius_m : float, optional
+        Propeller radius r_p [m]: the downwash models and the default collision sphere of
+        several vehicles in one world (``[interactions]``) read it.
     thrust_map_N : 3 floats, optional
         Command-to-thrust polynomial F = c0 + c1 cmd + c2 cmd² [N] of an integer motor
         command 0…``thrust_map_cmd_max`` (the Crazyflie's, docs/sources.md), for
@@ -180,6 +183,7 @@ class Vehicle(StrictModel):
     rotor_b_N_s2: PositiveFloat | None = None
     rotor_d_N_m_s2: PositiveFloat | None = None
     rotor_inertia_kg_m2: PositiveFloat | None = None
+    rotor_radius_m: PositiveFloat | None = None
     motor_model: Annotated[str, Field(min_length=1)] = "thrust"
     thrust_map_N: tuple[FiniteFloat, FiniteFloat, FiniteFloat] | None = None
     thrust_map_cmd_max: PositiveFloat = 65535.0

@@ -1,0 +1,351 @@
+"""What the vehicles of one world do to each other and what the ground does to them
+(``[interactions]``): ground contact as a force, vehicle–vehicle collisions, downwash.
+
+Every interaction is off by default and switched on per scenario; each is evaluated by
+:func:`interact` once per physics step from every flying vehicle's true state at the step's
+start, and added to that vehicle's disturbance input d (:data:`rotorlab.conventions.
+DISTURBANCE`: wind, external force in the world frame, external torque in the body frame),
+which the plant holds over the step as it holds the wind. The world driver (``run_worlds`` of
+the loop template) calls it; the records it reads and writes are laid out here and nowhere
+else (:data:`WP`, :data:`IP`, :data:`WR`).
+
+**Ground contact** (``[interactions.contact]``; the ground is ``[world] ground_z_m``): a
+vehicle whose contact point (the centre of mass lowered by ``height_m``) is below the ground
+by δ > 0 gets the normal force F_n = max(0, k δ − c v_z) along +z, k = m (2π f)², c = 2 ζ m
+(2π f) (the vehicle on its contact spring rings at f with damping ratio ζ; static sag
+g / (2π f)²: 0.6 mm at the default 20 Hz), and the regularised Coulomb friction
+F_t = −μ F_n v_t / √(|v_t|² + v_ε²) on its horizontal velocity v_t. The force acts at the
+centre of mass (no torque: a tilted vehicle is not levelled by the ground). A vehicle that
+reaches the ground faster than ``touchdown_speed_m_s`` stops as ``crashed``; slower, it
+rests, takes off and lands. (Without contact, ``crashed`` stops any vehicle at the plane.)
+
+**Collisions** (``[interactions.collisions]``): a sphere per vehicle, of radius
+``radius_m`` (default: the farthest rotor's distance from the centre plus the propeller
+radius ``vehicle.rotor_radius_m``). Two spheres that overlap collide: without a contact
+response both vehicles stop as ``collided`` and the world's record names the first pair and
+the time; with ``response = true`` they push each other apart with a spring–damper along the
+line of centres, F = max(0, k δ − c v_n), k = μ_r (2π f)², c = 2 ζ μ_r (2π f) with μ_r the
+pair's reduced mass — equal and opposite, so momentum is conserved — and fly on (each entry
+into contact is counted).
+
+**Downwash** (``[interactions.downwash] model``) on a vehicle a height Δz > 0 below another,
+at horizontal distance r from its axis:
+
+* ``gym-pybullet-drones``: the fit of gym-pybullet-drones (``BaseAviary._downwash``, after
+  SiQi Zhou, UTIAS DSL): a force F_z = −α exp(−½ (r / β)²) with α = c₁ (r_p / 4Δz)²,
+  β = c₂ Δz + c₃, c₁ = 2267.18, c₂ = 0.16, c₃ = −0.11 and r_p the upper vehicle's propeller
+  radius [N with these constants]. Fitted for Crazyflies (r_p = 23 mm); β changes sign at
+  Δz = −c₃/c₂ = 0.69 m, where the wake's width |β| vanishes (there the force is confined to
+  r = 0): a feature of the fit, not of a wake, so read it as valid for Crazyflie-sized
+  vehicles with Δz well away from 0.69 m. gym-pybullet-drones applies the force in the lower
+  vehicle's body frame; here it is vertical in the world frame (the same at hover).
+* ``jet``: the far-field round turbulent jet (Bauersfeld, Müller, Ziegler, Coletti,
+  Scaramuzza, "Robotics meets fluid dynamics: a characterization of the induced airflow
+  below a quadrotor as a turbulent jet", 2024, who found the far wake of a quadrotor a round
+  turbulent jet; the jet's constants from Pope, "Turbulent Flows", 2000, §5.1): the upper
+  vehicle's wake carries its thrust as momentum flux J = m g (hover), its centreline speed
+  falls as u_c = B √(4J / πρ) / Δz with B = 5.8, capped at the fully developed slipstream's
+  2 v_h = 2 √(J / 2ρA) (momentum theory, A the upper vehicle's total disc area N π r_p²), and
+  its profile is Gaussian with the half-speed radius S Δz, S = 0.094:
+  u = u_c exp(−ln 2 (r / S Δz)²). The lower vehicle sits in that downward **wind** (added to
+  d's wind entries), so what it feels is its own aerodynamic model's answer to that wind
+  (the drag of S3 eq. 9 through ``vehicle.drag_areas_m2``; none if the vehicle has no drag —
+  the build warns). Valid in the far field, Δz ≳ 5 d, d = 2 √N r_p the diameter of a disc
+  of the rotors' total area (0.46 m for a Crazyflie); nearer it is capped, not resolved.
+
+Only flying vehicles take part (one stopped or finished neither pushes nor is pushed).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from rotorlab._jit import kernel
+from rotorlab.conventions import MEASUREMENT
+from rotorlab.status import COLLIDED, CRASHED
+from rotorlab.vehicles.model import StrictModel, Vehicle
+
+FloatArray = NDArray[np.float64]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+
+DOWNWASH_MODELS = {"none": 0, "gym-pybullet-drones": 1, "jet": 2}
+GPD = (2267.18, 0.16, -0.11)
+"""gym-pybullet-drones' downwash constants c₁, c₂, c₃ (``BaseAviary``: DW_COEFF_1 … 3)."""
+JET_B, JET_S = 5.8, 0.094
+"""The round jet's centreline decay constant B and spreading rate S (Pope 2000, §5.1)."""
+
+
+class ContactSpec(StrictModel):
+    """``[interactions.contact]``: the ground as a spring–damper with friction."""
+
+    enabled: bool = False
+    """On: the ground ``[world] ground_z_m`` pushes back (vehicles rest, take off, land)."""
+    frequency_hz: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False)] = 20.0
+    """f: the vehicle on its contact spring rings at f [Hz] (k = m (2π f)²); keep 2π f h
+    well below 1 (h the physics step: 0.13 at the defaults and 1 kHz)."""
+    damping_ratio: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 1.0
+    """ζ of the contact (c = 2 ζ m 2π f); 1: critically damped, no bounce."""
+    friction: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.5
+    """Coulomb friction coefficient μ [1]."""
+    slip_speed_m_s: Positive = 0.01
+    """v_ε: the friction's regularisation speed [m/s] (full friction above a few v_ε)."""
+    touchdown_speed_m_s: Positive = 1.0
+    """A vehicle reaching the ground faster than this [m/s] stops as ``crashed``."""
+    height_m: NonNeg = 0.0
+    """The centre of mass's height above the contact point when resting [m] (its legs)."""
+
+
+class CollisionSpec(StrictModel):
+    """``[interactions.collisions]``: a sphere per vehicle."""
+
+    enabled: bool = False
+    """On: overlapping spheres collide (and the world's record keeps the closest approach)."""
+    radius_m: Positive | None = None
+    """The sphere's radius [m] for every vehicle (default: each vehicle's farthest rotor
+    distance + its propeller radius ``vehicle.rotor_radius_m``)."""
+    response: bool = False
+    """False: colliding vehicles stop as ``collided``; true: they bounce (spring–damper)."""
+    frequency_hz: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False)] = 50.0
+    """The contact response's frequency f [Hz] (k = μ_r (2π f)², μ_r the reduced mass)."""
+    damping_ratio: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.5
+    """The contact response's damping ratio ζ."""
+
+
+class DownwashSpec(StrictModel):
+    """``[interactions.downwash]``: the wake of a vehicle on those below it."""
+
+    model: Literal["none", "gym-pybullet-drones", "jet"] = "none"
+    """none; ``gym-pybullet-drones`` (a force, the fit's constants); ``jet`` (a wind, the far
+    field of a round turbulent jet) — the module text gives each formula and its range."""
+    max_distance_m: Positive = 10.0
+    """No downwash beyond this horizontal distance [m] (gym-pybullet-drones' 10 m)."""
+    air_density_kg_m3: Positive = 1.225
+    """ρ of the jet model [kg/m³]."""
+
+
+class InteractionsSpec(StrictModel):
+    """``[interactions]``: what the ground and the vehicles of one world do to each other."""
+
+    contact: ContactSpec = Field(default_factory=ContactSpec)
+    collisions: CollisionSpec = Field(default_factory=CollisionSpec)
+    downwash: DownwashSpec = Field(default_factory=DownwashSpec)
+
+    @property
+    def active(self) -> bool:
+        """Whether any interaction is on (a loop with none is today's loop)."""
+        return self.contact.enabled or self.collisions.enabled or self.downwash.model != "none"
+
+
+# ----------------------------------------------------------------------------- records
+# the world's parameters (one row shared by every world of a batch)
+(
+    W_CONTACT, W_GROUND, W_FRICTION, W_SLIP, W_TOUCHDOWN, W_HEIGHT,
+    W_COLLIDE, W_RESPONSE, W_DOWNWASH, W_DW_RANGE, W_RHO,
+) = range(11)  # fmt: skip
+N_WP = 11
+# each vehicle's parameters (a row per vehicle)
+I_MASS, I_RADIUS, I_ROTOR_R, I_AREA, I_K, I_C, I_WEIGHT, I_OMEGA_C, I_ZETA_C = range(9)
+N_IP = 9
+# each world's record: the closest approach (centre distance), its time and pair; the
+# collisions (entries into contact), the first one's time and pair; then a flag per vehicle
+# (in contact with another at the last step)
+R_MIN_SEP, R_MIN_T, R_MIN_I, R_MIN_J, R_COLLISIONS, R_FIRST_T, R_FIRST_I, R_FIRST_J = range(8)
+N_WR_HEAD = 8
+RECORD_NAMES = (
+    ("min_separation_m", "m", "the closest approach of two vehicles' centres"),
+    ("min_separation_time_s", "s", "when it happened"),
+    ("min_separation_a", "1", "the first vehicle of that pair (index)"),
+    ("min_separation_b", "1", "the second vehicle of that pair (index)"),
+    ("collisions", "count", "entries of a vehicle into another's sphere"),
+    ("first_collision_time_s", "s", "the first collision's time (NaN: none)"),
+    ("first_collision_a", "1", "the first collision's first vehicle (−1: none)"),
+    ("first_collision_b", "1", "the first collision's second vehicle (−1: none)"),
+)
+"""The world record's entries: (name, unit, meaning)."""
+
+Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
+Y_VX, Y_VY, Y_VZ = (MEASUREMENT.index(n) for n in ("v_W_x", "v_W_y", "v_W_z"))
+D_WIND_Z, D_FX, D_FY, D_FZ = 2, 3, 4, 5  # rotorlab.conventions.DISTURBANCE
+
+
+def collision_radius(v: Vehicle) -> float:
+    """The default sphere radius: the farthest rotor's distance + the propeller radius."""
+    arm = max(math.hypot(x, y) for x, y in zip(v.rotor_x_m, v.rotor_y_m, strict=True))
+    return arm + (v.rotor_radius_m or 0.0)
+
+
+def world_params(spec: InteractionsSpec, ground_z: float | None) -> FloatArray:
+    """The world's parameter row (:data:`N_WP`)."""
+    c, k, d = spec.contact, spec.collisions, spec.downwash
+    wp = np.zeros(N_WP)
+    wp[W_CONTACT] = float(c.enabled)
+    wp[W_GROUND] = -math.inf if ground_z is None else ground_z
+    wp[W_FRICTION] = c.friction
+    wp[W_SLIP] = c.slip_speed_m_s
+    wp[W_TOUCHDOWN] = c.touchdown_speed_m_s
+    wp[W_HEIGHT] = c.height_m
+    wp[W_COLLIDE] = float(k.enabled)
+    wp[W_RESPONSE] = float(k.response)
+    wp[W_DOWNWASH] = DOWNWASH_MODELS[d.model]
+    wp[W_DW_RANGE] = d.max_distance_m
+    wp[W_RHO] = d.air_density_kg_m3
+    return wp
+
+
+def vehicle_params(spec: InteractionsSpec, v: Vehicle) -> FloatArray:
+    """One vehicle's parameter row (:data:`N_IP`)."""
+    c, k = spec.contact, spec.collisions
+    w = 2.0 * math.pi * c.frequency_hz
+    ip = np.zeros(N_IP)
+    ip[I_MASS] = v.mass_kg
+    ip[I_RADIUS] = k.radius_m if k.radius_m is not None else collision_radius(v)
+    ip[I_ROTOR_R] = v.rotor_radius_m or 0.0
+    ip[I_AREA] = v.n_rotors * math.pi * (v.rotor_radius_m or 0.0) ** 2
+    ip[I_K] = v.mass_kg * w * w
+    ip[I_C] = 2.0 * c.damping_ratio * v.mass_kg * w
+    ip[I_WEIGHT] = v.mass_kg * v.gravity_m_s2
+    ip[I_OMEGA_C] = 2.0 * math.pi * k.frequency_hz
+    ip[I_ZETA_C] = k.damping_ratio
+    return ip
+
+
+def world_record(m: int, worlds: int) -> FloatArray:
+    """Fresh world records (worlds, 8 + m): no approach yet (+inf), no collision."""
+    wr = np.zeros((worlds, N_WR_HEAD + m))
+    wr[:, R_MIN_SEP] = math.inf
+    wr[:, R_MIN_T] = math.nan
+    wr[:, (R_MIN_I, R_MIN_J, R_FIRST_I, R_FIRST_J)] = -1.0
+    wr[:, R_FIRST_T] = math.nan
+    return wr
+
+
+# ----------------------------------------------------------------------------- kernels
+@kernel
+def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
+    """gym-pybullet-drones' downwash force [N] (≤ 0, along z) at Δz > 0 below, r off axis."""
+    a = GPD[0] * (rotor_r / (4.0 * dz)) ** 2
+    b = GPD[1] * dz + GPD[2]
+    if b == 0.0:
+        return -a if r == 0.0 else 0.0
+    return -a * math.exp(-0.5 * (r / b) ** 2)
+
+
+@kernel
+def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> float:
+    """The round jet's downward speed [m/s] (≥ 0) at Δz > 0 below its source, r off axis."""
+    uc = JET_B * math.sqrt(4.0 * thrust / (math.pi * rho)) / dz
+    cap = 2.0 * math.sqrt(thrust / (2.0 * rho * area)) if area > 0.0 else math.inf
+    if uc > cap:
+        uc = cap
+    half = JET_S * dz
+    return uc * math.exp(-math.log(2.0) * (r / half) ** 2)
+
+
+@kernel
+def interact(
+    t: float,
+    ys: FloatArray,
+    alive: NDArray[np.bool_],
+    ip: FloatArray,
+    wp: FloatArray,
+    iw: FloatArray,
+    st: NDArray[np.int64],
+    wr: FloatArray,
+) -> None:
+    """One world's interactions at time t (module text): from the vehicles' true outputs
+    ``ys`` (m, N_Y) and which fly (``alive``), each vehicle's share of d into ``iw``
+    (m, 9), a stop it causes into ``st`` (0: none) and the world's record ``wr`` updated."""
+    m = ys.shape[0]
+    for j in range(m):
+        st[j] = 0
+        for i in range(iw.shape[1]):
+            iw[j, i] = 0.0
+    if wp[W_CONTACT] != 0.0:
+        ground, mu, slip = wp[W_GROUND], wp[W_FRICTION], wp[W_SLIP]
+        for j in range(m):
+            if not alive[j]:
+                continue
+            depth = ground - (ys[j, Y_Z] - wp[W_HEIGHT])
+            if depth <= 0.0:
+                continue
+            vz = ys[j, Y_VZ]
+            if -vz > wp[W_TOUCHDOWN]:
+                st[j] = CRASHED
+                continue
+            fn = ip[j, I_K] * depth - ip[j, I_C] * vz
+            if fn <= 0.0:
+                continue
+            vx, vy = ys[j, Y_VX], ys[j, Y_VY]
+            g = mu * fn / math.sqrt(vx * vx + vy * vy + slip * slip)
+            iw[j, D_FX] -= g * vx
+            iw[j, D_FY] -= g * vy
+            iw[j, D_FZ] += fn
+    collide, dw = wp[W_COLLIDE] != 0.0, int(wp[W_DOWNWASH])
+    for a in range(m):
+        if not alive[a]:
+            continue
+        for b in range(a + 1, m):
+            if not alive[b]:
+                continue
+            dx = ys[a, Y_X] - ys[b, Y_X]
+            dy = ys[a, Y_Y] - ys[b, Y_Y]
+            dz = ys[a, Y_Z] - ys[b, Y_Z]
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if dist < wr[R_MIN_SEP]:
+                wr[R_MIN_SEP] = dist
+                wr[R_MIN_T] = t
+                wr[R_MIN_I] = a
+                wr[R_MIN_J] = b
+            if collide:
+                reach = ip[a, I_RADIUS] + ip[b, I_RADIUS]
+                if dist < reach:
+                    new = wr[N_WR_HEAD + a] == 0.0 or wr[N_WR_HEAD + b] == 0.0
+                    if new:
+                        wr[R_COLLISIONS] += 1.0
+                        if wr[R_FIRST_I] < 0.0:
+                            wr[R_FIRST_T] = t
+                            wr[R_FIRST_I] = a
+                            wr[R_FIRST_J] = b
+                    wr[N_WR_HEAD + a] = 2.0  # in contact this step (aged below)
+                    wr[N_WR_HEAD + b] = 2.0
+                    if wp[W_RESPONSE] == 0.0:
+                        st[a] = COLLIDED
+                        st[b] = COLLIDED
+                    elif dist > 0.0:
+                        nx, ny, nz = dx / dist, dy / dist, dz / dist
+                        vn = (
+                            (ys[a, Y_VX] - ys[b, Y_VX]) * nx
+                            + (ys[a, Y_VY] - ys[b, Y_VY]) * ny
+                            + (ys[a, Y_VZ] - ys[b, Y_VZ]) * nz
+                        )
+                        mr = ip[a, I_MASS] * ip[b, I_MASS] / (ip[a, I_MASS] + ip[b, I_MASS])
+                        w = 0.5 * (ip[a, I_OMEGA_C] + ip[b, I_OMEGA_C])
+                        z = 0.5 * (ip[a, I_ZETA_C] + ip[b, I_ZETA_C])
+                        f = mr * w * w * (reach - dist) - 2.0 * z * mr * w * vn
+                        if f > 0.0:
+                            iw[a, D_FX] += f * nx
+                            iw[a, D_FY] += f * ny
+                            iw[a, D_FZ] += f * nz
+                            iw[b, D_FX] -= f * nx
+                            iw[b, D_FY] -= f * ny
+                            iw[b, D_FZ] -= f * nz
+            if dw != 0 and dz != 0.0:
+                up, low = (a, b) if dz > 0.0 else (b, a)
+                h = abs(dz)
+                r = math.sqrt(dx * dx + dy * dy)
+                if r < wp[W_DW_RANGE]:
+                    if dw == 1:
+                        iw[low, D_FZ] += gpd_downwash(h, r, ip[up, I_ROTOR_R])
+                    else:
+                        iw[low, D_WIND_Z] -= jet_speed(
+                            h, r, ip[up, I_WEIGHT], ip[up, I_AREA], wp[W_RHO]
+                        )
+    for j in range(m):  # contact flags: 2 this step → 1; 1 (not renewed) → 0
+        f = wr[N_WR_HEAD + j]
+        wr[N_WR_HEAD + j] = 1.0 if f == 2.0 else 0.0

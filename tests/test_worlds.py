@@ -1,0 +1,269 @@
+"""Several vehicles in one world (rotorlab.experiments.worlds, rotorlab.interactions): a
+one-vehicle world is today's run bit for bit; far-apart vehicles with every interaction on
+fly as separate runs; ground contact (rest, take off, land, crash at touchdown); collisions
+(stop, or bounce conserving momentum); downwash against each model's formula; bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import rotorlab as rl
+from rotorlab import interactions as ia
+from rotorlab.experiments.scenario import ScenarioError
+from rotorlab.experiments.worlds import build_world, simulate_world, vehicle_scenarios
+from rotorlab.status import Status
+
+VARS = ("p_W", "v_W", "x", "thrust", "thrust_cmd", "y_ctrl")
+
+
+def _same(a, b):
+    for var in VARS:
+        np.testing.assert_array_equal(a[var].values, b[var].values, err_msg=var)
+    for k in a.data_vars:
+        if k.startswith("metric_"):
+            np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
+
+
+def test_a_one_vehicle_world_is_todays_run_bit_for_bit():
+    base = rl.load_scenario("beuchat-step").with_changes(duration_s=4.0, **{"batch.size": 3})
+    world = base.with_changes(**{"interactions.collisions.enabled": True})
+    assert world.is_world and not base.is_world
+    w = simulate_world(world)
+    assert w.names == ("vehicle",)
+    _same(rl.simulate(base).dataset, w.vehicles[0].dataset)
+
+
+def test_far_apart_vehicles_with_every_interaction_fly_as_separate_runs():
+    far = {
+        "initial.p_W_m": [50.0, 0.0, 0.0],
+        "reference": [
+            {"kind": "step", "period_s": 5.0, "xyz_m": [0.5, 0.5, 0.5], "yaw_deg": 10.0},
+            {"kind": "constant", "xyz_m": [50.0, 0.0, 0.0]},
+        ],
+    }
+    scn = rl.load_scenario("beuchat-step").with_changes(
+        duration_s=6.0,
+        vehicles=[{"name": "a", "set": {}}, {"name": "b", "set": far}],
+        **{
+            "world.ground_z_m": -20.0,
+            "interactions.contact.enabled": True,
+            "interactions.collisions.enabled": True,
+            "interactions.downwash.model": "jet",
+        },
+    )
+    w = simulate_world(scn)
+    assert w.ok
+    assert any("the jet is a wind and 'a' has no drag" in x for x in w.warnings)
+    for (_name, one), v in zip(vehicle_scenarios(scn), w.vehicles, strict=True):
+        _same(rl.simulate(one).dataset, v.dataset)
+    # the same world with the second vehicle 0.6 m above the first: they interact
+    near = {**far, "initial.p_W_m": [0.0, 0.0, 0.6], "reference": far["reference"][:1]}
+    near["reference"] = [*near["reference"], {"kind": "constant", "xyz_m": [0.0, 0.0, 0.6]}]
+    w2 = simulate_world(  # (the jet is a wind, which a vehicle without drag does not feel)
+        scn.with_changes(
+            vehicles=[{"name": "a", "set": {}}, {"name": "b", "set": near}],
+            **{"interactions.downwash.model": "gym-pybullet-drones"},
+        )
+    )
+    assert not np.array_equal(
+        w2.vehicles[0].dataset["p_W"].values, w.vehicles[0].dataset["p_W"].values
+    )
+
+
+def test_downwash_follows_each_models_formula_and_is_zero_above():
+    """The interaction kernel at sampled points: the lower vehicle gets gym-pybullet-drones'
+    force or the jet's wind, the upper nothing."""
+    cf = rl.load_scenario("rl-hover").vehicle.resolve()
+    rng = np.random.default_rng(0)
+    for model in ("gym-pybullet-drones", "jet"):
+        spec = ia.InteractionsSpec(downwash={"model": model})
+        wp = ia.world_params(spec, None)
+        ip = np.stack([ia.vehicle_params(spec, cf)] * 2)
+        for _ in range(50):
+            dz, r = rng.uniform(0.1, 2.0), rng.uniform(0.0, 0.3)
+            ys = np.zeros((2, 12))
+            ys[0, 2] = 1.0
+            ys[1, :3] = [r, 0.0, 1.0 + dz]  # vehicle 1 above vehicle 0
+            iw, st = np.zeros((2, 9)), np.zeros(2, dtype=np.int64)
+            wr = ia.world_record(2, 1)[0]
+            ia.interact(0.0, ys, np.ones(2, dtype=np.bool_), ip, wp, iw, st, wr)
+            rp = cf.rotor_radius_m
+            if model == "gym-pybullet-drones":
+                alpha = 2267.18 * (rp / (4 * dz)) ** 2
+                beta = 0.16 * dz - 0.11
+                want = -alpha * math.exp(-0.5 * (r / beta) ** 2)
+                assert iw[0, 5] == pytest.approx(want, rel=1e-12, abs=1e-300)
+                assert np.all(iw[0, [0, 1, 2, 3, 4, 6, 7, 8]] == 0.0)
+            else:
+                J, rho, area = cf.mass_kg * cf.gravity_m_s2, 1.225, 4 * math.pi * rp**2
+                uc = min(
+                    5.8 * math.sqrt(4 * J / (math.pi * rho)) / dz,
+                    2 * math.sqrt(J / (2 * rho * area)),
+                )
+                want = uc * math.exp(-math.log(2) * (r / (0.094 * dz)) ** 2)
+                assert -iw[0, 2] == pytest.approx(want, rel=1e-12, abs=1e-300)
+                assert np.all(iw[0, [0, 1, 3, 4, 5, 6, 7, 8]] == 0.0)
+            assert np.all(iw[1] == 0.0)  # nothing on the vehicle above
+            assert st.tolist() == [0, 0]
+
+
+def _ground(**changes):
+    return rl.load_scenario("rl-hover").with_changes(
+        **{
+            "world.ground_z_m": 0.0,
+            "initial.p_W_m": [0.0, 0.0, 0.0],
+            "batch.perturb.p_W_m": [0.0, 0.0, 0.0],
+            "interactions.contact.enabled": True,
+            **changes,
+        }
+    )
+
+
+def test_a_vehicle_rests_on_the_ground_with_idle_rotors():
+    scn = _ground(
+        duration_s=10.0,
+        **{"controller.level": "rotor-thrusts", "controller.scale": "limits"},
+    )
+    ws = build_world(scn)
+    ws.state0.cs[:, :4] = 0.0  # command slot: set below through the world's records
+    from rotorlab.control import external
+
+    lo = external.CS_COMMAND
+    ws.state0.cs[:, lo : lo + 4] = -1.0  # thrust_min: idle rotors
+    from rotorlab.experiments.worlds import run_world, world_result
+
+    raw, wr = run_world(ws)
+    res = world_result(ws, raw, wr)
+    ds = res.vehicles[0].dataset
+    assert res.ok, res.message
+    z = ds["p_W"].values[0, :, 2]
+    xy = ds["p_W"].values[0, :, :2]
+    sag = 9.81 / (2 * math.pi * 20.0) ** 2
+    assert np.all(np.abs(z[200:] + sag) < 2e-4)  # rests at its static sag, below 1 mm
+    assert np.abs(xy).max() < 1e-9  # no drift
+    assert np.abs(ds["thrust"].values[0, 10:]).max() < 1e-9
+
+
+def test_take_off_and_land_under_the_cascaded_pid():
+    up = {"kind": "ramp", "delay_s": 1.0, "period_s": 2.0, "xyz_m": [0.0, 0.0, 1.0]}
+    down = {"kind": "ramp", "delay_s": 5.0, "period_s": 3.0, "xyz_m": [0.0, 0.0, -1.05]}
+    scn = _ground(
+        duration_s=11.0,
+        reference=[{"kind": "constant", "xyz_m": [0.0, 0.0, 0.0]}, up, down],
+        **{"controller.kind": "cascaded-pid"},
+    )
+    res = simulate_world(scn)
+    assert res.ok, res.message  # touched down slower than touchdown_speed_m_s: not crashed
+    z = res.vehicles[0].dataset["p_W"].values[0, :, 2]
+    assert z.max() > 0.9
+    assert abs(z[-1]) < 0.01 and np.abs(z[-100:] - z[-1]).max() < 1e-3  # back on the ground
+
+
+def test_touching_down_too_fast_crashes():
+    scn = _ground(
+        duration_s=2.0,
+        **{
+            "initial.p_W_m": [0.0, 0.0, 1.0],
+            "controller.level": "rotor-thrusts",
+            "controller.scale": "limits",
+            "interactions.contact.touchdown_speed_m_s": 2.0,
+        },
+    )
+    ws = build_world(scn)
+    from rotorlab.control import external
+    from rotorlab.experiments.worlds import run_world, world_result
+
+    ws.state0.cs[:, external.CS_COMMAND : external.CS_COMMAND + 4] = -1.0  # falls freely
+    res = world_result(ws, *run_world(ws))
+    assert res.vehicles[0].statuses[0] == Status.CRASHED
+    t = float(res.vehicles[0].dataset["stop_time"].values[0])
+    assert t == pytest.approx(math.sqrt(2 * 1.0 / 9.81), abs=0.01)  # 4.4 m/s at the ground
+
+
+def _pair(response: bool, **changes):
+    a = {"initial.p_W_m": [-0.3, 0.0, 1.0], "initial.v_W_m_s": [0.6, 0.0, 0.0]}
+    b = {
+        "initial.p_W_m": [0.3, 0.0, 1.0],
+        "initial.v_W_m_s": [-0.3, 0.0, 0.0],
+        "vehicle.mass_kg": 0.045,
+    }
+    return rl.load_scenario("rl-hover").with_changes(
+        duration_s=1.5,
+        vehicles=[{"name": "a", "set": a}, {"name": "b", "set": b}],
+        **{
+            "controller.level": "rotor-thrusts",  # command 0: hover thrusts, no control
+            "batch.perturb.p_W_m": [0.0, 0.0, 0.0],
+            "interactions.collisions.enabled": True,
+            "interactions.collisions.response": response,
+            **changes,
+        },
+    )
+
+
+def test_colliding_vehicles_stop_and_the_record_names_the_pair():
+    res = simulate_world(_pair(False))
+    assert [v.statuses[0] for v in res.vehicles] == [Status.COLLIDED, Status.COLLIDED]
+    ds = res.dataset
+    r = 2 * ia.collision_radius(rl.load_scenario("rl-hover").vehicle.resolve())
+    t_hit = (0.6 - r) / 0.9  # closing at 0.9 m/s
+    assert float(ds["world_first_collision_time_s"].values[0]) == pytest.approx(t_hit, abs=2e-3)
+    assert [float(ds[f"world_first_collision_{k}"].values[0]) for k in "ab"] == [0.0, 1.0]
+    assert int(ds["world_collisions"].values[0]) == 1
+    assert "collided" in res.message
+
+
+def test_a_contact_response_conserves_momentum():
+    res = simulate_world(_pair(True))
+    assert res.ok, res.message
+    v = res.dataset["v_W"].values[:, 0]  # (vehicle, time, axis)
+    m = np.array([0.032, 0.045])
+    p = np.einsum("v,vta->ta", m, v)
+    assert int(res.dataset["world_collisions"].values[0]) == 1
+    np.testing.assert_allclose(p[:, 0], p[0, 0], rtol=0, atol=1e-12)  # x momentum kept
+    assert v[0, -1, 0] < 0.0 < v[1, -1, 0]  # they bounced apart
+
+
+def test_bad_worlds_are_refused_naming_the_cause():
+    base = rl.load_scenario("beuchat-step")
+    with pytest.raises(ScenarioError, match=r"'a' and 'b' start 0\.05 m apart, inside each other"):
+        build_world(
+            base.with_changes(
+                vehicles=[
+                    {"name": "a", "set": {}},
+                    {"name": "b", "set": {"initial.p_W_m": [0.05, 0.0, 0.0]}},
+                ]
+            )
+        )
+    with pytest.raises(ScenarioError, match=r"vehicles\.b: every vehicle of a world flies one"):
+        build_world(
+            base.with_changes(
+                vehicles=[
+                    {"name": "a", "set": {}},
+                    {
+                        "name": "b",
+                        "set": {"initial.p_W_m": [2.0, 0.0, 0.0], "controller.kind": "external"},
+                    },
+                ]
+            )
+        )
+    with pytest.raises(ScenarioError, match=r"vehicles.a.set: 'duration_s' is the world's"):
+        base.with_changes(vehicles=[{"name": "a", "set": {"duration_s": 3.0}}])
+    with pytest.raises(ScenarioError, match="vehicles: names must be unique"):
+        base.with_changes(vehicles=[{"name": "a", "set": {}}, {"name": "a", "set": {}}])
+    with pytest.raises(
+        ScenarioError, match=r"vehicles\.b: .*initial\.p_W_m: z = -1 m starts below"
+    ):
+        build_world(
+            base.with_changes(
+                vehicles=[
+                    {"name": "a", "set": {}},
+                    {"name": "b", "set": {"initial.p_W_m": [2.0, 0.0, -1.0]}},
+                ],
+                **{"world.ground_z_m": 0.0, "initial.p_W_m": [0.0, 0.0, 0.5]},
+            )
+        )
+    with pytest.raises(ScenarioError, match="radius_m"):
+        base.with_changes(**{"interactions.collisions.radius_m": 0.0})

@@ -89,7 +89,8 @@ def test_downwash_follows_each_models_formula_and_is_zero_above():
             ys[1, :3] = [r, 0.0, 1.0 + dz]  # vehicle 1 above vehicle 0
             iw, st = np.zeros((2, 9)), np.zeros(2, dtype=np.int64)
             wr = ia.world_record(2, 1)[0]
-            ia.interact(0.0, ys, np.ones(2, dtype=np.bool_), ip, wp, iw, st, wr)
+            rps = np.zeros((2, 7))
+            ia.interact(0.0, 1, ys, ys, np.ones(2, dtype=np.bool_), ip, wp, iw, st, wr, rps)
             rp = cf.rotor_radius_m
             if model == "gym-pybullet-drones":
                 alpha = 2267.18 * (rp / (4 * dz)) ** 2
@@ -267,3 +268,90 @@ def test_bad_worlds_are_refused_naming_the_cause():
         )
     with pytest.raises(ScenarioError, match="radius_m"):
         base.with_changes(**{"interactions.collisions.radius_m": 0.0})
+
+
+def _run_folder(tmp_path, scn, name):
+    from rotorlab.api import run_scenario
+
+    run_scenario(scn, tmp_path / name, plots=False)
+    return tmp_path / name
+
+
+def test_animate_writes_a_gif_and_an_mp4_with_the_expected_frames(tmp_path):
+    from PIL import Image
+
+    from rotorlab.viz.animate import AnimateError, animate
+
+    one = _run_folder(
+        tmp_path, rl.load_scenario("beuchat-step").with_changes(duration_s=2.0), "one"
+    )
+    gif = animate(one, tmp_path / "one.gif", fps=10, progress=False)
+    with Image.open(gif) as im:
+        assert im.n_frames == 21  # 2 s at 10 frames per second, both ends
+        assert im.size == (640, 560)
+    world = _run_folder(tmp_path, _pair(True), "pair")
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    mp4 = animate(world, tmp_path / "pair.mp4", fps=20, speed=0.5, progress=False)
+    reader = imageio_ffmpeg.read_frames(str(mp4))
+    meta = next(reader)
+    frames = sum(1 for _ in reader)
+    assert meta["size"] == (640, 560)
+    assert frames == int(1.5 / 0.5 * 20) + 1
+    with pytest.raises(AnimateError, match=r"give a \.mp4 or a \.gif"):
+        animate(one, tmp_path / "x.avi")
+    with pytest.raises(AnimateError, match=r"--case/--variant: .* is a single run"):
+        animate(one, tmp_path / "x.gif", case="a")
+    with pytest.raises(AnimateError, match=r"no log\.nc and no runs/"):
+        animate(tmp_path, tmp_path / "x.gif")
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_a_follower_holds_its_offset_in_the_leaders_heading_frame():
+    lead = {
+        "initial.p_W_m": [0.0, 0.0, 1.0],
+        "initial.rpy_deg": [0.0, 0.0, 90.0],
+        "reference": [
+            {"kind": "constant", "xyz_m": [0.0, 0.0, 1.0], "yaw_deg": 90.0},
+            {"kind": "ramp", "delay_s": 1.0, "period_s": 3.0, "xyz_m": [1.0, 0.0, 0.5]},
+        ],
+    }
+    follower = {
+        "initial.p_W_m": [-0.5, -0.5, 1.0],
+        "formation.leader": "lead",
+        "formation.offset_m": [-0.5, 0.5, 0.0],
+    }
+    scn = rl.load_scenario("beuchat-step").with_changes(
+        duration_s=10.0,
+        vehicles=[{"name": "lead", "set": lead}, {"name": "f", "set": follower}],
+        **{"interactions.collisions.enabled": True},
+    )
+    res = simulate_world(scn)
+    assert res.ok, res.message
+    p = res.dataset["p_W"].values[:, 0]  # (vehicle, time, axis)
+    # R_z(90°) (−0.5, 0.5, 0) = (−0.5, −0.5, 0): behind-left of a leader facing +y
+    np.testing.assert_allclose(p[1, -1] - p[0, -1], [-0.5, -0.5, 0.0], atol=2e-3)
+    assert abs(res.dataset["rpy"].values[1, 0, -1, 2] - math.pi / 2) < 1e-2  # its yaw
+    mid = p[1, 250] - p[0, 250]  # while the leader moves (t = 2.5 s): the follower keeps up
+    assert np.linalg.norm(mid - [-0.5, -0.5, 0.0]) < 0.1
+    from rotorlab.experiments.worlds import world_summary
+
+    w = world_summary(res)["world"]
+    assert w["formation_followers"] == ["f"] and 0 < w["formation_rmse_m"] < 0.1
+    with pytest.raises(ScenarioError, match=r"formation\.leader 'x' is not a vehicle"):
+        build_world(
+            scn.with_changes(
+                vehicles=[
+                    {"name": "lead", "set": lead},
+                    {"name": "f", "set": {**follower, "formation.leader": "x"}},
+                ]
+            )
+        )
+    with pytest.raises(ScenarioError, match=r"a cycle of leaders \(lead → f → lead\)"):
+        build_world(
+            scn.with_changes(
+                vehicles=[
+                    {"name": "lead", "set": {**lead, "formation.leader": "f"}},
+                    {"name": "f", "set": follower},
+                ]
+            )
+        )

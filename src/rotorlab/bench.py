@@ -31,6 +31,7 @@ noisy, so compare ratios measured in one run.
 from __future__ import annotations
 
 import json
+import math
 import os
 import statistics
 import subprocess
@@ -524,3 +525,85 @@ def measure_env(
         "control_hz": 100.0,
         "physics_steps_per_env_step": 10,
     }
+
+
+WORLD_SIZES = (2, 4, 8, 16, 32, 64)
+"""``rotorlab bench --worlds``: the vehicles per world measured."""
+
+
+def world_scenario(m: int, duration_s: float = 2.0) -> Any:
+    """``m`` Crazyflies hovering on a grid 1 m apart under the cascaded PID, each 1 cm above
+    the one before (so every pair's downwash is evaluated), with every interaction on:
+    ground contact, collisions (no response: none happens), gym-pybullet-drones' downwash."""
+    from rotorlab.experiments.scenario import load_scenario
+
+    side = math.ceil(math.sqrt(m))
+    vehicles = []
+    for j in range(m):
+        p = [float(j % side), float(j // side), 1.0 + 0.01 * j]
+        vehicles.append(
+            {
+                "name": f"v{j}",
+                "set": {"initial.p_W_m": p, "reference": [{"kind": "constant", "xyz_m": p}]},
+            }
+        )
+    return load_scenario("beuchat-step").with_changes(
+        duration_s=duration_s,
+        vehicles=vehicles,
+        **{
+            "world.ground_z_m": 0.0,
+            "interactions.contact.enabled": True,
+            "interactions.collisions.enabled": True,
+            "interactions.downwash.model": "gym-pybullet-drones",
+        },
+    )
+
+
+def measure_worlds(
+    sizes: tuple[int, ...] = WORLD_SIZES, *, repeats: int = 3, vehicles: int = 16_000
+) -> dict[str, Any]:
+    """Worlds of M vehicles with every interaction on (:func:`world_scenario`, 2 s at 1 kHz):
+    vehicle-steps/s of min(1,000, ``vehicles`` / M) worlds, and in the same run the same
+    vehicles flown as independent rows of one batch (no world: ``Engine.run``), the median of
+    ``repeats`` each; the ratio is what sharing a world costs."""
+    from rotorlab.experiments import worlds as W
+    from rotorlab.sim.engine import compile_engine
+
+    rows = []
+    for m in sizes:
+        n_worlds = max(1, min(1000, vehicles // m))
+        ws = W.build_world(world_scenario(m), batch=n_worlds)
+        W.run_world(W.build_world(world_scenario(m), batch=1))  # compile or load
+        engine = compile_engine(ws.bindings)
+        plain = compile_engine(ws.setups[0].bindings)  # the same blocks, no world
+        from rotorlab.experiments.drive import RunLogs
+
+        logs = RunLogs.empty(ws.setups[0], ws.rows)
+        world, batch = [], []
+        steps = ws.rows * ws.clock.n_steps
+        for _ in range(repeats):
+            st = type(ws.state0)._make(a.copy() for a in ws.state0)
+            wr = W.ia.world_record(m, n_worlds)
+            t0 = time.perf_counter()
+            engine.run_worlds(
+                ws.params, st, ws.clock, ws.limits, logs.logs, logs.status,
+                ws.wp, ws.ip, wr, ws.hover, m,
+            )  # fmt: skip
+            world.append(steps / (time.perf_counter() - t0))
+            stopped = int(np.sum(logs.status != 0))
+            st = type(ws.state0)._make(a.copy() for a in ws.state0)
+            t0 = time.perf_counter()
+            plain.run(ws.params, st, ws.clock, ws.limits, logs.logs, logs.status)
+            batch.append(steps / (time.perf_counter() - t0))
+        w, b = float(np.median(world)), float(np.median(batch))
+        rows.append(
+            {
+                "vehicles_per_world": m,
+                "worlds": n_worlds,
+                "world_vehicle_steps_per_s": w,
+                "independent_vehicle_steps_per_s": b,
+                "ratio": w / b,
+                "stopped": stopped,
+            }
+        )
+    return {"worlds": rows, "duration_s": 2.0, "physics_hz": 1000.0}

@@ -213,6 +213,52 @@ def run_cmd(
         sys.exit(1)
 
 
+@main.command("animate")
+@click.argument("folder", type=click.Path(exists=True, file_okay=False))
+@click.option(
+    "--out",
+    "out_file",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="The video: .mp4 (needs rotorlab[video]) or .gif  [default: FOLDER/flight.mp4, or "
+    "flight.gif without imageio-ffmpeg]",
+)
+@click.option("--speed", type=float, default=1.0, show_default=True, help="Video s per flight s.")
+@click.option("--fps", type=float, default=25.0, show_default=True, help="Frames per second.")
+@click.option("--case", default=None, help="A comparison's case (default: its first).")
+@click.option("--variant", default=None, help="One variant only (default: all, overlaid).")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def animate_cmd(
+    folder: str,
+    out_file: str | None,
+    speed: float,
+    fps: float,
+    case: str | None,
+    variant: str | None,
+    quiet: bool,
+) -> None:
+    """Draw a video of what flew in FOLDER (a run's, a world's or a comparison's output of
+    rotorlab run): each vehicle with its arms in rotor colours, attitude, trail and reference,
+    the time; headless."""
+    from rotorlab.viz.animate import AnimateError, animate
+
+    if out_file is None:
+        try:
+            import imageio_ffmpeg  # noqa: F401
+
+            out_file = str(Path(folder) / "flight.mp4")
+        except ImportError:
+            out_file = str(Path(folder) / "flight.gif")
+    try:
+        path = animate(
+            folder, out_file, speed=speed, fps=fps, case=case, variant=variant, progress=not quiet
+        )
+    except (AnimateError, *USER_ERRORS) as exc:
+        _fail(str(exc))
+        return
+    click.echo(f"wrote {path}")
+
+
 @main.command("tune")
 @click.argument("scenario")
 @click.option(
@@ -629,6 +675,12 @@ def wind_cmd(
     help="Measure the Gymnasium environments instead (needs rotorlab[rl]; docs/performance.md).",
 )
 @click.option(
+    "--worlds",
+    "worlds_bench",
+    is_flag=True,
+    help="Measure worlds of 2-64 vehicles with every interaction on instead (docs/worlds.md).",
+)
+@click.option(
     "--plot",
     "plot_path",
     type=click.Path(dir_okay=False),
@@ -642,6 +694,7 @@ def bench_cmd(
     quick: bool,
     scaling: bool,
     env_bench: bool,
+    worlds_bench: bool,
     plot_path: str | None,
 ) -> None:
     """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
@@ -650,6 +703,9 @@ def bench_cmd(
 
     if env_bench:
         _bench_env(as_json, repeats, quick)
+        return
+    if worlds_bench:
+        _bench_worlds(as_json, repeats, quick)
         return
 
     try:
@@ -689,6 +745,27 @@ def bench_cmd(
         click.echo(f"{'ratio P1 / rotorpy':38s} {res['ratio_vs_rotorpy']:14,.0f}")
     else:
         click.echo("rotorpy not installed (pip install 'rotorlab[bench]'): no peer ratio")
+
+
+def _bench_worlds(as_json: bool, repeats: int, quick: bool) -> None:
+    """``rotorlab bench --worlds``: worlds of M vehicles against independent vehicles."""
+    from rotorlab.bench import WORLD_SIZES, measure_worlds
+
+    sizes = (2, 16) if quick else WORLD_SIZES
+    res = measure_worlds(sizes, repeats=1 if quick else repeats, vehicles=2000 if quick else 16_000)
+    if as_json:
+        click.echo(json.dumps(json_safe(res), indent=2))
+        return
+    click.echo(
+        f"{'M':>4s} {'worlds':>7s} {'world veh-steps/s':>18s} {'independent':>14s} {'ratio':>7s}"
+    )
+    for r in res["worlds"]:
+        click.echo(
+            f"{r['vehicles_per_world']:>4d} {r['worlds']:>7d} "
+            f"{r['world_vehicle_steps_per_s']:18,.0f} "
+            f"{r['independent_vehicle_steps_per_s']:14,.0f} "
+            f"{r['ratio']:7.0%}"
+        )
 
 
 def _bench_env(as_json: bool, repeats: int, quick: bool) -> None:

@@ -67,6 +67,7 @@ from pydantic import Field
 
 from rotorlab._jit import kernel
 from rotorlab.conventions import MEASUREMENT
+from rotorlab.references import follow_write
 from rotorlab.status import COLLIDED, CRASHED
 from rotorlab.vehicles.model import StrictModel, Vehicle
 
@@ -129,6 +130,22 @@ class DownwashSpec(StrictModel):
     """ρ of the jet model [kg/m³]."""
 
 
+class FormationSpec(StrictModel):
+    """``[formation]`` of a world's vehicle (set per vehicle in ``[[vehicles]]``): fly at an
+    offset from another vehicle instead of the own reference."""
+
+    leader: str | None = None
+    """The vehicle (a ``[[vehicles]]`` name) this one follows; unset: its own reference."""
+    offset_m: tuple[
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+    ] = (0.0, 0.0, 0.0)
+    """The follower's place in the leader's heading frame [m] (x along the leader's yaw,
+    z up): its reference is p_L + R_z(ψ_L) offset with the leader's velocity and yaw, from
+    the leader's measurement (its y_ctrl: the estimate with sensors on) at every outer tick."""
+
+
 class InteractionsSpec(StrictModel):
     """``[interactions]``: what the ground and the vehicles of one world do to each other."""
 
@@ -146,12 +163,13 @@ class InteractionsSpec(StrictModel):
 # the world's parameters (one row shared by every world of a batch)
 (
     W_CONTACT, W_GROUND, W_FRICTION, W_SLIP, W_TOUCHDOWN, W_HEIGHT,
-    W_COLLIDE, W_RESPONSE, W_DOWNWASH, W_DW_RANGE, W_RHO,
-) = range(11)  # fmt: skip
-N_WP = 11
+    W_COLLIDE, W_RESPONSE, W_DOWNWASH, W_DW_RANGE, W_RHO, W_R_OUTER,
+) = range(12)  # fmt: skip
+N_WP = 12
 # each vehicle's parameters (a row per vehicle)
 I_MASS, I_RADIUS, I_ROTOR_R, I_AREA, I_K, I_C, I_WEIGHT, I_OMEGA_C, I_ZETA_C = range(9)
-N_IP = 9
+I_LEADER, I_OFF, I_FOLLOW_ROW = 9, 10, 13  # the leader's index (−1: none), offset (3), row
+N_IP = 14
 # each world's record: the closest approach (centre distance), its time and pair; the
 # collisions (entries into contact), the first one's time and pair; then a flag per vehicle
 # (in contact with another at the last step)
@@ -171,6 +189,7 @@ RECORD_NAMES = (
 
 Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
 Y_VX, Y_VY, Y_VZ = (MEASUREMENT.index(n) for n in ("v_W_x", "v_W_y", "v_W_z"))
+Y_YAW = MEASUREMENT.index("yaw")
 D_WIND_Z, D_FX, D_FY, D_FZ = 2, 3, 4, 5  # rotorlab.conventions.DISTURBANCE
 
 
@@ -180,8 +199,8 @@ def collision_radius(v: Vehicle) -> float:
     return arm + (v.rotor_radius_m or 0.0)
 
 
-def world_params(spec: InteractionsSpec, ground_z: float | None) -> FloatArray:
-    """The world's parameter row (:data:`N_WP`)."""
+def world_params(spec: InteractionsSpec, ground_z: float | None, r_outer: int = 1) -> FloatArray:
+    """The world's parameter row (:data:`N_WP`); ``r_outer`` physics steps per outer tick."""
     c, k, d = spec.contact, spec.collisions, spec.downwash
     wp = np.zeros(N_WP)
     wp[W_CONTACT] = float(c.enabled)
@@ -195,6 +214,7 @@ def world_params(spec: InteractionsSpec, ground_z: float | None) -> FloatArray:
     wp[W_DOWNWASH] = DOWNWASH_MODELS[d.model]
     wp[W_DW_RANGE] = d.max_distance_m
     wp[W_RHO] = d.air_density_kg_m3
+    wp[W_R_OUTER] = r_outer
     return wp
 
 
@@ -212,6 +232,7 @@ def vehicle_params(spec: InteractionsSpec, v: Vehicle) -> FloatArray:
     ip[I_WEIGHT] = v.mass_kg * v.gravity_m_s2
     ip[I_OMEGA_C] = 2.0 * math.pi * k.frequency_hz
     ip[I_ZETA_C] = k.damping_ratio
+    ip[I_LEADER] = -1.0
     return ip
 
 
@@ -226,6 +247,21 @@ def world_record(m: int, worlds: int) -> FloatArray:
 
 
 # ----------------------------------------------------------------------------- kernels
+@kernel
+def follow(yc: FloatArray, off: FloatArray, rp: FloatArray, row: int, t: float) -> None:
+    """A follower's reference from its leader's measurement ``yc``: p_L + R_z(ψ_L) offset,
+    the leader's velocity and yaw (:func:`rotorlab.references.follow_write`)."""
+    yaw = yc[Y_YAW]
+    c, s = math.cos(yaw), math.sin(yaw)
+    p = np.empty(3)
+    v = np.empty(3)
+    p[0] = yc[Y_X] + c * off[0] - s * off[1]
+    p[1] = yc[Y_Y] + s * off[0] + c * off[1]
+    p[2] = yc[Y_Z] + off[2]
+    v[0], v[1], v[2] = yc[Y_VX], yc[Y_VY], yc[Y_VZ]
+    follow_write(rp, row, p, yaw, v, t)
+
+
 @kernel
 def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
     """gym-pybullet-drones' downwash force [N] (≤ 0, along z) at Δz > 0 below, r off axis."""
@@ -250,18 +286,29 @@ def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> fl
 @kernel
 def interact(
     t: float,
+    k: int,
     ys: FloatArray,
+    ycs: FloatArray,
     alive: NDArray[np.bool_],
     ip: FloatArray,
     wp: FloatArray,
     iw: FloatArray,
     st: NDArray[np.int64],
     wr: FloatArray,
+    rps: FloatArray,
 ) -> None:
-    """One world's interactions at time t (module text): from the vehicles' true outputs
-    ``ys`` (m, N_Y) and which fly (``alive``), each vehicle's share of d into ``iw``
-    (m, 9), a stop it causes into ``st`` (0: none) and the world's record ``wr`` updated."""
+    """One world's interactions at step k, time t (module text): from the vehicles' true
+    outputs ``ys`` (m, N_Y), their measurements ``ycs`` (m, N_YC) and which fly (``alive``),
+    each vehicle's share of d into ``iw`` (m, 9), a stop it causes into ``st`` (0: none), the
+    world's record ``wr`` updated, and at outer ticks each follower's reference in ``rps``
+    (m, ·: the vehicles' reference records) moved to its place by its leader."""
     m = ys.shape[0]
+    if k % int(wp[W_R_OUTER]) == 0:
+        for j in range(m):
+            lead = int(ip[j, I_LEADER])
+            if lead < 0 or not alive[j]:
+                continue
+            follow(ycs[lead], ip[j, I_OFF : I_OFF + 3], rps[j], int(ip[j, I_FOLLOW_ROW]), t)
     for j in range(m):
         st[j] = 0
         for i in range(iw.shape[1]):

@@ -43,7 +43,7 @@ from rotorlab.experiments.scenario_tables import (
 )
 from rotorlab.experiments.scenario_tables import Perturbation as Perturbation
 from rotorlab.experiments.scenario_tables import TuneParameter as TuneParameter
-from rotorlab.interactions import InteractionsSpec
+from rotorlab.interactions import FormationSpec, InteractionsSpec
 from rotorlab.vehicles.model import (
     StrictModel,
     Vehicle,
@@ -378,6 +378,9 @@ class Scenario(StrictModel):
     each entry a ``name`` and a ``set`` of dotted changes to this scenario that make that
     vehicle's own (its ``vehicle``, ``initial``, ``reference``, ``controller``, …); empty:
     one vehicle, the scenario itself."""
+    formation: FormationSpec = Field(default_factory=FormationSpec)
+    """`[formation]`: in a world, fly at an offset from another vehicle (``leader``, set per
+    vehicle in ``[[vehicles]]``; ``docs/worlds.md``)."""
     interactions: InteractionsSpec = Field(default_factory=InteractionsSpec)
     """`[interactions]`: ground contact, collisions between vehicles, downwash (each off by
     default; ``docs/worlds.md``)."""

@@ -28,6 +28,7 @@ from rotorlab.experiments.assemble import Setup, build
 from rotorlab.experiments.drive import RunLogs, probe_user_blocks
 from rotorlab.experiments.results import to_result
 from rotorlab.experiments.scenario import Scenario, ScenarioError
+from rotorlab.references import FOLLOW_PERIOD_S
 from rotorlab.sim.engine import Bindings, compile_engine
 from rotorlab.sim.records import Clock, Limits, Params, State
 from rotorlab.sim.result import SimulationResult, versions
@@ -52,8 +53,16 @@ def vehicle_seed(seed: int, m: int) -> int:
 
 
 def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
-    """Each vehicle's own scenario (name, scenario): the entry's changes and its seed."""
+    """Each vehicle's own scenario (name, scenario): the entry's changes and its seed; a
+    follower's reference becomes the one its leader moves (a constant at its place at the
+    start, then a ramp that carries the leader's velocity, :func:`rotorlab.references.
+    follow_write`)."""
     if not scn.vehicles:
+        if scn.formation.leader is not None:
+            raise ScenarioError(
+                f"formation.leader: {scn.formation.leader!r}: a vehicle follows another only "
+                "in a world of several ([[vehicles]])"
+            )
         return [("vehicle", scn)]
     out = []
     for m, entry in enumerate(scn.vehicles):
@@ -62,7 +71,60 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
         except ScenarioError as exc:
             raise ScenarioError(f"vehicles.{entry.name}: {exc}") from None
         out.append((entry.name, one))
+    leaders = _leaders(out)
+    for j, lead in enumerate(leaders):
+        if lead < 0:
+            continue
+        name, one = out[j]
+        ld = out[lead][1].initial
+        yaw = math.radians(ld.rpy_deg[2])
+        off = one.formation.offset_m
+        c, s = math.cos(yaw), math.sin(yaw)
+        p0 = [
+            ld.p_W_m[0] + c * off[0] - s * off[1],
+            ld.p_W_m[1] + s * off[0] + c * off[1],
+            ld.p_W_m[2] + off[2],
+        ]
+        held = [
+            {"kind": "constant", "xyz_m": p0, "yaw_deg": ld.rpy_deg[2]},
+            {"kind": "ramp", "period_s": FOLLOW_PERIOD_S, "xyz_m": [0.0, 0.0, 0.0]},
+        ]
+        try:
+            out[j] = (name, one.with_changes(reference=held))
+        except ScenarioError as exc:
+            raise ScenarioError(f"vehicles.{name}: {exc}") from None
     return out
+
+
+def _leaders(pairs: list[tuple[str, Scenario]]) -> list[int]:
+    """Each vehicle's leader's index (−1: none); refused: an unknown leader, a vehicle that
+    follows itself, a cycle of leaders (one line naming them)."""
+    index = {name: j for j, (name, _) in enumerate(pairs)}
+    leaders = []
+    for name, one in pairs:
+        lead = one.formation.leader
+        if lead is None:
+            leaders.append(-1)
+            continue
+        if lead not in index:
+            raise ScenarioError(
+                f"vehicles.{name}: formation.leader {lead!r} is not a vehicle of this world "
+                f"({', '.join(index)})"
+            )
+        if lead == name:
+            raise ScenarioError(
+                f"vehicles.{name}: formation.leader: a vehicle cannot follow itself"
+            )
+        leaders.append(index[lead])
+    for j in range(len(leaders)):  # a chain of leaders must end at a vehicle that leads
+        seen = [j]
+        while leaders[seen[-1]] >= 0:
+            nxt = leaders[seen[-1]]
+            if nxt in seen:
+                cycle = " → ".join(pairs[i][0] for i in [*seen[seen.index(nxt) :], nxt])
+                raise ScenarioError(f"vehicles: formation.leader: a cycle of leaders ({cycle})")
+            seen.append(nxt)
+    return leaders
 
 
 @dataclass
@@ -140,6 +202,10 @@ def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
     contact = scn.interactions.contact.enabled
     limits = first.limits._replace(ground_z=-math.inf) if contact else first.limits
     ip_one = [ia.vehicle_params(scn.interactions, s.vehicle) for s in setups]
+    for j, lead in enumerate(_leaders(pairs)):
+        ip_one[j][ia.I_LEADER] = lead
+        ip_one[j][ia.I_OFF : ia.I_OFF + 3] = pairs[j][1].formation.offset_m
+        ip_one[j][ia.I_FOLLOW_ROW] = 0  # the held constant is the reference's first row
     ip = np.tile(np.stack(ip_one), (worlds, 1))
     hover_one = [np.asarray(s.limits.hover, dtype=float) for s in setups]
     hover = np.tile(np.stack(hover_one), (worlds, 1))
@@ -163,7 +229,7 @@ def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
         clock=first.clock,
         limits=limits,
         hover=hover,
-        wp=ia.world_params(scn.interactions, scn.world.ground_z_m),
+        wp=ia.world_params(scn.interactions, scn.world.ground_z_m, first.clock.r_outer),
         ip=ip,
         worlds=worlds,
     )
@@ -202,8 +268,9 @@ def run_world(
         notify("compiling the world's loop (first run of these blocks; ~30-60 s, then cached)...")
     state = State._make(a.copy() for a in ws.state0)
     wr = ia.world_record(ws.m, ws.worlds)
+    params = ws.params._replace(rp=ws.params.rp.copy())  # followers' references move
     engine.run_worlds(
-        ws.params,
+        params,
         state,
         ws.clock,
         ws.limits,
@@ -306,8 +373,29 @@ def world_result(ws: WorldSetup, raw: RunLogs, wr: FloatArray) -> WorldResult:
     shared = [k for k, v in parts[0].data_vars.items() if "run" in v.dims or "time" in v.dims]
     ds = xr.concat([p[shared] for p in parts], dim="vehicle", coords="minimal", compat="override")
     ds = ds.assign_coords(vehicle=("vehicle", list(ws.names)))
+    leaders = ws.ip[: ws.m, ia.I_LEADER].astype(int)
+    if (leaders >= 0).any():  # a follower's reference: its place by its leader's measurement
+        ref = ds["p_ref_W"].values.copy()
+        yc = ds["y_ctrl"].values  # (vehicle, run_logged, time, measurement): world 0's below
+        for j, lead in enumerate(leaders):
+            if lead < 0:
+                continue
+            off = ws.ip[j, ia.I_OFF : ia.I_OFF + 3]
+            yaw = yc[lead, 0, :, ia.Y_YAW]
+            c, sn = np.cos(yaw), np.sin(yaw)
+            ref[j, :, 0] = yc[lead, 0, :, ia.Y_X] + c * off[0] - sn * off[1]
+            ref[j, :, 1] = yc[lead, 0, :, ia.Y_Y] + sn * off[0] + c * off[1]
+            ref[j, :, 2] = yc[lead, 0, :, ia.Y_Z] + off[2]
+        ds["p_ref_W"] = (ds["p_ref_W"].dims, ref, dict(ds["p_ref_W"].attrs))
+        ds.attrs["p_ref_W_followers"] = (
+            "a follower's p_ref_W is its place by its leader's logged measurement (world 0, at "
+            "the log rate); its metrics use the reference it flew (updated at the outer rate)"
+        )
+    ds["leader"] = (("vehicle",), leaders, {"long_name": "the vehicle it follows (−1: none)"})
     ds.attrs = dict(parts[0].attrs)
     ds.attrs["vehicles"] = len(ws.names)
+    ds["rotor_x_m"] = (("vehicle", "rotor"), np.stack([s.vehicle.rotor_x_m for s in ws.setups]))
+    ds["rotor_y_m"] = (("vehicle", "rotor"), np.stack([s.vehicle.rotor_y_m for s in ws.setups]))
     for k, (name, unit, meaning) in enumerate(ia.RECORD_NAMES):
         ds[f"world_{name}"] = (("run",), wr[:, k], {"units": unit, "long_name": meaning})
     p = ds["p_W"].values  # (vehicle, run_logged, time, axis)
@@ -385,6 +473,13 @@ def world_summary(res: WorldResult) -> dict[str, Any]:
             res.names[int(ds[f"world_first_collision_{k}"].values[w])] for k in ("a", "b")
         ]
         world["first_collision_world"] = w
+    leaders = ds["leader"].values if "leader" in ds else np.full(len(res.names), -1)
+    followers = [res.names[j] for j in range(len(res.names)) if leaders[j] >= 0]
+    if followers:
+        errs = [vehicles[n]["metrics"].get("rmse_position_m") for n in followers]
+        finite = [e for e in errs if e is not None and math.isfinite(e)]
+        world["formation_rmse_m"] = float(np.mean(finite)) if finite else None
+        world["formation_followers"] = followers
     sags = [v["metrics"]["worst_height_sag_m"] for v in vehicles.values()]
     finite = [x for x in sags if x is not None]
     world["worst_height_sag_m"] = max(finite) if finite else None

@@ -108,6 +108,29 @@ def reference(t: float, rp: FloatArray, r: FloatArray) -> None:
         r[11] += amp * acc
 
 
+FOLLOW_PERIOD_S = 1e6
+"""A followed reference (a formation's follower, :func:`follow_write`) is a constant then a
+ramp of this period [s], which stays in its linear part for 11 days of flight."""
+FOLLOW_LEAD_S = 1e-9
+"""The held ramp starts this much before its update, so its velocity acts at the update's
+own outer tick (a ramp is 0 at its start): the position it adds there is v · 1e-9 s."""
+
+
+@kernel
+def follow_write(
+    rp: FloatArray, row: int, p: FloatArray, yaw: float, v: FloatArray, t: float
+) -> None:
+    """Set a followed reference (a constant at component ``row``, a ramp of period
+    :data:`FOLLOW_PERIOD_S` after it): position ``p`` and ``yaw`` at time ``t``, moving on at
+    velocity ``v`` (r = p + v (t' − t) for t' ≥ t)."""
+    o = row * REF_COLS
+    for i in range(3):
+        rp[o + 3 + i] = p[i]
+        rp[o + REF_COLS + 3 + i] = v[i] * FOLLOW_PERIOD_S
+    rp[o + 6] = yaw
+    rp[o + REF_COLS + 2] = t - FOLLOW_LEAD_S
+
+
 def evaluate(rp: FloatArray, t: FloatArray) -> FloatArray:
     """Reference vectors of the built-in parts ``rp`` at times ``t`` (T,) → (T, REF_SIZE),
     through :func:`rotorlab.blocks.reference_samples` (the kernel's own code)."""

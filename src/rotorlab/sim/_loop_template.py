@@ -452,38 +452,17 @@ def run_rows(
     that second copy could round differently).
     """
     for b in range(start, stop):
-        status[b] = run_vehicle(
-            Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
-            State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b], s.ls[b]),
-            c,
-            lim,
-            Logs(
-                lg.x[b],
-                lg.y[b],
-                lg.yc[b],
-                lg.cmd[b],
-                lg.f[b],
-                lg.sat[b],
-                lg.cs[b],
-                lg.act[b],
-                lg.stats[b],
-                lg.acc[b],
-            ),
-            c.ticks,
-        )
+        status[b] = row_run(p, s, c, lim, lg, b, c.ticks)
 
 
 @helper
-def world_row(
-    p: Params, s: State, c: Clock, lim: Limits, hv: FloatArray, lg: Logs, b: int, ticks: int
-) -> int:
-    """``run_vehicle`` on row b of the batch records for ``ticks`` steps, with its own
-    hover thrusts ``hv[b]`` (a world's vehicles may differ)."""
+def row_run(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks: int) -> int:
+    """``run_vehicle`` on row b of the batch records for ``ticks`` steps."""
     return run_vehicle(
         Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
         State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b], s.ls[b]),
         c,
-        Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, hv[b]),
+        lim,
         Logs(
             lg.x[b],
             lg.y[b],
@@ -498,6 +477,16 @@ def world_row(
         ),
         ticks,
     )
+
+
+@helper
+def world_row(
+    p: Params, s: State, c: Clock, lim: Limits, hv: FloatArray, lg: Logs, b: int, ticks: int
+) -> int:
+    """:func:`row_run` with the row's own hover thrusts ``hv[b]`` (a world's vehicles may
+    differ)."""
+    own = Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, hv[b])
+    return row_run(p, s, c, own, lg, b, ticks)
 
 
 @loop
@@ -528,6 +517,8 @@ def run_worlds(
     nls = s.ls.shape[1]
     o_iw = nls - N_DIST
     ys = np.zeros((m, N_Y))
+    ycs = np.zeros((m, N_YC))
+    o_yc = nls - N_DIST - REF_SIZE - N_YC  # the loop state's y_ctrl (LoopState)
     iw = np.zeros((m, N_DIST))
     st = np.zeros(m, dtype=np.int64)
     alive = np.zeros(m, dtype=np.bool_)
@@ -539,28 +530,32 @@ def run_worlds(
                 status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0)
             continue
         done = 0
+        lsw = s.ls  # 2-D indexing below: a row view per vehicle and step costs refcounts
         while c.ticks < 0 or done < c.ticks:
             k = -1
             for j in range(m):
-                ls = s.ls[r0 + j]
-                alive[j] = ls[LS_STATUS] == 0.0 and ls[LS_DONE] == 0.0
+                b = r0 + j
+                alive[j] = lsw[b, LS_STATUS] == 0.0 and lsw[b, LS_DONE] == 0.0
                 if alive[j]:
-                    k = int(ls[LS_K])
-                    plant_output(s.xf[r0 + j], yrow)
+                    k = int(lsw[b, LS_K])
+                    plant_output(s.xf[b], yrow)
                     for i in range(N_Y):
                         ys[j, i] = yrow[i]
+                    measured = lsw[b, LS_PHASE] != 0.0  # else not yet: the truth stands in
+                    for i in range(N_YC):
+                        ycs[j, i] = lsw[b, o_yc + i] if measured else (yrow[i] if i < N_Y else 0.0)
             if k < 0:  # every vehicle stopped or finished
                 break
             t = k * c.h
-            interact_fn(t, ys, alive, ip[r0 : r0 + m], wp, iw, st, wr[w])
+            interact_fn(t, k, ys, ycs, alive, ip[r0 : r0 + m], wp, iw, st, wr[w], p.rp[r0 : r0 + m])
             for j in range(m):
                 if not alive[j]:
                     continue
-                ls = s.ls[r0 + j]
+                b = r0 + j
                 for i in range(N_DIST):
-                    ls[o_iw + i] = iw[j, i]
+                    lsw[b, o_iw + i] = iw[j, i]
                 if st[j] != 0:  # stopped by its world: the time is the step's start
-                    ls[LS_STATUS] = st[j]
+                    lsw[b, LS_STATUS] = st[j]
                     status[r0 + j] = st[j]
                     lg.stats[r0 + j, 0] = t
                     lg.stats[r0 + j, 2] = k

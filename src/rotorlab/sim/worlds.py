@@ -17,13 +17,16 @@ FloatArray = NDArray[np.float64]
 @kernel
 def no_interaction(
     t: float,
+    k: int,
     ys: FloatArray,
+    ycs: FloatArray,
     alive: NDArray[np.bool_],
     ip: FloatArray,
     wp: FloatArray,
     iw: FloatArray,
     st: NDArray[np.int64],
     wr: FloatArray,
+    rps: FloatArray,
 ) -> None:
     """No world: nothing is added (the interaction kernel's signature,
     :func:`rotorlab.interactions.interact`)."""

@@ -292,11 +292,9 @@ def test_animate_writes_a_gif_and_an_mp4_with_the_expected_frames(tmp_path):
     world = _run_folder(tmp_path, _pair(True), "pair")
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     mp4 = animate(world, tmp_path / "pair.mp4", fps=20, speed=0.5, progress=False)
-    reader = imageio_ffmpeg.read_frames(str(mp4))
-    meta = next(reader)
-    frames = sum(1 for _ in reader)
-    assert meta["size"] == (640, 560)
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(mp4))
     assert frames == int(1.5 / 0.5 * 20) + 1
+    assert seconds == pytest.approx(frames / 20, abs=0.06)
     with pytest.raises(AnimateError, match=r"give a \.mp4 or a \.gif"):
         animate(one, tmp_path / "x.avi")
     with pytest.raises(AnimateError, match=r"--case/--variant: .* is a single run"):
@@ -355,3 +353,23 @@ def test_a_follower_holds_its_offset_in_the_leaders_heading_frame():
                 ]
             )
         )
+
+
+def test_a_slower_interaction_rate_holds_the_interactions_between_updates():
+    scn = rl.load_scenario("crazyswarm-downwash").with_changes(
+        cases=[],
+        variants=[],
+        duration_s=3.0,
+        **{"interactions.downwash.model": "gym-pybullet-drones"},
+    )
+    every_step = simulate_world(scn)
+    same = simulate_world(scn.with_changes(**{"interactions.rate_hz": 1000.0}))
+    _same(every_step.vehicles[0].dataset, same.vehicles[0].dataset)  # 1 kHz: every step
+    slow = simulate_world(scn.with_changes(**{"interactions.rate_hz": 200.0}))
+    a = every_step.vehicles[0].dataset["p_W"].values
+    b = slow.vehicles[0].dataset["p_W"].values
+    assert not np.array_equal(a, b) and np.abs(a - b).max() < 5e-3  # held 5 ms: close
+    with pytest.raises(ScenarioError, match=r"interactions\.rate_hz: 300 Hz must divide"):
+        build_world(scn.with_changes(**{"interactions.rate_hz": 300.0}))
+    with pytest.raises(ScenarioError, match="whole multiple of the outer rate"):
+        build_world(scn.with_changes(**{"interactions.rate_hz": 100.0}))

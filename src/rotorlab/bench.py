@@ -531,7 +531,7 @@ WORLD_SIZES = (2, 4, 8, 16, 32, 64)
 """``rotorlab bench --worlds``: the vehicles per world measured."""
 
 
-def world_scenario(m: int, duration_s: float = 2.0) -> Any:
+def world_scenario(m: int, duration_s: float = 2.0, rate_hz: float | None = None) -> Any:
     """``m`` Crazyflies hovering on a grid 1 m apart under the cascaded PID, each 1 cm above
     the one before (so every pair's downwash is evaluated), with every interaction on:
     ground contact, collisions (no response: none happens), gym-pybullet-drones' downwash."""
@@ -555,25 +555,31 @@ def world_scenario(m: int, duration_s: float = 2.0) -> Any:
             "interactions.contact.enabled": True,
             "interactions.collisions.enabled": True,
             "interactions.downwash.model": "gym-pybullet-drones",
+            "interactions.rate_hz": rate_hz,
         },
     )
 
 
 def measure_worlds(
-    sizes: tuple[int, ...] = WORLD_SIZES, *, repeats: int = 3, vehicles: int = 16_000
+    sizes: tuple[int, ...] = WORLD_SIZES,
+    *,
+    repeats: int = 3,
+    vehicles: int = 16_000,
+    rate_hz: float | None = None,
 ) -> dict[str, Any]:
     """Worlds of M vehicles with every interaction on (:func:`world_scenario`, 2 s at 1 kHz):
     vehicle-steps/s of min(1,000, ``vehicles`` / M) worlds, and in the same run the same
     vehicles flown as independent rows of one batch (no world: ``Engine.run``), the median of
-    ``repeats`` each; the ratio is what sharing a world costs."""
+    ``repeats`` each; the ratio is what sharing a world costs. ``rate_hz``: the interactions'
+    rate (default every physics step)."""
     from rotorlab.experiments import worlds as W
     from rotorlab.sim.engine import compile_engine
 
     rows = []
     for m in sizes:
         n_worlds = max(1, min(1000, vehicles // m))
-        ws = W.build_world(world_scenario(m), batch=n_worlds)
-        W.run_world(W.build_world(world_scenario(m), batch=1))  # compile or load
+        ws = W.build_world(world_scenario(m, rate_hz=rate_hz), batch=n_worlds)
+        W.run_world(W.build_world(world_scenario(m, rate_hz=rate_hz), batch=1))  # compile
         engine = compile_engine(ws.bindings)
         plain = compile_engine(ws.setups[0].bindings)  # the same blocks, no world
         from rotorlab.experiments.drive import RunLogs
@@ -587,7 +593,7 @@ def measure_worlds(
             t0 = time.perf_counter()
             engine.run_worlds(
                 ws.params, st, ws.clock, ws.limits, logs.logs, logs.status,
-                ws.wp, ws.ip, wr, ws.hover, m,
+                ws.wp, ws.ip, wr, ws.hover, m, every=ws.every,
             )  # fmt: skip
             world.append(steps / (time.perf_counter() - t0))
             stopped = int(np.sum(logs.status != 0))
@@ -606,4 +612,4 @@ def measure_worlds(
                 "stopped": stopped,
             }
         )
-    return {"worlds": rows, "duration_s": 2.0, "physics_hz": 1000.0}
+    return {"worlds": rows, "duration_s": 2.0, "physics_hz": 1000.0, "interaction_hz": rate_hz}

@@ -152,6 +152,11 @@ class InteractionsSpec(StrictModel):
     contact: ContactSpec = Field(default_factory=ContactSpec)
     collisions: CollisionSpec = Field(default_factory=CollisionSpec)
     downwash: DownwashSpec = Field(default_factory=DownwashSpec)
+    rate_hz: Positive | None = None
+    """How often the interactions are evaluated (held between) [Hz]; unset: every physics
+    step. A divisor of the physics rate that the outer rate divides (followers move at every
+    outer tick); slower is faster to fly (each vehicle then flies several steps a call) and
+    coarser (a contact spring's 2π f / rate_hz must stay well below 1)."""
 
     @property
     def active(self) -> bool:

@@ -146,6 +146,8 @@ class WorldSetup:
     worlds: int
     warnings: tuple[str, ...] = ()
     """What of the world cannot act (e.g. the jet's wind on vehicles without drag)."""
+    every: int = 1
+    """Physics steps between two evaluations of the interactions (``rate_hz``)."""
 
     @property
     def m(self) -> int:
@@ -209,6 +211,17 @@ def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
     ip = np.tile(np.stack(ip_one), (worlds, 1))
     hover_one = [np.asarray(s.limits.hover, dtype=float) for s in setups]
     hover = np.tile(np.stack(hover_one), (worlds, 1))
+    every = 1
+    rate = scn.interactions.rate_hz
+    if rate is not None:
+        ratio = scn.rates.physics_hz / rate
+        every = round(ratio)
+        if abs(ratio - every) > 1e-9 * ratio or every < 1 or first.clock.r_outer % every:
+            raise ScenarioError(
+                f"interactions.rate_hz: {rate:g} Hz must divide the physics rate "
+                f"({scn.rates.physics_hz:g} Hz) and be a whole multiple of the outer rate "
+                f"({scn.rates.outer_hz:g} Hz)"
+            )
     said = []
     if scn.interactions.downwash.model == "jet":
         for (name, _), st in zip(pairs, setups, strict=True):
@@ -219,6 +232,7 @@ def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
                     "it (vehicle.drag_areas_m2 and drag_coefficients, or body_drag_N_s2_m2)"
                 )
     return WorldSetup(
+        every=every,
         warnings=tuple(said),
         scenario=scn,
         names=tuple(n for n, _ in pairs),
@@ -281,6 +295,7 @@ def run_world(
         wr,
         ws.hover,
         ws.m,
+        every=ws.every,
     )
     out.xf_final[:] = state.xf
     return out, wr

@@ -502,6 +502,7 @@ def run_worlds(
     wr: FloatArray,
     hv: FloatArray,
     m: int,
+    every: int,
     start: int,
     stop: int,
 ) -> None:
@@ -510,10 +511,12 @@ def run_worlds(
     kernel reads every flying vehicle's true output at the step's start and writes what each
     one's world adds to its disturbance input (loop state ``iw``) and any stop it causes
     (collided, crashed at touchdown), then every vehicle flies that one step (its own loop,
-    paused after measuring). ``c.ticks`` as for :func:`run_rows` (−1: to the end); 0 only
-    measures. ``wp`` the world's interaction parameters, ``ip`` (rows, ·) each vehicle's,
-    ``wr`` (worlds, ·) each world's record (:mod:`rotorlab.interactions`), ``hv`` (rows, N)
-    each vehicle's hover thrusts (the effort metric's zero)."""
+    paused after measuring) — or ``every`` steps with the interactions held (a slower
+    interaction rate, ``[interactions] rate_hz``). ``c.ticks`` as for :func:`run_rows`
+    (−1: to the end); 0 only measures. ``wp`` the world's interaction parameters, ``ip``
+    (rows, ·) each vehicle's, ``wr`` (worlds, ·) each world's record
+    (:mod:`rotorlab.interactions`), ``hv`` (rows, N) each vehicle's hover thrusts (the effort
+    metric's zero)."""
     nls = s.ls.shape[1]
     o_iw = nls - N_DIST
     ys = np.zeros((m, N_Y))
@@ -532,6 +535,7 @@ def run_worlds(
         done = 0
         lsw = s.ls  # 2-D indexing below: a row view per vehicle and step costs refcounts
         while c.ticks < 0 or done < c.ticks:
+            n = every if c.ticks < 0 else min(every, c.ticks - done)
             k = -1
             for j in range(m):
                 b = r0 + j
@@ -560,5 +564,5 @@ def run_worlds(
                     lg.stats[r0 + j, 0] = t
                     lg.stats[r0 + j, 2] = k
                     continue
-                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 1)
-            done += 1
+                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, n)
+            done += n

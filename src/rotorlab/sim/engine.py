@@ -448,12 +448,16 @@ class Engine:
         hv: FloatArray,
         m: int,
         *,
+        every: int = 1,
         threads: int | None = None,
         pool: ThreadPoolExecutor | None = None,
     ) -> None:
         """Run every world of ``m`` vehicles in the batch records in place (``run_worlds``
         of the template: rows w m … w m + m − 1 are world w's vehicles, in lockstep with
-        their interactions). Worlds go to threads in blocks as :meth:`run` sends rows."""
+        their interactions, evaluated every ``every`` physics steps and held between).
+        Worlds go to threads in blocks as :meth:`run` sends rows."""
+        if every < 1:
+            raise EngineError(f"every: must be ≥ 1 physics step, got {every}")
         self.check_sizes(s, c, lg)
         n = int(s.xf.shape[0])
         if m < 1 or n % m:
@@ -469,14 +473,14 @@ class Engine:
         k = 1 if worlds <= 1 else min(worlds, int(threads) if threads is not None else _threads())
         entry = self.module.run_worlds
         if k == 1:
-            entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, 0, worlds)
+            entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, every, 0, worlds)
             return
         block = max(1, min(64, worlds // (8 * k)))
         _fan_out(
             worlds,
             block,
             k,
-            lambda lo, hi: entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, lo, hi),
+            lambda lo, hi: entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, every, lo, hi),
             pool,
             "worlds",
         )

@@ -242,6 +242,9 @@ class _Gif:
 
 
 class _Mp4:
+    """H.264 MP4 through the ffmpeg binary imageio-ffmpeg ships (its own pipes, closed here:
+    imageio-ffmpeg's frame writer leaves its pipes to the garbage collector)."""
+
     def __init__(self, out: Path, size_px: tuple[int, int], fps: float) -> None:
         try:
             import imageio_ffmpeg
@@ -249,23 +252,40 @@ class _Mp4:
             raise AnimateError(
                 "--out: MP4 needs imageio-ffmpeg (pip install 'rotorlab[video]'); or write a .gif"
             ) from None
+        import subprocess
+        import tempfile
+
         self.out = out
         self.tmp = out.with_name(out.stem + ".part.mp4")
-        self.gen = imageio_ffmpeg.write_frames(
-            str(self.tmp), size_px, fps=fps, macro_block_size=1, quality=7
+        self.log = tempfile.TemporaryFile()
+        w, h = size_px
+        cmd = [
+            imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error",
+            "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}", "-r", f"{fps:g}", "-i", "-",
+            "-an", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-crf", "23", "-f", "mp4",
+            str(self.tmp),
+        ]  # fmt: skip
+        self.proc = subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self.log
         )
-        self.gen.send(None)
 
     def send(self, frame: NDArray[np.uint8]) -> None:
-        self.gen.send(np.ascontiguousarray(frame))
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(np.ascontiguousarray(frame).tobytes())
 
     def close(self, keep: bool = True) -> None:
-        self.gen.close()
-        if self.tmp.exists():
-            if keep:
-                self.tmp.replace(self.out)
-            else:
-                self.tmp.unlink()
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        rc = self.proc.wait()
+        self.log.seek(0)
+        said = self.log.read().decode(errors="replace").strip().splitlines()
+        self.log.close()
+        if rc != 0 or not keep:
+            self.tmp.unlink(missing_ok=True)
+            if rc != 0 and keep:
+                raise AnimateError(f"--out: ffmpeg failed ({said[-1] if said else rc})")
+            return
+        self.tmp.replace(self.out)
 
 
 def _writer(out: Path, size_px: tuple[int, int], fps: float) -> Any:

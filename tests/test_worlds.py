@@ -373,3 +373,36 @@ def test_a_slower_interaction_rate_holds_the_interactions_between_updates():
         build_world(scn.with_changes(**{"interactions.rate_hz": 300.0}))
     with pytest.raises(ScenarioError, match="whole multiple of the outer rate"):
         build_world(scn.with_changes(**{"interactions.rate_hz": 100.0}))
+
+
+def test_the_steppable_world_flies_worlds_bit_for_bit():
+    """rotorlab.World on a world scenario (a formation through turbulence, collisions on):
+    stepped 1, 7 and all ticks at a time it is simulate_world; a reset world restarts."""
+    from rotorlab.world import World
+
+    scn = rl.load_scenario("formation-gust").with_changes(
+        variants=[], duration_s=2.0, **{"batch.size": 1}
+    )
+    want = simulate_world(scn)
+    for ticks in (1, 7, 100_000):
+        w = World(scn, num=1, log=True)
+        assert w.m == 3 and w.vehicle_names == ("leader", "left", "right")
+        while not w.observe().done.all():
+            w.step(ticks=ticks)
+        got = w.result()
+        for a, b in zip(want.vehicles, got.vehicles, strict=True):
+            _same(a.dataset, b.dataset)
+        w.close()
+    w = World(scn, num=2, seed=5, log=False)
+    fresh = w.observe()
+    w.step(ticks=300)
+    w.reset(mask=[1], seed=[6])  # world 1 (rows 3-5) restarts its first episode; 0 flies on
+    o = w.observe()
+    assert o.t_s.tolist() == [0.3] * 3 + [0.0] * 3
+    np.testing.assert_array_equal(o.y[3:], fresh.y[3:])
+    from rotorlab.experiments.worlds import vehicle_seed
+
+    assert w.seeds.tolist() == [vehicle_seed(s, j) for s in (5, 6) for j in range(3)]
+    w.reset(mask=[0])  # the next episode: another stream index, another start
+    assert not np.array_equal(w.observe().y[:3], fresh.y[:3])
+    w.close()

@@ -54,6 +54,7 @@ from rotorlab.experiments.assemble import Setup, build, start_of
 from rotorlab.experiments.drive import RunLogs, probe_user_blocks
 from rotorlab.experiments.results import to_result
 from rotorlab.experiments.scenario import Scenario, ScenarioError, load_scenario
+from rotorlab.interactions import world_record
 from rotorlab.sim import accumulate
 from rotorlab.sim.engine import _threads, compile_engine
 from rotorlab.sim.records import Clock, LoopState, Params, State
@@ -213,7 +214,20 @@ class World:
         if table is None and scn.campaign is not None:
             table = dict(scn.campaign.dispersions)
         self._plan = None
-        if table:
+        self._ws: Any = None
+        """A world scenario's :class:`rotorlab.experiments.worlds.WorldSetup` (None: B
+        independent vehicles)."""
+        if scn.is_world:
+            from rotorlab.experiments.worlds import build_world
+
+            if table:
+                raise WorldError(
+                    "dispersions: a world of several vehicles takes none yet (its batch "
+                    "perturbations and streams still differ per world and vehicle)"
+                )
+            self._ws = build_world(scn.with_changes(**{"batch.size": 1}), batch=1)
+            base = self._ws.setups[0]
+        elif table:
             from rotorlab.experiments.campaign_plan import plan_campaign
             from rotorlab.experiments.scenario import scenario_from_dict
 
@@ -232,34 +246,45 @@ class World:
             base = build(self._plan.run_scenario(0, 0), batch=1, design=cell.design)
         else:
             base = build(scn.with_changes(**{"batch.size": 1}), batch=1)
-        self.scenario = base.scenario
+        ws = self._ws
+        self.scenario = base.scenario if ws is None else ws.scenario
         self.num = num
         self.log = bool(log)
         self.threads = threads
-        self._engine = compile_engine(base.bindings)
+        self._engine = compile_engine(base.bindings if ws is None else ws.bindings)
         probe_user_blocks(base)
         self._key = base.bindings.key()
         self._layout: LoopState = base.loop_layout
-        rows = num
+        self.m = 1 if ws is None else ws.m
+        """Vehicles per world: rows b m … b m + m − 1 are world b's (1: independent)."""
+        rows = num * self.m
 
         def tile(rec: Any) -> Any:
-            return type(rec)(*(np.repeat(a[:1], rows, axis=0) for a in rec))
+            return type(rec)(*(np.tile(a[: self.m], (num,) + (1,) * (a.ndim - 1)) for a in rec))
 
-        self.params: Params = tile(base.params)
-        self.state: State = tile(base.state0)
+        self.params: Params = tile(base.params if ws is None else ws.params)
+        self.state: State = tile(base.state0 if ws is None else ws.state0)
+        if ws is not None:
+            self._wp = ws.wp
+            self._ip = np.tile(ws.ip, (num, 1))
+            self._hv = np.tile(ws.hover, (num, 1))
+            self._wr = world_record(self.m, num)
         n_log = None if self.log else 1
         self._raw = RunLogs.empty(base, rows, n_log=n_log)
         self.clock: Clock = (
             base.clock if self.log else base.clock._replace(r_log=base.clock.n_steps + 1)
         )
         self.setup: Setup = replace(base, params=self.params, state0=self.state)
+        if ws is not None:  # a world's limits (no ground check when contact is on)
+            self.setup = replace(self.setup, limits=ws.limits)
         ctrl = base.blocks["controller"]
         self.command_spec = ctrl.command
         """The controller's :class:`rotorlab.blocks.Command` (None: it takes no command)."""
         self.measurement_names: tuple[str, ...] = base.measurement
         self.truth_names: tuple[str, ...] = self.measurement_names[: self._layout.n_y]
-        self.seeds = seed + np.arange(rows, dtype=np.int64)
-        """(B,) each vehicle's seed."""
+        self.seeds = self._row_seeds(seed + np.arange(num, dtype=np.int64))
+        """(rows,) each vehicle's seed (in a world: vehicle m of world b flies
+        :func:`rotorlab.experiments.worlds.vehicle_seed` of the world's seed + b)."""
         self.episode = np.zeros(rows, dtype=np.int64)
         """(B,) each vehicle's episode (0 after a seeded reset)."""
         self.clipped = np.zeros(rows, dtype=np.int64)
@@ -298,6 +323,21 @@ class World:
         if self._closed:
             raise WorldError(f"World.{what}: the world is closed")
 
+    def _row_seeds(self, world_seeds: Any) -> NDArray[np.int64]:
+        """Each row's seed from its world's (vehicle 0 the world's own)."""
+        if self.m == 1:
+            return np.asarray(world_seeds, dtype=np.int64)
+        from rotorlab.experiments.worlds import vehicle_seed
+
+        return np.array(
+            [vehicle_seed(int(w), j) for w in world_seeds for j in range(self.m)], dtype=np.int64
+        )
+
+    @property
+    def vehicle_names(self) -> tuple[str, ...]:
+        """The names of a world's vehicles (``("vehicle",)`` for independent vehicles)."""
+        return ("vehicle",) if self._ws is None else tuple(self._ws.names)
+
     # ------------------------------------------------------------------ reset
     def reset(
         self,
@@ -317,23 +357,27 @@ class World:
         the episode's own). Returns :meth:`observe` (the reset vehicles measured at t = 0).
         """
         self._check_open("reset")
-        rows = self._rows(mask)
+        worlds = self._rows(mask)
+        rows = (worlds[:, None] * self.m + np.arange(self.m)).ravel() if self.m > 1 else worlds
         if seed is not None:
             if np.ndim(seed) == 0:
                 s0 = _int("seed", seed, 0, 2**63 - 1 - MAX_VEHICLES)
-                self.seeds[rows] = s0 + rows
+                self.seeds[rows] = self._row_seeds(s0 + worlds)
             else:
                 given = list(seed)
-                if len(given) != rows.size:
+                if len(given) != worlds.size:
+                    what = "worlds" if self.m > 1 else "vehicles"
                     raise WorldError(
-                        f"seed: {len(given)} seeds for {rows.size} vehicles being reset"
+                        f"seed: {len(given)} seeds for {worlds.size} {what} being reset"
                     )
-                self.seeds[rows] = [_int("seed", v, 0, 2**63 - 1) for v in given]
+                self.seeds[rows] = self._row_seeds([_int("seed", v, 0, 2**63 - 1) for v in given])
             self.episode[rows] = 0
         elif next_episode:
             self.episode[rows] += 1
         if rows.size:
             self._reset_rows(rows)
+        if self._ws is not None:
+            self._wr[worlds] = world_record(self.m, worlds.size)
         if prepare is not None:
             prepare(rows)
         self._measure(rows)
@@ -357,6 +401,9 @@ class World:
         """Vehicle b's parameter and state rows at the start of its episode."""
         run = int(self.first_run + self.episode[b])
         seed = int(self.seeds[b])
+        if self._ws is not None:  # vehicle b % m of its world: its own setup
+            self.draws[b] = {}
+            return start_of(self._ws.setups[b % self.m], run, seed)
         if self._plan is None:
             self.draws[b] = {}
             return start_of(self.setup, run, seed)
@@ -376,10 +423,14 @@ class World:
     def _reset_rows(self, rows: NDArray[np.int64]) -> None:
         """Every reset row's records at t = 0, written field by field for all rows at once."""
         starts = [self._start(int(b)) for b in rows]
+
+        def fit(a: Any, width: int) -> Any:  # a world pads its vehicles' records (worlds.py)
+            return a if a.shape[-1] == width else np.pad(a, (0, width - a.shape[-1]))
+
         for k, field in enumerate(self.params):
-            field[rows] = np.stack([p[k] for p, _ in starts])
+            field[rows] = np.stack([fit(p[k], field.shape[-1]) for p, _ in starts])
         for k, column in enumerate(self.state):
-            column[rows] = np.stack([st[k] for _, st in starts])
+            column[rows] = np.stack([fit(st[k], column.shape[-1]) for _, st in starts])
         logs = self._raw.logs
         for a in (logs.x, logs.y, logs.yc, logs.cmd, logs.f, logs.sat, logs.cs, logs.act):
             a[rows] = np.nan
@@ -392,7 +443,7 @@ class World:
         """Take the measurement at t = 0 of freshly reset ``rows`` (a call of zero steps)."""
         if rows.size == 0:
             return
-        if rows.size == self.num:
+        if rows.size == self.num * self.m:
             self._run(self.params, self.state, self._raw, 0)
             return
         if rows.size <= VIEW_ROWS:  # views, row by row: no copies of the records
@@ -415,6 +466,26 @@ class World:
         k = 1 if n <= 1 else min(n, self.threads or _threads())
         if k > 1 and self._pool is None:  # kept: starting threads per call costs ~0.7 ms
             self._pool = ThreadPoolExecutor(k, thread_name_prefix="rotorlab-world")
+        if self._ws is not None and ticks != 0:  # the whole batch of worlds, in lockstep
+            worlds = n // self.m
+            kw = 1 if worlds <= 1 else min(worlds, self.threads or _threads())
+            self._engine.run_worlds(
+                p,
+                s,
+                self.clock._replace(ticks=ticks),
+                self.setup.limits,
+                raw.logs,
+                raw.status,
+                self._wp,
+                self._ip,
+                self._wr,
+                self._hv,
+                self.m,
+                every=self._ws.every,
+                threads=kw,
+                pool=self._pool if kw > 1 else None,
+            )
+            return
         self._engine.run(
             p,
             s,
@@ -458,8 +529,8 @@ class World:
         if command is None:
             return  # the command held from the last step
         a = np.asarray(command)
-        want = (self.num, spec.size)
-        if a.shape == (spec.size,) and self.num == 1:
+        want = (self.num * self.m, spec.size)
+        if a.shape == (spec.size,) and self.num * self.m == 1:
             a = a.reshape(want)
         self.write_command(a, "command", "vehicles")
 
@@ -475,7 +546,7 @@ class World:
             if a.dtype.kind not in "fiu" or a.dtype == np.bool_:
                 raise WorldError(f"{name}: must be a float array, got dtype {a.dtype}")
             a = a.astype(np.float64)
-        want = (self.num, spec.size)
+        want = (self.num * self.m, spec.size)
         if a.shape != want:
             raise WorldError(
                 f"{name}: shape must be {want} ({self.num} {who} × {spec.level} entries), "
@@ -493,7 +564,7 @@ class World:
         """(B, size) the command each vehicle holds."""
         spec = self.command_spec
         if spec is None:
-            return np.zeros((self.num, 0))
+            return np.zeros((self.num * self.m, 0))
         return self.state.cs[:, spec.slot[0] : spec.slot[1]].copy()
 
     # ------------------------------------------------------------------ observe
@@ -531,6 +602,11 @@ class World:
         if not self.log:
             raise WorldError("result: this world keeps no time histories; make it with log=True")
         raw = RunLogs(self._raw.logs, self._raw.status.copy(), self.state.xf.copy())
+        if self._ws is not None:  # a WorldResult: the vehicles and the worlds' records
+            from rotorlab.experiments.worlds import world_result
+
+            ws = replace(self._ws, worlds=self.num, ip=self._ip, hover=self._hv)
+            return world_result(ws, raw, self._wr.copy())  # type: ignore[return-value]
         return to_result(self.setup, raw)
 
     def close(self) -> None:

@@ -406,3 +406,40 @@ def test_the_steppable_world_flies_worlds_bit_for_bit():
     w.reset(mask=[0])  # the next episode: another stream index, another start
     assert not np.array_equal(w.observe().y[:3], fresh.y[:3])
     w.close()
+
+
+def test_a_pettingzoo_parallel_env_has_one_agent_per_vehicle():
+    pytest.importorskip("pettingzoo")
+    from pettingzoo.test import parallel_api_test
+
+    from rotorlab.envs import VectorEnv
+    from rotorlab.envs.pettingzoo import ParallelEnv
+    from rotorlab.world import WorldError
+
+    scn = rl.load_scenario("crazyswarm-downwash").with_changes(cases=[], variants=[])
+    env = ParallelEnv(scn, action="attitude", episode_s=0.5, seed=3)
+    assert env.possible_agents == ["lower", "upper"]
+    parallel_api_test(env, num_cycles=60)
+    env.close()
+    ends = {}
+    for model in ("none", "gym-pybullet-drones"):
+        still = {"batch.perturb.p_W_m": [0.0, 0.0, 0.0], "batch.perturb.mass_rel": 0.0}
+        env = ParallelEnv(  # (unperturbed: the fit's wake is ~1 cm wide at 0.6 m)
+            scn.with_changes(**{"interactions.downwash.model": model, **still}),
+            action="attitude",
+            episode_s=0.5,
+        )
+        obs, _ = env.reset(seed=3)
+        zero = {a: np.zeros(4, dtype=np.float32) for a in env.agents}
+        for _ in range(20):
+            obs, *_ = env.step(zero)
+        ends[model] = obs
+    # the same episode with and without downwash: the lower vehicle is pushed down (its
+    # e_z = r_z − p_z grows), the upper one flies exactly the same
+    assert ends["gym-pybullet-drones"]["lower"][2] - ends["none"]["lower"][2] > 1e-3
+    np.testing.assert_array_equal(ends["gym-pybullet-drones"]["upper"], ends["none"]["upper"])
+    env.close()
+    with pytest.raises(WorldError, match="a world of 2 vehicles, a multi-agent environment"):
+        VectorEnv("hover", 2, scenario=scn)
+    with pytest.raises(WorldError, match="has one vehicle; a ParallelEnv needs a world"):
+        ParallelEnv("rl-hover")

@@ -207,6 +207,18 @@ def make_task(
     )
 
 
+def single_agent(core: Core) -> Core:
+    """``core`` if its vehicles are independent; a world of several vehicles is refused
+    (it is multi-agent: :class:`rotorlab.envs.pettingzoo.ParallelEnv`)."""
+    if core.world.m > 1:
+        core.world.close()
+        raise WorldError(
+            f"scenario: {core.task.scenario.name} is a world of {core.world.m} vehicles, a "
+            "multi-agent environment: use rotorlab.envs.pettingzoo.ParallelEnv"
+        )
+    return core
+
+
 class Core:
     """A batch of ``num`` environments of one task: arrays in, arrays out (float64)."""
 
@@ -251,7 +263,8 @@ class Core:
                     f"scenario: {scn.name}'s plant does not measure {need!r}, which the "
                     "observation needs"
                 )
-        self.num = num
+        self.num = num = num * w.m
+        """Agents: the vehicles of every world (rows b m + j of a world of m vehicles)."""
         self.n_act = spec.size
         self.n_int = 3 if task.integral_m_s > 0 else 0
         self.n_obs = mlp_policy.OBS_BASE + self.n_act + self.n_int
@@ -315,7 +328,15 @@ class Core:
         if sel.size == 0:
             return self.observation()
         fresh = self._fresh[sel].all() and seed is None  # the world's own first episode
-        self.world.reset(mask=sel, seed=seed, prepare=self._prepare, next_episode=not fresh)
+        m = self.world.m
+        if m > 1 and rows is not None:  # a world restarts whole: its vehicles' rows
+            worlds = np.unique(sel // m)
+            if not np.array_equal(np.sort(sel), (worlds[:, None] * m + np.arange(m)).ravel()):
+                raise WorldError("reset: a world of several vehicles restarts whole")
+            mask: Any = worlds
+        else:
+            mask = None if rows is None else sel
+        self.world.reset(mask=mask, seed=seed, prepare=self._prepare, next_episode=not fresh)
         self._fresh[sel] = False
         self._prev[sel] = 0.0
         self._integ[sel] = 0.0

@@ -24,7 +24,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from rotorlab.envs.core import Core, make_task
+from rotorlab.envs.core import Core, make_task, single_agent
 from rotorlab.experiments.scenario import Scenario
 from rotorlab.sim.records import LoopState
 from rotorlab.world import WorldError
@@ -116,7 +116,9 @@ class VectorEnv(_OnCore, gym.vector.VectorEnv):
         if render_mode not in (None, "rgb_array"):
             raise WorldError(f"render_mode: {render_mode!r}; rotorlab renders 'rgb_array'")
         t = make_task(task, scenario=scenario, action=action, **task_kwargs)
-        self.core = Core(t, num_envs, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        self.core = single_agent(
+            Core(t, num_envs, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        )
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.core)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -256,7 +258,9 @@ class Env(_OnCore, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if render_mode not in (None, "rgb_array"):
             raise WorldError(f"render_mode: {render_mode!r}; rotorlab renders 'rgb_array'")
         t = make_task(task, scenario=scenario, action=action, **task_kwargs)
-        self.core = Core(t, 1, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        self.core = single_agent(
+            Core(t, 1, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        )
         self.observation_space, self.action_space = _spaces(self.core)  # type: ignore[assignment]
         self.render_mode = render_mode
         self._renderer: Any = None

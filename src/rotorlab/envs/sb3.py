@@ -28,7 +28,7 @@ except ImportError as exc:  # pragma: no cover - the extra is missing
     ) from exc
 
 from rotorlab.envs import IDS
-from rotorlab.envs.core import Core, make_task
+from rotorlab.envs.core import Core, make_task, single_agent
 from rotorlab.envs.gym_env import _seed, _spaces
 from rotorlab.world import WorldError
 
@@ -52,7 +52,9 @@ class VecEnv(_SB3VecEnv):
         task = IDS.get(env_id, env_id)
         t = make_task(task, **task_kwargs)
         self.env_id = env_id
-        self.core = Core(t, num_envs, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        self.core = single_agent(
+            Core(t, num_envs, seed=_seed(seed), dispersions=dispersions, threads=threads)
+        )
         obs, act = _spaces(self.core)
         self.render_mode = None
         super().__init__(num_envs, obs, act)

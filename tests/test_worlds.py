@@ -443,3 +443,38 @@ def test_a_pettingzoo_parallel_env_has_one_agent_per_vehicle():
         VectorEnv("hover", 2, scenario=scn)
     with pytest.raises(WorldError, match="has one vehicle; a ParallelEnv needs a world"):
         ParallelEnv("rl-hover")
+
+
+def test_a_consensus_formation_agrees_on_its_relative_places():
+    slots = {"a": [0.0, 0.0, 0.0], "b": [0.8, 0.0, 0.0], "c": [0.4, 0.7, 0.0]}
+    starts = {"a": [0.1, -0.2, 1.0], "b": [1.2, 0.3, 1.3], "c": [0.2, 1.1, 0.8]}
+    vehicles = [
+        {
+            "name": n,
+            "set": {
+                "initial.p_W_m": starts[n],
+                "formation.slot_m": slots[n],
+                "formation.neighbours": [o for o in slots if o != n],
+            },
+        }
+        for n in slots
+    ]
+    scn = rl.load_scenario("beuchat-step").with_changes(
+        duration_s=8.0, vehicles=vehicles, **{"interactions.collisions.enabled": True}
+    )
+    res = simulate_world(scn)
+    assert res.ok, res.message
+    p = res.dataset["p_W"].values[:, 0, -1]  # (vehicle, axis) at the end
+    for i, j in ((0, 1), (0, 2), (1, 2)):
+        want = np.subtract(slots["abc"[j]], slots["abc"[i]])
+        np.testing.assert_allclose(p[j] - p[i], want, atol=5e-3)
+    # where the group ends up is not held (no one leads): only the relative places are
+    assert np.abs(p).max() < 3.0
+    with pytest.raises(ScenarioError, match="a leader or neighbours"):
+        bad = [dict(v) for v in vehicles]
+        bad[0] = {"name": "a", "set": {**vehicles[0]["set"], "formation.leader": "b"}}
+        build_world(scn.with_changes(vehicles=bad))
+    with pytest.raises(ScenarioError, match="'z' is not a vehicle of this world"):
+        bad = [dict(v) for v in vehicles]
+        bad[2] = {"name": "c", "set": {**vehicles[2]["set"], "formation.neighbours": ["z"]}}
+        build_world(scn.with_changes(vehicles=bad))

@@ -144,6 +144,17 @@ class FormationSpec(StrictModel):
     """The follower's place in the leader's heading frame [m] (x along the leader's yaw,
     z up): its reference is p_L + R_z(ψ_L) offset with the leader's velocity and yaw, from
     the leader's measurement (its y_ctrl: the estimate with sensors on) at every outer tick."""
+    neighbours: tuple[str, ...] = ()
+    """Consensus instead of a leader: the vehicles (``[[vehicles]]`` names, at most
+    :data:`MAX_NEIGHBOURS`) whose measurements this one's reference averages: p_ref =
+    mean_j (p_j − slot_j) + slot, with their mean velocity, at every outer tick."""
+    slot_m: tuple[
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+        Annotated[float, Field(ge=-1e3, le=1e3, allow_inf_nan=False)],
+    ] = (0.0, 0.0, 0.0)
+    """This vehicle's place in a consensus formation, world frame [m] (relative places are
+    what the consensus holds; the formation as a whole is where the vehicles agree)."""
 
 
 class InteractionsSpec(StrictModel):
@@ -174,7 +185,9 @@ N_WP = 12
 # each vehicle's parameters (a row per vehicle)
 I_MASS, I_RADIUS, I_ROTOR_R, I_AREA, I_K, I_C, I_WEIGHT, I_OMEGA_C, I_ZETA_C = range(9)
 I_LEADER, I_OFF, I_FOLLOW_ROW = 9, 10, 13  # the leader's index (−1: none), offset (3), row
-N_IP = 14
+I_SLOT, I_YAW, I_N_NEIGH, I_NEIGH = 14, 17, 18, 19  # consensus: slot (3), yaw, count, indices
+MAX_NEIGHBOURS = 8
+N_IP = I_NEIGH + MAX_NEIGHBOURS
 # each world's record: the closest approach (centre distance), its time and pair; the
 # collisions (entries into contact), the first one's time and pair; then a flag per vehicle
 # (in contact with another at the last step)
@@ -253,6 +266,24 @@ def world_record(m: int, worlds: int) -> FloatArray:
 
 # ----------------------------------------------------------------------------- kernels
 @kernel
+def agree(ycs: FloatArray, ip: FloatArray, j: int, rp: FloatArray, t: float) -> None:
+    """Vehicle j's consensus reference: mean over its neighbours n of (p_n − slot_n) + slot_j
+    with their mean velocity and its own yaw (:func:`rotorlab.references.follow_write`)."""
+    p = np.zeros(3)
+    v = np.zeros(3)
+    count = int(ip[j, I_N_NEIGH])
+    for q in range(count):
+        n = int(ip[j, I_NEIGH + q])
+        for i in range(3):
+            p[i] += ycs[n, Y_X + i] - ip[n, I_SLOT + i]
+            v[i] += ycs[n, Y_VX + i]
+    for i in range(3):
+        p[i] = p[i] / count + ip[j, I_SLOT + i]
+        v[i] /= count
+    follow_write(rp, int(ip[j, I_FOLLOW_ROW]), p, ip[j, I_YAW], v, t)
+
+
+@kernel
 def follow(yc: FloatArray, off: FloatArray, rp: FloatArray, row: int, t: float) -> None:
     """A follower's reference from its leader's measurement ``yc``: p_L + R_z(ψ_L) offset,
     the leader's velocity and yaw (:func:`rotorlab.references.follow_write`)."""
@@ -310,10 +341,13 @@ def interact(
     m = ys.shape[0]
     if k % int(wp[W_R_OUTER]) == 0:
         for j in range(m):
-            lead = int(ip[j, I_LEADER])
-            if lead < 0 or not alive[j]:
+            if not alive[j]:
                 continue
-            follow(ycs[lead], ip[j, I_OFF : I_OFF + 3], rps[j], int(ip[j, I_FOLLOW_ROW]), t)
+            lead = int(ip[j, I_LEADER])
+            if lead >= 0:
+                follow(ycs[lead], ip[j, I_OFF : I_OFF + 3], rps[j], int(ip[j, I_FOLLOW_ROW]), t)
+            elif ip[j, I_N_NEIGH] > 0:
+                agree(ycs, ip, j, rps[j], t)
     for j in range(m):
         st[j] = 0
         for i in range(iw.shape[1]):

@@ -72,6 +72,27 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
             raise ScenarioError(f"vehicles.{entry.name}: {exc}") from None
         out.append((entry.name, one))
     leaders = _leaders(out)
+    neighbours = _neighbours(out, leaders)
+    for j, ns in enumerate(neighbours):
+        if not ns:
+            continue
+        name, one = out[j]
+        slot = np.asarray(one.formation.slot_m, dtype=float)
+        p0 = slot + np.mean(
+            [
+                np.asarray(out[n][1].initial.p_W_m) - np.asarray(out[n][1].formation.slot_m)
+                for n in ns
+            ],
+            axis=0,
+        )
+        held = [
+            {"kind": "constant", "xyz_m": p0.tolist(), "yaw_deg": one.initial.rpy_deg[2]},
+            {"kind": "ramp", "period_s": FOLLOW_PERIOD_S, "xyz_m": [0.0, 0.0, 0.0]},
+        ]
+        try:
+            out[j] = (name, one.with_changes(reference=held))
+        except ScenarioError as exc:
+            raise ScenarioError(f"vehicles.{name}: {exc}") from None
     for j, lead in enumerate(leaders):
         if lead < 0:
             continue
@@ -93,6 +114,33 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
             out[j] = (name, one.with_changes(reference=held))
         except ScenarioError as exc:
             raise ScenarioError(f"vehicles.{name}: {exc}") from None
+    return out
+
+
+def _neighbours(pairs: list[tuple[str, Scenario]], leaders: list[int]) -> list[list[int]]:
+    """Each vehicle's consensus neighbours (indices; empty: none); refused: a leader and
+    neighbours both, an unknown neighbour, itself, too many, a repeated one."""
+    index = {name: j for j, (name, _) in enumerate(pairs)}
+    out = []
+    for (name, one), lead in zip(pairs, leaders, strict=True):
+        ns = list(one.formation.neighbours)
+        if ns and lead >= 0:
+            raise ScenarioError(
+                f"vehicles.{name}: formation: a leader or neighbours (consensus), not both"
+            )
+        if len(ns) > ia.MAX_NEIGHBOURS or len(set(ns)) != len(ns):
+            raise ScenarioError(
+                f"vehicles.{name}: formation.neighbours: at most {ia.MAX_NEIGHBOURS}, each once"
+            )
+        for n in ns:
+            if n not in index:
+                raise ScenarioError(
+                    f"vehicles.{name}: formation.neighbours: {n!r} is not a vehicle of this "
+                    f"world ({', '.join(index)})"
+                )
+            if n == name:
+                raise ScenarioError(f"vehicles.{name}: formation.neighbours: not itself")
+        out.append([index[n] for n in ns])
     return out
 
 
@@ -204,10 +252,16 @@ def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
     contact = scn.interactions.contact.enabled
     limits = first.limits._replace(ground_z=-math.inf) if contact else first.limits
     ip_one = [ia.vehicle_params(scn.interactions, s.vehicle) for s in setups]
-    for j, lead in enumerate(_leaders(pairs)):
+    leaders = _leaders(pairs)
+    for j, (lead, ns) in enumerate(zip(leaders, _neighbours(pairs, leaders), strict=True)):
+        f = pairs[j][1].formation
         ip_one[j][ia.I_LEADER] = lead
-        ip_one[j][ia.I_OFF : ia.I_OFF + 3] = pairs[j][1].formation.offset_m
+        ip_one[j][ia.I_OFF : ia.I_OFF + 3] = f.offset_m
         ip_one[j][ia.I_FOLLOW_ROW] = 0  # the held constant is the reference's first row
+        ip_one[j][ia.I_SLOT : ia.I_SLOT + 3] = f.slot_m
+        ip_one[j][ia.I_YAW] = math.radians(pairs[j][1].initial.rpy_deg[2])
+        ip_one[j][ia.I_N_NEIGH] = len(ns)
+        ip_one[j][ia.I_NEIGH : ia.I_NEIGH + len(ns)] = ns
     ip = np.tile(np.stack(ip_one), (worlds, 1))
     hover_one = [np.asarray(s.limits.hover, dtype=float) for s in setups]
     hover = np.tile(np.stack(hover_one), (worlds, 1))
@@ -389,9 +443,17 @@ def world_result(ws: WorldSetup, raw: RunLogs, wr: FloatArray) -> WorldResult:
     ds = xr.concat([p[shared] for p in parts], dim="vehicle", coords="minimal", compat="override")
     ds = ds.assign_coords(vehicle=("vehicle", list(ws.names)))
     leaders = ws.ip[: ws.m, ia.I_LEADER].astype(int)
-    if (leaders >= 0).any():  # a follower's reference: its place by its leader's measurement
+    n_neigh = ws.ip[: ws.m, ia.I_N_NEIGH].astype(int)
+    if (leaders >= 0).any() or (n_neigh > 0).any():  # its place by the others' measurements
         ref = ds["p_ref_W"].values.copy()
         yc = ds["y_ctrl"].values  # (vehicle, run_logged, time, measurement): world 0's below
+        slots = ws.ip[: ws.m, ia.I_SLOT : ia.I_SLOT + 3]
+        for j, count in enumerate(n_neigh):
+            if count == 0:
+                continue
+            ns = ws.ip[j, ia.I_NEIGH : ia.I_NEIGH + count].astype(int)
+            ref[j] = np.mean([yc[n, 0, :, ia.Y_X : ia.Y_X + 3] - slots[n] for n in ns], axis=0)
+            ref[j] += slots[j]
         for j, lead in enumerate(leaders):
             if lead < 0:
                 continue
@@ -403,10 +465,16 @@ def world_result(ws: WorldSetup, raw: RunLogs, wr: FloatArray) -> WorldResult:
             ref[j, :, 2] = yc[lead, 0, :, ia.Y_Z] + off[2]
         ds["p_ref_W"] = (ds["p_ref_W"].dims, ref, dict(ds["p_ref_W"].attrs))
         ds.attrs["p_ref_W_followers"] = (
-            "a follower's p_ref_W is its place by its leader's logged measurement (world 0, at "
-            "the log rate); its metrics use the reference it flew (updated at the outer rate)"
+            "a follower's (a consensus member's) p_ref_W is its place by its leader's (its "
+            "neighbours') logged measurement (world 0, at the log rate); its metrics use the "
+            "reference it flew (updated at the outer rate)"
         )
     ds["leader"] = (("vehicle",), leaders, {"long_name": "the vehicle it follows (−1: none)"})
+    ds["consensus"] = (
+        ("vehicle",),
+        ws.ip[: ws.m, ia.I_N_NEIGH] > 0,
+        {"long_name": "whether it flies a consensus place (its neighbours' mean)"},
+    )
     ds.attrs = dict(parts[0].attrs)
     ds.attrs["vehicles"] = len(ws.names)
     ds["rotor_x_m"] = (("vehicle", "rotor"), np.stack([s.vehicle.rotor_x_m for s in ws.setups]))
@@ -489,7 +557,10 @@ def world_summary(res: WorldResult) -> dict[str, Any]:
         ]
         world["first_collision_world"] = w
     leaders = ds["leader"].values if "leader" in ds else np.full(len(res.names), -1)
-    followers = [res.names[j] for j in range(len(res.names)) if leaders[j] >= 0]
+    agreeing = ds["consensus"].values if "consensus" in ds else np.zeros(len(res.names), bool)
+    followers = [
+        res.names[j] for j in range(len(res.names)) if leaders[j] >= 0 or bool(agreeing[j])
+    ]
     if followers:
         errs = [vehicles[n]["metrics"].get("rmse_position_m") for n in followers]
         finite = [e for e in errs if e is not None and math.isfinite(e)]

@@ -478,3 +478,22 @@ def test_a_consensus_formation_agrees_on_its_relative_places():
         bad = [dict(v) for v in vehicles]
         bad[2] = {"name": "c", "set": {**vehicles[2]["set"], "formation.neighbours": ["z"]}}
         build_world(scn.with_changes(vehicles=bad))
+
+
+def test_ground_effect_follows_cheeseman_bennett():
+    cf = rl.load_scenario("rl-hover").vehicle.resolve()
+    spec = ia.InteractionsSpec(ground_effect=True)
+    ip = np.stack([ia.vehicle_params(spec, cf)])
+    R, W = cf.rotor_radius_m, cf.mass_kg * cf.gravity_m_s2
+    for ground, on in ((0.0, True), (None, False)):
+        wp = ia.world_params(spec if on else ia.InteractionsSpec(), ground)
+        for h in (0.2 * R, 0.6 * R, R, 3 * R, 30 * R):
+            ys = np.zeros((1, 12))
+            ys[0, 2] = h
+            iw, st = np.zeros((1, 9)), np.zeros(1, dtype=np.int64)
+            ia.interact(0.0, 1, ys, ys, np.ones(1, np.bool_), ip, wp, iw, st,
+                        ia.world_record(1, 1)[0], np.zeros((1, 7)))  # fmt: skip
+            z = max(h, R / 2)
+            want = W * (1 / (1 - (R / (4 * z)) ** 2) - 1) if on and h <= 20 * R else 0.0
+            assert iw[0, 5] == pytest.approx(want, rel=1e-12, abs=0.0)
+    assert ia.ground_effect(0.6 * R, R, W) > ia.ground_effect(3 * R, R, W) > 0.0

@@ -53,6 +53,12 @@ at horizontal distance r from its axis:
   the build warns). Valid in the far field, Δz ≳ 5 d, d = 2 √N r_p the diameter of a disc
   of the rotors' total area (0.46 m for a Crazyflie); nearer it is capped, not resolved.
 
+**Ground effect** (``[interactions] ground_effect = true``): Cheeseman and Bennett (1955),
+T_IGE / T_OGE = 1 / (1 − (R / 4z)²) with R the propeller radius and z the height above the
+ground, added as (T_IGE / T_OGE − 1) m g along +z — the hover thrust standing in for the
+thrust (the effect matters at take-off and landing, near hover); z is held at least R / 2
+(the formula is singular at R / 4) and the effect left out above 20 R.
+
 Only flying vehicles take part (one stopped or finished neither pushes nor is pushed).
 """
 
@@ -78,6 +84,8 @@ NonNeg = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 DOWNWASH_MODELS = {"none": 0, "gym-pybullet-drones": 1, "jet": 2}
 GPD = (2267.18, 0.16, -0.11)
 """gym-pybullet-drones' downwash constants c₁, c₂, c₃ (``BaseAviary``: DW_COEFF_1 … 3)."""
+GROUND_EFFECT_REACH = 20.0
+"""Ground effect is left out above this many rotor radii (there it is below 0.02 %)."""
 JET_B, JET_S = 5.8, 0.094
 """The round jet's centreline decay constant B and spreading rate S (Pope 2000, §5.1)."""
 
@@ -163,6 +171,8 @@ class InteractionsSpec(StrictModel):
     contact: ContactSpec = Field(default_factory=ContactSpec)
     collisions: CollisionSpec = Field(default_factory=CollisionSpec)
     downwash: DownwashSpec = Field(default_factory=DownwashSpec)
+    ground_effect: bool = False
+    """On: Cheeseman–Bennett's ground effect near ``[world] ground_z_m`` (module text)."""
     rate_hz: Positive | None = None
     """How often the interactions are evaluated (held between) [Hz]; unset: every physics
     step. A divisor of the physics rate that the outer rate divides (followers move at every
@@ -172,16 +182,21 @@ class InteractionsSpec(StrictModel):
     @property
     def active(self) -> bool:
         """Whether any interaction is on (a loop with none is today's loop)."""
-        return self.contact.enabled or self.collisions.enabled or self.downwash.model != "none"
+        return (
+            self.contact.enabled
+            or self.collisions.enabled
+            or self.downwash.model != "none"
+            or self.ground_effect
+        )
 
 
 # ----------------------------------------------------------------------------- records
 # the world's parameters (one row shared by every world of a batch)
 (
     W_CONTACT, W_GROUND, W_FRICTION, W_SLIP, W_TOUCHDOWN, W_HEIGHT,
-    W_COLLIDE, W_RESPONSE, W_DOWNWASH, W_DW_RANGE, W_RHO, W_R_OUTER,
-) = range(12)  # fmt: skip
-N_WP = 12
+    W_COLLIDE, W_RESPONSE, W_DOWNWASH, W_DW_RANGE, W_RHO, W_R_OUTER, W_GROUND_EFFECT,
+) = range(13)  # fmt: skip
+N_WP = 13
 # each vehicle's parameters (a row per vehicle)
 I_MASS, I_RADIUS, I_ROTOR_R, I_AREA, I_K, I_C, I_WEIGHT, I_OMEGA_C, I_ZETA_C = range(9)
 I_LEADER, I_OFF, I_FOLLOW_ROW = 9, 10, 13  # the leader's index (−1: none), offset (3), row
@@ -233,6 +248,7 @@ def world_params(spec: InteractionsSpec, ground_z: float | None, r_outer: int = 
     wp[W_DW_RANGE] = d.max_distance_m
     wp[W_RHO] = d.air_density_kg_m3
     wp[W_R_OUTER] = r_outer
+    wp[W_GROUND_EFFECT] = float(spec.ground_effect)
     return wp
 
 
@@ -296,6 +312,18 @@ def follow(yc: FloatArray, off: FloatArray, rp: FloatArray, row: int, t: float) 
     p[2] = yc[Y_Z] + off[2]
     v[0], v[1], v[2] = yc[Y_VX], yc[Y_VY], yc[Y_VZ]
     follow_write(rp, row, p, yaw, v, t)
+
+
+@kernel
+def ground_effect(height: float, rotor_r: float, weight: float) -> float:
+    """Cheeseman–Bennett's extra lift [N] at ``height`` above the ground: (T_IGE / T_OGE − 1)
+    times the hover thrust ``weight``, T_IGE / T_OGE = 1 / (1 − (R / 4z)²), with z held at
+    least R / 2 (the formula is singular at R / 4; at R / 2 the ratio is 4/3)."""
+    if rotor_r <= 0.0 or height > GROUND_EFFECT_REACH * rotor_r:
+        return 0.0
+    z = height if height > 0.5 * rotor_r else 0.5 * rotor_r
+    q = rotor_r / (4.0 * z)
+    return weight * (1.0 / (1.0 - q * q) - 1.0)
 
 
 @kernel
@@ -372,6 +400,12 @@ def interact(
             iw[j, D_FX] -= g * vx
             iw[j, D_FY] -= g * vy
             iw[j, D_FZ] += fn
+    if wp[W_GROUND_EFFECT] != 0.0 and wp[W_GROUND] > -math.inf:
+        for j in range(m):
+            if alive[j]:
+                iw[j, D_FZ] += ground_effect(
+                    ys[j, Y_Z] - wp[W_GROUND], ip[j, I_ROTOR_R], ip[j, I_WEIGHT]
+                )
     collide, dw = wp[W_COLLIDE] != 0.0, int(wp[W_DOWNWASH])
     for a in range(m):
         if not alive[a]:

@@ -497,3 +497,33 @@ def test_ground_effect_follows_cheeseman_bennett():
             want = W * (1 / (1 - (R / (4 * z)) ** 2) - 1) if on and h <= 20 * R else 0.0
             assert iw[0, 5] == pytest.approx(want, rel=1e-12, abs=0.0)
     assert ia.ground_effect(0.6 * R, R, W) > ia.ground_effect(3 * R, R, W) > 0.0
+
+
+def test_dispersions_at_reset_in_a_stepped_world_are_the_campaigns_draws():
+    """A dispersed world: each world's draw is the campaign's for (its seed, stream index),
+    every vehicle of the world flies it (the base scenario's keys), each vehicle's blocks keep
+    its own nominal model, and the world flown whole is simulate_world of the drawn run."""
+    from rotorlab.experiments.campaign_plan import plan_campaign
+    from rotorlab.world import World
+
+    table = {"vehicle.mass_kg": {"dist": "uniform", "low": -0.1, "high": 0.1, "mode": "relative"}}
+    scn = rl.load_scenario("crazyswarm-downwash").with_changes(
+        cases=[], variants=[], duration_s=1.0, **{"interactions.downwash.model": "jet"}
+    )
+    w = World(scn, num=2, seed=7, dispersions=table, first_run=1, log=True)
+    camp = rl.scenario_from_dict(
+        {**scn.model_dump(mode="json"), "campaign": {"runs": 3, "dispersions": table}}
+    )
+    for b in range(2):
+        plan = plan_campaign(camp.with_changes(seed=7 + b))
+        assert w.draws[2 * b] == w.draws[2 * b + 1] == plan.draws(0, 1)
+    assert w.draws[0] != w.draws[2]
+    mass = w.params.vp[:, 0]  # the packed vehicle's first entry: its mass (drawn, ±10 %)
+    assert mass[0] == mass[1] != mass[2] == mass[3]
+    while not w.observe().done.all():
+        w.step(ticks=50)
+    got = w.result()
+    plan = plan_campaign(camp.with_changes(seed=8))
+    want = simulate_world(plan.run_scenario(0, 1))
+    for a, b in zip(want.vehicles, got.vehicles, strict=True):
+        np.testing.assert_array_equal(a.dataset["p_W"].values[0], b.dataset["p_W"].values[1])

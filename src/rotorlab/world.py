@@ -220,14 +220,11 @@ class World:
         if scn.is_world:
             from rotorlab.experiments.worlds import build_world
 
-            if table:
-                raise WorldError(
-                    "dispersions: a world of several vehicles takes none yet (its batch "
-                    "perturbations and streams still differ per world and vehicle)"
-                )
             self._ws = build_world(scn.with_changes(**{"batch.size": 1}), batch=1)
             base = self._ws.setups[0]
-        elif table:
+            self._designs = [st.vehicle for st in self._ws.setups]  # the nominal vehicles
+            self._drawn: dict[int, tuple[int, int, Any]] = {}  # world → (run, seed, setup)
+        if table:
             from rotorlab.experiments.campaign_plan import plan_campaign
             from rotorlab.experiments.scenario import scenario_from_dict
 
@@ -243,8 +240,9 @@ class World:
                 data.pop(key, None)
             self._plan = plan_campaign(scenario_from_dict(data, origin=f"{scn.name} (world)"))
             cell = self._plan.cells[0]
-            base = build(self._plan.run_scenario(0, 0), batch=1, design=cell.design)
-        else:
+            if self._ws is None:
+                base = build(self._plan.run_scenario(0, 0), batch=1, design=cell.design)
+        elif self._ws is None:
             base = build(scn.with_changes(**{"batch.size": 1}), batch=1)
         ws = self._ws
         self.scenario = base.scenario if ws is None else ws.scenario
@@ -282,7 +280,9 @@ class World:
         """The controller's :class:`rotorlab.blocks.Command` (None: it takes no command)."""
         self.measurement_names: tuple[str, ...] = base.measurement
         self.truth_names: tuple[str, ...] = self.measurement_names[: self._layout.n_y]
-        self.seeds = self._row_seeds(seed + np.arange(num, dtype=np.int64))
+        self.world_seeds = seed + np.arange(num, dtype=np.int64)
+        """(B,) each world's seed (= :attr:`seeds` for independent vehicles)."""
+        self.seeds = self._row_seeds(self.world_seeds)
         """(rows,) each vehicle's seed (in a world: vehicle m of world b flies
         :func:`rotorlab.experiments.worlds.vehicle_seed` of the world's seed + b)."""
         self.episode = np.zeros(rows, dtype=np.int64)
@@ -362,6 +362,7 @@ class World:
         if seed is not None:
             if np.ndim(seed) == 0:
                 s0 = _int("seed", seed, 0, 2**63 - 1 - MAX_VEHICLES)
+                self.world_seeds[worlds] = s0 + worlds
                 self.seeds[rows] = self._row_seeds(s0 + worlds)
             else:
                 given = list(seed)
@@ -370,7 +371,9 @@ class World:
                     raise WorldError(
                         f"seed: {len(given)} seeds for {worlds.size} {what} being reset"
                     )
-                self.seeds[rows] = self._row_seeds([_int("seed", v, 0, 2**63 - 1) for v in given])
+                checked = [_int("seed", v, 0, 2**63 - 1) for v in given]
+                self.world_seeds[worlds] = checked
+                self.seeds[rows] = self._row_seeds(checked)
             self.episode[rows] = 0
         elif next_episode:
             self.episode[rows] += 1
@@ -401,9 +404,31 @@ class World:
         """Vehicle b's parameter and state rows at the start of its episode."""
         run = int(self.first_run + self.episode[b])
         seed = int(self.seeds[b])
-        if self._ws is not None:  # vehicle b % m of its world: its own setup
+        if self._ws is not None and self._plan is None:  # vehicle b % m: its own setup
             self.draws[b] = {}
             return start_of(self._ws.setups[b % self.m], run, seed)
+        if self._ws is not None:  # a dispersed world: drawn once per world and episode
+            from rotorlab.experiments.worlds import build_world
+
+            w, j = divmod(b, self.m)
+            seed_w = int(self.world_seeds[w])
+            got = self._drawn.get(w)
+            if got is None or got[:2] != (run, seed_w):
+                assert self._plan is not None
+                scn, draws = self._plan.run(0, run, seed=seed_w)
+                drawn = build_world(scn, batch=1, designs=self._designs)
+                if drawn.bindings.key() != self._ws.bindings.key() or drawn.clock != self._ws.clock:
+                    raise ScenarioError(
+                        f"dispersions: run {run} (seed {seed_w}) draws values that change the "
+                        "compiled loop or its clock; a world flies one loop"
+                    )
+                got = (run, seed_w, (drawn, draws))
+                self._drawn[w] = got
+            drawn, draws = got[2]
+            self.draws[b] = draws
+            self._ip[b] = drawn.ip[j]  # its interaction parameters (mass, weight) as drawn
+            self._hv[b] = drawn.hover[j]
+            return _row(drawn.params, j), _row(drawn.state0, j)
         if self._plan is None:
             self.draws[b] = {}
             return start_of(self.setup, run, seed)

@@ -8,7 +8,9 @@ compiled pass; the vehicles share the world and its interactions (contact, colli
 downwash, formations: a follower's reference is where its leader puts it). An agent whose
 vehicle stops (crashed, collided, …) is terminated and leaves ``agents`` (its vehicle stays
 where it stopped, out of the interactions); all are truncated at the episode's end. A reset
-restarts the whole world (its next episode; ``seed=`` its episode 0 with that seed).
+restarts the whole world (its next episode; ``seed=`` its episode 0 with that seed), with a
+fresh draw of ``dispersions=`` (a ``[campaign.dispersions]`` table of the base scenario's keys:
+every vehicle flies the world's draw; the scenario's own table by default) per episode.
 """
 
 from __future__ import annotations
@@ -38,10 +40,11 @@ class ParallelEnv(_ParallelEnv):
         task: str = "hover",
         action: str = "attitude",
         seed: int | None = None,
+        dispersions: dict[str, Any] | None = None,
         **task_kwargs: Any,
     ) -> None:
         t = make_task(task, scenario=scenario, action=action, **task_kwargs)
-        self.core = Core(t, 1, seed=seed)
+        self.core = Core(t, 1, seed=seed, dispersions=dispersions)
         if self.core.world.m < 2:
             self.core.world.close()
             raise WorldError(

@@ -225,13 +225,22 @@ def _interleave(records: list[Any]) -> Any:
     return kind(*fields)
 
 
-def build_world(scn: Scenario, *, batch: int | None = None) -> WorldSetup:
+def build_world(
+    scn: Scenario, *, batch: int | None = None, designs: list[Any] | None = None
+) -> WorldSetup:
     """Build every vehicle of ``scn`` for ``batch`` worlds (default ``batch.size``); refuse
-    what one world cannot fly (one line naming the vehicles and the cause)."""
+    what one world cannot fly (one line naming the vehicles and the cause). ``designs``
+    (dispersed worlds): each vehicle's nominal :class:`~rotorlab.vehicles.Vehicle`, which its
+    blocks are designed for while the dispersed one flies."""
     worlds = scn.batch.size if batch is None else batch
     if worlds < 1:
         raise ScenarioError(f"batch.size: must be ≥ 1, got {worlds}")
     pairs = vehicle_scenarios(scn)
+    if designs is not None:
+        pairs = [
+            (name, one.with_changes(design_vehicle=v.model_dump(mode="json")))
+            for (name, one), v in zip(pairs, designs, strict=True)
+        ]
     setups = []
     for name, one in pairs:
         try:

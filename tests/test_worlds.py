@@ -527,3 +527,54 @@ def test_dispersions_at_reset_in_a_stepped_world_are_the_campaigns_draws():
     want = simulate_world(plan.run_scenario(0, 1))
     for a, b in zip(want.vehicles, got.vehicles, strict=True):
         np.testing.assert_array_equal(a.dataset["p_W"].values[0], b.dataset["p_W"].values[1])
+
+
+WORLD_CAMPAIGN = """
+extends = "crazyswarm-downwash"
+name = "dw-campaign"
+duration_s = 2.0
+cases = []
+
+[campaign]
+runs = 6
+chunk_runs = 2
+baseline = "none"
+log_hz = 50.0
+
+[campaign.dispersions]
+"vehicle.mass_kg" = { dist = "uniform", low = -0.1, high = 0.1, mode = "relative" }
+"initial.p_W_m" = { dist = "truncnormal", std = 0.02, low = -0.05, high = 0.05, mode = "offset" }
+"""
+
+
+def test_a_campaign_of_worlds_resumes_to_the_same_bytes(tmp_path):
+    """Every run of a campaign of worlds is a world (its metrics the vehicles' means, its world
+    records in runs.csv); stopped after two chunks and resumed, the campaign's files are those
+    of the campaign flown at once, byte for byte."""
+    import csv
+
+    import xarray as xr
+
+    from rotorlab.experiments.campaign import run_campaign
+
+    path = tmp_path / "c.toml"
+    path.write_text(WORLD_CAMPAIGN)
+    scn = rl.load_scenario(path)
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    run_campaign(scn, ref, plots=None)
+    with (ref / "runs.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 18 and all(r["status"] == "complete" for r in rows)
+    sep = {r["variant"]: float(r["world:min_separation_m"]) for r in rows if r["run"] == "3"}
+    assert 0.5 < sep["none"] <= 0.65  # the stacked pair, 0.6 m apart at the start
+    rmse = {r["variant"]: float(r["rmse_z_m"]) for r in rows if r["run"] == "3"}
+    assert rmse["gpd"] > rmse["none"] and rmse["jet"] > rmse["none"]  # downwash pushes down
+    run_campaign(scn, cut, plots=None, max_chunks=2)
+    assert not (cut / "runs.csv").exists()
+    run_campaign(scn, cut, plots=None, resume=True)
+    for name in ("runs.csv", "statistics.csv", "paired.csv", "statistics.json", "report.md"):
+        assert (ref / name).read_bytes() == (cut / name).read_bytes(), name
+    za = xr.open_zarr(ref / "logs.zarr", consolidated=False)
+    zb = xr.open_zarr(cut / "logs.zarr", consolidated=False)
+    for k in za.data_vars:
+        np.testing.assert_array_equal(za[k].values, zb[k].values, err_msg=k)

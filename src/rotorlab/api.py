@@ -62,11 +62,6 @@ def run_scenario(
     if batch is not None and batch < 1:
         raise ScenarioError(f"--batch: must be ≥ 1, got {batch}")
     if scn.campaign is not None:
-        if scn.is_world:
-            raise ScenarioError(
-                f"{scn.name}: campaigns of worlds ([[vehicles]] or [interactions] with "
-                "[campaign]) are not supported yet; fly a batch of worlds (--batch)"
-            )
         if batch is not None or engine != "compiled":
             raise ScenarioError(
                 f"{scn.name} is a campaign: --batch and --engine do not apply (its runs come "

@@ -120,6 +120,8 @@ def run_chunk(
 
     t0 = time.perf_counter()
     c = plan.cells[cell]
+    if c.scenario.is_world:
+        return _world_chunk(plan, cell, lo, hi, t0, notify)
     if c.design is None:
         from rotorlab.experiments.runner import Design
 
@@ -147,6 +149,66 @@ def run_chunk(
         p_W=logs.y[:, :, 0:3].astype(np.float32),
         warnings=warnings,
         seconds=time.perf_counter() - t0,
+    )
+
+
+def _world_chunk(
+    plan: Plan, cell: int, lo: int, hi: int, t0: float, notify: Callable[[str], None] | None
+) -> ChunkResult:
+    """Runs [lo, hi) of a cell of worlds, one world each: its metrics the means over its
+    vehicles (each vehicle's in-loop metrics), its status the first vehicle's that stopped
+    (its stop time the earliest, its saturation time the longest), its logged error and path
+    those of its first vehicle, its world records in ``world``. Each vehicle's blocks keep its
+    own nominal model."""
+    from rotorlab import interactions as ia
+    from rotorlab.experiments.worlds import build_world, run_world
+
+    c = plan.cells[cell]
+    designs = [s.vehicle for s in build_world(c.scenario, batch=1).setups]
+    status, stop, sat, draws, err, path = [], [], [], [], [], []
+    mets: dict[str, list[float]] = {k: [] for k in TOTAL_METRICS}
+    world: dict[str, list[float]] = {name: [] for name, _u, _m in ia.RECORD_NAMES}
+    warnings: set[str] = set()
+    for i in range(lo, hi):
+        scn, values = plan.run(cell, i)
+        ws = build_world(scn, batch=1, designs=designs, log_hz=plan.spec.log_hz)
+        raw, wr = run_world(ws, notify=notify)
+        per = []
+        for j, su in enumerate(ws.setups):
+            rows = slice(j, j + 1)
+            logs = type(raw.logs)(*(a[rows] for a in raw.logs))
+            per.append(evaluate_totals(su.totals(logs), TOTAL_METRICS))
+        for k in TOTAL_METRICS:
+            vals = np.array([float(v[k][0]) for v in per])
+            mets[k].append(float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan)
+        bad = [int(x) for x in raw.status if x != 0]
+        status.append(bad[0] if bad else 0)
+        stopped = raw.logs.stats[raw.status != 0, 0]
+        stop.append(float(stopped.min()) if stopped.size else float(raw.logs.stats[0, 0]))
+        sat.append(float(raw.logs.stats[:, 1].max()))
+        for q, (name, _u, _m) in enumerate(ia.RECORD_NAMES):
+            world[name].append(float(wr[0, q]))
+        s0 = ws.setups[0]
+        t = np.arange(s0.n_log, dtype=np.float64) * (s0.clock.h * s0.clock.r_log)
+        ref = s0.reference(t)
+        err.append(np.linalg.norm(raw.logs.y[0, :, 0:3] - ref[:, 0:3], axis=-1))
+        path.append(raw.logs.y[0, :, 0:3])
+        draws.append(values)
+        warnings.update(ws.warnings)
+    return ChunkResult(
+        cell=cell,
+        lo=lo,
+        hi=hi,
+        status=np.array(status, dtype=np.int64),
+        stop_time=np.array(stop),
+        saturation_time=np.array(sat),
+        metrics={k: np.array(v) for k, v in mets.items()},
+        draws=draws,
+        position_error=np.array(err).astype(np.float32),
+        p_W=np.array(path).astype(np.float32),
+        warnings=sorted(warnings),
+        seconds=time.perf_counter() - t0,
+        world={k: np.array(v) for k, v in world.items()},
     )
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -223,9 +223,14 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
 
     # the compiled code too: an edit of numeric code (even one that changes only last bits)
     # gives stored chunks another fingerprint, so a resume never mixes their numbers
-    code = tuple(
-        sorted({code_digest(build(c.scenario, batch=1, design=c.design).bindings) for c in cells})
-    )
+    def loop_of(c: Cell) -> Any:  # a world's cells fly the world's loop (its interactions)
+        if c.scenario.is_world:
+            from rotorlab.experiments.worlds import build_world
+
+            return build_world(c.scenario, batch=1).bindings
+        return build(c.scenario, batch=1, design=c.design).bindings
+
+    code = tuple(sorted({code_digest(loop_of(c)) for c in cells}))
     fp = hashlib.sha256(f"{__version__}\n{' '.join(code)}\n{text}".encode()).hexdigest()
     plan = Plan(scn, spec, cells, fp, code)
     for c in cells:  # a dispersion that can break a run is refused before anything flies
@@ -267,6 +272,9 @@ class ChunkResult:
     p_W: NDArray[np.float32]
     warnings: list[str]
     seconds: float
+    world: dict[str, FloatArray] = field(default_factory=dict)
+    """A campaign of worlds: each run's world records (``runs.csv`` columns ``world:<name>``,
+    :data:`rotorlab.interactions.RECORD_NAMES`)."""
 
     @property
     def failures(self) -> int:

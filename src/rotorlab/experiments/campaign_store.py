@@ -198,6 +198,8 @@ def _rows_csv(plan: Plan, res: ChunkResult) -> str:
     for name in TOTAL_METRICS:
         if name != "stop_time_s":
             cols[name] = csv_column(res.metrics[name])
+    for name, values in res.world.items():
+        cols[f"world:{name}"] = csv_column(values)
     for d in c.dispersions:
         cols[f"draw:{d.key}"] = [_cell_text(r[d.key]) for r in res.draws]
     lines = [",".join(cols), *(",".join(row) for row in zip(*cols.values(), strict=True))]

@@ -226,12 +226,16 @@ def _interleave(records: list[Any]) -> Any:
 
 
 def build_world(
-    scn: Scenario, *, batch: int | None = None, designs: list[Any] | None = None
+    scn: Scenario,
+    *,
+    batch: int | None = None,
+    designs: list[Any] | None = None,
+    log_hz: float | None = None,
 ) -> WorldSetup:
     """Build every vehicle of ``scn`` for ``batch`` worlds (default ``batch.size``); refuse
     what one world cannot fly (one line naming the vehicles and the cause). ``designs``
     (dispersed worlds): each vehicle's nominal :class:`~rotorlab.vehicles.Vehicle`, which its
-    blocks are designed for while the dispersed one flies."""
+    blocks are designed for while the dispersed one flies; ``log_hz`` overrides the log rate."""
     worlds = scn.batch.size if batch is None else batch
     if worlds < 1:
         raise ScenarioError(f"batch.size: must be ≥ 1, got {worlds}")
@@ -244,7 +248,7 @@ def build_world(
     setups = []
     for name, one in pairs:
         try:
-            setups.append(build(one, batch=worlds))
+            setups.append(build(one, batch=worlds, log_hz=log_hz))
         except ScenarioError as exc:
             raise ScenarioError(f"vehicles.{name}: {exc}" if scn.vehicles else str(exc)) from None
     first = setups[0]

@@ -578,3 +578,46 @@ def test_a_campaign_of_worlds_resumes_to_the_same_bytes(tmp_path):
     zb = xr.open_zarr(cut / "logs.zarr", consolidated=False)
     for k in za.data_vars:
         np.testing.assert_array_equal(za[k].values, zb[k].values, err_msg=k)
+
+
+def test_per_vehicle_dispersions_draw_each_vehicle_its_own():
+    """``vehicles.<name>.<key>`` disperses one vehicle of a world from its own stream (against
+    its own nominal); the others keep theirs; bad names are refused in one line."""
+    from rotorlab.experiments.campaign_plan import plan_campaign
+    from rotorlab.experiments.worlds import vehicle_scenarios
+    from rotorlab.world import World
+
+    table = {
+        "vehicles.upper.vehicle.mass_kg": {
+            "dist": "uniform", "low": -0.2, "high": 0.2, "mode": "relative",
+        },
+        "vehicles.lower.initial.p_W_m": {
+            "dist": "uniform", "low": -0.05, "high": 0.05, "mode": "offset",
+        },
+    }  # fmt: skip
+    scn = rl.load_scenario("crazyswarm-downwash").with_changes(
+        cases=[], variants=[], duration_s=1.0
+    )
+    camp = rl.scenario_from_dict(
+        {**scn.model_dump(mode="json"), "campaign": {"runs": 4, "dispersions": table}}
+    )
+    plan = plan_campaign(camp)
+    masses, starts = [], []
+    for i in range(1, 4):
+        ones = dict(vehicle_scenarios(plan.run_scenario(0, i)))
+        masses.append(
+            (ones["lower"].vehicle.resolve().mass_kg, ones["upper"].vehicle.resolve().mass_kg)
+        )
+        starts.append((ones["lower"].initial.p_W_m, ones["upper"].initial.p_W_m))
+    assert all(lo == 0.032 for lo, _ in masses)  # the lower one keeps its mass
+    assert len({up for _, up in masses}) == 3 and all(0.0256 <= up <= 0.0384 for _, up in masses)
+    assert all(up == (0.0, 0.0, 1.6) for _, up in starts)  # the upper one keeps its start
+    assert len({lo for lo, _ in starts}) == 3
+    draws = plan.draws(0, 1)
+    assert draws["vehicles.upper.vehicle.mass_kg"] == masses[0][1]
+    w = World(scn, num=2, seed=0, dispersions=table, first_run=1)
+    assert w.draws[0] == plan.draws(0, 1)  # world 0: seed 0, stream 1 — the campaign's run 1
+    assert w.params.vp[1, 0] == masses[0][1] and w.params.vp[0, 0] == 0.032
+    with pytest.raises(ScenarioError, match=r"'middle' is not a vehicle of this world"):
+        bad = {"vehicles.middle.vehicle.mass_kg": table["vehicles.upper.vehicle.mass_kg"]}
+        plan_campaign(camp.with_changes(**{"campaign.dispersions": bad}))

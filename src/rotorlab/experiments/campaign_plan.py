@@ -129,10 +129,7 @@ class Plan:
         idx = self.run_index(run)
         if idx > 0:
             for d in c.dispersions:
-                if d.decl.apply is not None:
-                    d.decl.apply(data, values[d.key])
-                else:
-                    set_dotted_any(data, d.key, values[d.key])
+                apply_draw(data, d, values[d.key])
         data["run_index"] = idx
         data["name"] = f"{c.scenario.name}#{idx}"
         try:
@@ -156,7 +153,9 @@ class Plan:
         if run == 0:
             return {
                 d.key: _plain(
-                    get_dotted(c.nominal, d.key)
+                    d.nominal
+                    if getattr(d, "vehicle", None) is not None
+                    else get_dotted(c.nominal, d.key)
                     if get_dotted(c.nominal, d.key) is not None
                     else d.decl.default
                 )
@@ -172,6 +171,69 @@ class Plan:
 
 def _plain(v: Any) -> Any:
     return list(v) if isinstance(v, tuple) else v
+
+
+def apply_draw(data: dict[str, Any], d: Any, value: Any) -> None:
+    """Apply dispersion ``d``'s ``value`` to a scenario dict: the scenario's own key, or — a
+    world's per-vehicle key ``vehicles.<name>.<key>`` — that vehicle's ``set`` entry for the
+    key (through a copy of the vehicle's nominal scenario when the declaration applies
+    itself: it is dispersed as a whole)."""
+    target = getattr(d, "vehicle", None)
+    if target is None:
+        if d.decl.apply is not None:
+            d.decl.apply(data, value)
+        else:
+            set_dotted_any(data, d.key, value)
+        return
+    index, inner, own = target
+    entry = data["vehicles"][index]
+    entry.setdefault("set", {})
+    if d.decl.apply is None:
+        entry["set"][inner] = value
+        return
+    from rotorlab.experiments.dispersion import get_dotted
+
+    tmp = copy.deepcopy(own)
+    d.decl.apply(tmp, value)
+    entry["set"][d.decl.name] = get_dotted(tmp, d.decl.name)
+
+
+def _vehicle_dispersions(
+    sub: Scenario, specs: dict[str, Any], declared: list[Any], n_rotors: int
+) -> list[Any]:
+    """A world's per-vehicle dispersions (``vehicles.<name>.<key>``), validated against that
+    vehicle's own nominal scenario; each draws from its own stream (its full key)."""
+    from rotorlab.experiments.dispersion import Dispersion, check_dispersions
+    from rotorlab.experiments.worlds import vehicle_scenarios
+
+    if not specs:
+        return []
+    if not sub.vehicles:
+        raise ScenarioError(
+            f"campaign.dispersions.{next(iter(specs))}: per-vehicle keys need [[vehicles]]"
+        )
+    names = [v.name for v in sub.vehicles]
+    ones = dict(vehicle_scenarios(sub))
+    out = []
+    for key, spec in specs.items():
+        _, name, inner = key.split(".", 2)
+        if name not in names:
+            raise ScenarioError(
+                f"campaign.dispersions.{key}: {name!r} is not a vehicle of this world "
+                f"({', '.join(names)})"
+            )
+        one = ones[name]
+        own = one.model_dump(mode="json")
+        own["vehicle"] = one.vehicle.resolve().model_dump(mode="json")
+        try:
+            (d,) = check_dispersions({inner: spec}, declared, own, n_rotors)
+        except ValueError as exc:
+            msg = str(exc).replace(f"campaign.dispersions.{inner}", f"campaign.dispersions.{key}")
+            raise ScenarioError(msg) from None
+        full = Dispersion(key, d.spec, d.decl, d.nominal, n_rotors)
+        full.vehicle = (names.index(name), inner, own)  # type: ignore[attr-defined]
+        out.append(full)
+    return out
 
 
 def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
@@ -213,10 +275,18 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
         nominal = sub.model_dump(mode="json")
         nominal["vehicle"] = design.vehicle.model_dump(mode="json")
         nominal["design_vehicle"] = design.vehicle.model_dump(mode="json")
+        per_vehicle = {
+            k: v
+            for k, v in spec.dispersions.items()
+            if k.startswith("vehicles.") and k.count(".") >= 2
+        }
+        base = {k: v for k, v in spec.dispersions.items() if k not in per_vehicle}
         try:
-            disp = check_dispersions(spec.dispersions, declared, nominal, design.vehicle.n_rotors)
+            disp = check_dispersions(base, declared, nominal, design.vehicle.n_rotors)
         except ValueError as exc:
             raise ScenarioError(str(exc)) from None
+        disp += _vehicle_dispersions(sub, per_vehicle, declared, design.vehicle.n_rotors)
+        disp.sort(key=lambda d: list(spec.dispersions).index(d.key))  # the table's order
         cells.append(Cell(k, case, variant, sub, nominal, disp, design))
     text = json.dumps(scn.model_dump(mode="json"), sort_keys=True)
     from rotorlab._version import __version__
@@ -237,12 +307,14 @@ def plan_campaign(scn: Scenario, *, runs: int | None = None) -> Plan:
         for d in c.dispersions:
             for value in d.extremes():
                 data = copy.deepcopy(c.nominal)
-                if d.decl.apply is not None:
-                    d.decl.apply(data, value)
-                else:
-                    set_dotted_any(data, d.key, value)
+                apply_draw(data, d, value)
                 try:
-                    scenario_from_dict(data, origin=c.key).vehicle.resolve()
+                    checked = scenario_from_dict(data, origin=c.key)
+                    checked.vehicle.resolve()
+                    if getattr(d, "vehicle", None) is not None:  # that vehicle's own scenario
+                        from rotorlab.experiments.worlds import vehicle_scenarios
+
+                        dict(vehicle_scenarios(checked))[d.key.split(".")[1]].vehicle.resolve()
                 except ScenarioError as exc:
                     raise ScenarioError(
                         f"campaign.dispersions.{d.key}: at the end of its support ({value}) "

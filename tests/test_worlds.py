@@ -227,7 +227,12 @@ def test_a_contact_response_conserves_momentum():
     assert v[0, -1, 0] < 0.0 < v[1, -1, 0]  # they bounced apart
 
 
-def test_bad_worlds_are_refused_naming_the_cause():
+def test_bad_worlds_are_refused_naming_the_cause(tmp_path):
+    def tmp_path_factory_file(text):
+        path = tmp_path / "w.toml"
+        path.write_text(text)
+        return path
+
     base = rl.load_scenario("beuchat-step")
     with pytest.raises(ScenarioError, match=r"'a' and 'b' start 0\.05 m apart, inside each other"):
         build_world(
@@ -266,6 +271,9 @@ def test_bad_worlds_are_refused_naming_the_cause():
                 **{"world.ground_z_m": 0.0, "initial.p_W_m": [0.0, 0.0, 0.5]},
             )
         )
+    empty = tmp_path_factory_file("vehicles = []\nextends = 'beuchat-step'\n")
+    with pytest.raises(ScenarioError, match="a world needs at least one vehicle"):
+        rl.load_scenario(empty)
     with pytest.raises(ScenarioError, match="radius_m"):
         base.with_changes(**{"interactions.collisions.radius_m": 0.0})
 

@@ -271,9 +271,9 @@ def test_bad_worlds_are_refused_naming_the_cause(tmp_path):
                 **{"world.ground_z_m": 0.0, "initial.p_W_m": [0.0, 0.0, 0.5]},
             )
         )
+    # vehicles = [] is what every written scenario.toml of one vehicle says: one vehicle
     empty = tmp_path_factory_file("vehicles = []\nextends = 'beuchat-step'\n")
-    with pytest.raises(ScenarioError, match="a world needs at least one vehicle"):
-        rl.load_scenario(empty)
+    assert not rl.load_scenario(empty).is_world
     with pytest.raises(ScenarioError, match="radius_m"):
         base.with_changes(**{"interactions.collisions.radius_m": 0.0})
 

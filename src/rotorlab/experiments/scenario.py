@@ -783,11 +783,6 @@ def _read_with_base(path: Path, depth: int = 0) -> dict[str, Any]:
     """A scenario file's mapping; ``extends = "NAME-or-path"`` starts from that scenario and
     merges this file's tables over it (:func:`_extend`)."""
     data = _anchor_files(read_toml(path, ScenarioError), path.parent)
-    if data.get("vehicles") == []:  # written out as empty (a table of none: M = 0)
-        raise ScenarioError(
-            f"{path}: vehicles: a world needs at least one vehicle ([[vehicles]] entries); "
-            "leave the key out for a single vehicle"
-        )
     base = data.pop("extends", None)
     if base is None:
         if "unset" in data:

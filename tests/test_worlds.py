@@ -629,3 +629,19 @@ def test_per_vehicle_dispersions_draw_each_vehicle_its_own():
     with pytest.raises(ScenarioError, match=r"'middle' is not a vehicle of this world"):
         bad = {"vehicles.middle.vehicle.mass_kg": table["vehicles.upper.vehicle.mass_kg"]}
         plan_campaign(camp.with_changes(**{"campaign.dispersions": bad}))
+
+
+def test_the_wind_is_logged_and_a_jet_shows_in_it():
+    scn = rl.load_scenario("crazyswarm-downwash").with_changes(
+        cases=[], variants=[], duration_s=1.0,
+        **{"interactions.downwash.model": "jet", "disturbance.wind_W_m_s": [1.0, 0.0, 0.0]},
+    )  # fmt: skip
+    res = simulate_world(scn)
+    wind = res.dataset["wind_W"].values[:, 0]  # (vehicle, time, axis)
+    assert np.isnan(wind[:, -1]).all()  # the last sample starts no step
+    np.testing.assert_array_equal(wind[1, :-1], np.tile([1.0, 0.0, 0.0], (wind.shape[1] - 1, 1)))
+    assert (wind[0, :-1, 2] < -1.0).all()  # the upper one's jet blows down on the lower one
+    from rotorlab.viz.animate import tracks_of
+
+    tr = tracks_of(res.dataset)
+    assert tr[0].wind is not None and tr[0].wind[5, 2] == wind[0, 5, 2]

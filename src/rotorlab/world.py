@@ -457,7 +457,7 @@ class World:
         for k, column in enumerate(self.state):
             column[rows] = np.stack([fit(st[k], column.shape[-1]) for _, st in starts])
         logs = self._raw.logs
-        for a in (logs.x, logs.y, logs.yc, logs.cmd, logs.f, logs.sat, logs.cs, logs.act):
+        for a in (logs.x, logs.y, logs.yc, logs.cmd, logs.f, logs.sat, logs.cs, logs.act, logs.d):
             a[rows] = np.nan
         logs.stats[rows] = 0.0
         logs.acc[rows] = accumulate.empty(1)[0]

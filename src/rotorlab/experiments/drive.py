@@ -28,6 +28,7 @@ from rotorlab.blocks import (
     Block,
 )
 from rotorlab.control.base import AbstractController, KernelController
+from rotorlab.conventions import N_DIST
 from rotorlab.experiments.assemble import Setup, block_kinds
 from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.sim import accumulate
@@ -69,7 +70,7 @@ class RunLogs:
         k = size if logged is None else logged
         n_act = n if s.blocks["actuator"].logs else 0
         n_y, n_yc = s.bindings.measurement, s.bindings.measurement_ctrl
-        per_sample = nxf + n_y + n_yc + 2 * n + 1 + len(s.controller.logs) + n_act
+        per_sample = nxf + n_y + n_yc + 2 * n + 1 + len(s.controller.logs) + n_act + N_DIST
         log_bytes = k * nl * per_sample * 8
         if log_bytes > MAX_LOG_BYTES:
             single = s.batch == 1
@@ -94,6 +95,7 @@ class RunLogs:
                 act=np.full((k, nl, n_act), np.nan),
                 stats=np.zeros((size, 3)),
                 acc=accumulate.empty(size),
+                d=np.full((k, nl, N_DIST), np.nan),
             ),
             status=np.zeros(size, dtype=np.int64),
             xf_final=np.zeros((size, nxf)),

@@ -15,6 +15,7 @@ from scipy.spatial.transform import Rotation
 from rotorlab.blocks import (
     PostContext,
 )
+from rotorlab.conventions import DISTURBANCE
 from rotorlab.experiments.assemble import FAMILIES, Setup, block_kinds
 from rotorlab.experiments.drive import RunLogs
 from rotorlab.experiments.metrics import (
@@ -126,6 +127,20 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "stop_time": (("run",), logs.stats[:, 0], {"units": "s"}),
             "saturation_time": (("run",), logs.stats[:, 1], {"units": "s"}),
             "x_final": (("run", "state"), raw.xf_final, {"units": "SI"}),
+            "wind_W": (
+                ("run_logged", "time", "axis"),
+                logs.d[sl, :, 0:3],
+                {
+                    "units": "m/s",
+                    "long_name": "the wind of the step from each sample (the disturbance's, "
+                    "with a world's downwash jet); NaN at the last sample",
+                },
+            ),
+            "disturbance": (
+                ("run_logged", "time", "disturbance_name"),
+                logs.d[sl],
+                {"units": "SI (wind m/s, force N in the world frame, torque N m in the body)"},
+            ),
             "y_ctrl": (
                 ("run_logged", "time", "measurement"),
                 logs.yc[sl],
@@ -143,6 +158,7 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
             "component": ["w", "x", "y", "z"],
             "rotor": np.arange(s.n_rotors),
             "measurement": list(s.measurement),
+            "disturbance_name": list(DISTURBANCE),
             "state": [*plant.state_names, *act.state_names],
             **({"controller_state_name": list(names)} if names else {}),
         },

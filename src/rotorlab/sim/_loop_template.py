@@ -224,6 +224,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     min_tilt_cos, ground_z, hover = lim.min_tilt_cos, lim.ground_z, lim.hover
     log_x, log_y, log_yc, log_cmd, log_f = lg.x, lg.y, lg.yc, lg.cmd, lg.f
     log_sat, log_cs, log_act, stats, acc = lg.sat, lg.cs, lg.act, lg.stats, lg.acc
+    log_d = lg.d
     # a run stopped or ended earlier stays so (the steppable world calls again until reset)
     if ls[LS_DONE] != 0.0 or ls[LS_STATUS] != 0.0:
         return int(ls[LS_STATUS])
@@ -390,6 +391,9 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
         if INTERACT:  # the world's share, from the other vehicles and the ground
             for i in range(N_DIST):
                 d[i] += ls[o_iw + i]
+        if log_tick:  # the disturbance of the step from this log sample (row j − 1)
+            for i in range(N_DIST):
+                log_d[j - 1, i] = d[i]
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
         finite = True
@@ -474,6 +478,7 @@ def row_run(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks:
             lg.act[b],
             lg.stats[b],
             lg.acc[b],
+            lg.d[b],
         ),
         ticks,
     )

@@ -84,7 +84,9 @@ class Limits(NamedTuple):
 class Logs(NamedTuple):
     """Log buffers (n_log, ·) per run, filled at log ticks; ``stats`` (3) = [stop time [s],
     saturation time [s], steps done]; ``acc`` the metric accumulators
-    (:data:`rotorlab.sim.accumulate.ACC_NAMES`), filled at metric ticks."""
+    (:data:`rotorlab.sim.accumulate.ACC_NAMES`), filled at metric ticks; ``d`` (n_log, 9) the
+    disturbance input of the step that starts at each log time (wind, force, torque:
+    :data:`rotorlab.conventions.DISTURBANCE`; NaN at the last sample, whose step is none)."""
 
     x: FloatArray
     y: FloatArray
@@ -96,6 +98,7 @@ class Logs(NamedTuple):
     act: FloatArray
     stats: FloatArray
     acc: FloatArray
+    d: FloatArray
 
 
 class LoopState:

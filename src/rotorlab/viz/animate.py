@@ -39,6 +39,7 @@ class Track:
     rotors: FloatArray
     label: str
     colour: str
+    wind: FloatArray | None = None
 
 
 def _open(path: Path) -> Any:
@@ -78,6 +79,7 @@ def tracks_of(ds: Any, label: str = "", colour: str | None = None) -> list[Track
                     _rotors(ds, j),
                     f"{label} {name}".strip(),
                     colour or f"C{j % 10}",
+                    ds["wind_W"].values[j, 0] if "wind_W" in ds else None,
                 )
             )
         return out
@@ -90,6 +92,7 @@ def tracks_of(ds: Any, label: str = "", colour: str | None = None) -> list[Track
             _rotors(ds, None),
             label,
             colour or "0.4",
+            ds["wind_W"].values[0] if "wind_W" in ds else None,
         )
     )
     return out
@@ -196,6 +199,7 @@ def animate(
                         reference=tr.ref[min(k, len(tr.ref) - 1)],
                         label=tr.label,
                         colour=tr.colour,
+                        wind=tr.wind[last] if tr.wind is not None else None,
                     )
                 )
             frame = drawer.draw(

@@ -28,6 +28,12 @@ class Body:
     reference: FloatArray | None = None
     label: str = ""
     colour: str = "0.4"
+    wind: FloatArray | None = None
+    """The wind at the vehicle [m/s] (drawn as an arrow from it, :data:`WIND_M_PER_M_S`)."""
+
+
+WIND_M_PER_M_S = 0.15
+"""A wind arrow's length per m/s of wind [m]."""
 
 
 def rotation(rpy: FloatArray) -> FloatArray:
@@ -82,6 +88,9 @@ class FrameDrawer:
                 ax.plot(*b.trail.T, color=b.colour, lw=1, label=b.label or None)
             if b.reference is not None:
                 ax.scatter(*b.reference, marker="x", color=b.colour, s=40)
+            if b.wind is not None and np.all(np.isfinite(b.wind)) and np.any(b.wind != 0.0):
+                arrow = b.wind * WIND_M_PER_M_S
+                ax.quiver(*b.p, *arrow, color="tab:cyan", linewidth=1.5, arrow_length_ratio=0.25)
         lo, hi = bounds
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])

@@ -476,6 +476,7 @@ def build(
         plant_states=nx,
         measurement=len(plant.measurement or MEASUREMENT),
         measurement_ctrl=len(measurement_layout(blocks)),
+        log_disturbance=blocks["disturbance"].moving_air,
     )
     return Setup(
         scenario=scn,

@@ -133,7 +133,8 @@ def to_result(s: Setup, raw: RunLogs, *, keep_runs: int | None = None) -> Simula
                 {
                     "units": "m/s",
                     "long_name": "the wind of the step from each sample (the disturbance's, "
-                    "with a world's downwash jet); NaN at the last sample",
+                    "with a world's downwash jet); NaN at the last sample, and everywhere "
+                    "when no block moves air (not logged)",
                 },
             ),
             "disturbance": (

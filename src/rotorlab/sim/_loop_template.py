@@ -60,6 +60,7 @@ N_PLANT = 0  # the plant-state count nx compiled in (0: from the clock at run ti
 N_Y = N_MEAS  # entries of the plant's output y (the 12 of MEASUREMENT, then its own)
 N_YC = N_MEAS  # entries of what the controller reads (y's, then the sensing block's own)
 INTERACT = 0  # 1: the world's interactions (loop state iw) add to d at every physics step
+LOG_D = 0  # 1: d is logged at log ticks (air moves, or a world); 0 compiles it out
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
@@ -391,7 +392,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
         if INTERACT:  # the world's share, from the other vehicles and the ground
             for i in range(N_DIST):
                 d[i] += ls[o_iw + i]
-        if log_tick:  # the disturbance of the step from this log sample (row j − 1)
+        if LOG_D and log_tick:  # the disturbance of the step from this log sample (row j − 1)
             for i in range(N_DIST):
                 log_d[j - 1, i] = d[i]
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)

@@ -144,6 +144,9 @@ class Bindings:
     :data:`rotorlab.conventions.MEASUREMENT` first)."""
     measurement_ctrl: int = N_MEAS
     """Entries of what the controller reads (y's, then those the sensing block adds)."""
+    log_disturbance: bool = False
+    """Log d at log ticks (``Logs.d``); off where no block moves air and no world adds to d
+    (measured: the logging cost ~3 % of beuchat-step's batch rate), so d stays NaN there."""
     interact: Any = None
     """The world's interaction kernel (:func:`rotorlab.interactions.interact`) for a loop
     whose vehicles share a world (``run_worlds``), its output added to d at every step; None:
@@ -161,6 +164,7 @@ class Bindings:
             self.plant_states,
             self.measurement,
             self.measurement_ctrl,
+            self.log_disturbance,
             self.interact,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
@@ -272,6 +276,7 @@ def _source(b: Bindings) -> str:
         )
     lines += [f"N_Y = {int(b.measurement)}", f"N_YC = {int(b.measurement_ctrl)}"]
     lines += [f"INTERACT = {int(b.interact is not None)}"]
+    lines += [f"LOG_D = {int(b.log_disturbance or b.interact is not None)}"]
     for name, fn in sums:
         lines += _sum_source(name, fn)
     head, rest = TEMPLATE.read_text().split(_BEGIN, 1)

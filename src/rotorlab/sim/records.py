@@ -86,7 +86,8 @@ class Logs(NamedTuple):
     saturation time [s], steps done]; ``acc`` the metric accumulators
     (:data:`rotorlab.sim.accumulate.ACC_NAMES`), filled at metric ticks; ``d`` (n_log, 9) the
     disturbance input of the step that starts at each log time (wind, force, torque:
-    :data:`rotorlab.conventions.DISTURBANCE`; NaN at the last sample, whose step is none)."""
+    :data:`rotorlab.conventions.DISTURBANCE`; NaN at the last sample, whose step is none, and
+    everywhere in loops that do not log it: no block moves air and no world adds to d)."""
 
     x: FloatArray
     y: FloatArray

@@ -104,8 +104,6 @@ def run_scenario(
             return RunOutcome(
                 "comparison", out, tuple(line.replace("{out}", str(out)) for line in lines), True
             )
-        if engine != "compiled":
-            raise ScenarioError(f"{scn.name} is a world: it flies the compiled engine only")
         return _world(scn, out, seed=seed, batch=batch, plots=plots, notify=notify)
     if scn.is_comparison:
         if batch is not None or engine != "compiled":

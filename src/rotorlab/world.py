@@ -333,6 +333,10 @@ class World:
             [vehicle_seed(int(w), j) for w in world_seeds for j in range(self.m)], dtype=np.int64
         )
 
+    def world_rows(self, worlds: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The rows of worlds ``worlds`` (their vehicles, world by world)."""
+        return (worlds[:, None] * self.m + np.arange(self.m)).ravel() if self.m > 1 else worlds
+
     @property
     def vehicle_names(self) -> tuple[str, ...]:
         """The names of a world's vehicles (``("vehicle",)`` for independent vehicles)."""
@@ -358,7 +362,7 @@ class World:
         """
         self._check_open("reset")
         worlds = self._rows(mask)
-        rows = (worlds[:, None] * self.m + np.arange(self.m)).ravel() if self.m > 1 else worlds
+        rows = self.world_rows(worlds)
         if seed is not None:
             if np.ndim(seed) == 0:
                 s0 = _int("seed", seed, 0, 2**63 - 1 - MAX_VEHICLES)
@@ -417,11 +421,7 @@ class World:
                 assert self._plan is not None
                 scn, draws = self._plan.run(0, run, seed=seed_w)
                 drawn = build_world(scn, batch=1, designs=self._designs)
-                if drawn.bindings.key() != self._ws.bindings.key() or drawn.clock != self._ws.clock:
-                    raise ScenarioError(
-                        f"dispersions: run {run} (seed {seed_w}) draws values that change the "
-                        "compiled loop or its clock; a world flies one loop"
-                    )
+                self._check_loop(run, seed_w, drawn.bindings, drawn.clock)
                 got = (run, seed_w, (drawn, draws))
                 self._drawn[w] = got
             drawn, draws = got[2]
@@ -434,16 +434,21 @@ class World:
             return start_of(self.setup, run, seed)
         scn, draws = self._plan.run(0, run, seed=seed)
         one = build(scn, batch=1, design=self._plan.cells[0].design)
-        if one.bindings.key() != self._key or one.clock != self.setup.clock._replace(
-            r_log=one.clock.r_log
-        ):
+        self._check_loop(run, seed, one.bindings, one.clock)
+        self.draws[b] = draws
+        return _row(one.params, 0), _row(one.state0, 0)
+
+    def _check_loop(self, run: int, seed: int, bindings: Any, clock: Clock) -> None:
+        """Refuse a dispersed episode whose blocks or clock are not those of the world's one
+        compiled loop (the log rate aside)."""
+        key = self._key if self._ws is None else self._ws.bindings.key()
+        want = self.setup.clock if self._ws is None else self._ws.clock
+        if bindings.key() != key or clock._replace(r_log=want.r_log) != want:
             raise ScenarioError(
                 f"dispersions: run {run} (seed {seed}) draws values that change the compiled "
                 "loop or its clock (e.g. drag switched on or off, or duration_s); a world "
                 "flies one loop: disperse these within one structure"
             )
-        self.draws[b] = draws
-        return _row(one.params, 0), _row(one.state0, 0)
 
     def _reset_rows(self, rows: NDArray[np.int64]) -> None:
         """Every reset row's records at t = 0, written field by field for all rows at once."""
@@ -492,8 +497,6 @@ class World:
         if k > 1 and self._pool is None:  # kept: starting threads per call costs ~0.7 ms
             self._pool = ThreadPoolExecutor(k, thread_name_prefix="rotorlab-world")
         if self._ws is not None and ticks != 0:  # the whole batch of worlds, in lockstep
-            worlds = n // self.m
-            kw = 1 if worlds <= 1 else min(worlds, self.threads or _threads())
             self._engine.run_worlds(
                 p,
                 s,
@@ -507,8 +510,8 @@ class World:
                 self._hv,
                 self.m,
                 every=self._ws.every,
-                threads=kw,
-                pool=self._pool if kw > 1 else None,
+                threads=self.threads,  # the engine takes at most one thread per world
+                pool=self._pool,
             )
             return
         self._engine.run(
@@ -574,7 +577,7 @@ class World:
         want = (self.num * self.m, spec.size)
         if a.shape != want:
             raise WorldError(
-                f"{name}: shape must be {want} ({self.num} {who} × {spec.level} entries), "
+                f"{name}: shape must be {want} ({want[0]} {who} × {spec.level} entries), "
                 f"got {a.shape}"
             )
         bad = int(put_command(a, self.state.cs, spec.slot[0], self.clipped))

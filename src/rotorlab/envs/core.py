@@ -331,7 +331,7 @@ class Core:
         m = self.world.m
         if m > 1 and rows is not None:  # a world restarts whole: its vehicles' rows
             worlds = np.unique(sel // m)
-            if not np.array_equal(np.sort(sel), (worlds[:, None] * m + np.arange(m)).ravel()):
+            if not np.array_equal(np.sort(sel), self.world.world_rows(worlds)):
                 raise WorldError("reset: a world of several vehicles restarts whole")
             mask: Any = worlds
         else:

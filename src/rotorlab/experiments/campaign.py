@@ -164,7 +164,9 @@ def _world_chunk(
     from rotorlab.experiments.worlds import build_world, run_world
 
     c = plan.cells[cell]
-    designs = [s.vehicle for s in build_world(c.scenario, batch=1).setups]
+    if c.world_designs is None:
+        c.world_designs = [s.vehicle for s in build_world(c.scenario, batch=1).setups]
+    designs = c.world_designs
     status, stop, sat, draws, err, path = [], [], [], [], [], []
     mets: dict[str, list[float]] = {k: [] for k in TOTAL_METRICS}
     world: dict[str, list[float]] = {name: [] for name, _u, _m in ia.RECORD_NAMES}

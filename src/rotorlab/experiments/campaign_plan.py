@@ -45,6 +45,8 @@ class Cell:
     dispersions: list[Dispersion]
     design: Any = None
     """The runner's :class:`~rotorlab.experiments.runner.Design` (built on first use)."""
+    world_designs: list[Any] | None = None
+    """A cell of worlds: each vehicle's nominal vehicle, its blocks' design (on first use)."""
 
     @property
     def key(self) -> str:

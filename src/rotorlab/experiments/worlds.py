@@ -72,42 +72,21 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
             raise ScenarioError(f"vehicles.{entry.name}: {exc}") from None
         out.append((entry.name, one))
     leaders = _leaders(out)
-    neighbours = _neighbours(out, leaders)
-    for j, ns in enumerate(neighbours):
-        if not ns:
-            continue
+    for j, (lead, ns) in enumerate(zip(leaders, _neighbours(out, leaders), strict=True)):
         name, one = out[j]
-        slot = np.asarray(one.formation.slot_m, dtype=float)
-        p0 = slot + np.mean(
-            [
-                np.asarray(out[n][1].initial.p_W_m) - np.asarray(out[n][1].formation.slot_m)
-                for n in ns
-            ],
-            axis=0,
-        )
-        held = [
-            {"kind": "constant", "xyz_m": p0.tolist(), "yaw_deg": one.initial.rpy_deg[2]},
-            {"kind": "ramp", "period_s": FOLLOW_PERIOD_S, "xyz_m": [0.0, 0.0, 0.0]},
-        ]
-        try:
-            out[j] = (name, one.with_changes(reference=held))
-        except ScenarioError as exc:
-            raise ScenarioError(f"vehicles.{name}: {exc}") from None
-    for j, lead in enumerate(leaders):
-        if lead < 0:
+        if ns:
+            places = [out[n][1].initial.p_W_m for n in ns]
+            slots = [out[n][1].formation.slot_m for n in ns]
+            p0 = consensus_place(places, slots, one.formation.slot_m)
+            yaw_deg = one.initial.rpy_deg[2]
+        elif lead >= 0:
+            ld = out[lead][1].initial
+            p0 = leader_place(ld.p_W_m, math.radians(ld.rpy_deg[2]), one.formation.offset_m)
+            yaw_deg = ld.rpy_deg[2]
+        else:
             continue
-        name, one = out[j]
-        ld = out[lead][1].initial
-        yaw = math.radians(ld.rpy_deg[2])
-        off = one.formation.offset_m
-        c, s = math.cos(yaw), math.sin(yaw)
-        p0 = [
-            ld.p_W_m[0] + c * off[0] - s * off[1],
-            ld.p_W_m[1] + s * off[0] + c * off[1],
-            ld.p_W_m[2] + off[2],
-        ]
         held = [
-            {"kind": "constant", "xyz_m": p0, "yaw_deg": ld.rpy_deg[2]},
+            {"kind": "constant", "xyz_m": p0.tolist(), "yaw_deg": yaw_deg},
             {"kind": "ramp", "period_s": FOLLOW_PERIOD_S, "xyz_m": [0.0, 0.0, 0.0]},
         ]
         try:
@@ -115,6 +94,30 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
         except ScenarioError as exc:
             raise ScenarioError(f"vehicles.{name}: {exc}") from None
     return out
+
+
+def leader_place(p_L: Any, yaw_L: Any, offset: Any) -> FloatArray:
+    """A follower's place: p_L + R_z(ψ_L) offset, for positions (…, 3) and yaws (…) — the
+    formula the world's kernel flies (:func:`rotorlab.interactions.follow`)."""
+    p, yaw, off = np.asarray(p_L, float), np.asarray(yaw_L, float), np.asarray(offset, float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack(
+        [
+            p[..., 0] + c * off[0] - s * off[1],
+            p[..., 1] + s * off[0] + c * off[1],
+            p[..., 2] + off[2],
+        ],
+        axis=-1,
+    )
+
+
+def consensus_place(places: Any, slots: Any, slot: Any) -> FloatArray:
+    """A consensus member's place: mean_n (p_n − slot_n) + slot, for the neighbours'
+    positions (n, …, 3) — the formula of :func:`rotorlab.interactions.agree`."""
+    shifted = [
+        np.asarray(p, float) - np.asarray(q, float) for p, q in zip(places, slots, strict=True)
+    ]
+    return np.mean(shifted, axis=0) + np.asarray(slot, float)
 
 
 def _neighbours(pairs: list[tuple[str, Scenario]], leaders: list[int]) -> list[list[int]]:
@@ -455,27 +458,21 @@ def world_result(ws: WorldSetup, raw: RunLogs, wr: FloatArray) -> WorldResult:
     shared = [k for k, v in parts[0].data_vars.items() if "run" in v.dims or "time" in v.dims]
     ds = xr.concat([p[shared] for p in parts], dim="vehicle", coords="minimal", compat="override")
     ds = ds.assign_coords(vehicle=("vehicle", list(ws.names)))
+    ds.attrs = dict(parts[0].attrs)
     leaders = ws.ip[: ws.m, ia.I_LEADER].astype(int)
     n_neigh = ws.ip[: ws.m, ia.I_N_NEIGH].astype(int)
     if (leaders >= 0).any() or (n_neigh > 0).any():  # its place by the others' measurements
         ref = ds["p_ref_W"].values.copy()
-        yc = ds["y_ctrl"].values  # (vehicle, run_logged, time, measurement): world 0's below
+        yc = ds["y_ctrl"].values[:, 0]  # (vehicle, time, measurement): world 0's
+        pos = yc[..., ia.Y_X : ia.Y_X + 3]
         slots = ws.ip[: ws.m, ia.I_SLOT : ia.I_SLOT + 3]
-        for j, count in enumerate(n_neigh):
-            if count == 0:
-                continue
-            ns = ws.ip[j, ia.I_NEIGH : ia.I_NEIGH + count].astype(int)
-            ref[j] = np.mean([yc[n, 0, :, ia.Y_X : ia.Y_X + 3] - slots[n] for n in ns], axis=0)
-            ref[j] += slots[j]
-        for j, lead in enumerate(leaders):
-            if lead < 0:
-                continue
-            off = ws.ip[j, ia.I_OFF : ia.I_OFF + 3]
-            yaw = yc[lead, 0, :, ia.Y_YAW]
-            c, sn = np.cos(yaw), np.sin(yaw)
-            ref[j, :, 0] = yc[lead, 0, :, ia.Y_X] + c * off[0] - sn * off[1]
-            ref[j, :, 1] = yc[lead, 0, :, ia.Y_Y] + sn * off[0] + c * off[1]
-            ref[j, :, 2] = yc[lead, 0, :, ia.Y_Z] + off[2]
+        for j, (lead, count) in enumerate(zip(leaders, n_neigh, strict=True)):
+            if count > 0:
+                ns = ws.ip[j, ia.I_NEIGH : ia.I_NEIGH + count].astype(int)
+                ref[j] = consensus_place(pos[ns], slots[ns], slots[j])
+            elif lead >= 0:
+                off = ws.ip[j, ia.I_OFF : ia.I_OFF + 3]
+                ref[j] = leader_place(pos[lead], yc[lead, :, ia.Y_YAW], off)
         ds["p_ref_W"] = (ds["p_ref_W"].dims, ref, dict(ds["p_ref_W"].attrs))
         ds.attrs["p_ref_W_followers"] = (
             "a follower's (a consensus member's) p_ref_W is its place by its leader's (its "
@@ -488,7 +485,6 @@ def world_result(ws: WorldSetup, raw: RunLogs, wr: FloatArray) -> WorldResult:
         ws.ip[: ws.m, ia.I_N_NEIGH] > 0,
         {"long_name": "whether it flies a consensus place (its neighbours' mean)"},
     )
-    ds.attrs = dict(parts[0].attrs)
     ds.attrs["vehicles"] = len(ws.names)
     ds["rotor_x_m"] = (("vehicle", "rotor"), np.stack([s.vehicle.rotor_x_m for s in ws.setups]))
     ds["rotor_y_m"] = (("vehicle", "rotor"), np.stack([s.vehicle.rotor_y_m for s in ws.setups]))

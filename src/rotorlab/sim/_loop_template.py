@@ -187,6 +187,19 @@ def known_status(st: float, bad: int) -> int:
     return bad
 
 
+@helper
+def ls_offsets(n_rotor: int) -> tuple[int, int, int, int, int, int, int]:
+    """Where the loop state's parts start (:class:`rotorlab.sim.records.LoopState`'s layout,
+    after its head): cmd, cmd_applied, λ (N each), y, y_ctrl, r, iw."""
+    o_cmd = LS_HEAD
+    o_app = o_cmd + n_rotor
+    o_eff = o_app + n_rotor
+    o_y = o_eff + n_rotor
+    o_yc = o_y + N_Y
+    o_r = o_yc + N_YC
+    return o_cmd, o_app, o_eff, o_y, o_yc, o_r, o_r + REF_SIZE
+
+
 @kernel
 def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
@@ -260,13 +273,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     tilt_clear = clear_angle(min_tilt_cos)  # |γ| + |β| below it: no cosine needed
     # the loop state (rotorlab.sim.records.LoopState): a fresh run, or one resumed where an
     # earlier call paused it (everything the loop holds from one tick to the next)
-    o_cmd = LS_HEAD
-    o_app = o_cmd + n_rotor
-    o_eff = o_app + n_rotor
-    o_y = o_eff + n_rotor
-    o_yc = o_y + N_Y
-    o_r = o_yc + N_YC
-    o_iw = o_r + REF_SIZE
+    o_cmd, o_app, o_eff, o_y, o_yc, o_r, o_iw = ls_offsets(n_rotor)
     k0 = int(ls[LS_K])
     measured = ls[LS_PHASE] != 0.0  # step k0's measurement is taken: the controller is next
     if k0 == 0 and not measured:
@@ -523,15 +530,15 @@ def run_worlds(
     (rows, ·) each vehicle's, ``wr`` (worlds, ·) each world's record
     (:mod:`rotorlab.interactions`), ``hv`` (rows, N) each vehicle's hover thrusts (the effort
     metric's zero)."""
-    nls = s.ls.shape[1]
-    o_iw = nls - N_DIST
+    n_rotor = N_ROTORS if N_ROTORS > 0 else lg.cmd.shape[2]
+    _, _, _, _, o_yc, _, o_iw = ls_offsets(n_rotor)
     ys = np.zeros((m, N_Y))
     ycs = np.zeros((m, N_YC))
-    o_yc = nls - N_DIST - REF_SIZE - N_YC  # the loop state's y_ctrl (LoopState)
     iw = np.zeros((m, N_DIST))
     st = np.zeros(m, dtype=np.int64)
     alive = np.zeros(m, dtype=np.bool_)
     yrow = np.zeros(N_Y)
+    lsw = s.ls  # 2-D indexing below: a row view per vehicle and step costs refcounts
     for w in range(start, stop):
         r0 = w * m
         if c.ticks == 0:
@@ -539,7 +546,6 @@ def run_worlds(
                 status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0)
             continue
         done = 0
-        lsw = s.ls  # 2-D indexing below: a row view per vehicle and step costs refcounts
         while c.ticks < 0 or done < c.ticks:
             n = every if c.ticks < 0 else min(every, c.ticks - done)
             k = -1

@@ -276,3 +276,95 @@ def test_an_unknown_kind_in_any_family_is_one_line_naming_the_field_and_the_kind
     msg = str(err.value)
     assert "\n" not in msg and where in msg and f"unknown {family} kind 'nope'" in msg, msg
     assert all(k in msg for k in REGISTRIES[family].kinds()[:2]), msg
+
+
+# every interaction of a world ([interactions], [formation]) in a world where it acts: three
+# Crazyflies, one 0.5 m above another's axis (downwash), one flying at the lower one
+# (collision: sent to the lower one's place), the lower one 0.12 m above the ground
+_W = {"world.ground_z_m": 0.0}
+_DRAG = {"vehicle.body_drag_N_s2_m2": [0.01, 0.01, 0.01]}
+_AT_LOW = {"vehicles.2.set.reference": [{"kind": "constant", "xyz_m": [0.0, 0.0, 0.12]}]}
+INTERACTIONS: dict[str, dict] = {
+    "contact": {  # the lower one asked 5 cm into the ground: the ground holds it
+        **_W,
+        "interactions.contact.enabled": True,
+        "interactions.contact.height_m": 0.12,
+        "vehicles.0.set.reference": [{"kind": "constant", "xyz_m": [0.0, 0.0, 0.07]}],
+    },
+    "ground-effect": {**_W, "interactions.ground_effect": True},
+    "collisions-stop": {"interactions.collisions.enabled": True, **_AT_LOW},
+    "collisions-response": {
+        "interactions.collisions.enabled": True,
+        "interactions.collisions.response": True,
+        **_AT_LOW,
+    },
+    "downwash-gym-pybullet-drones": {"interactions.downwash.model": "gym-pybullet-drones"},
+    # the jet moves air: it acts through drag (a body drag coefficient, assumed for the test)
+    "downwash-jet": {"interactions.downwash.model": "jet", **_DRAG},
+    "rate-200hz": {"interactions.downwash.model": "jet", "interactions.rate_hz": 200.0, **_DRAG},
+    "leader": {"vehicles.1.set.formation.leader": "low"},
+    "consensus": {
+        "vehicles.0.set.formation.neighbours": ["side"],
+        "vehicles.2.set.formation.neighbours": ["low"],
+    },
+}
+
+
+def _world(changes: dict) -> object:
+    vehicles = [
+        {"name": "low", "set": {"initial.p_W_m": [0.0, 0.0, 0.12]}},
+        {"name": "high", "set": {"initial.p_W_m": [0.01, 0.0, 0.62]}},
+        {"name": "side", "set": {"initial.p_W_m": [0.4, 0.0, 0.12],
+                                 "initial.v_W_m_s": [-1.0, 0.0, 0.0]}},
+    ]  # fmt: skip
+    for v in vehicles:
+        p = v["set"]["initial.p_W_m"]
+        v["set"]["reference"] = [{"kind": "constant", "xyz_m": p}]
+    own = {k: v for k, v in changes.items() if k.startswith("vehicles.")}
+    for key, value in own.items():  # vehicles.J.set.KEY: vehicle J's own change
+        j, field = int(key.split(".")[1]), key.split(".", 3)[3]
+        vehicles[j]["set"][field] = value
+    rest = {k: v for k, v in changes.items() if k not in own}
+    return rl.load_scenario("beuchat-step").with_changes(
+        duration_s=0.4, vehicles=vehicles, **{"rates.log_hz": 100.0, **rest}
+    )
+
+
+@pytest.mark.parametrize("name", list(INTERACTIONS))
+def test_every_interaction_compiled_equals_python_and_replays(name, tmp_path):
+    """Each interaction in a world where it acts: the compiled world and the Python driver
+    (the template's world driver as Python, the same kernels) fly the same numbers to
+    round-off and stop alike; the written scenario flies again bit for bit; and the
+    interaction changes the flight (against the same world without it)."""
+    from rotorlab.experiments import worlds as W
+
+    scn = _world(INTERACTIONS[name])
+    ws = W.build_world(scn, batch=1)
+    compiled = W.world_result(ws, *W.run_world(ws))
+    py = W.world_result(ws, *W.run_world(ws, python=True))
+    assert [v.statuses for v in compiled.vehicles] == [v.statuses for v in py.vehicles]
+    for a, b in zip(compiled.vehicles, py.vehicles, strict=True):
+        assert_drivers_agree(a, b, ("x", "thrust_cmd", "y_ctrl", "disturbance"))
+    for var in compiled.dataset.data_vars:
+        if var.startswith("world_"):
+            np.testing.assert_allclose(
+                compiled.dataset[var].values, py.dataset[var].values, rtol=1e-9, err_msg=var
+            )
+    (tmp_path / "s.toml").write_text(dumps_toml(compiled.scenario))
+    again = W.simulate_world(rl.load_scenario(tmp_path / "s.toml"), batch=1)
+    for a, b in zip(again.vehicles, compiled.vehicles, strict=True):
+        for var in ("x", "thrust_cmd", "y_ctrl"):
+            np.testing.assert_array_equal(a.dataset[var].values, b.dataset[var].values, var)
+    # it acts: against the same world without it, a vehicle stops or flies elsewhere
+    same = {  # the world, its vehicles and their references, without the interaction
+        k: v
+        for k, v in INTERACTIONS[name].items()
+        if not k.startswith("interactions.") and ".formation." not in k
+    }
+    plain = W.simulate_world(_world(same), batch=1)
+    moved = [
+        a.statuses != b.statuses
+        or float(np.nanmax(np.abs(a.dataset.x.values - b.dataset.x.values))) > 1e-6
+        for a, b in zip(compiled.vehicles, plain.vehicles, strict=True)
+    ]
+    assert any(moved), name

@@ -165,6 +165,42 @@ def test_scratch_arrays_on_the_stack_and_on_the_heap():
         numba.njit(lambda m: scratch(m, m))(3)  # n must be a compile-time constant
 
 
+def test_a_borrowed_row_is_the_row_without_a_reference_count():
+    """rotorlab._jit.borrow(a, b): compiled, the row a[b] of a C or strided array of 2 or 3
+    dimensions (its values, shape, and writes reaching a), as in Python; it refuses 1-D
+    arrays and non-integer rows at typing."""
+    import numba
+
+    from rotorlab._jit import borrow
+
+    @numba.njit
+    def touch2(a, b):
+        r = borrow(a, b)
+        r[0] += 1.0
+        return r.sum(), r.shape
+
+    @numba.njit
+    def touch3(a, b):
+        r = borrow(a, b)
+        r[0, 0] += 1.0
+        return r.sum(), r.shape
+
+    for a in (np.arange(24.0).reshape(4, 6), np.arange(60.0).reshape(3, 4, 5)):
+        touch = touch2 if a.ndim == 2 else touch3
+        for x in (a, a[:, ::2]):  # C and strided
+            want = x.copy()
+            got = touch(x.copy(), 2), touch.py_func(x.copy(), 2)
+            want[2].flat[0] += 1.0
+            assert got[0] == got[1] == (want[2].sum(), want[2].shape)
+            y = x.copy()
+            touch(y, 1)
+            assert y[1].flat[0] == x[1].flat[0] + 1.0 and np.sum(y != x) == 1
+    with pytest.raises(numba.TypingError):
+        numba.njit(lambda a: borrow(a, 0))(np.zeros(3))
+    with pytest.raises(numba.TypingError):
+        numba.njit(lambda a: borrow(a, 0.5))(np.zeros((3, 2)))
+
+
 def test_inliner_copies_share_one_scope_per_ir_copy():
     """rotorlab._jit._InlinerCopies (numba's inliner's ``copy``): the blocks of one IR copy
     share one new scope, equal to the original's; copying the same IR again, or another IR,

@@ -73,6 +73,19 @@ def test_far_apart_vehicles_with_every_interaction_fly_as_separate_runs():
     )
 
 
+def test_the_wakes_gaussian_skips_only_exact_zeros():
+    """``gauss`` (the wakes' exp without the call where it underflows) equals math.exp bit
+    for bit on both sides of the underflow, so skipping the far pairs' call changes nothing;
+    compiled (in the loop) and in Python."""
+    xs = np.concatenate(
+        [-np.logspace(-6, 3, 2000), np.linspace(-746.5, -744.5, 4001), [0.0, -745.1332]]
+    )
+    for x in xs:
+        want = math.exp(x)
+        assert ia.gauss.py_func(x) == want and ia.gauss(x) == want, x
+    assert math.exp(ia.EXP_ZERO) == 0.0 and math.exp(ia.EXP_ZERO + 1.0) > 0.0
+
+
 def test_downwash_follows_each_models_formula_and_is_zero_above():
     """The interaction kernel at sampled points: the lower vehicle gets gym-pybullet-drones'
     force or the jet's wind, the upper nothing."""
@@ -447,6 +460,21 @@ def test_a_pettingzoo_parallel_env_has_one_agent_per_vehicle():
     assert ends["gym-pybullet-drones"]["lower"][2] - ends["none"]["lower"][2] > 1e-3
     np.testing.assert_array_equal(ends["gym-pybullet-drones"]["upper"], ends["none"]["upper"])
     env.close()
+    env = ParallelEnv(scn, action="attitude", episode_s=0.5, seed=3)
+    env.reset(seed=1)
+    good = np.zeros(4)
+    for bad, needle in (
+        (np.zeros(3), r"actions\['lower'\]: shape must be \(4,\) .* got \(3,\)"),
+        ([0.0, np.nan, 0.0, 0.0], r"actions\['lower'\]\[1\]: nan is not finite"),
+        ("x", r"actions\['lower'\]: must be numbers"),
+    ):
+        with pytest.raises(WorldError, match=needle):
+            env.step({"lower": bad, "upper": good})
+    with pytest.raises(WorldError, match=r"actions: unknown agents \['ghost'\]"):
+        env.step({"lower": good, "upper": good, "ghost": good})
+    with pytest.raises(WorldError, match=r"actions: no action for \['upper'\]"):
+        env.step({"lower": good})
+    env.close()
     with pytest.raises(WorldError, match="a world of 2 vehicles, a multi-agent environment"):
         VectorEnv("hover", 2, scenario=scn)
     with pytest.raises(WorldError, match="has one vehicle; a ParallelEnv needs a world"):
@@ -645,3 +673,59 @@ def test_the_wind_is_logged_and_a_jet_shows_in_it():
 
     tr = tracks_of(res.dataset)
     assert tr[0].wind is not None and tr[0].wind[5, 2] == wind[0, 5, 2]
+
+
+_TWO = """extends = "beuchat-step"
+duration_s = 1.0
+[[vehicles]]
+name = "a"
+set = {{ "initial.p_W_m" = [0.0, 0.0, 1.0] {a} }}
+[[vehicles]]
+name = "b"
+set = {{ "initial.p_W_m" = [{bx}, 0.0, 1.0] {b} }}
+{rest}
+"""
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "bx", "rest", "needles"),
+    [
+        ("", "", 0.05, "", ["'a' and 'b' start 0.05 m apart"]),
+        (
+            "",
+            "",
+            2.0,
+            "[initial]\np_W_m = [0.0, 0.0, 2.0]\n[world]\nground_z_m = 1.5\n",
+            ["vehicles.a", "below world.ground_z_m = 1.5 m"],
+        ),
+        ("", ', "formation.leader" = "c"', 2.0, "", ["formation.leader 'c'", "(a, b)"]),
+        (
+            ', "formation.leader" = "b"',
+            ', "formation.leader" = "a"',
+            2.0,
+            "",
+            ["a cycle of leaders (a → b → a)"],
+        ),
+        ("", ', "formation.neighbours" = ["z"]', 2.0, "", ["formation.neighbours: 'z'"]),
+        ("", "", 2.0, "[interactions.collisions]\nradius_m = -0.1\n", ["radius_m"]),
+        ("", ', "duration_s" = 3.0', 2.0, "", ["vehicles.b.set: 'duration_s' is the world's"]),
+    ],
+)
+def test_bad_worlds_on_the_command_line_are_one_line_exit_2(tmp_path, a, b, bx, rest, needles):
+    from click.testing import CliRunner
+
+    from helpers import one_line_error
+    from rotorlab.cli import main
+
+    path = tmp_path / "w.toml"
+    path.write_text(_TWO.format(a=a, b=b, bx=bx, rest=rest))
+    res = CliRunner().invoke(main, ["run", str(path), "--out", str(tmp_path / "o"), "--quiet"])
+    one_line_error(res, *needles)
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_formation_outside_a_world_is_refused():
+    base = rl.load_scenario("beuchat-step")
+    for key, value in (("leader", "a"), ("neighbours", ["a"])):
+        with pytest.raises(ScenarioError, match=rf"formation\.{key}: .*only in a world"):
+            vehicle_scenarios(base.with_changes(**{f"formation.{key}": value}))

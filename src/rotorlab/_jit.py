@@ -303,6 +303,64 @@ def _register_scratch() -> None:
 _register_scratch()
 
 
+def borrow(a: Any, b: int) -> Any:
+    """Row ``b`` of the array ``a`` (``a[b]``, one dimension fewer), borrowed: compiled, the
+    view carries no reference count, so making it costs no atomic operation.
+
+    numba's ``a[b]`` of an array increments its owner's reference count (an atomic
+    instruction) and decrements it when the view dies. The batch loop makes ~25 such views
+    per run, which is nothing; a world's driver makes them for every vehicle at every step,
+    and there the two atomics per view were ~43 % of the time (``perf``: ``NRT_incref`` and
+    ``NRT_decref``, M = 16, one thread). A borrowed row is valid while ``a`` lives: the
+    caller must hold ``a`` for as long as the row is used (the loop's records, held by the
+    Python caller for the whole call), and must not return or keep it. ``b`` is not checked
+    against the bounds (the loop's rows are in range by construction). In Python (the Python
+    driver, ``NUMBA_DISABLE_JIT=1``) it is ``a[b]``.
+    """
+    return a[b]
+
+
+def _register_borrow() -> None:
+    """numba's typing and lowering of :func:`borrow`."""
+    from numba.core import cgutils, types
+    from numba.core.imputils import impl_ret_untracked, lower_builtin
+    from numba.extending import type_callable
+    from numba.np.arrayobj import make_array, populate_array
+
+    @type_callable(borrow)
+    def _typer(context: Any) -> Any:
+        def typer(a: Any, b: Any) -> Any:
+            if isinstance(a, types.Array) and a.ndim >= 2 and isinstance(b, types.Integer):
+                return a.copy(ndim=a.ndim - 1, layout="C" if a.layout == "C" else "A")
+            return None
+
+        return typer
+
+    @lower_builtin(borrow, types.Array, types.Integer)
+    def _lower(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        in_t, out_t = sig.args[0], sig.return_type
+        src = make_array(in_t)(context, builder, args[0])
+        shapes = cgutils.unpack_tuple(builder, src.shape, in_t.ndim)
+        strides = cgutils.unpack_tuple(builder, src.strides, in_t.ndim)
+        row = context.cast(builder, args[1], sig.args[1], types.intp)
+        offset = builder.mul(row, strides[0])
+        base = builder.bitcast(src.data, cgutils.voidptr_t)
+        data = builder.bitcast(builder.gep(base, [offset]), src.data.type)
+        out = make_array(out_t)(context, builder)
+        populate_array(
+            out,
+            data=data,
+            shape=shapes[1:],
+            strides=strides[1:],
+            itemsize=src.itemsize,
+            meminfo=None,
+        )
+        return impl_ret_untracked(context, builder, out_t, out._getvalue())
+
+
+_register_borrow()
+
+
 class _InlinerCopies:
     """The ``copy`` module as numba's IR inliner sees it: a deep copy of one IR's blocks
     shares one copy of their scope.

@@ -681,6 +681,12 @@ def wind_cmd(
     help="Measure worlds of 2-64 vehicles with every interaction on instead (docs/worlds.md).",
 )
 @click.option(
+    "--interactions-hz",
+    type=float,
+    default=None,
+    help="With --worlds: evaluate the interactions at this rate [Hz] (default: every step).",
+)
+@click.option(
     "--plot",
     "plot_path",
     type=click.Path(dir_okay=False),
@@ -695,6 +701,7 @@ def bench_cmd(
     scaling: bool,
     env_bench: bool,
     worlds_bench: bool,
+    interactions_hz: float | None,
     plot_path: str | None,
 ) -> None:
     """Measure P1 (single vehicle), P2 (batch), P3 (compilation) and P6 (realistic batches)
@@ -704,8 +711,11 @@ def bench_cmd(
     if env_bench:
         _bench_env(as_json, repeats, quick)
         return
+    if interactions_hz is not None and not worlds_bench:
+        _fail("--interactions-hz: applies to --worlds")
+        return
     if worlds_bench:
-        _bench_worlds(as_json, repeats, quick)
+        _bench_worlds(as_json, repeats, quick, interactions_hz)
         return
 
     try:
@@ -747,12 +757,21 @@ def bench_cmd(
         click.echo("rotorpy not installed (pip install 'rotorlab[bench]'): no peer ratio")
 
 
-def _bench_worlds(as_json: bool, repeats: int, quick: bool) -> None:
+def _bench_worlds(as_json: bool, repeats: int, quick: bool, rate_hz: float | None) -> None:
     """``rotorlab bench --worlds``: worlds of M vehicles against independent vehicles."""
     from rotorlab.bench import WORLD_SIZES, measure_worlds
 
     sizes = (2, 16) if quick else WORLD_SIZES
-    res = measure_worlds(sizes, repeats=1 if quick else repeats, vehicles=2000 if quick else 16_000)
+    try:
+        res = measure_worlds(
+            sizes,
+            repeats=1 if quick else repeats,
+            vehicles=2000 if quick else 16_000,
+            rate_hz=rate_hz,
+        )
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return
     if as_json:
         click.echo(json.dumps(json_safe(res), indent=2))
         return

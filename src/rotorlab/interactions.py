@@ -326,6 +326,19 @@ def ground_effect(height: float, rotor_r: float, weight: float) -> float:
     return weight * (1.0 / (1.0 - q * q) - 1.0)
 
 
+EXP_ZERO = -746.0
+"""Below this, exp(x) is exactly 0.0 in binary64 (it underflows past half the smallest
+subnormal, 4.9e-324, at x ≈ −745.13): a wake's Gaussian there needs no call."""
+
+
+@kernel
+def gauss(x: float) -> float:
+    """exp(x) for x ≤ 0, without the call where it is exactly 0.0 (:data:`EXP_ZERO`): the
+    same bits, and a sparse world's far pairs cost a comparison (the wakes' exp was a quarter
+    of a 16-vehicle world's time)."""
+    return 0.0 if x < EXP_ZERO else math.exp(x)
+
+
 @kernel
 def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
     """gym-pybullet-drones' downwash force [N] (≤ 0, along z) at Δz > 0 below, r off axis."""
@@ -333,7 +346,7 @@ def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
     b = GPD[1] * dz + GPD[2]
     if b == 0.0:
         return -a if r == 0.0 else 0.0
-    return -a * math.exp(-0.5 * (r / b) ** 2)
+    return -a * gauss(-0.5 * (r / b) ** 2)
 
 
 @kernel
@@ -344,7 +357,7 @@ def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> fl
     if uc > cap:
         uc = cap
     half = JET_S * dz
-    return uc * math.exp(-math.log(2.0) * (r / half) ** 2)
+    return uc * gauss(-math.log(2.0) * (r / half) ** 2)
 
 
 @kernel

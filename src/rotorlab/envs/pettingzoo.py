@@ -59,6 +59,23 @@ class ParallelEnv(_ParallelEnv):
         self._index = {a: j for j, a in enumerate(self.possible_agents)}
         self._zero = np.zeros(self.core.n_act)
 
+    def _action(self, name: str, x: Any) -> np.ndarray:
+        """Agent ``name``'s action as floats of the action space's shape, or refused naming
+        the agent (entries outside [−1, 1] are clipped and counted, as for one vehicle)."""
+        try:
+            a = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise WorldError(f"actions[{name!r}]: must be numbers, got {x!r:.60}") from None
+        if a.shape != self._zero.shape:
+            raise WorldError(
+                f"actions[{name!r}]: shape must be {self._zero.shape} (the {self.core.n_act} "
+                f"entries of its action level), got {a.shape}"
+            )
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            raise WorldError(f"actions[{name!r}][{bad[0]}]: {a[bad[0]]} is not finite")
+        return a
+
     def observation_space(self, agent: str) -> spaces.Box:
         return self._obs_space
 
@@ -87,7 +104,7 @@ class ParallelEnv(_ParallelEnv):
             raise WorldError(f"actions: no action for {missing}")
         a = np.stack(
             [
-                np.asarray(actions[name], dtype=float) if name in self.agents else self._zero
+                self._action(name, actions[name]) if name in self.agents else self._zero
                 for name in self.possible_agents
             ]
         )

@@ -58,11 +58,13 @@ def vehicle_scenarios(scn: Scenario) -> list[tuple[str, Scenario]]:
     start, then a ramp that carries the leader's velocity, :func:`rotorlab.references.
     follow_write`)."""
     if not scn.vehicles:
-        if scn.formation.leader is not None:
-            raise ScenarioError(
-                f"formation.leader: {scn.formation.leader!r}: a vehicle follows another only "
-                "in a world of several ([[vehicles]])"
-            )
+        f = scn.formation
+        for key, value in (("leader", f.leader), ("neighbours", f.neighbours or None)):
+            if value is not None:
+                raise ScenarioError(
+                    f"formation.{key}: {value!r}: a vehicle follows others only in a world of "
+                    "several ([[vehicles]])"
+                )
         return [("vehicle", scn)]
     out = []
     for m, entry in enumerate(scn.vehicles):
@@ -337,10 +339,11 @@ def _check_starts(scn: Scenario, pairs: list[tuple[str, Scenario]], setups: list
 
 
 def run_world(
-    ws: WorldSetup, *, notify: Callable[[str], None] | None = None
+    ws: WorldSetup, *, notify: Callable[[str], None] | None = None, python: bool = False
 ) -> tuple[RunLogs, FloatArray]:
     """Fly every world whole; the vehicles' raw logs (rows as the records) and the worlds'
-    records (:data:`rotorlab.interactions.RECORD_NAMES`, then a contact flag per vehicle)."""
+    records (:data:`rotorlab.interactions.RECORD_NAMES`, then a contact flag per vehicle).
+    ``python``: through the Python driver (the loop template as Python, the same kernels)."""
     first = ws.setups[0]
     if ws.scenario.plant.integrator == "dop853":
         raise ScenarioError("plant.integrator: a world flies rk4 or euler (dop853 is Python's)")
@@ -366,6 +369,7 @@ def run_world(
         ws.hover,
         ws.m,
         every=ws.every,
+        python=python,
     )
     out.xf_final[:] = state.xf
     return out, wr

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import helper, kernel, loop, scratch
+from rotorlab._jit import borrow, helper, kernel, loop, scratch
 from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
 from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
@@ -246,11 +246,11 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     # loops constant trip counts (Bindings.rotors; measured −29 % on the RK4 step)
     n_rotor = N_ROTORS if N_ROTORS > 0 else log_cmd.shape[1]
     nxf = N_STATES if N_STATES > 0 else xf_run.shape[0]  # constant: unrolled stage loops
-    # the engine state is flown in the loop's own copy, written back at the end (on the
-    # stack, like the arrays below, the loop was measured 10 % slower)
-    xf = np.zeros(nxf)
-    for i in range(nxf):
-        xf[i] = xf_run[i]
+    # the engine state is flown in its own row (borrowed, no reference count): a heap copy
+    # per call cost a world's vehicles, which resume at every step, an allocation each
+    # (measured +10 % for a 16-vehicle world without it, the batch unchanged: ab_loop 0.998,
+    # same bits); a copy on the stack, like the arrays below, was 10 % slower
+    xf = xf_run
     # the loop's work arrays, on its stack where their sizes are compile-time constants
     # (rotorlab._jit.scratch): LLVM then knows that a store to one changes no other array
     # and keeps values in registers through the inlined kernels (measured +5 % on the loop)
@@ -348,6 +348,8 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
                     break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         paused = k == k_pause  # a pause: what the world observes is what was measured here
+        if paused and not (outer_tick or inner_tick or log_tick or sense_tick or metric_tick):
+            plant_output(xf, y)  # the true output at the pause, for the world (y unused here)
         # 2. outer tick (the reference also at metric ticks and at a pause, for the world's
         # observation; one call site: each inlined copy costs compile time)
         if outer_tick or metric_tick or paused:
@@ -417,8 +419,6 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
             status = known_status(stp, PLANT_BAD_STATUS)
             k += 1
             break
-    for i in range(nxf):
-        xf_run[i] = xf[i]
     stats[0] = k * h
     stats[1] = sat_time
     stats[2] = k
@@ -469,24 +469,40 @@ def run_rows(
 
 @helper
 def row_run(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks: int) -> int:
-    """``run_vehicle`` on row b of the batch records for ``ticks`` steps."""
+    """``run_vehicle`` on row b of the batch records for ``ticks`` steps (its rows borrowed,
+    :func:`rotorlab._jit.borrow`: a world makes them for every vehicle at every step)."""
     return run_vehicle(
-        Params(p.vp[b], p.cp[b], p.rp[b], p.dp[b], p.fp[b], p.ep[b]),
-        State(s.xf[b], s.cs[b], s.ds[b], s.es[b], s.rng_d[b], s.rng_s[b], s.ls[b]),
+        Params(
+            borrow(p.vp, b),
+            borrow(p.cp, b),
+            borrow(p.rp, b),
+            borrow(p.dp, b),
+            borrow(p.fp, b),
+            borrow(p.ep, b),
+        ),
+        State(
+            borrow(s.xf, b),
+            borrow(s.cs, b),
+            borrow(s.ds, b),
+            borrow(s.es, b),
+            borrow(s.rng_d, b),
+            borrow(s.rng_s, b),
+            borrow(s.ls, b),
+        ),
         c,
         lim,
         Logs(
-            lg.x[b],
-            lg.y[b],
-            lg.yc[b],
-            lg.cmd[b],
-            lg.f[b],
-            lg.sat[b],
-            lg.cs[b],
-            lg.act[b],
-            lg.stats[b],
-            lg.acc[b],
-            lg.d[b],
+            borrow(lg.x, b),
+            borrow(lg.y, b),
+            borrow(lg.yc, b),
+            borrow(lg.cmd, b),
+            borrow(lg.f, b),
+            borrow(lg.sat, b),
+            borrow(lg.cs, b),
+            borrow(lg.act, b),
+            borrow(lg.stats, b),
+            borrow(lg.acc, b),
+            borrow(lg.d, b),
         ),
         ticks,
     )
@@ -498,7 +514,7 @@ def world_row(
 ) -> int:
     """:func:`row_run` with the row's own hover thrusts ``hv[b]`` (a world's vehicles may
     differ)."""
-    own = Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, hv[b])
+    own = Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, borrow(hv, b))
     return row_run(p, s, c, own, lg, b, ticks)
 
 
@@ -531,7 +547,7 @@ def run_worlds(
     (:mod:`rotorlab.interactions`), ``hv`` (rows, N) each vehicle's hover thrusts (the effort
     metric's zero)."""
     n_rotor = N_ROTORS if N_ROTORS > 0 else lg.cmd.shape[2]
-    _, _, _, _, o_yc, _, o_iw = ls_offsets(n_rotor)
+    _, _, _, o_y, o_yc, _, o_iw = ls_offsets(n_rotor)
     ys = np.zeros((m, N_Y))
     ycs = np.zeros((m, N_YC))
     iw = np.zeros((m, N_DIST))
@@ -554,12 +570,20 @@ def run_worlds(
                 alive[j] = lsw[b, LS_STATUS] == 0.0 and lsw[b, LS_DONE] == 0.0
                 if alive[j]:
                     k = int(lsw[b, LS_K])
-                    plant_output(s.xf[b], yrow)
-                    for i in range(N_Y):
-                        ys[j, i] = yrow[i]
-                    measured = lsw[b, LS_PHASE] != 0.0  # else not yet: the truth stands in
-                    for i in range(N_YC):
-                        ycs[j, i] = lsw[b, o_yc + i] if measured else (yrow[i] if i < N_Y else 0.0)
+                    # paused after measuring, the loop state holds the step's true output
+                    # (run_vehicle) and measurement; else (not yet flown) the truth stands in
+                    measured = lsw[b, LS_PHASE] != 0.0
+                    if measured:
+                        for i in range(N_Y):
+                            ys[j, i] = lsw[b, o_y + i]
+                        for i in range(N_YC):
+                            ycs[j, i] = lsw[b, o_yc + i]
+                    else:
+                        plant_output(borrow(s.xf, b), yrow)
+                        for i in range(N_Y):
+                            ys[j, i] = yrow[i]
+                        for i in range(N_YC):
+                            ycs[j, i] = yrow[i] if i < N_Y else 0.0
             if k < 0:  # every vehicle stopped or finished
                 break
             t = k * c.h

@@ -456,11 +456,13 @@ class Engine:
         every: int = 1,
         threads: int | None = None,
         pool: ThreadPoolExecutor | None = None,
+        python: bool = False,
     ) -> None:
         """Run every world of ``m`` vehicles in the batch records in place (``run_worlds``
         of the template: rows w m … w m + m − 1 are world w's vehicles, in lockstep with
         their interactions, evaluated every ``every`` physics steps and held between).
-        Worlds go to threads in blocks as :meth:`run` sends rows."""
+        Worlds go to threads in blocks as :meth:`run` sends rows; ``python``: through the
+        Python driver (:meth:`python_worlds`), in this thread."""
         if every < 1:
             raise EngineError(f"every: must be ≥ 1 physics step, got {every}")
         self.check_sizes(s, c, lg)
@@ -477,6 +479,8 @@ class Engine:
             )
         k = 1 if worlds <= 1 else min(worlds, int(threads) if threads is not None else _threads())
         entry = self.module.run_worlds
+        if python:
+            entry, k = self.python_worlds(), 1
         if k == 1:
             entry(p, s, c, lim, lg, status, wp, ip, wr, hv, m, every, 0, worlds)
             return
@@ -511,6 +515,16 @@ class Engine:
             ns = {**summed.__globals__, **fns}
             namespace[head] = types.FunctionType(summed.__code__, ns, summed.__name__)
         return types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__)
+
+    def python_worlds(self) -> Callable[..., None]:
+        """The template's world driver run as Python (``run_worlds`` and the loop it calls,
+        ``run_vehicle``, as Python functions) with the same compiled kernels: the Python
+        driver of a world."""
+        ns = dict(self.module.run_vehicle.py_func.__globals__)
+        for name in ("run_vehicle", "row_run", "world_row", "run_worlds"):
+            f = getattr(self.module, name).py_func
+            ns[name] = types.FunctionType(f.__code__, ns, f.__name__, f.__defaults__)
+        return ns["run_worlds"]
 
     def run_python(
         self,

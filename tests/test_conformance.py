@@ -59,6 +59,10 @@ RECIPES: dict[tuple[str, str], dict] = {
     ("reference", "test-circle"): {"reference": [{"kind": "test-circle", "height_m": 1.0,
                                                   "radius_m": 0.05}]},
     ("controller", "test-baro-pd"): {"sensors": {"kind": "test-baro"}},
+    # min-snap needs its waypoints (a 5 cm climb and a 10 deg turn over the hover)
+    ("reference", "min-snap"): {"reference": [{"kind": "min-snap", "times_s": [0.0, 0.5],
+                                               "waypoints_m": [[0.0, 0.0, 1.0], [0.0, 0.0, 1.05]],
+                                               "yaw_deg": [0.0, 10.0]}]},
     # open loop: the hover thrusts, held (a 0.5 s hover drifts only by round-off)
     ("controller", "open-loop"): {"controller": {"quantity": "thrust_N", "times_s": [0.0],
                                                  "values": [[0.07848] * 4]}},

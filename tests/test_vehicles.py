@@ -115,7 +115,10 @@ def test_vehicle_is_frozen(crazyflie):
             r"triangle inequality",
         ),
         ({"thrust_min_N": 6.0}, r"rotor 1: thrust_min_N = 6.0 must be < thrust_max_N = 5.0"),
-        ({"thrust_min_N": -1.0}, r"thrust_min_N.0: Input should be greater than or equal to 0"),
+        (
+            {"thrust_min_N": -1.0, "motor_model": "rotor-speed", "rotor_b_N_s2": 1e-8},
+            r"thrust_min_N = -1 N: a rotor that pulls .* needs motor_model = 'thrust'",
+        ),
         ({"motor_tau_s": -0.01}, r"motor_tau_s.0: Input should be greater than or equal to 0"),
         (
             {"rotor_y_m": [0.0, 0.0, 0.0, 0.0]},

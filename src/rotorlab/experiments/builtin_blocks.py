@@ -15,7 +15,8 @@ from rotorlab.control import (  # noqa: F401
     lqr_control,
     mlp_policy,
     open_loop,
+    se3,
 )
 from rotorlab.environment import wind  # noqa: F401
-from rotorlab.references import reference  # noqa: F401
+from rotorlab.references import min_snap, reference  # noqa: F401
 from rotorlab.sensors import sense  # noqa: F401

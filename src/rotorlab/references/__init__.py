@@ -148,7 +148,9 @@ class ReferenceComponent(BlockSpec):
     period_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 1.0
     """P [s] of step, sine, ramp and sawtooth."""
     delay_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
-    """Start time [s] of the component (0 before it; constant ignores it)."""
+    """Start time [s] of the component: step, ramp and sawtooth are 0 before it; a sine is
+    shifted by it (sin(2π(t − delay)/P) at every t: a cosine is a sine delayed by ¾ P);
+    constant ignores it."""
     xyz_m: tuple[
         Annotated[float, Field(allow_inf_nan=False)],
         Annotated[float, Field(allow_inf_nan=False)],

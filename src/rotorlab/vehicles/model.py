@@ -117,7 +117,9 @@ class Vehicle(StrictModel):
     rotor_c_m : sequence of float, length N
         Torque-to-thrust ratios c_i [m]; the sign is the spin (S2 §2.2, τ_i = c_i f_i).
     thrust_min_N, thrust_max_N : float or sequence, length N
-        Per-rotor thrust limits [N], 0 ≤ min < max.
+        Per-rotor thrust limits [N], min < max; min ≥ 0 for a real rotor. A negative
+        minimum (a rotor that pulls: reversible rotors, an idealisation such as Lee et al.
+        2010's thrust f ∈ ℝ) only with ``motor_model = "thrust"``.
     motor_tau_s : float or sequence
         First-order motor (thrust) time constant [s]; 0 means the thrust follows the command
         instantly (S2's model, which has no motor dynamics).
@@ -171,7 +173,7 @@ class Vehicle(StrictModel):
     rotor_x_m: tuple[FiniteFloat, ...]
     rotor_y_m: tuple[FiniteFloat, ...]
     rotor_c_m: tuple[FiniteFloat, ...]
-    thrust_min_N: tuple[NonNegFloat, ...] = Field(
+    thrust_min_N: tuple[FiniteFloat, ...] = Field(
         json_schema_extra={"doc_default": "`0.0` for every rotor", "doc_type": "number or list"}
     )
     thrust_max_N: tuple[PositiveFloat, ...] = Field(
@@ -250,6 +252,14 @@ class Vehicle(StrictModel):
                 raise ValueError(
                     f"{key} has {len(getattr(self, key))} entries, expected {n} (one per rotor)"
                 )
+        if min(self.thrust_min_N) < 0.0 and (
+            self.motor_model != "thrust" or self.thrust_map_N is not None
+        ):
+            raise ValueError(
+                f"thrust_min_N = {min(self.thrust_min_N):g} N: a rotor that pulls (reversible "
+                "rotors, an idealisation such as Lee et al. 2010's f ∈ ℝ) needs motor_model = "
+                "'thrust' without a thrust_map_N"
+            )
         for i, (lo, hi) in enumerate(zip(self.thrust_min_N, self.thrust_max_N)):
             if not lo < hi:
                 raise ValueError(
@@ -352,7 +362,7 @@ class Vehicle(StrictModel):
         if self.omega_min_rad_s is not None:
             wmin = self.omega_min_rad_s
         else:
-            wmin = tuple(math.sqrt(f / b) if b else 0.0 for f in self.thrust_min_N)
+            wmin = tuple(math.sqrt(max(f, 0.0) / b) if b else 0.0 for f in self.thrust_min_N)
         if self.omega_max_rad_s is not None:
             wmax = self.omega_max_rad_s
         else:

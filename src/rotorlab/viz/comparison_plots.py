@@ -48,7 +48,10 @@ def _label(rec: RunRecord) -> str:
 
 
 def _limits(ax: Any, series: list[np.ndarray]) -> None:
-    """Fit the axis to the reference and the completed runs (a fly-away would flatten them)."""
+    """Fit the axis to the reference and the completed runs (a fly-away would flatten them);
+    none completed: the axis as matplotlib drew it."""
+    if not series:
+        return
     vals = np.concatenate([np.ravel(v) for v in series])
     vals = vals[np.isfinite(vals)]
     if vals.size == 0:

@@ -41,7 +41,7 @@ from rotorlab.vehicles.kernel import R_C, R_TAU, R_X, R_Y, VP_G, VP_J, VP_JINV, 
 OPTS: dict[str, Any] = {"fastmath": set(FASTMATH), "error_model": "numpy"}
 N = 4  # rotors of the Crazyflie
 NX = 13 + N
-N1 = N + 1
+N1 = 2 * N + 2  # the plant input: thrusts, speeds, H, Ḣ
 
 
 def main() -> None:
@@ -78,7 +78,7 @@ def main() -> None:
     @numba.njit(**OPTS)
     def bound_constant(steps: int, xf: Any, cmd: Any, vp: Any, h: float) -> float:
         k1, k2, k3, k4, xt = np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX), np.zeros(NX)
-        c, eff, d, fb = np.zeros(N), np.ones(N), np.zeros(9), np.zeros(N + 1)
+        c, eff, d, fb = np.zeros(N), np.ones(N), np.zeros(9), np.zeros(N1)
         for i in range(N):
             c[i] = cmd[i]
         return fly(steps, h, xf, c, eff, d, vp, k1, k2, k3, k4, xt, fb)

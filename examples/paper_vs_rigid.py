@@ -18,8 +18,9 @@ def integrate(plant, x0, f, vp, t_end, h):
     eff = np.ones(len(f))
     xf = np.concatenate([x0, f])
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
+    fb = np.zeros(2 * len(f) + 2)  # the plant's input: thrusts, speeds, H, Ḣ
     for k in range(round(t_end / h)):
-        eng.step(k * h, h, xf, f, eff, np.zeros(9), vp, plant.n_states, *ws, np.zeros(len(f) + 1))
+        eng.step(k * h, h, xf, f, eff, np.zeros(9), vp, plant.n_states, *ws, fb)
         plant.project(xf)
     return xf
 

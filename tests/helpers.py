@@ -22,7 +22,7 @@ def integrate(plant, x0, thrust, vp, t_end, h, *, integrator="rk4", d=None, proj
     d = np.zeros(9) if d is None else np.asarray(d, dtype=float)
     ws = [np.zeros(xf.shape[0]) for _ in range(5)]
     eff = np.ones(n)
-    fb = np.zeros(n + 1)
+    fb = np.zeros(2 * n + 2)
     steps = round(t_end / h)
     for k in range(steps):
         eng.step(k * h, h, xf, cmd, eff, d, vp, plant.n_states, *ws, fb)

@@ -81,7 +81,7 @@ def test_linear_vs_nonlinear_error_is_second_order(crazyflie):
     for s in (0.04, 0.02, 0.01):
         x = s * direction
         out = np.zeros(12)
-        EULER.deriv(0.0, x, np.append(f0, 0.0), np.zeros(9), vp, out)
+        EULER.deriv(0.0, x, np.concatenate([f0, np.zeros(6)]), np.zeros(9), vp, out)
         errs.append(np.linalg.norm(out - lin.A @ x))
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     np.testing.assert_allclose(ratios, 4.0, rtol=0.1)

@@ -169,7 +169,7 @@ def test_s3_inertial_drag_hand_computed():
     a = np.zeros(13)
     wind = np.zeros(9)
     wind[0:3] = [1.0, 0.0, 0.0]
-    rb.deriv(0.0, x, np.zeros(5), wind, vp, a)
+    rb.deriv(0.0, x, np.zeros(10), wind, vp, a)
     rel = np.array([2.0, -2.0, 1.0])
     F = -0.5 * 1.2 * np.array([0.6 * 0.1, 0.6 * 0.1, 1.0 * 0.2]) * rel * np.abs(rel)
     np.testing.assert_allclose(a[3:6], F / 2.25 + [0, 0, -9.81], rtol=1e-12)
@@ -310,14 +310,17 @@ def test_gyroscopic_torque_hand_derived_against_s0_eq6():
     omega = np.array([1.0, 2.0, 3.0, 4.0])
     x = RIGID_BODY.make_state([0, 0, 0], [0, 0, 0], [0, 0, 0], [0.3, -0.2, 0.5])
     xf = np.concatenate([x, omega])
-    f = np.zeros(5)
+    f = np.zeros(10)  # thrusts, speeds, H, Ḣ
     motors.speed_thrust(xf, 13, np.zeros(4), vp, f)
     np.testing.assert_allclose(f[:4], 1.0 * omega**2)  # b = 1 (S0 Table I)
+    np.testing.assert_array_equal(f[4:8], omega)
     omega_r = omega[1] + omega[3] - omega[0] - omega[2]
-    assert f[4] == pytest.approx(0.01 * omega_r)
+    assert f[8] == pytest.approx(0.01 * omega_r)
     a, a0 = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), vp, a)
-    rb.deriv(0.0, x, np.append(f[:4], 0.0), np.zeros(9), vp, a0)  # same thrusts, H = 0
+    f0 = f.copy()
+    f0[8] = 0.0
+    rb.deriv(0.0, x, f0, np.zeros(9), vp, a0)  # same thrusts, H = 0
     p, q = 0.3, -0.2
     np.testing.assert_allclose(a[10] - a0[10], q * 0.01 / 0.03 * omega_r, rtol=1e-12)
     np.testing.assert_allclose(a[11] - a0[11], -p * 0.01 / 0.03 * omega_r, rtol=1e-12)
@@ -328,7 +331,7 @@ def test_doubling_rotor_speeds_quadruples_thrust():
     from rotorlab.actuators import motors
 
     vp = pack_vehicle(load_vehicle("aboudonia").replace(motor_model="rotor-speed"))
-    f1, f2 = np.zeros(5), np.zeros(5)
+    f1, f2 = np.zeros(10), np.zeros(10)
     xf = np.concatenate([np.zeros(13), [300.0, 310.0, 320.0, 330.0]])
     motors.speed_thrust(xf, 13, np.zeros(4), vp, f1)
     xf[13:] *= 2
@@ -343,7 +346,7 @@ def test_speed_commands_are_clipped_to_limits():
         motor_model="rotor-speed", motor_tau_s=0.0, omega_min_rad_s=100.0, omega_max_rad_s=600.0
     )
     vp = pack_vehicle(v)
-    f = np.zeros(5)
+    f = np.zeros(10)
     motors.speed_thrust(np.zeros(17), 13, np.array([100.0, 0.0, 5.518, -1.0]), vp, f)
     b = 2.55e-5
     np.testing.assert_allclose(f[:4], [b * 600**2, b * 100**2, 5.518, b * 100**2], rtol=1e-12)
@@ -439,7 +442,7 @@ def test_crazyflie_command_map_quantises_thrust():
 
     v = load_vehicle("crazyflie").replace(motor_model="thrust-command", motor_tau_s=0.0)
     vp = pack_vehicle(v)
-    f = np.zeros(5)
+    f = np.zeros(10)
     motors.command_thrust(np.zeros(17), 13, np.array([0.0785, 0.05, 1.0, -1.0]), vp, f)
     c0, c1, c2 = 5.484560e-4, 1.032633e-6, 2.130295e-11
     cmd = (-c1 + np.sqrt(c1 * c1 + 4 * c2 * (f[:4] - c0))) / (2 * c2)

@@ -42,9 +42,9 @@ def test_plant_template_falls_and_lifts():
 
     x, xdot = np.array([1.0, 0.0]), np.zeros(2)
     vp = pack_vehicle(load_vehicle("crazyflie"))
-    tmpl.deriv(0.0, x, np.zeros(5), np.zeros(9), vp, xdot)
+    tmpl.deriv(0.0, x, np.zeros(10), np.zeros(9), vp, xdot)
     assert xdot[1] == -9.81
-    tmpl.deriv(0.0, x, np.append(np.full(4, 0.1), 0.0), np.zeros(9), vp, xdot)
+    tmpl.deriv(0.0, x, np.concatenate([np.full(4, 0.1), np.zeros(6)]), np.zeros(9), vp, xdot)
     assert xdot[1] == (0.4 / 0.032 - 9.81)
 
 

@@ -982,6 +982,7 @@ def test_bench_announces_each_phase(monkeypatch):
     phases = [h.split(" (")[0].split(",")[0].split(" of ")[0] for h in heard]
     assert phases == [
         "bench: P1 single vehicle", "bench: P2 batch", "bench: P6 realistic batches",
+        "bench: P7 SE(3) and rotor aerodynamics batches",
         "bench: P3 first compile and cached load", "bench: the RotorPy peer",
     ], phases  # fmt: skip
 

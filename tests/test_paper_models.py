@@ -47,7 +47,7 @@ def test_aboudonia_literal_plant_is_rigid_body_with_x_y_reversed_near_hover():
 def test_aboudonia_plant_hover_trim_and_drag():
     v = load_vehicle("aboudonia")
     vp = pack_vehicle(v)
-    f = np.append(rl.hover_thrusts(v).thrusts_N, 0.0)  # N thrusts, then H
+    f = np.concatenate([rl.hover_thrusts(v).thrusts_N, np.zeros(6)])  # thrusts, Ω, H, Ḣ
     x = ABOUDONIA.make_state([0, 0, 5], [0, 0, 0], [0, 0, 0.7], [0, 0, 0])
     out = np.zeros(12)
     ABOUDONIA.deriv(0.0, x, f, np.zeros(9), vp, out)

@@ -84,7 +84,7 @@ def test_intermediate_axis_flips(axis, flips):
     w_axis = []
     for k in range(8000):  # 8 s at 1 kHz
         eng.step(k * 1e-3, 1e-3, xf, np.zeros(4), np.ones(4), np.zeros(9), vp, 13, *ws,
-                 np.zeros(5))  # fmt: skip
+                 np.zeros(10))  # fmt: skip
         RIGID_BODY.project(xf)
         w_axis.append(xf[10 + axis])
     w_axis = np.array(w_axis)
@@ -113,7 +113,7 @@ def test_quaternion_plant_matches_euler_model_away_from_gimbal_lock(cf):
 def test_reversing_spin_flips_only_yaw_torque(cf):
     vp = pack_vehicle(cf)
     rev = pack_vehicle(cf.replace(rotor_c_m=[-c for c in cf.rotor_c_m]))
-    f = np.array([0.07, 0.09, 0.08, 0.075, 0.0])  # N thrusts, then H
+    f = np.array([0.07, 0.09, 0.08, 0.075, 0, 0, 0, 0, 0.0, 0.0])  # thrusts, Ω, H, Ḣ
     x = RIGID_BODY.make_state([0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
     a, b = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), vp, a)
@@ -131,18 +131,18 @@ def test_permuting_rotors_with_geometry_changes_nothing(cf):
         rotor_y_m=[cf.rotor_y_m[i] for i in perm],
         rotor_c_m=[cf.rotor_c_m[i] for i in perm],
     )
-    f = np.array([0.07, 0.09, 0.08, 0.075, 0.0])  # N thrusts, then H
+    f = np.array([0.07, 0.09, 0.08, 0.075, 0, 0, 0, 0, 0.0, 0.0])  # thrusts, Ω, H, Ḣ
     x = RIGID_BODY.make_state([0, 0, 0], [0.3, 0, 0], [0.1, 0.2, 0.3], [1, 2, 3])
     a, b = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), pack_vehicle(cf), a)
-    rb.deriv(0.0, x, f[[*perm, 4]], np.zeros(9), pack_vehicle(pv), b)
+    rb.deriv(0.0, x, f[[*perm, *(4 + np.array(perm)), 8, 9]], np.zeros(9), pack_vehicle(pv), b)
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15)
 
 
 def test_doubling_thrust_doubles_thrust_acceleration(cf):
     """f ∝ Ω² ⇒ doubling the rotor speeds quadruples thrust; the plant is linear in f."""
     vp = pack_vehicle(cf)
-    f = np.array([0.07, 0.09, 0.08, 0.075, 0.0])  # N thrusts, then H
+    f = np.array([0.07, 0.09, 0.08, 0.075, 0, 0, 0, 0, 0.0, 0.0])  # thrusts, Ω, H, Ḣ
     x = RIGID_BODY.make_state([0, 0, 0], [0, 0, 0], [0.1, 0.2, 0.3], [0, 0, 0])
     a1, a4 = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), vp, a1)
@@ -157,20 +157,20 @@ def test_body_drag_opposes_air_relative_velocity(cf):
     drag = pack_vehicle(cf.replace(body_drag_N_s2_m2=(0.01, 0.02, 0.03)))
     x = RIGID_BODY.make_state([0, 0, 0], [2.0, -1.0, 0.5], [0, 0, 0], [0, 0, 0])
     a = np.zeros(13)
-    rb.deriv(0.0, x, np.zeros(5), np.zeros(9), drag, a)
+    rb.deriv(0.0, x, np.zeros(10), np.zeros(9), drag, a)
     m = cf.mass_kg
     expected = np.array([-0.01 * 4.0, 0.02 * 1.0, -0.03 * 0.25]) / m + [0, 0, -cf.gravity_m_s2]
     np.testing.assert_allclose(a[3:6], expected, rtol=1e-12)
     # moving with the wind: no drag
     d = np.zeros(9)
     d[0:3] = [2.0, -1.0, 0.5]
-    rb.deriv(0.0, x, np.zeros(5), d, drag, a)
+    rb.deriv(0.0, x, np.zeros(10), d, drag, a)
     np.testing.assert_allclose(a[3:6], [0, 0, -cf.gravity_m_s2], atol=1e-15)
 
 
 def test_zero_disturbance_changes_nothing_bit_for_bit(cf):
     vp = pack_vehicle(cf)
-    f = np.array([0.07, 0.09, 0.08, 0.075, 0.0])  # N thrusts, then H
+    f = np.array([0.07, 0.09, 0.08, 0.075, 0, 0, 0, 0, 0.0, 0.0])  # thrusts, Ω, H, Ḣ
     x = RIGID_BODY.make_state([0, 0, 0], [2.0, -1.0, 0.5], [0.1, 0, 0], [1, 0, 0])
     a, b = np.zeros(13), np.zeros(13)
     rb.deriv(0.0, x, f, np.zeros(9), vp, a)
@@ -189,7 +189,7 @@ def test_derivative_without_drag_code_bound_only_without_drag(cf, step_scenario)
     from rotorlab.experiments import runner
 
     vp = pack_vehicle(cf)
-    f = np.array([0.07, 0.09, 0.08, 0.075, 1e-5])
+    f = np.array([0.07, 0.09, 0.08, 0.075, 0, 0, 0, 0, 1e-5, 0.0])
     x = RIGID_BODY.make_state([0.1, 0, 1], [2.0, -1.0, 0.5], [0.1, -0.2, 0.3], [1, -2, 0.5])
     d = np.arange(9, dtype=float) * 0.01
     a, b = np.zeros(13), np.zeros(13)

@@ -111,6 +111,7 @@ def test_flatness_rates_are_the_derivatives_of_the_attitude_they_come_from():
         assert np.max(np.abs(out[:3])) > 0.05  # the path turns: a check with teeth
 
 
+@pytest.mark.slow  # needs RotorPy (the CI's slow step installs rotorlab[bench])
 def test_se3_equals_rotorpys_se3control_at_sampled_states():
     """With the rotorpy-crazyflie preset on RotorPy's own Crazyflie (its parameter file), the
     thrust and moment equal RotorPy 3.0.0's ``SE3Control.update`` at random states and flat

@@ -30,10 +30,19 @@ def test_presets_load_and_are_listed():
     names = list_presets()
     for required in ("crazyflie", "dfall-template", "malkow", "aboudonia", "hexa-x", "octo-x"):
         assert required in names
+    import warnings
+
+    from rotorlab.vehicles.model import InertiaWarning
+
     for name in names:
-        v = load_vehicle(name)
+        with warnings.catch_warnings(record=True) as heard:
+            warnings.simplefilter("always")
+            v = load_vehicle(name)
         assert v.n_rotors >= 4
         assert v.source, f"preset {name} must state its source"
+        # only a published vehicle that says so (RotorPy's Crazyflie) warns of its inertia
+        warned = [w for w in heard if issubclass(w.category, InertiaWarning)]
+        assert bool(warned) == (v.inertia_check == "warn") == bool(v.inertia_violation), name
 
 
 def test_crazyflie_values_from_seed_notes(crazyflie):

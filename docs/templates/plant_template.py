@@ -35,8 +35,9 @@ N_STATES = 2  # a vertical point mass: [z, ż]
 def deriv(t, x, f, d, vp, xdot):
     """m z̈ = Σ f_i + F_ext,z − m g (ignores attitude).
 
-    ``f`` has N + 1 entries: the N rotor thrusts [N], then the rotors' angular momentum
-    [N m s] (0 from a thrust model); ``body_wrench`` takes N from its length."""
+    ``f`` has 2 N + 2 entries: the N rotor thrusts [N], the N rotor speeds [rad/s], the
+    rotors' angular momentum [N m s] and its rate [N m] (``rotorlab.conventions.
+    ROTOR_INPUT_EXTRA``); ``body_wrench`` takes N from its length."""
     ft, _, _, _ = body_wrench(f, vp)
     xdot[0] = x[1]
     xdot[1] = (ft + d[5]) / vp[VP_MASS] - vp[VP_G]

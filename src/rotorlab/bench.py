@@ -14,6 +14,10 @@
   (``realistic_batch_vehicle_steps_per_s``), and S3's feedback linearisation with the
   disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
   (``fl_batch_vehicle_steps_per_s``).
+* **P7** — the modern baselines: ``se3`` with the flatness feed-forward on the Crazyflie
+  along a min-snap path (``se3_batch_vehicle_steps_per_s``), and on RotorPy's Hummingbird
+  preset with its rotor aerodynamics on and off (``aero_batch_…``, ``aero_off_batch_…``,
+  interleaved; ``aero_over_off`` the median ratio: what the aerodynamics cost).
 * **Reference** — a bare compiled loop (a 3-D point mass on a spring, RK4, no logs,
   no checks: :func:`reference_loop`) timed right before each P1 and P2 repeat, one thread
   (``reference_loop_steps_per_s``; ``single_vs_reference``, ``batch_vs_reference``: medians of
@@ -158,6 +162,46 @@ def realistic_scenarios(quick: bool) -> dict[str, Any]:
         duration_s=duration, **{"batch.perturb.mass_rel": 0.05}
     )
     return {"realistic": gust, "fl": fl}
+
+
+MIN_SNAP_PATH = {
+    "kind": "min-snap",
+    "waypoints_m": [
+        [0.0, 0.0, 1.0],
+        [1.0, 0.0, 1.5],
+        [1.0, 1.0, 1.0],
+        [0.0, 1.0, 2.0],
+        [0.0, 0.0, 1.0],
+    ],
+    "times_s": [0.0, 2.0, 4.0, 6.0, 8.0],
+    "yaw_deg": [0.0, 30.0, 60.0, 10.0, 0.0],
+}
+"""The min-snap path of the P7 batches (and of the se3 tests)."""
+
+
+def modern_scenarios(quick: bool) -> dict[str, Any]:
+    """The P7 scenarios (module docstring): SE(3) with the flatness feed-forward on the
+    Crazyflie along a min-snap path; the same controller on RotorPy's Hummingbird with its
+    rotor aerodynamics on, and off (its coefficients 0), for the aerodynamics' cost."""
+    import rotorlab as rl
+
+    duration = 0.5 if quick else 2.0
+    base = rl.load_scenario("beuchat-step").with_changes(
+        duration_s=duration,
+        reference=[MIN_SNAP_PATH],
+        controller={"kind": "se3"},
+        **{"initial.p_W_m": [0.0, 0.0, 1.0]},
+    )
+    aero = base.with_changes(vehicle={"preset": "rotorpy-hummingbird"})
+    off = aero.with_changes(
+        **{
+            "vehicle.rotor_drag_kg_rad": 0.0,
+            "vehicle.induced_inflow_kg_rad": 0.0,
+            "vehicle.translational_lift_kg_m": 0.0,
+            "vehicle.parasitic_drag_kg_m": [0.0, 0.0, 0.0],
+        }
+    )
+    return {"se3": base, "aero": aero, "aero_off": off}
 
 
 def batch_rate(scn: Any, batch_size: int, repeats: int) -> list[float]:
@@ -396,6 +440,15 @@ def run_benchmarks(
         k: _stats(batch_rate(v, batch_size, max(1, min(repeats, 3))))
         for k, v in realistic_scenarios(quick).items()
     }
+    phase("P7 SE(3) and rotor aerodynamics batches")
+    p7_scn = modern_scenarios(quick)
+    p7_rates: dict[str, list[float]] = {k: [] for k in p7_scn}
+    for v in p7_scn.values():
+        batch_rate(v, 2, 1)  # compile or load each loop first
+    for r in range(max(1, min(repeats, 3))):  # interleaved: the aerodynamics' cost is a ratio
+        for k in list(p7_scn) if r % 2 == 0 else list(p7_scn)[::-1]:
+            p7_rates[k] += batch_rate(p7_scn[k], batch_size, 1)
+    p7 = {k: _stats(v) for k, v in p7_rates.items()}
     phase("P3 first compile and cached load, in fresh processes")
     cold, warm = measure_compile()
     phase("the RotorPy peer (when installed)")
@@ -411,6 +464,13 @@ def run_benchmarks(
         "realistic_batch_stats": p6["realistic"],
         "fl_batch_vehicle_steps_per_s": p6["fl"]["median"],
         "fl_batch_stats": p6["fl"],
+        "se3_batch_vehicle_steps_per_s": p7["se3"]["median"],
+        "se3_batch_stats": p7["se3"],
+        "aero_batch_vehicle_steps_per_s": p7["aero"]["median"],
+        "aero_off_batch_vehicle_steps_per_s": p7["aero_off"]["median"],
+        "aero_over_off": statistics.median(
+            a / b for a, b in zip(p7_rates["aero"], p7_rates["aero_off"], strict=True)
+        ),
         "reference_loop_steps_per_s": statistics.median(ref1 + ref2),
         "reference_loop_stats": _stats(ref1 + ref2),
         "single_vs_reference": statistics.median(a / b for a, b in zip(p1, ref1)),

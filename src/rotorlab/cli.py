@@ -96,12 +96,16 @@ def main() -> None:
 @main.command("list")
 def list_cmd() -> None:
     """List vehicle presets and built-in scenarios."""
+    import warnings
+
     from rotorlab.experiments.scenario import list_builtin, load_scenario
     from rotorlab.vehicles.model import list_presets, load_vehicle
 
     click.echo("vehicle presets:")
     for name in list_presets():
-        v = load_vehicle(name)
+        with warnings.catch_warnings(record=True):  # a published inertia's stated warning
+            warnings.simplefilter("always")
+            v = load_vehicle(name)
         click.echo(f"  {name:16s} N={v.n_rotors}  m={v.mass_kg:g} kg  {v.description}")
     from rotorlab.blocks import REGISTRIES
 
@@ -745,9 +749,15 @@ def bench_cmd(
         ("batch", f"P2 batch of {res['batch_size']} [vehicle-steps/s]"),
         ("realistic_batch", "P6 wind+sensors+fault [vehicle-steps/s]"),
         ("fl_batch", "P6 FL + DOB, S3 plant [vehicle-steps/s]"),
+        ("se3_batch", "P7 SE(3) + min-snap [vehicle-steps/s]"),
     ):
         st = res[f"{key}_stats"]
         click.echo(f"{label:38s} {st['median']:14,.0f} {st['min']:14,.0f} {st['max']:14,.0f}")
+    click.echo(
+        f"{'P7 rotor aerodynamics: on / off':38s} {res['aero_over_off']:14.3f}"
+        f"  ({res['aero_batch_vehicle_steps_per_s']:,.0f} vs "
+        f"{res['aero_off_batch_vehicle_steps_per_s']:,.0f} vehicle-steps/s)"
+    )
     click.echo(f"{'P3 first compile (fresh process) [s]':38s} {res['compile_s']:14.2f}")
     click.echo(f"{'P3 cached load (fresh process) [s]':38s} {res['cached_compile_s']:14.2f}")
     if res.get("rotorpy_steps_per_s") is not None:

@@ -101,3 +101,17 @@ DISTURBANCE: Final = (
 N_MEAS: Final = len(MEASUREMENT)
 N_REF: Final = len(REFERENCE)
 N_DIST: Final = len(DISTURBANCE)
+
+ROTOR_INPUT_EXTRA: Final = 2
+"""The actuator's input to the plant, ``f`` (2 N + 2): the N delivered thrusts [N] (after a
+fault's effectiveness λ), the N rotor speeds Ω_i [rad/s] (as the rotor-speed motor spins
+them; a thrust model gives √(f_i/b) for a vehicle with rotor aerodynamics, their only
+reader, else 0), then H = J_r Σ sign(c_i) Ω_i [N m s] (the rotors' angular momentum about
+−z_B, for the gyroscopic torque) and Ḣ [N m] (its rate, for the reaction of the rotors'
+acceleration: from the rotor-speed motor where the vehicle asks for that reaction, else 0).
+A plant reads N as ``(f.shape[0] − 2) // 2`` (:func:`rotor_input_size`)."""
+
+
+def rotor_input_size(n_rotors: int) -> int:
+    """Entries of the actuator's input ``f`` to the plant for N rotors (2 N + 2)."""
+    return 2 * n_rotors + ROTOR_INPUT_EXTRA

@@ -3,8 +3,11 @@
 Actuator (motor) block interface (kernels; ``xf`` the engine state, the actuator's states
 at ``xf[nx:]``, ``cmd`` (N) the held thrust command [N], ``vp`` the packed vehicle):
 
-* ``thrust(xf, nx, cmd, vp, f)`` — delivered per-rotor thrust ``f[0:N]`` [N] and the rotors'
-  angular momentum ``f[N]`` [N m s];
+* ``thrust(xf, nx, cmd, vp, f)`` — the plant's input ``f`` (2 N + 2,
+  :data:`rotorlab.conventions.ROTOR_INPUT_EXTRA`): delivered per-rotor thrust ``f[0:N]`` [N],
+  the rotor speeds ``f[N:2N]`` [rad/s], the rotors' angular momentum ``f[2N]`` [N m s] and its
+  rate ``f[2N+1]`` [N m] (a thrust model calls :func:`rotorlab.actuators.motors.thrust_speeds`
+  for the last three);
 * ``deriv(xf, nx, cmd, vp, xdot)`` — the actuator states' derivative ``xdot[nx:]``,
   integrated with the plant;
 * ``limit(cmd, vp, out) -> int`` — the command clipped to the rotors' limits, and how many

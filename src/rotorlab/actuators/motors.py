@@ -40,8 +40,10 @@ from rotorlab.vehicles.kernel import (
     R_TAU,
     R_WMAX,
     R_WMIN,
+    VP_AERO,
     VP_B,
     VP_JR,
+    VP_JRDOT,
     VP_ROTORS,
     VP_TMAP,
 )
@@ -73,6 +75,34 @@ def no_output(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: Flo
     """Thrust models log no output of their own (their state is the thrust, logged as such)."""
 
 
+@helper
+def thrust_speeds(f: FloatArray, n: int, vp: FloatArray) -> None:
+    """The rest of the plant's input (:data:`rotorlab.conventions.ROTOR_INPUT_EXTRA`) for a
+    model without rotor-speed dynamics: Ω_i = √(f_i / b) for a vehicle with rotor
+    aerodynamics (their only reader; 0 for a rotor that pulls), else 0 — the square roots in
+    every stage of every step would cost the loops that never read them; no gyroscopic
+    momentum and no rotor acceleration (H = Ḣ = 0)."""
+    if f.shape[0] < 2 * n + 2:
+        return
+    b = vp[VP_B]
+    aero = vp[VP_AERO] + vp[VP_AERO + 1] + vp[VP_AERO + 2] + vp[VP_AERO + 3] > 0.0
+    for i in range(n):
+        f[n + i] = math.sqrt(f[i] / b) if aero and b > 0.0 and f[i] > 0.0 else 0.0
+    f[2 * n] = 0.0
+    f[2 * n + 1] = 0.0
+
+
+def plant_input(thrusts: FloatArray, vp: FloatArray) -> FloatArray:
+    """The plant's input ``f`` (2 N + 2) for the delivered ``thrusts`` of a model without
+    rotor-speed dynamics (:func:`thrust_speeds`): for trims, linearisations and tests."""
+    t = np.asarray(thrusts, dtype=float)
+    n = t.shape[0]
+    f = np.zeros(2 * n + 2)
+    f[:n] = t
+    thrust_speeds(f, n, np.asarray(vp, dtype=float))
+    return f
+
+
 @kernel
 def thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArray) -> None:
     """Delivered thrust: the lag state xf[nx + i] where τ > 0, the command where τ = 0."""
@@ -83,8 +113,7 @@ def thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArr
             f[i] = xf[nx + i]
         else:
             f[i] = cmd[i]
-    if f.shape[0] > n:
-        f[n] = 0.0  # no rotor-speed model: no gyroscopic momentum
+    thrust_speeds(f, n, vp)
 
 
 @kernel
@@ -125,17 +154,33 @@ def rotor_speed(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, i: int
 
 @kernel
 def speed_thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: FloatArray) -> None:
-    """f_i = b Ω_i² (S0 eq. 2, S3 eq. 8) and f[N] = J_r Σ sign(c_i) Ω_i (S0 eq. 7)."""
+    """f_i = b Ω_i² (S0 eq. 2, S3 eq. 8), the speeds Ω_i, H = J_r Σ sign(c_i) Ω_i (S0 eq. 7)
+    and Ḣ = J_r Σ sign(c_i) Ω̇_i with the motor's own Ω̇_i = (Ω_cmd,i − Ω_i)/τ_i (0 for a
+    rotor without lag: its speed jumps, no acceleration is modelled; 0 unless the vehicle
+    asks for the reaction, ``rotor_acceleration_torque``, its only reader)."""
     n = cmd.shape[0]
     b = vp[VP_B]
     c0 = VP_ROTORS + R_C * n
+    tau0 = VP_ROTORS + R_TAU * n
+    lo = VP_ROTORS + R_WMIN * n
+    hi = VP_ROTORS + R_WMAX * n
     H = 0.0
+    Hd = 0.0
+    full = f.shape[0] >= 2 * n + 2
+    react = vp[VP_JRDOT] != 0.0
     for i in range(n):
         w = rotor_speed(xf, nx, cmd, vp, i)
         f[i] = b * w * w
-        H += w if vp[c0 + i] > 0.0 else -w
-    if f.shape[0] > n:
-        f[n] = vp[VP_JR] * H
+        s = 1.0 if vp[c0 + i] > 0.0 else -1.0
+        H += s * w
+        if full:
+            f[n + i] = w
+            tau = vp[tau0 + i]
+            if tau > 0.0 and react:  # only where the plant reads it (a square root each)
+                Hd += s * (_speed_command(cmd[i], b, vp[lo + i], vp[hi + i]) - w) / tau
+    if full:
+        f[2 * n] = vp[VP_JR] * H
+        f[2 * n + 1] = vp[VP_JR] * Hd
 
 
 @kernel
@@ -191,8 +236,7 @@ def command_thrust(xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, f: 
             f[i] = xf[nx + i]
         else:
             f[i] = quantise_thrust(cmd[i], vp)
-    if f.shape[0] > n:
-        f[n] = 0.0
+    thrust_speeds(f, n, vp)
 
 
 @kernel

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rotorlab.actuators.allocation import hover_thrusts
+from rotorlab.actuators.motors import plant_input
 from rotorlab.math.rotations import quat_multiply
 from rotorlab.plants import EULER, RIGID_BODY, PlantModel
 from rotorlab.vehicles.kernel import pack_vehicle
@@ -200,7 +201,7 @@ def linearize(
 
     def f_full(x: FloatArray, f: FloatArray) -> FloatArray:
         out = np.zeros(plant.n_states)
-        plant.deriv(0.0, x, np.append(f, 0.0), d, vp, out)  # f: N thrusts, then H = 0
+        plant.deriv(0.0, x, plant_input(f, vp), d, vp, out)  # thrusts, Ω, H = Ḣ = 0
         return out
 
     if inputs == "rotors":

@@ -2,10 +2,11 @@
 
 Each plant is a :class:`PlantModel` bundle of four kernels with fixed signatures:
 
-* ``deriv(t, x, f, d, vp, xdot)`` — state derivative; ``f`` (N + 1) the per-rotor thrusts [N]
-  then the rotors' angular momentum [N m s] (0 from a thrust model; the rotor count is
-  ``f.shape[0] − 1``), ``d`` the disturbance vector (9), ``vp`` the packed vehicle
-  (:mod:`rotorlab.vehicles.kernel`).
+* ``deriv(t, x, f, d, vp, xdot)`` — state derivative; ``f`` (2 N + 2) the per-rotor thrusts
+  [N], the rotor speeds [rad/s], the rotors' angular momentum [N m s] and its rate [N m]
+  (:data:`rotorlab.conventions.ROTOR_INPUT_EXTRA`; the rotor count is
+  ``(f.shape[0] − 2) // 2``: :func:`rotorlab.plants.rigid_body.rotor_count`), ``d`` the
+  disturbance vector (9), ``vp`` the packed vehicle (:mod:`rotorlab.vehicles.kernel`).
 * ``project(x)`` — in-place projection after an integrator step (quaternion renormalisation).
 * ``check(x, vp) -> int`` — 0, or a :mod:`rotorlab.status` code that stops the run.
 * ``output(x, y)`` — the measurement y: the 12 entries of

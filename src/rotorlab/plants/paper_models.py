@@ -1,6 +1,6 @@
 """The two paper models, literal, as plants: Malkow S0 eq. (11) and Aboudonia S3 eq. (5), (7), (2).
 
-Both take the engine's per-rotor thrusts ``f[0:N]`` and ``f[N]`` = J_r Σ sign(c_i) Ω_i from a
+Both take the engine's per-rotor thrusts ``f[0:N]`` and H = J_r Σ sign(c_i) Ω_i (``f[2N]``) from a
 rotor-speed motor block (0 from a thrust model) and form the documents' inputs with the vehicle
 layout:
 ``[f_t, τx, τy, τz] = M_layout f`` (S0 eq. 2 / S3 eq. 18 — the presets reproduce both matrices).
@@ -9,7 +9,7 @@ layout:
 ẍ = u_z/m (cφ sθ cψ + sφ sψ), ÿ = u_z/m (cφ sθ sψ − sφ cψ), z̈ = u_z/m cφ cθ − g,
 φ̈ = ψ̇θ̇ (I_y − I_z)/I_x + θ̇ (J_r/I_x) Ω_r + u_φ/I_x,
 θ̈ = φ̇ψ̇ (I_z − I_x)/I_y − φ̇ (J_r/I_y) Ω_r + u_θ/I_y,
-ψ̈ = φ̇θ̇ (I_x − I_y)/I_z + u_ψ/I_z, with J_r Ω_r = f[N].
+ψ̈ = φ̇θ̇ (I_x − I_y)/I_z + u_ψ/I_z, with J_r Ω_r = H (``f[2N]``).
 *Errata:* (11) prints the ż row twice (dropped); S0 identifies Euler rates with body rates
 ("movement in φ and θ is small"), so the measured body rates are (φ̇, θ̇, ψ̇) here; the
 diagonal of J is used (S0: I = diag). Frames are rotorlab's (z up, ZYX), so the model agrees
@@ -18,7 +18,7 @@ with the rigid body near hover. External force/torque of ``d`` are added; S0 has
 **Aboudonia S3** — state ``[x, y, z, ẋ, ẏ, ż, φ, θ, ψ, p, q, r]``:
 eq. (5) ẍ = −sθ U1/m + d_x/m, ÿ = sφ cθ U1/m + d_y/m, z̈ = cφ cθ U1/m − g + d_z/m;
 eq. (7) ṗ = ((I_y − I_z) q r − I_p q ω_T + U2)/I_x, q̇ = ((I_z − I_x) p r + I_p p ω_T + U3)/I_y,
-ṙ = ((I_x − I_y) p q + U4)/I_z, with I_p ω_T = f[N];
+ṙ = ((I_x − I_y) p q + U4)/I_z, with I_p ω_T = H (``f[2N]``);
 eq. (2) φ̇ = (cψ p − sψ q)/cθ, θ̇ = sψ p + cψ q, ψ̇ = −cψ tθ p + sψ tθ q + r (its XYZ sequence);
 drag d_j of eq. (9)–(11) with S3's own R (eq. 1) and R̄ = |R| element-wise, velocities
 relative to the wind ``d[0:3]``; ``d[3:6]`` added as external force.
@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from rotorlab._jit import kernel
 from rotorlab.math.rotations import clear_angle, cos_below
 from rotorlab.plants.base import PlantModel, angles_of, register_plant
-from rotorlab.plants.rigid_body import body_wrench, s3_drag_acts
+from rotorlab.plants.rigid_body import body_wrench, rotor_momentum, s3_drag_acts
 from rotorlab.status import EULER_SINGULAR
 from rotorlab.vehicles.kernel import VP_AREA, VP_CD, VP_G, VP_J, VP_MASS, VP_RHO
 
@@ -87,7 +87,7 @@ def malkow_deriv(
     m, g = vp[VP_MASS], vp[VP_G]
     Ix, Iy, Iz = vp[VP_J], vp[VP_J + 4], vp[VP_J + 8]
     uz, ux, uy, upsi = body_wrench(f, vp)
-    jr_omega_r = f[f.shape[0] - 1]  # f: N thrusts, then the rotors' momentum
+    jr_omega_r, _ = rotor_momentum(f)  # the rotors' momentum (after thrusts and speeds)
     ph, phd = x[6], x[7]
     th, thd = x[8], x[9]
     ps, psd = x[10], x[11]
@@ -136,7 +136,7 @@ def aboudonia_deriv(
     m, g = vp[VP_MASS], vp[VP_G]
     Ix, Iy, Iz = vp[VP_J], vp[VP_J + 4], vp[VP_J + 8]
     U1, U2, U3, U4 = body_wrench(f, vp)
-    ip_omega_t = f[f.shape[0] - 1]  # f: N thrusts, then the rotors' momentum
+    ip_omega_t, _ = rotor_momentum(f)  # the rotors' momentum (after thrusts and speeds)
     ph, th, ps = x[6], x[7], x[8]
     p, q, r = x[9], x[10], x[11]
     cph, sph = math.cos(ph), math.sin(ph)

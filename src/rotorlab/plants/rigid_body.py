@@ -1,12 +1,13 @@
 """The truth plant: a rigid body with a quaternion attitude.
 
 State (13): ``x = [p_W(3), v_W(3), q_WB(4) = (w, x, y, z), w_B(3)]``.
-Input ``f`` (N + 1): per-rotor thrusts ``f[0:N]`` along +z_B, then ``f[N]`` = the rotors'
-angular momentum H = J_r Σ sign(c_i) Ω_i [N m s] from a rotor-speed motor block (gyroscopic
-torque ``[w_y H, −w_x H, 0]``, S0 eq. 6–7; 0 from a thrust model); disturbance ``d`` (9):
-wind_W, F_ext_W, tau_ext_B (see :mod:`rotorlab.conventions`). N is read from ``f``'s length,
-not from the vehicle vector, so that a loop compiled for a rotor count has constant-length
-rotor loops (measured −11 % on the RK4 step).
+Input ``f`` (2 N + 2, :data:`rotorlab.conventions.ROTOR_INPUT_EXTRA`): per-rotor thrusts
+``f[0:N]`` along +z_B, the rotor speeds Ω_i, then the rotors' angular momentum
+H = J_r Σ sign(c_i) Ω_i [N m s] from a rotor-speed motor block (gyroscopic torque
+``[w_y H, −w_x H, 0]``, S0 eq. 6–7; 0 from a thrust model) and its rate Ḣ; disturbance ``d``
+(9): wind_W, F_ext_W, tau_ext_B (see :mod:`rotorlab.conventions`). N is read from ``f``'s
+length, not from the vehicle vector, so that a loop compiled for a rotor count has
+constant-length rotor loops (measured −11 % on the RK4 step).
 
 Equations (Beuchat S2 §2.4, written without Euler angles):
 
@@ -40,13 +41,16 @@ from rotorlab._jit import helper, kernel
 from rotorlab.math.rotations import euler_from_quat_scalars, quat_from_euler
 from rotorlab.plants.base import PlantModel, register_plant
 from rotorlab.vehicles.kernel import (
+    VP_AERO,
     VP_AREA,
     VP_CD,
     VP_DRAG,
     VP_G,
     VP_J,
     VP_JINV,
+    VP_JRDOT,
     VP_MASS,
+    VP_PARA,
     VP_RHO,
     VP_ROTORS,
 )
@@ -57,10 +61,25 @@ N_STATES = 13
 
 
 @helper
+def rotor_count(f: FloatArray) -> int:
+    """N from the actuator's input ``f`` (2 N + 2: :data:`rotorlab.conventions.
+    ROTOR_INPUT_EXTRA`; a compile-time constant in a loop compiled for N rotors)."""
+    return (f.shape[0] - 2) // 2
+
+
+@helper
+def rotor_momentum(f: FloatArray) -> tuple[float, float]:
+    """(H, Ḣ): the rotors' angular momentum J_r Σ sign(c_i) Ω_i [N m s] and its rate [N m]
+    from the actuator's input ``f``."""
+    n = rotor_count(f)
+    return f[2 * n], f[2 * n + 1]
+
+
+@helper
 def body_wrench(f: FloatArray, vp: FloatArray) -> tuple[float, float, float, float]:
     """(Σf, τx, τy, τz) with τ_B = M_layout[1:] f — S2 eq. (2.16); f[0:N] are the thrusts
-    (f has N + 1 entries, the last is the rotors' angular momentum)."""
-    n = f.shape[0] - 1
+    (:data:`rotorlab.conventions.ROTOR_INPUT_EXTRA`: then the speeds, H and Ḣ)."""
+    n = rotor_count(f)
     ft = 0.0
     tx = 0.0
     ty = 0.0
@@ -72,6 +91,67 @@ def body_wrench(f: FloatArray, vp: FloatArray) -> tuple[float, float, float, flo
         ty -= fi * vp[VP_ROTORS + i]  # -x_i
         tz += fi * vp[VP_ROTORS + 2 * n + i]  # c_i
     return ft, tx, ty, tz
+
+
+@helper
+def rotor_aero_wrench(
+    vbx: float,
+    vby: float,
+    vbz: float,
+    wx: float,
+    wy: float,
+    wz: float,
+    f: FloatArray,
+    vp: FloatArray,
+) -> tuple[float, float, float, float, float, float]:
+    """The rotor aerodynamics' force and moment in the body frame, RotorPy's lumped model
+    (Folk et al., "RotorPy", 2023, §III-B; ``rotorpy/vehicles/multirotor.py``,
+    ``compute_body_wrench``), and the rotors' acceleration reaction.
+
+    With v_B the air-relative velocity in the body frame and each hub at r_i = (x_i, y_i, 0),
+    its local airspeed v_i = v_B + ω × r_i; with Ω_i the rotor speed (the actuator's input):
+
+    * translational lift ΔT_i = k_h (v_i,x² + v_i,y²) along z_B (added to the rotor's thrust);
+    * rotor drag and induced inflow H_i = −Ω_i diag(k_d, k_d, k_z) v_i at the hub;
+    * flapping moment M_i = −k_flap Ω_i (v_i × e₃);
+    * parasitic drag D = −|v_B| diag(c_D) v_B at the centre of mass;
+    * the force Σ (ΔT_i e₃ + H_i) + D, the moment Σ (r_i × (ΔT_i e₃ + H_i) + M_i);
+    * the rotors' acceleration reaction Ḣ e₃ (Ḣ = J_r Σ sign(c_i) Ω̇_i, from the motor) when
+      the vehicle asks for it: d/dt of the rotors' momentum −H e₃ acts back on the body.
+    """
+    n = rotor_count(f)
+    kd, kz, kh, kflap = vp[VP_AERO], vp[VP_AERO + 1], vp[VP_AERO + 2], vp[VP_AERO + 3]
+    fx = fy = fz = 0.0
+    mx = my = mz = 0.0
+    for i in range(n):
+        xi = vp[VP_ROTORS + i]
+        yi = vp[VP_ROTORS + n + i]
+        w = f[n + i]
+        # ω × r_i with r_i = (x_i, y_i, 0)
+        vix = vbx - wz * yi
+        viy = vby + wz * xi
+        viz = vbz + wx * yi - wy * xi
+        lift = kh * (vix * vix + viy * viy)
+        hx = -w * kd * vix
+        hy = -w * kd * viy
+        hz = -w * kz * viz + lift
+        fx += hx
+        fy += hy
+        fz += hz
+        # r_i × (H_i + ΔT_i e₃), and the flapping moment −k_flap Ω (v_i × e₃)
+        # = −k_flap Ω (v_i,y, −v_i,x, 0)
+        mx += yi * hz - kflap * w * viy
+        my += -xi * hz + kflap * w * vix
+        mz += xi * hy - yi * hx
+    cx, cy, cz = vp[VP_PARA], vp[VP_PARA + 1], vp[VP_PARA + 2]
+    speed = math.sqrt(vbx * vbx + vby * vby + vbz * vbz)
+    fx -= speed * cx * vbx
+    fy -= speed * cy * vby
+    fz -= speed * cz * vbz
+    if vp[VP_JRDOT] != 0.0:
+        _, hdot = rotor_momentum(f)
+        mz += hdot
+    return fx, fy, fz, mx, my, mz
 
 
 @helper
@@ -87,6 +167,7 @@ def rigid_body_accel(
     d: FloatArray,
     vp: FloatArray,
     drag: bool,
+    aero: bool = False,
 ) -> tuple[float, float, float, float, float, float]:
     """Translational (S2 eq. 2.5) and rotational (S2 eq. 2.8) accelerations.
 
@@ -94,7 +175,9 @@ def rigid_body_accel(
     (a_W, ẇ_B) as a 6-tuple. Shared by the quaternion plant and the Euler-angle plant.
     ``drag`` (a constant at every call site): False leaves both drag models out of the
     compiled code, for vehicles without drag (:func:`specialise`); True computes them where the
-    vehicle's coefficients are non-zero.
+    vehicle's coefficients are non-zero. ``aero`` (also a constant): the rotor aerodynamics and
+    the rotors' acceleration reaction (:func:`rotor_aero_wrench`) — compiled only into
+    :func:`deriv_aero`, so the loops without them keep their machine code and numbers.
     """
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
     m = vp[VP_MASS]
@@ -106,7 +189,19 @@ def rigid_body_accel(
     vry = vy - d[1]
     vrz = vz - d[2]
     cdx, cdy, cdz = vp[VP_DRAG], vp[VP_DRAG + 1], vp[VP_DRAG + 2]
-    if drag and (cdx != 0.0 or cdy != 0.0 or cdz != 0.0):
+    mx_b = my_b = mz_b = 0.0  # the rotor aerodynamics' moment (body frame)
+    if aero:  # rotor aerodynamics with both drags: deriv_aero only
+        vbx = r00 * vrx + r10 * vry + r20 * vrz
+        vby = r01 * vrx + r11 * vry + r21 * vrz
+        vbz = r02 * vrx + r12 * vry + r22 * vrz
+        ax_b, ay_b, az_b, mx_b, my_b, mz_b = rotor_aero_wrench(vbx, vby, vbz, wx, wy, wz, f, vp)
+        fbx = -cdx * vbx * abs(vbx) + ax_b
+        fby = -cdy * vby * abs(vby) + ay_b
+        fbz = ft - cdz * vbz * abs(vbz) + az_b
+        fwx = r00 * fbx + r01 * fby + r02 * fbz
+        fwy = r10 * fbx + r11 * fby + r12 * fbz
+        fwz = r20 * fbx + r21 * fby + r22 * fbz
+    elif drag and (cdx != 0.0 or cdy != 0.0 or cdz != 0.0):
         vbx = r00 * vrx + r10 * vry + r20 * vrz
         vby = r01 * vrx + r11 * vry + r21 * vrz
         vbz = r02 * vrx + r12 * vry + r22 * vrz
@@ -128,7 +223,7 @@ def rigid_body_accel(
     dwx = 0.0
     dwy = 0.0
     dwz = 0.0
-    if drag and au + av + aw > 0.0:  # skipped for vehicles without S3 drag (areas are ≥ 0)
+    if (drag or aero) and au + av + aw > 0.0:  # skipped without S3 drag (areas are ≥ 0)
         half_rho = 0.5 * vp[VP_RHO]
         ax_ = abs(r00) * au + abs(r01) * av + abs(r02) * aw
         ay_ = abs(r10) * au + abs(r11) * av + abs(r12) * aw
@@ -146,11 +241,15 @@ def rigid_body_accel(
     hz = vp[j + 6] * wx + vp[j + 7] * wy + vp[j + 8] * wz
     # rotor gyroscopic torque (S0 eq. 6–7, S3 eq. 6–7): −w × h_r with the rotors' angular
     # momentum h_r = −H e_z, H = J_r Σ sign(c_i) Ω_i (a rotor with c_i > 0 spins clockwise
-    # seen from above, its spin vector along −z_B), given by the motor block in f[N]
-    H = f[f.shape[0] - 1]
+    # seen from above, its spin vector along −z_B), given by the motor block (f[2N])
+    H, _ = rotor_momentum(f)
     rx = tx + d[6] - (wy * hz - wz * hy) + wy * H
     ry = ty + d[7] - (wz * hx - wx * hz) - wx * H
     rz = tz + d[8] - (wx * hy - wy * hx)
+    if aero:
+        rx += mx_b
+        ry += my_b
+        rz += mz_b
     ji = VP_JINV
     return (
         ax,
@@ -182,12 +281,20 @@ def quat_rotmat_tuple(
 
 @helper
 def _deriv(
-    x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray, drag: bool
+    x: FloatArray,
+    f: FloatArray,
+    d: FloatArray,
+    vp: FloatArray,
+    xdot: FloatArray,
+    drag: bool,
+    aero: bool = False,
 ) -> None:
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wx, wy, wz = x[10], x[11], x[12]
     R = quat_rotmat_tuple(qw, qx, qy, qz)
-    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, drag)
+    ax, ay, az, wdx, wdy, wdz = rigid_body_accel(
+        R, x[3], x[4], x[5], wx, wy, wz, f, d, vp, drag, aero
+    )
     xdot[0] = x[3]
     xdot[1] = x[4]
     xdot[2] = x[5]
@@ -228,12 +335,25 @@ def deriv_no_drag(
     _deriv(x, f, d, vp, xdot, False)
 
 
+@kernel
+def deriv_aero(
+    t: float, x: FloatArray, f: FloatArray, d: FloatArray, vp: FloatArray, xdot: FloatArray
+) -> None:
+    """:func:`deriv` with the rotor aerodynamics and the rotors' acceleration reaction
+    (:func:`rotor_aero_wrench`), bound by :func:`specialise` for vehicles that set any of
+    them (every other vehicle flies the loop it flew before, bit for bit)."""
+    _deriv(x, f, d, vp, xdot, True, True)
+
+
 def specialise(vp: FloatArray) -> dict[str, object]:
     """The kernels to bind for runs with packed vehicle parameters ``vp`` (runs × n, or one
-    run): :func:`deriv_no_drag` when no run has drag (body drag c_d and S3 drag areas all 0),
-    else none (:func:`deriv` stays). Decided by the runs' own vehicles, so a run's kernels
-    (and numbers) do not depend on the batch or campaign chunk it flies in."""
+    run): :func:`deriv_aero` when a run has rotor aerodynamics, parasitic drag or the rotors'
+    acceleration reaction; :func:`deriv_no_drag` when no run has drag (body drag c_d and S3
+    drag areas all 0); else none (:func:`deriv` stays). Decided by the runs' own vehicles, so
+    a run's kernels (and numbers) do not depend on the batch or campaign chunk it flies in."""
     v = np.atleast_2d(np.asarray(vp, dtype=float))
+    if np.any(v[:, VP_AERO : VP_JRDOT + 1] != 0.0):
+        return {"deriv": deriv_aero}
     if np.all(v[:, VP_DRAG : VP_DRAG + 3] == 0.0) and np.all(v[:, VP_AREA : VP_AREA + 3] == 0.0):
         return {"deriv": deriv_no_drag}
     return {}

@@ -64,7 +64,9 @@ LOG_D = 0  # 1: d is logged at log ticks (air moves, or a world); 0 compiles it 
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
-N_F = N_ROTORS + 1 if N_ROTORS > 0 else 0  # entries of f (thrusts, then H) compiled in
+N_F = (
+    2 * N_ROTORS + 2 if N_ROTORS > 0 else 0
+)  # entries of f (rotorlab.conventions.ROTOR_INPUT_EXTRA)
 # the measurement entries the loop reads, by name (numba folds module integers: the machine
 # code is that of literal indices)
 Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
@@ -118,7 +120,7 @@ def step(
     fbuf: FloatArray,
 ) -> None:
     """One step of the bound integrator in place: classical RK4 (``INTEGRATOR = 0``) or
-    explicit Euler (1); k1, k2, xt (len(xf)) and fbuf (N + 1) are workspaces (k3, k4 unused).
+    explicit Euler (1); k1, k2, xt (len(xf)) and fbuf (2 N + 2) are workspaces (k3, k4 unused).
 
     The stages are one loop around one ``rhs`` call: the loop's compile time grows with the
     number of places a kernel is inlined (numba copies its IR to every call site); with this
@@ -171,7 +173,7 @@ def derivative(
 ) -> FloatArray:
     """The engine-state derivative (for the adaptive reference path and tests)."""
     out = np.zeros(xf.shape[0])
-    fbuf = np.zeros(cmd.shape[0] + 1)
+    fbuf = np.zeros(2 * cmd.shape[0] + 2)
     rhs(t, xf, cmd, eff, d, vp, nx, fbuf, out)
     return out
 
@@ -262,13 +264,13 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     cmd_lim = scratch(N_ROTORS, n_rotor)  # within the actuators' limits
     cmd_applied = scratch(N_ROTORS, n_rotor)  # what the rotors are asked for, after faults
     eff = scratch(N_ROTORS, n_rotor)  # rotor effectiveness λ (fault block)
-    fbuf = scratch(N_F, n_rotor + 1)  # thrusts, then the rotors' momentum (motor block)
+    fbuf = scratch(N_F, 2 * n_rotor + 2)  # thrusts, speeds, momentum and its rate (motor)
     k1 = scratch(N_STATES, nxf)
     k2 = scratch(N_STATES, nxf)
     k3 = scratch(N_STATES, nxf)
     k4 = scratch(N_STATES, nxf)
     xt = scratch(N_STATES, nxf)
-    fstage = scratch(N_F, n_rotor + 1)
+    fstage = scratch(N_F, 2 * n_rotor + 2)
     dt_inner = h * r_inner
     tilt_clear = clear_angle(min_tilt_cos)  # |γ| + |β| below it: no cosine needed
     # the loop state (rotorlab.sim.records.LoopState): a fresh run, or one resumed where an

@@ -18,6 +18,9 @@ VP_RHO     1       air density ρ [kg/m³]
 VP_B       1       rotor thrust coefficient b [N s²] (0 without a rotor-speed model)
 VP_JR      1       rotor inertia J_r [kg m²] (0 without)
 VP_TMAP    4       command → thrust map F = c0 + c1 cmd + c2 cmd² [N], and cmd_max
+VP_AERO    4       rotor aerodynamics k_d, k_z [kg/rad], k_h [kg/m], k_flap [kg m/rad]
+VP_PARA    3       parasitic drag c_D (body x, y, z) [N/(m/s)²]
+VP_JRDOT   1       1: the rotors' acceleration reaction J_r Ω̇ acts (0: neglected)
 VP_ROTORS  8N      x_i, y_i, c_i, f_min, f_max, τ_motor, Ω_min, Ω_max (N each)
 =========  ======  ===================================================
 """
@@ -43,7 +46,10 @@ VP_RHO = 30
 VP_B = 31
 VP_JR = 32
 VP_TMAP = 33
-VP_ROTORS = 37
+VP_AERO = 37
+VP_PARA = 41
+VP_JRDOT = 44
+VP_ROTORS = 45
 N_ROTOR_FIELDS = 8
 R_X, R_Y, R_C, R_FMIN, R_FMAX, R_TAU, R_WMIN, R_WMAX = range(N_ROTOR_FIELDS)
 
@@ -94,6 +100,14 @@ def pack_vehicle(vehicle: Vehicle) -> NDArray[np.float64]:
     if vehicle.thrust_map_N is not None:
         vp[VP_TMAP : VP_TMAP + 3] = vehicle.thrust_map_N
         vp[VP_TMAP + 3] = vehicle.thrust_map_cmd_max
+    vp[VP_AERO : VP_AERO + 4] = (
+        vehicle.rotor_drag_kg_rad,
+        vehicle.induced_inflow_kg_rad,
+        vehicle.translational_lift_kg_m,
+        vehicle.flapping_kg_m_rad,
+    )
+    vp[VP_PARA : VP_PARA + 3] = vehicle.parasitic_drag_kg_m
+    vp[VP_JRDOT] = 1.0 if vehicle.rotor_acceleration_torque else 0.0
     wmin, wmax = vehicle.rotor_speed_limits_rad_s
     vp[rotor_field(R_WMIN, n)] = wmin
     vp[rotor_field(R_WMAX, n)] = wmax

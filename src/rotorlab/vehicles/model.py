@@ -197,6 +197,24 @@ class Vehicle(StrictModel):
     drag_areas_m2: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     drag_coefficients: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
     air_density_kg_m3: PositiveFloat = 1.2
+    rotor_drag_kg_rad: NonNegFloat = 0.0
+    """k_d: each rotor's drag (H-force) in its plane, −Ω_i k_d v_i,xy [N per (rad/s · m/s)]
+    (RotorPy's lumped rotor aerodynamics; 0: off)."""
+    induced_inflow_kg_rad: NonNegFloat = 0.0
+    """k_z: the induced-inflow force along each rotor's axis, −Ω_i k_z v_i,z [N per
+    (rad/s · m/s)]."""
+    translational_lift_kg_m: NonNegFloat = 0.0
+    """k_h: the translational lift, k_h (v_i,x² + v_i,y²) added to each rotor's thrust
+    [N/(m/s)²]."""
+    flapping_kg_m_rad: NonNegFloat = 0.0
+    """k_flap: the blade-flapping moment −k_flap Ω_i (v_i × e₃) at each hub [N m per
+    (rad/s · m/s)]."""
+    parasitic_drag_kg_m: tuple[NonNegFloat, NonNegFloat, NonNegFloat] = (0.0, 0.0, 0.0)
+    """c_D (body x, y, z): the frame's drag −|v_B| diag(c_D) v_B at the centre of mass
+    [N/(m/s)²] (RotorPy's form; S2's per-axis body drag is ``body_drag_N_s2_m2``)."""
+    rotor_acceleration_torque: bool = False
+    """On: the reaction of each rotor's acceleration about its axis, J_r Σ sign(c_i) Ω̇_i
+    along z_B (needs ``rotor_inertia_kg_m2`` and the rotor-speed motor with a lag)."""
     inertia_check: Literal["strict", "warn"] = "strict"
     """strict: refuse an inertia whose principal moments break the triangle inequality;
     warn: accept it with an :class:`InertiaWarning` (for published vehicles that break it
@@ -306,6 +324,19 @@ class Vehicle(StrictModel):
                         f"= {c:.6g} m (|c_i| = d/b, the sign gives the spin); give consistent "
                         "values or leave rotor_d_N_m_s2 out"
                     )
+        if self.rotor_aero and self.rotor_b_N_s2 is None:
+            raise ValueError(
+                "rotor aerodynamics (rotor_drag_kg_rad, induced_inflow_kg_rad, "
+                "translational_lift_kg_m, flapping_kg_m_rad) need rotor_b_N_s2: the rotor "
+                "speeds Ω_i = √(f_i / b)"
+            )
+        if self.rotor_acceleration_torque and (
+            self.rotor_inertia_kg_m2 is None or self.motor_model != "rotor-speed"
+        ):
+            raise ValueError(
+                "rotor_acceleration_torque: needs rotor_inertia_kg_m2 and motor_model = "
+                "'rotor-speed' (the motor's Ω̇)"
+            )
         rank = int(np.linalg.matrix_rank(self.M_layout))
         if rank < 4:
             raise ValueError(
@@ -325,6 +356,16 @@ class Vehicle(StrictModel):
                 f"(by {100.0 * (i3 - i1 - i2) / i3:.2g} %)"
             )
         return ""
+
+    @property
+    def rotor_aero(self) -> bool:
+        """Whether any of the rotor-aerodynamic coefficients is non-zero."""
+        return (
+            self.rotor_drag_kg_rad > 0.0
+            or self.induced_inflow_kg_rad > 0.0
+            or self.translational_lift_kg_m > 0.0
+            or self.flapping_kg_m_rad > 0.0
+        )
 
     @property
     def n_rotors(self) -> int:

@@ -217,3 +217,47 @@ def test_bad_min_snap_waypoints_are_refused_naming_the_entry(entry, needle):
         rl.load_scenario("beuchat-step").with_changes(reference=[{"kind": "min-snap", **entry}])
     assert needle in str(err.value) and "reference.0" in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def test_malkow_min_snap_paths_pass_through_s0s_curves():
+    """The built-in malkow-min-snap: its two min-snap references pass through S0's helix and
+    figure-eight at every sample time (the waypoints are the curves rounded to 0.1 mm) and are
+    at rest at both ends, where S0's curves move: the rest condition pulls the path off the
+    curve between the samples, most in the first and last segments (0.65 m on the helix,
+    0.75 m on the figure-eight),
+    decaying by about half per segment (measured), so that the middle third keeps within
+    6 cm (helix 2.4 cm, figure-eight 5.1 cm)."""
+    import rotorlab as rl
+    from rotorlab.experiments.runner import build
+
+    scn = rl.load_scenario("malkow-min-snap")
+    curves = {
+        "helix-min-snap": lambda t: np.column_stack(
+            [2 * np.sin(2 * np.pi * t / 10), 2 * np.cos(2 * np.pi * t / 10) - 2, 1 + 4 * t / 30]
+        ),
+        "figure-eight-min-snap": lambda t: np.column_stack(
+            [2 * np.sin(2 * np.pi * t / 12), np.sin(2 * np.pi * t / 6), 4 - 2 * t / 24]
+        ),
+    }
+    for case in scn.cases:
+        one = scn.run_of(case, scn.variants[0])
+        block = build(one).blocks["reference"]
+        ref = one.reference[0]
+        times = np.asarray(ref.times_s)
+        r = np.array([_ref(block, t) for t in times])
+        np.testing.assert_allclose(r[:, :3], curves[case.name](times), atol=6e-5)
+        assert np.all(r[[0, -1], 3:9] == 0.0)
+        n = len(times) - 1
+        fine = np.linspace(times[n // 3], times[n - n // 3], 301)  # the middle third
+        between = np.array([_ref(block, t)[:3] for t in fine])
+        gap = np.max(np.linalg.norm(between - curves[case.name](fine), axis=1))
+        assert gap < 0.06, gap
+        ends = np.linspace(times[0], times[-1], 601)
+        near = np.array([_ref(block, t)[:3] for t in ends])
+        assert np.max(np.linalg.norm(near - curves[case.name](ends), axis=1)) < 0.8
+
+
+def _ref(block, t):
+    r = np.zeros(18)
+    block.kernels["ref"].py_func(t, block.params, r)
+    return r

@@ -15,7 +15,8 @@
   disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
   (``fl_batch_vehicle_steps_per_s``).
 * **P7** — the modern baselines: ``se3`` with the flatness feed-forward on the Crazyflie
-  along a min-snap path (``se3_batch_vehicle_steps_per_s``), and on RotorPy's Hummingbird
+  along a min-snap path (``se3_batch_vehicle_steps_per_s``), the same with INDI's inner
+  loop (``indi_batch_vehicle_steps_per_s``), and on RotorPy's Hummingbird
   preset with its rotor aerodynamics on and off (``aero_batch_…``, ``aero_off_batch_…``,
   interleaved; ``aero_over_off`` the median ratio: what the aerodynamics cost).
 * **Reference** — a bare compiled loop (a 3-D point mass on a spring, RK4, no logs,
@@ -181,8 +182,9 @@ MIN_SNAP_PATH = {
 
 def modern_scenarios(quick: bool) -> dict[str, Any]:
     """The P7 scenarios (module docstring): SE(3) with the flatness feed-forward on the
-    Crazyflie along a min-snap path; the same controller on RotorPy's Hummingbird with its
-    rotor aerodynamics on, and off (its coefficients 0), for the aerodynamics' cost."""
+    Crazyflie along a min-snap path, and with INDI's inner loop; SE(3) on RotorPy's
+    Hummingbird with its rotor aerodynamics on, and off (its coefficients 0), for the
+    aerodynamics' cost."""
     import rotorlab as rl
 
     duration = 0.5 if quick else 2.0
@@ -201,7 +203,12 @@ def modern_scenarios(quick: bool) -> dict[str, Any]:
             "vehicle.parasitic_drag_kg_m": [0.0, 0.0, 0.0],
         }
     )
-    return {"se3": base, "aero": aero, "aero_off": off}
+    return {
+        "se3": base,
+        "indi": base.with_changes(controller={"kind": "indi"}),
+        "aero": aero,
+        "aero_off": off,
+    }
 
 
 def batch_rate(scn: Any, batch_size: int, repeats: int) -> list[float]:
@@ -466,6 +473,8 @@ def run_benchmarks(
         "fl_batch_stats": p6["fl"],
         "se3_batch_vehicle_steps_per_s": p7["se3"]["median"],
         "se3_batch_stats": p7["se3"],
+        "indi_batch_vehicle_steps_per_s": p7["indi"]["median"],
+        "indi_batch_stats": p7["indi"],
         "aero_batch_vehicle_steps_per_s": p7["aero"]["median"],
         "aero_off_batch_vehicle_steps_per_s": p7["aero_off"]["median"],
         "aero_over_off": statistics.median(

@@ -750,6 +750,7 @@ def bench_cmd(
         ("realistic_batch", "P6 wind+sensors+fault [vehicle-steps/s]"),
         ("fl_batch", "P6 FL + DOB, S3 plant [vehicle-steps/s]"),
         ("se3_batch", "P7 SE(3) + min-snap [vehicle-steps/s]"),
+        ("indi_batch", "P7 INDI + min-snap [vehicle-steps/s]"),
     ):
         st = res[f"{key}_stats"]
         click.echo(f"{label:38s} {st['median']:14,.0f} {st['min']:14,.0f} {st['max']:14,.0f}")

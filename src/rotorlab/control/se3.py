@@ -205,8 +205,14 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
 
 
 @kernel
-def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
-    """The inner tick: f = F · R e₃, e_R, e_Ω, M (module text), allocated to the rotors."""
+def attitude_errors(
+    y: FloatArray, cs: FloatArray, cp: FloatArray
+) -> tuple[float, V3, V3, V3, float, V3]:
+    """From the measurement and the held F, R_d, Ω_d, Ω̇_d: the thrust f = F · R e₃, e_R,
+    e_Ω, the feed-forward angular acceleration a_ff = Rᵀ R_d Ω̇_d − Ω × Rᵀ R_d Ω_d (so that Lee's
+    −J (Ω̂ Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d) = J a_ff; 0 in RotorPy's yaw-rate form, where
+    e_Ω = Ω − Ω_d), Ψ and Ω (module text). Shared by :func:`inner` and the INDI inner loop
+    (:mod:`rotorlab.control.indi`)."""
     # R = Rz(yaw) Ry(pitch) Rx(roll) from the measured angles (rotorlab's z-y'-x'', the
     # rotation of rotorlab.math.rotations.rotmat_from_euler_k), row-major
     sg, cg = math.sin(y[Y_RPY]), math.cos(y[Y_RPY])
@@ -227,33 +233,49 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
     w = (y[Y_W], y[Y_W + 1], y[Y_W + 2])
     wd = (cs[CS_WD], cs[CS_WD + 1], cs[CS_WD + 2])
     wdd = (cs[CS_WDOT], cs[CS_WDOT + 1], cs[CS_WDOT + 2])
-    j = CP_J
-    extra = (0.0, 0.0, 0.0)
+    a_ff = (0.0, 0.0, 0.0)
     if int(cp[CP_FF]) == FF_YAW_RATE:  # RotorPy: e_Ω = Ω − Ω_d, no angular-acceleration terms
         e_w = _axpy(-1.0, wd, w)
-    else:  # Lee: e_Ω = Ω − Rᵀ R_d Ω_d; M += −J (Ω × Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d)
+    else:  # Lee: e_Ω = Ω − Rᵀ R_d Ω_d and the angular acceleration's feed-forward
         wb = (_dot((E[0], E[3], E[6]), wd), _dot((E[1], E[4], E[7]), wd),
               _dot((E[2], E[5], E[8]), wd))  # fmt: skip
         ab = (_dot((E[0], E[3], E[6]), wdd), _dot((E[1], E[4], E[7]), wdd),
               _dot((E[2], E[5], E[8]), wdd))  # fmt: skip
         e_w = _axpy(-1.0, wb, w)
         q = _axpy(-1.0, ab, _cross(w, wb))
-        extra = (-_dot((cp[j], cp[j + 1], cp[j + 2]), q),
-                 -_dot((cp[j + 3], cp[j + 4], cp[j + 5]), q),
-                 -_dot((cp[j + 6], cp[j + 7], cp[j + 8]), q))  # fmt: skip
-    fb = (
+        a_ff = (-q[0], -q[1], -q[2])
+    return f, e_r, e_w, a_ff, psi, w
+
+
+@kernel
+def j_times(cp: FloatArray, v: V3) -> V3:
+    """J v with J the record's inertia (row-major at CP_J)."""
+    j = CP_J
+    return (_dot((cp[j], cp[j + 1], cp[j + 2]), v),
+            _dot((cp[j + 3], cp[j + 4], cp[j + 5]), v),
+            _dot((cp[j + 6], cp[j + 7], cp[j + 8]), v))  # fmt: skip
+
+
+@kernel
+def attitude_feedback(cp: FloatArray, e_r: V3, e_w: V3) -> V3:
+    """−k_R e_R − k_Ω e_Ω per axis (an angular acceleration with gains_per_inertia, else a
+    moment)."""
+    return (
         -cp[CP_KR] * e_r[0] - cp[CP_KW] * e_w[0],
         -cp[CP_KR + 1] * e_r[1] - cp[CP_KW + 1] * e_w[1],
         -cp[CP_KR + 2] * e_r[2] - cp[CP_KW + 2] * e_w[2],
     )
+
+
+@kernel
+def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
+    """The inner tick: f = F · R e₃, e_R, e_Ω, M (module text), allocated to the rotors."""
+    f, e_r, e_w, a_ff, psi, w = attitude_errors(y, cs, cp)
+    fb = attitude_feedback(cp, e_r, e_w)
     if cp[CP_PER_INERTIA] != 0.0:
-        fb = (_dot((cp[j], cp[j + 1], cp[j + 2]), fb),
-              _dot((cp[j + 3], cp[j + 4], cp[j + 5]), fb),
-              _dot((cp[j + 6], cp[j + 7], cp[j + 8]), fb))  # fmt: skip
-    jw = (_dot((cp[j], cp[j + 1], cp[j + 2]), w),
-          _dot((cp[j + 3], cp[j + 4], cp[j + 5]), w),
-          _dot((cp[j + 6], cp[j + 7], cp[j + 8]), w))  # fmt: skip
-    gyro = _cross(w, jw)  # Ω × J Ω
+        fb = j_times(cp, fb)
+    gyro = _cross(w, j_times(cp, w))  # Ω × J Ω
+    extra = j_times(cp, a_ff)
     cs[CS_F] = f
     for i in range(3):
         cs[CS_M + i] = fb[i] + gyro[i] + extra[i]
@@ -373,19 +395,25 @@ def initial_state(vehicle: Any, yaw: float = 0.0) -> FloatArray:
     return cs
 
 
+def start_yaw(ctx: BuildContext, kind: str) -> float:
+    """The reference's heading at t = 0 (the held R_d before the first outer tick); a plant
+    that reports Euler rates instead of body rates is refused for ``kind``."""
+    if ctx.plant == "malkow":
+        raise ValueError(
+            f"controller.kind: {kind} needs body rates in the measurement; plant.model = "
+            "'malkow' reports Euler rates (use 'rigid-body', 'euler' or 'aboudonia')"
+        )
+    r0 = ctx.reference_at_0
+    return float(r0[R_YAW]) if r0 is not None else 0.0
+
+
 @controllers.register(
     "se3",
     spec=SE3Spec,
     description="geometric tracking on SE(3) (Lee et al. 2010) with flatness feed-forward",
 )
 def build(spec: SE3Spec, ctx: BuildContext) -> Block:
-    if ctx.plant == "malkow":
-        raise ValueError(
-            "controller.kind: se3 needs body rates in the measurement; plant.model = 'malkow' "
-            "reports Euler rates (use 'rigid-body', 'euler' or 'aboudonia')"
-        )
-    r0 = ctx.reference_at_0
-    yaw0 = float(r0[R_YAW]) if r0 is not None else 0.0
+    yaw0 = start_yaw(ctx, spec.kind)
     return Block(
         kernels={"outer": outer, "inner": inner},
         params=pack_se3(spec, ctx.vehicle),

@@ -12,6 +12,7 @@ from rotorlab.control import (  # noqa: F401
     decoupled_pid,
     external,
     feedback_linearization,
+    indi,
     lqr_control,
     mlp_policy,
     open_loop,

@@ -1,0 +1,189 @@
+"""The ``indi`` controller: incremental nonlinear dynamic inversion of the angular
+acceleration (Smeur, Chu & de Croon, "Adaptive incremental nonlinear dynamic inversion for
+attitude control of micro air vehicles", JGCD 39(3), 2016, §II–III), under the geometric
+outer loop of :mod:`rotorlab.control.se3` (the force wanted, R_d and the flatness feed-forward).
+
+INDI does not invert a model of the moments; it asks for an *increment* on the moment the
+rotors produce now. With ν the angular acceleration wanted (SE(3)'s attitude law per unit
+inertia, ν = −k_R e_R − k_Ω e_Ω + a_ff: :func:`rotorlab.control.se3.attitude_errors`):
+
+* the measured angular acceleration ω̇_f: the gyro through a second-order low-pass filter
+  H(s) = ω_f² / (s² + 2 ζ ω_f s + ω_f²), whose second state is the filtered derivative
+  (Smeur et al. §II-B: the angular acceleration from the filtered gyro);
+* the moment the rotors produce, M̂: from the rotors' thrusts through rotorlab's layout,
+  M̂ = M_layout[1:] f̂, with f̂ the actuator model's estimate — a first-order lag of time
+  constant τ (the vehicle's ``motor_tau_s``) driven by the commands sent (Smeur et al. §II-C,
+  the actuator dynamics A(z) used where the rotor speeds are not measured) — filtered by the
+  same H(s) so that M̂_f and ω̇_f carry the same delay (their eq. 12: both through H);
+* the increment (their eq. 10, written for moments: G = J⁻¹ ∂M/∂u, u the rotor thrusts):
+  M_c = M̂_f + J (ν − ω̇_f);
+* the thrust f = F · R e₃ as in SE(3), and [f, M_c] through rotorlab's allocation.
+
+A disturbance torque, a damaged rotor or an error in J enter ω̇_f and are cancelled without
+being modelled: INDI's robustness (tested: a constant disturbance torque rejected faster and
+to a smaller error than by SE(3) and the cascaded PID).
+
+**Not built yet (stated):** rotor-speed feedback from *measured* rotor speeds (the filter
+input here is the actuator model's estimate, as in Smeur et al. 2016, not an RPM sensor), the
+cascaded PID as the outer loop, and INDI on the linear acceleration (Tal & Karaman, IEEE TCST
+2021) — the next steps of this controller. The actuator model lags the *thrust* with τ; for a
+rotor-speed motor (a lag on Ω, thrust b Ω²) that is its first-order linearisation about the
+operating point (a stated approximation).
+
+Parameters (``[controller]`` of kind ``indi``, besides every key of ``se3``): ``filter_hz``
+(ω_f / 2π, default 20 Hz) and ``filter_damping`` ζ (default 0.707). The attitude gains must be
+angular accelerations (``gains_per_inertia = true``, the default presets'). The filter is
+discretised exactly (zero-order hold of its input at the inner rate: A_d = e^{A Δt},
+B_d = A⁻¹ (A_d − I) B).
+
+Controller state: SE(3)'s (:data:`rotorlab.control.se3.N_CS`), then the gyro filter (3 × 2),
+the moment filter (3 × 2), f̂ (N) and the last command (N).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from pydantic import Field
+
+from rotorlab._jit import kernel, scratch
+from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.blocks import Block, BuildContext, controllers
+from rotorlab.control import se3
+
+FloatArray = NDArray[np.float64]
+
+CS_WF = se3.N_CS  # gyro filter: (x, ẋ) per axis
+CS_MF = CS_WF + 6  # moment filter: (x, ẋ) per axis
+CS_FHAT = CS_MF + 6  # f̂ (N), then the last command (N)
+# parameters after SE(3)'s record and its allocation record (1 + 7 N entries)
+P_A, P_B, P_ALPHA = 0, 4, 6  # A_d (2 × 2, row-major), B_d (2), the actuator model's 1 − e^(−Δt/τ)
+N_P = 7
+
+
+@kernel
+def _filter(cs: FloatArray, o: int, u: float, cp: FloatArray, p: int) -> tuple[float, float]:
+    """One exact ZOH step of H(s) on the state cs[o], cs[o + 1] with input u; returns it."""
+    x, xd = cs[o], cs[o + 1]
+    nx = cp[p + P_A] * x + cp[p + P_A + 1] * xd + cp[p + P_B] * u
+    nxd = cp[p + P_A + 2] * x + cp[p + P_A + 3] * xd + cp[p + P_B + 1] * u
+    cs[o], cs[o + 1] = nx, nxd
+    return nx, nxd
+
+
+@kernel
+def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
+    """The inner tick: ω̇_f, M̂_f, ν, M_c = M̂_f + J (ν − ω̇_f), allocated (module text)."""
+    n = cmd.shape[0]
+    p = se3.CP_ALLOC + 1 + 7 * n
+    alpha = cp[p + P_ALPHA]
+    # the actuator model over the last inner period: f̂ ← f̂ + α (u_last − f̂)
+    o_last = CS_FHAT + n
+    for i in range(n):
+        cs[CS_FHAT + i] += alpha * (cs[o_last + i] - cs[CS_FHAT + i])
+    # its moment M̂ = M_layout[1:] f̂ (the layout's rows, after the filter's parameters)
+    mx = my = mz = 0.0
+    g = p + N_P
+    for i in range(n):
+        fi = cs[CS_FHAT + i]
+        mx += cp[g + i] * fi
+        my += cp[g + n + i] * fi
+        mz += cp[g + 2 * n + i] * fi
+    f, e_r, e_w, a_ff, psi, w = se3.attitude_errors(y, cs, cp)
+    nu = se3.attitude_feedback(cp, e_r, e_w)
+    wdot = scratch(3, 3)
+    mf = scratch(3, 3)
+    for i in range(3):
+        _, wdot[i] = _filter(cs, CS_WF + 2 * i, w[i], cp, p)
+    mf[0], _ = _filter(cs, CS_MF, mx, cp, p)
+    mf[1], _ = _filter(cs, CS_MF + 2, my, cp, p)
+    mf[2], _ = _filter(cs, CS_MF + 4, mz, cp, p)
+    inc = se3.j_times(cp, (nu[0] + a_ff[0] - wdot[0], nu[1] + a_ff[1] - wdot[1],
+                           nu[2] + a_ff[2] - wdot[2]))  # fmt: skip
+    cs[se3.CS_F] = f
+    for i in range(3):
+        cs[se3.CS_M + i] = mf[i] + inc[i]
+    cs[se3.CS_PSI] = psi
+    nclip = allocate(f, cs[se3.CS_M], cs[se3.CS_M + 1], cs[se3.CS_M + 2], cp, se3.CP_ALLOC, cmd)
+    for i in range(n):
+        cs[o_last + i] = cmd[i]
+    return nclip
+
+
+class INDISpec(se3.SE3Spec):
+    """``[controller] kind = "indi"``: INDI on the angular acceleration under SE(3)'s outer
+    loop (module text); every key of ``se3`` plus the filter's."""
+
+    kind: str = "indi"
+    filter_hz: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False)] = 20.0
+    """ω_f / 2π of the second-order filter on the gyro and on the estimated moment [Hz]."""
+    filter_damping: Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)] = 0.707
+    """ζ of that filter."""
+
+
+def filter_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, FloatArray]:
+    """(A_d, B_d) of H(s) = ω² / (s² + 2 ζ ω s + ω²) with a zero-order hold over dt."""
+    a = np.array([[0.0, 1.0], [-omega * omega, -2.0 * zeta * omega]])
+    b = np.array([0.0, omega * omega])
+    ad = scipy.linalg.expm(a * dt)
+    bd = np.linalg.solve(a, (ad - np.eye(2)) @ b)
+    return ad, bd
+
+
+def pack_indi(spec: INDISpec, vehicle: Any, inner_hz: float) -> FloatArray:
+    """SE(3)'s record, then the filter, the actuator model and the rotor geometry rows."""
+    if not spec.resolved_gains()["gains_per_inertia"]:
+        raise ValueError(
+            "controller.gains_per_inertia: indi's attitude gains are angular accelerations "
+            "[1/s², 1/s] (gains_per_inertia = true, as the presets set)"
+        )
+    base = se3.pack_se3(spec, vehicle)
+    n = vehicle.n_rotors
+    assert base.shape[0] == se3.CP_ALLOC + 1 + 7 * n
+    dt = 1.0 / inner_hz
+    ad, bd = filter_matrices(2.0 * math.pi * spec.filter_hz, spec.filter_damping, dt)
+    tau = float(np.mean(vehicle.motor_tau_s))
+    alpha = 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
+    extra = np.zeros(N_P)
+    extra[P_A : P_A + 4] = ad.ravel()
+    extra[P_B : P_B + 2] = bd
+    extra[P_ALPHA] = alpha
+    M = vehicle.M_layout  # rows: thrust, τx, τy, τz
+    return np.concatenate([base, extra, M[1], M[2], M[3]])
+
+
+def initial_state(vehicle: Any, yaw: float = 0.0) -> FloatArray:
+    """Hovering at rest: SE(3)'s, filters at 0, f̂ and the last command the hover thrusts."""
+    n = vehicle.n_rotors
+    hover = pack_allocation(vehicle)[1 : 1 + n]
+    return np.concatenate([se3.initial_state(vehicle, yaw), np.zeros(12), hover, hover])
+
+
+@controllers.register(
+    "indi",
+    spec=INDISpec,
+    description="INDI on the angular acceleration (Smeur et al. 2016) under SE(3)'s outer loop",
+)
+def build(spec: INDISpec, ctx: BuildContext) -> Block:
+    yaw0 = se3.start_yaw(ctx, spec.kind)
+    resolved = {
+        "kind": spec.kind,
+        **se3._plain(spec.resolved_gains()),
+        "filter_hz": spec.filter_hz,
+        "filter_damping": spec.filter_damping,
+    }
+    cp = pack_indi(spec, ctx.vehicle, ctx.rates.inner_hz)
+    return Block(
+        kernels={"outer": se3.outer, "inner": inner},
+        params=cp,
+        state0=initial_state(ctx.vehicle, yaw0),
+        logs=se3.LOGS,
+        resolved=resolved,
+    )
+
+
+__all__ = ["INDISpec", "filter_matrices", "inner", "pack_indi"]

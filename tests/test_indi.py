@@ -11,6 +11,9 @@ import pytest
 import scipy.signal
 
 import rotorlab as rl
+from rotorlab.experiments import builtin_blocks  # noqa: F401  (the kinds in their order)
+
+# isort: split
 from rotorlab.control import indi
 
 

@@ -12,6 +12,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import rotorlab as rl
+from rotorlab.experiments import builtin_blocks  # noqa: F401  (the kinds in their order)
+
+# isort: split
 from rotorlab.control import se3
 
 

@@ -15,8 +15,9 @@
   disturbance observer on the S3 plant in the wind of ``aboudonia-s2``
   (``fl_batch_vehicle_steps_per_s``).
 * **P7** — the modern baselines: ``se3`` with the flatness feed-forward on the Crazyflie
-  along a min-snap path (``se3_batch_vehicle_steps_per_s``), the same with INDI's inner
-  loop (``indi_batch_vehicle_steps_per_s``), and on RotorPy's Hummingbird
+  along a min-snap path (``se3_batch_vehicle_steps_per_s``, one vehicle:
+  ``se3_single_steps_per_s``), the same with INDI's inner loop (``indi_batch_…``,
+  ``indi_single_…``), and on RotorPy's Hummingbird
   preset with its rotor aerodynamics on and off (``aero_batch_…``, ``aero_off_batch_…``,
   interleaved; ``aero_over_off`` the median ratio: what the aerodynamics cost).
 * **Reference** — a bare compiled loop (a 3-D point mass on a spring, RK4, no logs,
@@ -456,6 +457,11 @@ def run_benchmarks(
         for k in list(p7_scn) if r % 2 == 0 else list(p7_scn)[::-1]:
             p7_rates[k] += batch_rate(p7_scn[k], batch_size, 1)
     p7 = {k: _stats(v) for k, v in p7_rates.items()}
+    p7_single = {  # one vehicle, 10 s (P1's shape), compiled loops already loaded
+        k: _stats(batch_rate(p7_scn[k].with_changes(duration_s=2.0 if quick else 10.0), 1,
+                             max(1, min(repeats, 3))))
+        for k in ("se3", "indi")
+    }  # fmt: skip
     phase("P3 first compile and cached load, in fresh processes")
     cold, warm = measure_compile()
     phase("the RotorPy peer (when installed)")
@@ -475,6 +481,8 @@ def run_benchmarks(
         "se3_batch_stats": p7["se3"],
         "indi_batch_vehicle_steps_per_s": p7["indi"]["median"],
         "indi_batch_stats": p7["indi"],
+        "se3_single_steps_per_s": p7_single["se3"]["median"],
+        "indi_single_steps_per_s": p7_single["indi"]["median"],
         "aero_batch_vehicle_steps_per_s": p7["aero"]["median"],
         "aero_off_batch_vehicle_steps_per_s": p7["aero_off"]["median"],
         "aero_over_off": statistics.median(

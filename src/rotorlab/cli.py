@@ -754,6 +754,11 @@ def bench_cmd(
     ):
         st = res[f"{key}_stats"]
         click.echo(f"{label:38s} {st['median']:14,.0f} {st['min']:14,.0f} {st['max']:14,.0f}")
+    for key, label in (
+        ("se3", "P7 SE(3), one vehicle [steps/s]"),
+        ("indi", "P7 INDI, one vehicle [steps/s]"),
+    ):
+        click.echo(f"{label:38s} {res[f'{key}_single_steps_per_s']:14,.0f}")
     click.echo(
         f"{'P7 rotor aerodynamics: on / off':38s} {res['aero_over_off']:14.3f}"
         f"  ({res['aero_batch_vehicle_steps_per_s']:,.0f} vs "

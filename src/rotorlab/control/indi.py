@@ -20,8 +20,9 @@ inertia, ν = −k_R e_R − k_Ω e_Ω + a_ff: :func:`rotorlab.control.se3.attit
 * the thrust f = F · R e₃ as in SE(3), and [f, M_c] through rotorlab's allocation.
 
 A disturbance torque, a damaged rotor or an error in J enter ω̇_f and are cancelled without
-being modelled: INDI's robustness (tested: a constant disturbance torque rejected faster and
-to a smaller error than by SE(3) and the cascaded PID).
+being modelled: INDI's robustness (tested: a constant disturbance torque on the Crazyflie —
+its yaw excursion a fraction of the cascaded PID's and of SE(3)'s alone, its roll peak about
+the cascaded PID's, whose 500 Hz rate integrators reject a roll torque as fast).
 
 **Not built yet (stated):** rotor-speed feedback from *measured* rotor speeds (the filter
 input here is the actuator model's estimate, as in Smeur et al. 2016, not an RPM sensor), the

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -773,23 +774,42 @@ def bench_cmd(
         click.echo("rotorpy not installed (pip install 'rotorlab[bench]'): no peer ratio")
 
 
+def _measured(
+    as_json: bool, measure: Callable[[], dict[str, Any]], missing: str | None = None
+) -> dict[str, Any] | None:
+    """A benchmark's result for its table, or None when it is done here: a user error (one
+    line, exit 2; a missing optional package named after ``missing``) or ``--json`` (printed)."""
+    try:
+        res = measure()
+    except ImportError as exc:
+        if missing is None:
+            raise
+        _fail(f"{missing}: {exc}")
+        return None
+    except USER_ERRORS as exc:
+        _fail(str(exc))
+        return None
+    if as_json:
+        click.echo(json.dumps(json_safe(res), indent=2))
+        return None
+    return res
+
+
 def _bench_worlds(as_json: bool, repeats: int, quick: bool, rate_hz: float | None) -> None:
     """``rotorlab bench --worlds``: worlds of M vehicles against independent vehicles."""
     from rotorlab.bench import WORLD_SIZES, measure_worlds
 
     sizes = (2, 16) if quick else WORLD_SIZES
-    try:
-        res = measure_worlds(
+    res = _measured(
+        as_json,
+        lambda: measure_worlds(
             sizes,
             repeats=1 if quick else repeats,
             vehicles=2000 if quick else 16_000,
             rate_hz=rate_hz,
-        )
-    except USER_ERRORS as exc:
-        _fail(str(exc))
-        return
-    if as_json:
-        click.echo(json.dumps(json_safe(res), indent=2))
+        ),
+    )
+    if res is None:
         return
     click.echo(
         f"{'M':>4s} {'worlds':>7s} {'world veh-steps/s':>18s} {'independent':>14s} {'ratio':>7s}"
@@ -805,19 +825,15 @@ def _bench_worlds(as_json: bool, repeats: int, quick: bool, rate_hz: float | Non
 
 def _bench_env(as_json: bool, repeats: int, quick: bool) -> None:
     """``rotorlab bench --env``: the Gymnasium environments' throughput."""
-    try:
+
+    def measure() -> dict[str, Any]:
         from rotorlab.bench import ENV_SIZES, measure_env
 
         sizes = (1, 64, 1024) if quick else ENV_SIZES
-        res = measure_env(sizes, seconds=0.5 if quick else 3.0, repeats=1 if quick else repeats)
-    except ImportError as exc:
-        _fail(f"--env: {exc}")
-        return
-    except USER_ERRORS as exc:
-        _fail(str(exc))
-        return
-    if as_json:
-        click.echo(json.dumps(json_safe(res), indent=2))
+        return measure_env(sizes, seconds=0.5 if quick else 3.0, repeats=1 if quick else repeats)
+
+    res = _measured(as_json, measure, missing="--env")
+    if res is None:
         return
     click.echo(
         f"{'num_envs':>9s} {'env-steps/s':>14s} {'physics veh-steps/s':>20s} {'kB/env':>8s} "

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from rotorlab._jit import helper, kernel
 from rotorlab.blocks import Block, BuildContext, Dispersible, LogVar, actuators
+from rotorlab.conventions import rotor_input_size
 from rotorlab.vehicles.kernel import (
     R_C,
     R_FMAX,
@@ -97,7 +98,7 @@ def plant_input(thrusts: FloatArray, vp: FloatArray) -> FloatArray:
     rotor-speed dynamics (:func:`thrust_speeds`): for trims, linearisations and tests."""
     t = np.asarray(thrusts, dtype=float)
     n = t.shape[0]
-    f = np.zeros(2 * n + 2)
+    f = np.zeros(rotor_input_size(n))
     f[:n] = t
     thrust_speeds(f, n, np.asarray(vp, dtype=float))
     return f

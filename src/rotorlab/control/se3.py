@@ -290,26 +290,23 @@ Gains = tuple[
     Annotated[float, Field(ge=0, allow_inf_nan=False)],
 ]
 
+# RotorPy 3.0.0's SE3Control: the position gains of rotorpy/controllers/quadrotor_control.py
+# (kp_pos, kd_pos, per unit mass), its attitude law per unit inertia and yaw-rate form; the
+# attitude gains (kp_att, kd_att) from each vehicle's rotorpy/vehicles/*_params.py
+_ROTORPY: dict[str, Any] = {
+    "k_x": (6.5, 6.5, 15.0),
+    "k_v": (4.0, 4.0, 9.0),
+    "gains_per_mass": True,
+    "gains_per_inertia": True,
+    "feedforward": "yaw-rate",
+}
+
 PRESETS: dict[str, dict[str, Any]] = {
-    # RotorPy 3.0.0, rotorpy/controllers/quadrotor_control.py (SE3Control: kp_pos, kd_pos) and
-    # rotorpy/vehicles/crazyflie_params.py / hummingbird_params.py (kp_att, kd_att)
-    "rotorpy-crazyflie": {
-        "k_x": (6.5, 6.5, 15.0),
-        "k_v": (4.0, 4.0, 9.0),
-        "k_R": (310.0, 310.0, 310.0),
-        "k_omega": (57.0, 57.0, 57.0),
-        "gains_per_mass": True,
-        "gains_per_inertia": True,
-        "feedforward": "yaw-rate",
-    },
+    "rotorpy-crazyflie": {**_ROTORPY, "k_R": (310.0, 310.0, 310.0), "k_omega": (57.0, 57.0, 57.0)},
     "rotorpy-hummingbird": {
-        "k_x": (6.5, 6.5, 15.0),
-        "k_v": (4.0, 4.0, 9.0),
+        **_ROTORPY,
         "k_R": (544.0, 544.0, 544.0),
         "k_omega": (46.64, 46.64, 46.64),
-        "gains_per_mass": True,
-        "gains_per_inertia": True,
-        "feedforward": "yaw-rate",
     },
     # Lee, Leok & McClamroch 2010, §V (numerical example): k_x = 16, k_v = 5.6, k_R = 8.81,
     # k_Ω = 2.54 for m = 4.34 kg, J = diag(0.0820, 0.0845, 0.1377) kg m²

@@ -64,9 +64,8 @@ LOG_D = 0  # 1: d is logged at log ticks (air moves, or a world); 0 compiles it 
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
-N_F = (
-    2 * N_ROTORS + 2 if N_ROTORS > 0 else 0
-)  # entries of f (rotorlab.conventions.ROTOR_INPUT_EXTRA)
+# entries of f compiled in: thrusts, speeds, H, Ḣ (rotorlab.conventions.ROTOR_INPUT_EXTRA)
+N_F = 2 * N_ROTORS + 2 if N_ROTORS > 0 else 0
 # the measurement entries the loop reads, by name (numba folds module integers: the machine
 # code is that of literal indices)
 Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
@@ -324,6 +323,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
         log_tick = n_log == 0
         sense_tick = n_sa == 0 or n_sb == 0
         metric_tick = n_metric == 0
+        any_tick = outer_tick or inner_tick or log_tick or sense_tick or metric_tick
         n_outer = 0 if n_outer + 1 == r_outer else n_outer + 1
         n_inner = 0 if n_inner + 1 == r_inner else n_inner + 1
         n_log = 0 if n_log + 1 == r_log else n_log + 1
@@ -332,7 +332,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
         n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
         if measured:  # resumed after this step's measurement (taken by the previous call)
             measured = False
-        elif outer_tick or inner_tick or log_tick or sense_tick or metric_tick:  # 1. measure
+        elif any_tick:  # 1. measure
             plant_output(xf, y)
             dist2 = y[Y_X] * y[Y_X] + y[Y_Y] * y[Y_Y] + y[Y_Z] * y[Y_Z]
             rate2 = y[Y_WX] * y[Y_WX] + y[Y_WY] * y[Y_WY] + y[Y_WZ] * y[Y_WZ]
@@ -350,7 +350,7 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
                     break
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         paused = k == k_pause  # a pause: what the world observes is what was measured here
-        if paused and not (outer_tick or inner_tick or log_tick or sense_tick or metric_tick):
+        if paused and not any_tick:
             plant_output(xf, y)  # the true output at the pause, for the world (y unused here)
         # 2. outer tick (the reference also at metric ticks and at a pause, for the world's
         # observation; one call site: each inlined copy costs compile time)

@@ -5,6 +5,7 @@ fly as separate runs; ground contact (rest, take off, land, crash at touchdown);
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -576,6 +577,7 @@ runs = 6
 chunk_runs = 2
 baseline = "none"
 log_hz = 50.0
+metrics = ["rmse_position_m", "rmse_z_m"]
 
 [campaign.dispersions]
 "vehicle.mass_kg" = { dist = "uniform", low = -0.1, high = 0.1, mode = "relative" }
@@ -605,6 +607,32 @@ def test_a_campaign_of_worlds_resumes_to_the_same_bytes(tmp_path):
     assert 0.5 < sep["none"] <= 0.65  # the stacked pair, 0.6 m apart at the start
     rmse = {r["variant"]: float(r["rmse_z_m"]) for r in rows if r["run"] == "3"}
     assert rmse["gpd"] > rmse["none"] and rmse["jet"] > rmse["none"]  # downwash pushes down
+    # per vehicle: the run's metric is the mean of its vehicles' columns
+    names = [k.split(":")[1] for k in rows[0] if k.startswith("vehicle:") and k.endswith("status")]
+    assert names == ["lower", "upper"]
+    for r in rows:
+        both = [float(r[f"vehicle:{v}:rmse_z_m"]) for v in names]
+        assert float(r["rmse_z_m"]) == pytest.approx(np.mean(both), rel=1e-14)
+        assert all(r[f"vehicle:{v}:status"] == "complete" for v in names)
+    stats = json.loads((ref / "statistics.json").read_text())
+    cells = {c["variant"]: c for c in stats["cells"]}
+    for variant, c in cells.items():
+        col = [float(r["vehicle:lower:rmse_z_m"]) for r in rows if r["variant"] == variant]
+        got = c["vehicles"]["lower"]["metrics"]["rmse_z_m"]
+        assert got["n"] == 6 and got["mean"] == pytest.approx(np.mean(col), rel=1e-12)
+        seps = [float(r["world:min_separation_m"]) for r in rows if r["variant"] == variant]
+        assert c["world"]["min_separation_m"]["mean"] == pytest.approx(np.mean(seps), rel=1e-12)
+        assert c["world"]["collided_runs"]["count"] == 0
+    paired = {(q["variant"], q["metric"]): q for q in stats["paired"]}
+    for variant in ("gpd", "jet"):  # the lower vehicle sags under the wake
+        low = paired[(variant, "vehicle:lower:rmse_z_m")]
+        assert low["mean_diff_ci_low"] > 0 and low["win_rate"] < 0.5
+        up = paired[(variant, "vehicle:upper:rmse_z_m")]
+        assert abs(up["mean_diff"]) < 0.1 * low["mean_diff"]  # the upper one hardly feels it
+    report = (ref / "report.md").read_text()
+    assert "## Per vehicle" in report and "## World records" in report
+    flat = (ref / "statistics.csv").read_text()
+    assert "vehicle:lower:rmse_z_m" in flat and "world:min_separation_m" in flat
     run_campaign(scn, cut, plots=None, max_chunks=2)
     assert not (cut / "runs.csv").exists()
     run_campaign(scn, cut, plots=None, resume=True)

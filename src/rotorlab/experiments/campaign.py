@@ -156,9 +156,10 @@ def _world_chunk(
     plan: Plan, cell: int, lo: int, hi: int, t0: float, notify: Callable[[str], None] | None
 ) -> ChunkResult:
     """Runs [lo, hi) of a cell of worlds, one world each: its metrics the means over its
-    vehicles (each vehicle's in-loop metrics), its status the first vehicle's that stopped
-    (its stop time the earliest, its saturation time the longest), its logged error and path
-    those of its first vehicle, its world records in ``world``. Each vehicle's blocks keep its
+    vehicles (each vehicle's in-loop metrics, kept per vehicle in ``vehicles``), its status
+    the first vehicle's that stopped (its stop time the earliest, its saturation time the
+    longest), its logged error and path those of its first vehicle, its world records in
+    ``world``. Each vehicle's blocks keep its
     own nominal model."""
     from rotorlab import interactions as ia
     from rotorlab.experiments.worlds import build_world, run_world
@@ -170,6 +171,8 @@ def _world_chunk(
     status, stop, sat, draws, err, path = [], [], [], [], [], []
     mets: dict[str, list[float]] = {k: [] for k in TOTAL_METRICS}
     world: dict[str, list[float]] = {name: [] for name, _u, _m in ia.RECORD_NAMES}
+    names: tuple[str, ...] = ()
+    vehicles: dict[str, dict[str, list[float]]] = {}
     warnings: set[str] = set()
     for i in range(lo, hi):
         scn, values = plan.run(cell, i)
@@ -180,6 +183,13 @@ def _world_chunk(
             rows = slice(j, j + 1)
             logs = type(raw.logs)(*(a[rows] for a in raw.logs))
             per.append(evaluate_totals(su.totals(logs), TOTAL_METRICS))
+        if not vehicles:
+            names = ws.names
+            vehicles = {n: {k: [] for k in ("status", *TOTAL_METRICS)} for n in names}
+        for j, n in enumerate(names):
+            vehicles[n]["status"].append(int(raw.status[j]))
+            for k in TOTAL_METRICS:
+                vehicles[n][k].append(float(per[j][k][0]))
         for k in TOTAL_METRICS:
             vals = np.array([float(v[k][0]) for v in per])
             mets[k].append(float(np.nanmean(vals)) if np.isfinite(vals).any() else math.nan)
@@ -211,6 +221,13 @@ def _world_chunk(
         warnings=sorted(warnings),
         seconds=time.perf_counter() - t0,
         world={k: np.array(v) for k, v in world.items()},
+        vehicles={
+            n: {
+                k: np.array(v, dtype=np.int64 if k == "status" else np.float64)
+                for k, v in d.items()
+            }
+            for n, d in vehicles.items()
+        },
     )
 
 

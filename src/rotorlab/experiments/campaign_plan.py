@@ -349,6 +349,10 @@ class ChunkResult:
     world: dict[str, FloatArray] = field(default_factory=dict)
     """A campaign of worlds: each run's world records (``runs.csv`` columns ``world:<name>``,
     :data:`rotorlab.interactions.RECORD_NAMES`)."""
+    vehicles: dict[str, dict[str, NDArray[Any]]] = field(default_factory=dict)
+    """A campaign of worlds: per vehicle (by name), each run's status (``"status"``, a
+    :class:`Status` code) and each metric of :data:`TOTAL_METRICS` (``runs.csv`` columns
+    ``vehicle:<name>:<metric>``)."""
 
     @property
     def failures(self) -> int:

@@ -80,6 +80,8 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
                 resamples=spec.bootstrap_resamples,
                 confidence=spec.confidence,
             )
+        if c.scenario.is_world:
+            entry.update(_world_statistics(plan, c.key, rs))
         cells.append(entry)
     pairs = []
     survival: list[dict[str, Any]] = []
@@ -124,7 +126,159 @@ def cell_statistics(plan: Any, rows: list[dict[str, str]]) -> dict[str, Any]:
                         ),
                     }
                 )
+            for v in vehicle_names(rv):
+                if v not in vehicle_names(rb):
+                    continue  # a case's variants fly the same vehicles; a guard, not a rule
+                ok_vb = _vehicle_ok(rv, v) & _vehicle_ok(rb, v)
+                for m in spec.metrics:
+                    col = f"vehicle:{v}:{m}"
+                    pairs.append(
+                        {
+                            "case": case,
+                            "variant": c.variant_name,
+                            "baseline": base,
+                            "metric": col,
+                            **st.paired(
+                                _column(rv, col),
+                                _column(rb, col),
+                                ok_vb,
+                                seed=seed,
+                                label=f"{c.key}/{col}",
+                                resamples=spec.bootstrap_resamples,
+                                confidence=spec.confidence,
+                            ),
+                        }
+                    )
     return {"cells": cells, "paired": pairs, "survival": survival}
+
+
+WORLD_STATISTICS = ("min_separation_m", "collisions")
+"""The world records a campaign of worlds summarises (over all its runs: a record holds up
+to the run's stop, and a collision is often why it stopped)."""
+
+
+def _world_sections(plan: Any, stats: dict[str, Any], m: str, level: str) -> list[str]:
+    """A campaign of worlds' per-vehicle table (the primary metric, paired against the
+    baseline vehicle by vehicle) and its world records; nothing for single vehicles."""
+    cells = [c for c in stats["cells"] if "vehicles" in c]
+    if not cells:
+        return []
+    unit = METRICS[m].unit
+    out = [
+        "## Per vehicle",
+        "",
+        f"Each vehicle's `{m}` [{unit}] over the runs it completed (the tables above are the "
+        "means over a world's vehicles); Δ is paired, vehicle by vehicle, against the same "
+        f"vehicle under `{plan.baseline}`.",
+        "",
+        f"| case | variant | vehicle | failed | saturated | mean [{level} CI] | p95 | "
+        f"Δ mean vs {plan.baseline} [{level} CI] | win rate |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        for v, dv in c["vehicles"].items():
+            d = dv["metrics"][m]
+            col = f"vehicle:{v}:{m}"
+            p = next(
+                (
+                    q
+                    for q in stats["paired"]
+                    if q["case"] == c["case"]
+                    and q["variant"] == c["variant"]
+                    and q["metric"] == col
+                ),
+                None,
+            )
+            delta = (
+                "—"
+                if p is None
+                else f"{_fmt(p['mean_diff'])} {_ci(p['mean_diff_ci_low'], p['mean_diff_ci_high'])}"
+            )
+            out.append(
+                f"| {c['case']} | {c['variant']} | {v} | {dv['failures']} "
+                f"({_pct(dv['failure_rate'])}) | {dv['saturated_runs']} | {_fmt(d['mean'])} "
+                f"{_ci(d['mean_ci_low'], d['mean_ci_high'])} | {_fmt(d['p95'])} | {delta} | "
+                f"{'—' if p is None else _pct(p['win_rate'])} |"
+            )
+    out += [
+        "",
+        "## World records",
+        "",
+        "Over every run (a record holds up to the run's stop): the closest approach of two "
+        "vehicles' centres and the collisions (entries of a vehicle into another's sphere).",
+        "",
+        f"| cell | min separation [m], mean [{level} CI] | p5 | collisions, mean | "
+        f"runs with a collision [{level} CI] |",
+        "|---|---|---|---|---|",
+    ]
+    for c in cells:
+        sep, hits, cr = (c["world"][k] for k in ("min_separation_m", "collisions", "collided_runs"))
+        out.append(
+            f"| {c['key']} | {_fmt(sep['mean'])} {_ci(sep['mean_ci_low'], sep['mean_ci_high'])} | "
+            f"{_fmt(sep['p5'])} | {_fmt(hits['mean'])} | {cr['count']}/{cr['runs']} "
+            f"({_pct(cr['rate'])}) {_ci(cr['rate_ci_low'], cr['rate_ci_high'])} |"
+        )
+    return [*out, ""]
+
+
+def _record_unit(name: str) -> str:
+    from rotorlab.interactions import RECORD_NAMES
+
+    return next(u for n, u, _m in RECORD_NAMES if n == name)
+
+
+def vehicle_names(rows: list[dict[str, str]]) -> list[str]:
+    """The vehicles of a campaign of worlds' rows, in their columns' order (``vehicle:<name>:
+    status``; none for single vehicles)."""
+    seen: dict[str, None] = {}
+    for r in rows:
+        for k in r:
+            if k.startswith("vehicle:") and k.endswith(":status"):
+                seen[k[len("vehicle:") : -len(":status")]] = None
+    return list(seen)
+
+
+def _column(rows: list[dict[str, str]], name: str) -> Any:
+    """A column's floats; NaN in a row without it (a chunk stored before the column was
+    written: statistics skip NaN)."""
+    return np.array([float(r[name]) if r.get(name, "") != "" else math.nan for r in rows])
+
+
+def _vehicle_ok(rows: list[dict[str, str]], name: str) -> Any:
+    return np.array([r.get(f"vehicle:{name}:status") == "complete" for r in rows])
+
+
+def _world_statistics(plan: Any, key: str, rs: list[dict[str, str]]) -> dict[str, Any]:
+    """A cell of worlds: per vehicle its failures and :func:`statistics.describe` of every
+    metric over the runs it completed; the world records over every run, and the runs with a
+    collision (a Wilson interval)."""
+    spec, seed = plan.spec, plan.scenario.seed
+    kw = {"seed": seed, "resamples": spec.bootstrap_resamples, "confidence": spec.confidence}
+    vehicles: dict[str, Any] = {}
+    for v in vehicle_names(rs):
+        ok = _vehicle_ok(rs, v)
+        statuses = [r.get(f"vehicle:{v}:status", "") for r in rs]
+        k_sat = int(np.sum(_column(rs, f"vehicle:{v}:{SATURATED}") > 0))
+        vehicles[v] = {
+            **st.failures([s for s in statuses if s], spec.confidence),
+            "saturated_runs": k_sat,
+            "saturated_rate": k_sat / len(rs),
+            "metrics": {
+                m: st.describe(_column(rs, f"vehicle:{v}:{m}")[ok], label=f"{key}/{v}/{m}", **kw)
+                for m in spec.metrics
+            },
+        }
+    world = {
+        name: st.describe(_column(rs, f"world:{name}"), label=f"{key}/world/{name}", **kw)
+        for name in WORLD_STATISTICS
+    }
+    hits = _column(rs, "world:collisions")
+    n = int(np.isfinite(hits).sum())
+    k = int(np.sum(hits > 0))
+    lo, hi = st.wilson(k, n, spec.confidence)
+    world["collided_runs"] = {"runs": n, "count": k, "rate": k / n if n else math.nan}
+    world["collided_runs"].update(rate_ci_low=lo, rate_ci_high=hi)
+    return {"vehicles": vehicles, "world": world}
 
 
 def _worst_run(plan: Any, rows: list[dict[str, str]], key: str) -> tuple[int, str]:
@@ -292,6 +446,7 @@ def report_text(
                 f"{win} |"
             )
         out.append("")
+    out += _world_sections(plan, stats, m, level)
     out += ["## Dispersions", ""]
     if plan.cells[0].dispersions:
         out += ["| key | distribution | mode | unit | bounds | note |", "|---|---|---|---|---|---|"]
@@ -404,6 +559,15 @@ def write_results(
         }
         for name, d in c["metrics"].items():
             flat.append({**base, "metric": name, "unit": METRICS[name].unit, **d})
+        for v, dv in c.get("vehicles", {}).items():  # a campaign of worlds: per vehicle
+            vb = {**base, **{k: dv[k] for k in base if k in dv}}
+            for name, d in dv["metrics"].items():
+                vb_name = f"vehicle:{v}:{name}"
+                flat.append({**vb, "metric": vb_name, "unit": METRICS[name].unit, **d})
+        for name in WORLD_STATISTICS if "world" in c else ():
+            flat.append(
+                {**base, "metric": f"world:{name}", "unit": _record_unit(name), **c["world"][name]}
+            )
     files.append(write_whole(out / "statistics.csv", _csv(flat)))
     files.append(
         write_whole(out / "statistics.json", json.dumps(json_safe(stats), indent=2) + "\n")

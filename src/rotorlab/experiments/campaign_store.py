@@ -200,6 +200,10 @@ def _rows_csv(plan: Plan, res: ChunkResult) -> str:
             cols[name] = csv_column(res.metrics[name])
     for name, values in res.world.items():
         cols[f"world:{name}"] = csv_column(values)
+    for vname, per in res.vehicles.items():
+        cols[f"vehicle:{vname}:status"] = [Status(int(s)).name.lower() for s in per["status"]]
+        for name in TOTAL_METRICS:
+            cols[f"vehicle:{vname}:{name}"] = csv_column(per[name])
     for d in c.dispersions:
         cols[f"draw:{d.key}"] = [_cell_text(r[d.key]) for r in res.draws]
     lines = [",".join(cols), *(",".join(row) for row in zip(*cols.values(), strict=True))]

@@ -6,6 +6,7 @@
 * ``envelope.png`` — per case, the median and the p5–p95 band over the runs of the position
   error norm over time, per variant (from the decimated logs in ``logs.zarr``);
 * ``failures.png`` — failure and saturation rates per cell with their Wilson intervals;
+* ``vehicles.png`` — a campaign of worlds: per vehicle, a box per cell of its primary metric;
 
 and a tuning's (:mod:`rotorlab.experiments.tuning`) ``history.png``, ``importance-<v>.png``,
 ``parallel-<v>.png``. The experiments take this module as their ``plots`` argument (they do
@@ -25,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from rotorlab.experiments.campaign_report import vehicle_names
 from rotorlab.experiments.metrics import METRICS
 from rotorlab.experiments.output import rows_column
 
@@ -69,18 +71,59 @@ def _save(fig: Any, panels: list[tuple[Any, str]], title: str, path: Path) -> Pa
     return path
 
 
+def _grid(n: int, most: int, size: tuple[float, float], **kw: Any) -> tuple[Any, Any]:
+    """A figure of ``n`` panels, at most ``most`` a row, each ``size`` inches."""
+    ncol = min(most, n)
+    nrow = math.ceil(n / ncol)
+    return plt.subplots(
+        nrow,
+        ncol,
+        figsize=(max(7.0, size[0] * ncol), size[1] * nrow + 0.8),
+        layout="constrained",
+        squeeze=False,
+        **kw,
+    )
+
+
+def _boxes(ax: Any, data: list[Any], labels: list[str], cols: list[Any]) -> None:
+    """A box per entry (median, quartiles, whiskers p5/p95, ○ mean), coloured."""
+    bp = ax.boxplot(
+        data,
+        whis=(5, 95),
+        showfliers=False,
+        patch_artist=True,
+        showmeans=True,
+        meanprops={
+            "marker": "o",
+            "markerfacecolor": "white",
+            "markeredgecolor": "black",
+            "markersize": 4,
+        },
+    )
+    for patch, col in zip(bp["boxes"], cols):
+        patch.set_facecolor(col)
+        patch.set_alpha(0.6)
+    for k, d in enumerate(data):  # a cell with no completed run says so, not a gap
+        if d.size == 0:
+            ax.text(
+                k + 1,
+                0.5,
+                "no completed run",
+                transform=ax.get_xaxis_transform(),
+                rotation=90,
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="0.3",
+            )
+    ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
+    ax.grid(True, axis="y", alpha=0.3)
+
+
 def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
     metrics = list(plan.spec.metrics)
     colors = _colors(plan)
-    ncol = min(3, len(metrics))
-    nrow = math.ceil(len(metrics) / ncol)
-    fig, axes = plt.subplots(
-        nrow,
-        ncol,
-        figsize=(max(7.0, 4.2 * ncol), 3.4 * nrow + 0.8),
-        layout="constrained",
-        squeeze=False,
-    )
+    fig, axes = _grid(len(metrics), 3, (4.2, 3.4))
     for ax, m in zip(axes.ravel(), metrics):
         data, labels, cols = [], [], []
         for c in plan.cells:
@@ -89,38 +132,8 @@ def box_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
             data.append(v[np.isfinite(v)])
             labels.append(c.case_name if len(_cases(plan)) > 1 else c.variant_name)
             cols.append(colors[c.variant_name])
-        bp = ax.boxplot(
-            data,
-            whis=(5, 95),
-            showfliers=False,
-            patch_artist=True,
-            showmeans=True,
-            meanprops={
-                "marker": "o",
-                "markerfacecolor": "white",
-                "markeredgecolor": "black",
-                "markersize": 4,
-            },
-        )
-        for patch, col in zip(bp["boxes"], cols):
-            patch.set_facecolor(col)
-            patch.set_alpha(0.6)
-        for k, d in enumerate(data):  # a cell with no completed run says so, not a gap
-            if d.size == 0:
-                ax.text(
-                    k + 1,
-                    0.5,
-                    "no completed run",
-                    transform=ax.get_xaxis_transform(),
-                    rotation=90,
-                    ha="center",
-                    va="center",
-                    fontsize=7,
-                    color="0.3",
-                )
-        ax.set_xticks(range(1, len(labels) + 1), labels, rotation=30, ha="right", fontsize=7)
+        _boxes(ax, data, labels, cols)
         ax.set_title(f"{m} [{METRICS[m].unit}]", fontsize=9)
-        ax.grid(True, axis="y", alpha=0.3)
     for ax in axes.ravel()[len(metrics) :]:
         ax.set_visible(False)
     handles = [plt.Rectangle((0, 0), 1, 1, color=c, alpha=0.6) for c in colors.values()]
@@ -263,7 +276,36 @@ def campaign_figures(
         ecdf_figure(plan, rows, out / "ecdf.png"),
         envelope_figure(plan, zarr_path, out / "envelope.png"),
         failures_figure(plan, stats, out / "failures.png"),
+        *([vehicles_figure(plan, rows, out / "vehicles.png")] if vehicle_names(rows) else []),
     ]
+
+
+def vehicles_figure(plan: Any, rows: list[dict[str, str]], path: Path) -> Path:
+    """A campaign of worlds: one panel per vehicle, a box per cell of its primary metric over
+    the runs it completed."""
+    names = vehicle_names(rows)
+    m = plan.primary
+    colors = _colors(plan)
+    fig, axes = _grid(len(names), 4, (3.6, 3.2), sharey=True)
+    for ax, v in zip(axes.ravel(), names):
+        data, labels, cols = [], [], []
+        for c in plan.cells:
+            rs = [
+                r for r in rows if r["cell"] == c.key and r.get(f"vehicle:{v}:status") == "complete"
+            ]
+            x = rows_column(rs, f"vehicle:{v}:{m}")
+            data.append(x[np.isfinite(x)])
+            labels.append(c.key if len(_cases(plan)) > 1 else c.variant_name)
+            cols.append(colors[c.variant_name])
+        _boxes(ax, data, labels, cols)
+        ax.set_title(v, fontsize=9)
+    for ax in axes.ravel()[len(names) :]:
+        ax.set_visible(False)
+    axes[0][0].set_ylabel(f"{m} [{METRICS[m].unit}]", fontsize=8)
+    fig.suptitle(f"{plan.scenario.name}: each vehicle's {m} (whiskers p5–p95, ○ mean)", fontsize=10)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def study_figures(studies: dict[str, Any], out: Path) -> list[Path]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
@@ -674,3 +675,33 @@ def test_builtin_campaigns_end_to_end_shortened(name: str, tmp_path: Path):
     assert (out / "report.md").read_text().count("### Case") >= 1
     for c in plan_cells:
         assert (out / "worst" / c["key"] / "scenario.toml").is_file()
+
+
+def test_cases_of_their_own_durations_share_the_logs_store(tmp_path: Path):
+    """Cases with their own ``duration_s`` (0.5 s and 1.0 s): the Zarr time axis is the
+    longest cell's, a shorter cell's samples are NaN after its end (the store was sized by the
+    scenario's duration: the longer case failed to write), and each run's metrics are those
+    of its own flight."""
+    import xarray as xr
+
+    from rotorlab.experiments.campaign import run_campaign
+
+    text = CAMPAIGN.replace("duration_s = 1.0", "duration_s = 0.5") + (
+        '\n[[cases]]\nname = "short"\n[cases.set]\nduration_s = 0.5\n'
+        '\n[[cases]]\nname = "long"\n[cases.set]\nduration_s = 1.0\n'
+    )
+    text = text.replace("runs = 9", "runs = 2")
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    run_campaign(load_scenario(path), out, plots=None)
+    z = xr.open_zarr(out / "logs.zarr", consolidated=False)
+    cells = json.loads(z.attrs["cells"])
+    assert z.sizes["time"] == 21  # 1.0 s at 20 Hz, both ends
+    err = z.position_error_m.values
+    short = cells.index("short--course")
+    assert np.isnan(err[short, :, 11:]).all() and np.isfinite(err[short, :, :11]).all()
+    assert np.isfinite(err[cells.index("long--course")]).all()
+    with (out / "runs.csv").open(newline="") as fh:
+        stops = {r["cell"]: float(r["stop_time_s"]) for r in csv.DictReader(fh)}
+    assert stops["short--course"] == 0.5 and stops["long--course"] == 1.0

@@ -257,6 +257,27 @@ def test_a_plant_and_a_sensing_block_both_add_entries_in_order():
     )  # no bias, no noise: the truth
 
 
+@pytest.mark.parametrize("enabled", [False, True])
+def test_the_builtin_sensing_passes_a_plants_entry_through_and_adds_rotor_speeds(enabled):
+    """With the plant's own entry (speed_W) and ``rotor_speeds = true``: the layout is the 12,
+    speed_W, then rotor_speed_0..3; speed_W reaches the controller as the truth with sensors
+    off and on (before, the built-in sensing left it at 0, on or off), the speeds are the
+    thrust lag's √(f/b)."""
+    sensors = {"rotor_speeds": True, "enabled": enabled, "use_estimate": False}
+    data = {**HOVER, "plant": {"model": "test-rigid-speed"}, "sensors": sensors,
+            "initial": {"p_W_m": [0.0, 0.0, 1.0], "v_W_m_s": [0.3, 0.0, 0.4]},
+            "rates": {"log_hz": 500.0}}  # fmt: skip
+    s, res = _fly_python(scenario_from_dict(data))
+    names = tuple(f"rotor_speed_{i}" for i in range(4))
+    assert s.measurement[12:] == ("speed_W", *names)
+    ds = res.dataset
+    speed = np.linalg.norm(ds.v_W.values[0], axis=-1)
+    np.testing.assert_allclose(ds.y_ctrl.sel(measurement="speed_W").values[0], speed, rtol=1e-15)
+    spin = np.sqrt(ds.thrust.values[0, 1:] / 2.3e-8)  # the gyro's rate is the log's (500 Hz)
+    got = ds.y_ctrl.sel(measurement=list(names)).values[0, 1:]
+    np.testing.assert_allclose(got, spin, rtol=1e-12)
+
+
 def test_a_controller_that_reads_an_added_entry_refuses_a_scenario_without_it():
     data = {**HOVER, "controller": {"kind": "test-baro-pd"}}
     with pytest.raises(

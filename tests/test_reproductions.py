@@ -246,3 +246,17 @@ def test_mixed_comparison_plots_the_disturbance_only_where_the_truth_exists(tmp_
     files = comparison_figures(scn, recs, tmp_path)
     fig = [f for f in files if f.name.endswith("-disturbance.png")]
     assert len(fig) == 1 and fig[0].stat().st_size > 0
+
+
+def test_a_case_longer_than_the_scenario_is_measured_to_its_own_end():
+    """Without ``report.windows_s`` each row's window is its own run's whole flight: a case
+    that sets a longer ``duration_s`` than the scenario's is measured to its end (it was cut
+    at the scenario's duration)."""
+    scn = rl.load_scenario("beuchat-step").with_changes(
+        duration_s=1.0,
+        cases=[{"name": "short", "set": {}}, {"name": "long", "set": {"duration_s": 3.0}}],
+    )
+    rows = comparison_rows(scn, run_comparison(scn))
+    assert [r["window_s"] for r in rows] == ["0-1", "0-3"]
+    long, short = rows[1], rows[0]
+    assert long["itae_m_s2"] > short["itae_m_s2"]  # the step's error after 1 s counts too

@@ -319,3 +319,14 @@ def test_run_scenario_is_what_the_cli_runs(tmp_path):
     assert str(tmp_path / "two") in c.lines[-1]
     with pytest.raises(ScenarioError, match=r"--runs: applies to campaigns"):
         rl.run_scenario(single, tmp_path / "x", runs=3)
+
+
+def test_with_changes_leaves_the_callers_tables_alone():
+    """A table given whole and a dotted key into it: the scenario gets both, the caller's
+    dict (e.g. a variant's ``set``) is not changed (it was: the dotted key wrote into it)."""
+    table = {"kind": "se3", "feedforward": "yaw-rate"}
+    scn = rl.load_scenario("beuchat-step").with_changes(
+        controller=table, **{"controller.k_x": [1.0, 2.0, 3.0]}
+    )
+    assert table == {"kind": "se3", "feedforward": "yaw-rate"}
+    assert scn.controller.k_x == (1.0, 2.0, 3.0) and scn.controller.feedforward == "yaw-rate"

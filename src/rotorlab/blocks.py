@@ -137,8 +137,9 @@ class BuildContext:
     states do not rebuild a controller).
 
     The fields grow along the build order (plant, actuator, reference, sensing, disturbance,
-    fault, controller): ``reference_at_0`` and ``measurement`` are set before the controller
-    is built.
+    fault, controller): ``measurement`` is the plant's when the sensing block is built, and
+    the plant's and the sensing block's when the controller is; ``reference_at_0`` is set
+    before the controller is built.
     """
 
     vehicle: Vehicle
@@ -276,6 +277,15 @@ class Block:
     rotor_speeds: bool = False
     """Actuators: whether the rotors fly rotor speeds with f = b Ω² (the metrics then report
     the peak rotor speed √(f/b), with the flying vehicle's b)."""
+    speed_output: bool = False
+    """Actuators: whether their ``output`` kernel writes each rotor's speed Ω_i [rad/s] (N
+    entries) — what a sensing block that reads rotor speeds measures."""
+    reads_speeds: bool = False
+    """Sensing: whether it reads the rotors' speeds. The loop then writes the actuator's
+    ``output`` (Ω_i [rad/s], N entries; the actuator must declare ``speed_output``) after the
+    plant's entries of the true output before every sensing call: the kernel's ``y_true`` has
+    len(plant measurement) + N entries, the plant's measurement being
+    :attr:`BuildContext.measurement` when the sensing block is built."""
     command: Command | None = None
     """Controllers: the command an outside agent sends (the ``external`` kind; the steppable
     world writes it into the controller's state), or None: the controller takes none."""

@@ -255,6 +255,32 @@ def command_deriv(
             xdot[nx + i] = 0.0
 
 
+@helper
+def _speeds_of(out: FloatArray, vp: FloatArray) -> None:
+    """Thrusts in ``out`` to the rotor speeds Ω = √(f/b) that give them (0 where f ≤ 0)."""
+    b = vp[VP_B]
+    for i in range(out.shape[0]):
+        out[i] = math.sqrt(out[i] / b) if out[i] > 0.0 and b > 0.0 else 0.0
+
+
+@kernel
+def thrust_speed_output(
+    xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray
+) -> None:
+    """The thrust lag's rotor speeds Ω_i = √(f_i/b) [rad/s] (for a sensor; not logged)."""
+    thrust(xf, nx, cmd, vp, out)
+    _speeds_of(out, vp)
+
+
+@kernel
+def command_speed_output(
+    xf: FloatArray, nx: int, cmd: FloatArray, vp: FloatArray, out: FloatArray
+) -> None:
+    """The command map's rotor speeds Ω_i = √(f_i/b) [rad/s] (for a sensor; not logged)."""
+    command_thrust(xf, nx, cmd, vp, out)
+    _speeds_of(out, vp)
+
+
 # ------------------------------------------------------------------------ registrations
 MOTOR_DISPERSIBLE = (
     Dispersible(
@@ -287,13 +313,24 @@ def _speed_state(thrusts_N: FloatArray, vehicle: object) -> FloatArray:
     return np.sqrt(np.maximum(np.asarray(thrusts_N, dtype=float), 0.0) / b)
 
 
-def _thrust_lag_block(ctx: BuildContext, thrust_k: object, deriv_k: object) -> Block:
-    """A motor whose state is the delivered thrust (the thrust lag, with or without a map)."""
+def _thrust_lag_block(
+    ctx: BuildContext, thrust_k: object, deriv_k: object, speeds_k: object
+) -> Block:
+    """A motor whose state is the delivered thrust (the thrust lag, with or without a map);
+    with the vehicle's b its output is the rotor speeds √(f/b) a sensor would read (its
+    logs stay empty: the thrust is logged as such)."""
+    speeds = ctx.vehicle.rotor_b_N_s2 is not None
     return Block(
-        kernels={"thrust": thrust_k, "deriv": deriv_k, "limit": limit, "output": no_output},
+        kernels={
+            "thrust": thrust_k,
+            "deriv": deriv_k,
+            "limit": limit,
+            "output": speeds_k if speeds else no_output,
+        },
         state_names=tuple(f"thrust_{i}" for i in range(ctx.vehicle.n_rotors)),
         make_state=_thrust_state,
         dispersible=MOTOR_DISPERSIBLE,
+        speed_output=speeds,
     )
 
 
@@ -304,7 +341,7 @@ def _needs(ctx: BuildContext, kind: str, field: str, why: str) -> None:
 
 @actuators.register("thrust", description="first-order thrust lag (S2), f = a")
 def _build_thrust(spec: object, ctx: BuildContext) -> Block:
-    return _thrust_lag_block(ctx, thrust, deriv)
+    return _thrust_lag_block(ctx, thrust, deriv, thrust_speed_output)
 
 
 @actuators.register(
@@ -325,6 +362,7 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
         make_state=_speed_state,
         dispersible=SPEED_DISPERSIBLE,
         rotor_speeds=True,
+        speed_output=True,
     )
 
 
@@ -333,4 +371,4 @@ def _build_speed(spec: object, ctx: BuildContext) -> Block:
 )
 def _build_command(spec: object, ctx: BuildContext) -> Block:
     _needs(ctx, "thrust-command", "thrust_map_N", "the map F = c0 + c1 cmd + c2 cmd²")
-    return _thrust_lag_block(ctx, command_thrust, command_deriv)
+    return _thrust_lag_block(ctx, command_thrust, command_deriv, command_speed_output)

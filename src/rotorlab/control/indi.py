@@ -24,12 +24,22 @@ being modelled: INDI's robustness (tested: a constant disturbance torque on the 
 its yaw excursion a fraction of the cascaded PID's and of SE(3)'s alone, its roll peak about
 the cascaded PID's, whose 500 Hz rate integrators reject a roll torque as fast).
 
-**Not built yet (stated):** rotor-speed feedback from *measured* rotor speeds (the filter
-input here is the actuator model's estimate, as in Smeur et al. 2016, not an RPM sensor), the
-cascaded PID as the outer loop, and INDI on the linear acceleration (Tal & Karaman, IEEE TCST
-2021) — the next steps of this controller. The actuator model lags the *thrust* with τ; for a
-rotor-speed motor (a lag on Ω, thrust b Ω²) that is its first-order linearisation about the
-operating point (a stated approximation).
+``rotor_speeds = "measured"``: f̂_i = b Ω_i² from the measured rotor speeds (the sensing
+block's ``rotor_speed_<i>`` entries, ``[sensors] rotor_speeds = true``) instead of the actuator
+model — what Tal & Karaman 2021 do with optical encoders on the motors. The actuator model lags
+the *thrust* with τ; for a rotor-speed motor (a lag on Ω, thrust b Ω²) that is its first-order
+linearisation about the operating point (a stated approximation).
+
+``outer = "indi"``: INDI on the linear acceleration too (Smeur, de Croon & Chu, Control Eng.
+Practice 73, 2018, §III; Tal & Karaman, IEEE TCST 29(3), 2021, §IV). SE(3)'s force law is
+F = m (a_c + g e₃) with a_c = a_d − k_x e_x − k_v e_v; the increment replaces it by
+F = T̂_f + m (a_c − a_f): the thrust vector T̂ = R e₃ Σ f̂_i and the velocity both through H(s)
+at the outer rate, a_f the filtered velocity's derivative (the measurement has no
+accelerometer: rotorlab differentiates the measured velocity, stated). R_d is rebuilt from F
+and ψ_d. Equivalently F = m (a_c + g e₃) − D̂, D̂ = m (a_f + g e₃) − T̂_f the force the model does
+not explain. Both filters start at their inputs at the first outer tick. The papers' equation
+numbers are not quoted (neither is among rotorlab's source documents); the law is the one
+written here. **Not built yet:** the cascaded PID as the outer loop.
 
 Parameters (``[controller]`` of kind ``indi``, besides every key of ``se3``): ``filter_hz``
 (ω_f / 2π, default 20 Hz) and ``filter_damping`` ζ (default 0.707). The attitude gains must be
@@ -38,13 +48,14 @@ discretised exactly (zero-order hold of its input at the inner rate: A_d = e^{A 
 B_d = A⁻¹ (A_d − I) B).
 
 Controller state: SE(3)'s (:data:`rotorlab.control.se3.N_CS`), then the gyro filter (3 × 2),
-the moment filter (3 × 2), f̂ (N) and the last command (N).
+the moment filter (3 × 2), f̂ (N), the last command (N), and the linear INDI's velocity filter
+(3 × 2), thrust-vector filter (3 × 2) and started flag (:data:`N_LIN`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -55,6 +66,7 @@ from rotorlab._jit import kernel, scratch
 from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.blocks import Block, BuildContext, controllers
 from rotorlab.control import se3
+from rotorlab.sensors import rotor_speed_names
 
 FloatArray = NDArray[np.float64]
 
@@ -63,7 +75,12 @@ CS_MF = CS_WF + 6  # moment filter: (x, ẋ) per axis
 CS_FHAT = CS_MF + 6  # f̂ (N), then the last command (N)
 # parameters after SE(3)'s record and its allocation record (1 + 7 N entries)
 P_A, P_B, P_ALPHA = 0, 4, 6  # A_d (2 × 2, row-major), B_d (2), the actuator model's 1 − e^(−Δt/τ)
-N_P = 7
+P_OMEGA_AT, P_THRUST_B = 7, 8  # where y has rotor_speed_0 (−1: the actuator model), b [N s²]
+P_OUTER = 9  # the outer filter at the outer rate (A_d, B_d as at P_A, P_B from here: 6 entries)
+P_OUTER_MODE = 15  # 0: SE(3)'s outer loop, 1: INDI on the linear acceleration
+N_P = 16
+OUTERS = {"se3": 0, "indi": 1}
+N_LIN = 13  # the linear INDI's state after f̂ and the last command: v filter, T̂ filter, started
 
 
 @kernel
@@ -81,11 +98,17 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
     """The inner tick: ω̇_f, M̂_f, ν, M_c = M̂_f + J (ν − ω̇_f), allocated (module text)."""
     n = cmd.shape[0]
     p = se3.CP_ALLOC + 1 + 7 * n
-    alpha = cp[p + P_ALPHA]
-    # the actuator model over the last inner period: f̂ ← f̂ + α (u_last − f̂)
     o_last = CS_FHAT + n
-    for i in range(n):
-        cs[CS_FHAT + i] += alpha * (cs[o_last + i] - cs[CS_FHAT + i])
+    at = int(cp[p + P_OMEGA_AT])
+    if at < 0:  # the actuator model over the last inner period: f̂ ← f̂ + α (u_last − f̂)
+        alpha = cp[p + P_ALPHA]
+        for i in range(n):
+            cs[CS_FHAT + i] += alpha * (cs[o_last + i] - cs[CS_FHAT + i])
+    else:  # the measured rotor speeds: f̂_i = b Ω_i² (S0 / S3's rotor model)
+        b = cp[p + P_THRUST_B]
+        for i in range(n):
+            w_i = y[at + i]
+            cs[CS_FHAT + i] = b * w_i * w_i
     # its moment M̂ = M_layout[1:] f̂ (the layout's rows, after the filter's parameters)
     mx = my = mz = 0.0
     g = p + N_P
@@ -115,6 +138,38 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
     return nclip
 
 
+@kernel
+def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray) -> int:
+    """The outer tick: SE(3)'s (F, R_d, feed-forward); with the linear INDI, F replaced by the
+    thrust-vector increment F = T̂_f + m (a_c − a_f) and R_d rebuilt from it (module text)."""
+    se3.outer(t, y, r, cs, cp)
+    n = int(cp[se3.CP_ALLOC])
+    p = se3.CP_ALLOC + 1 + 7 * n
+    if cp[p + P_OUTER_MODE] == 0.0:
+        return 0
+    o = CS_FHAT + 2 * n
+    R = scratch(9, 9)
+    se3.rotation_of(y, R)
+    total = 0.0
+    for i in range(n):
+        total += cs[CS_FHAT + i]
+    thrust = (R[2] * total, R[5] * total, R[8] * total)  # T̂ = R e₃ Σ f̂_i, world frame
+    if cs[o + 12] == 0.0:  # the first tick: both filters start at their input, at rest
+        for a in range(3):
+            cs[o + 2 * a], cs[o + 2 * a + 1] = y[se3.Y_V + a], 0.0
+            cs[o + 6 + 2 * a], cs[o + 6 + 2 * a + 1] = thrust[a], 0.0
+        cs[o + 12] = 1.0
+    m, g = cp[se3.CP_M], cp[se3.CP_G]
+    for a in range(3):
+        _, acc = _filter(cs, o + 2 * a, y[se3.Y_V + a], cp, p + P_OUTER)
+        tf, _ = _filter(cs, o + 6 + 2 * a, thrust[a], cp, p + P_OUTER)
+        # SE(3)'s F = m (a_c + g e₃); F_INDI = T̂_f + m (a_c − a_f) = F − m (a_f + g e₃) + T̂_f
+        cs[se3.CS_FW + a] += tf - m * (acc + (g if a == 2 else 0.0))
+    fw = (cs[se3.CS_FW], cs[se3.CS_FW + 1], cs[se3.CS_FW + 2])
+    se3.attitude_from(fw, r[se3.R_YAW], cs, se3.CS_RD)
+    return 0
+
+
 class INDISpec(se3.SE3Spec):
     """``[controller] kind = "indi"``: INDI on the angular acceleration under SE(3)'s outer
     loop (module text); every key of ``se3`` plus the filter's."""
@@ -124,6 +179,17 @@ class INDISpec(se3.SE3Spec):
     """ω_f / 2π of the second-order filter on the gyro and on the estimated moment [Hz]."""
     filter_damping: Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)] = 0.707
     """ζ of that filter."""
+    outer: Literal["se3", "indi"] = "se3"
+    """The outer loop: ``se3`` — SE(3)'s force law F = m (a_c + g e₃); ``indi`` — INDI on the
+    linear acceleration (Smeur, de Croon & Chu 2018; Tal & Karaman 2021): F = T̂_f + m (a_c −
+    a_f), the filtered thrust vector plus the acceleration still missing (module text)."""
+    outer_filter_hz: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False)] | None = None
+    """ω_f / 2π of the outer loop's filter on the velocity and the thrust vector [Hz]
+    (default: ``filter_hz``); discretised at the outer rate."""
+    rotor_speeds: Literal["model", "measured"] = "model"
+    """Where the rotors' thrusts f̂ come from: ``model`` — the actuator model driven by the
+    commands sent (Smeur et al. 2016 §II-C); ``measured`` — the measured rotor speeds,
+    f̂_i = b Ω_i² (needs ``[sensors] rotor_speeds = true`` and ``vehicle.rotor_b_N_s2``)."""
 
 
 def filter_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, FloatArray]:
@@ -135,8 +201,15 @@ def filter_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, F
     return ad, bd
 
 
-def pack_indi(spec: INDISpec, vehicle: Any, inner_hz: float) -> FloatArray:
-    """SE(3)'s record, then the filter, the actuator model and the rotor geometry rows."""
+def pack_indi(
+    spec: INDISpec,
+    vehicle: Any,
+    inner_hz: float,
+    measurement: tuple[str, ...] = (),
+    outer_hz: float | None = None,
+) -> FloatArray:
+    """SE(3)'s record, then the filter, the actuator model (or where the measured rotor
+    speeds are in ``measurement``, the controller's layout) and the rotor geometry rows."""
     if not spec.resolved_gains()["gains_per_inertia"]:
         raise ValueError(
             "controller.gains_per_inertia: indi's attitude gains are angular accelerations "
@@ -153,15 +226,40 @@ def pack_indi(spec: INDISpec, vehicle: Any, inner_hz: float) -> FloatArray:
     extra[P_A : P_A + 4] = ad.ravel()
     extra[P_B : P_B + 2] = bd
     extra[P_ALPHA] = alpha
+    extra[P_OMEGA_AT] = -1.0
+    extra[P_OUTER_MODE] = OUTERS[spec.outer]
+    if spec.outer == "indi":
+        if outer_hz is None:
+            raise ValueError("controller.outer = 'indi' needs the outer rate")
+        hz = spec.outer_filter_hz if spec.outer_filter_hz is not None else spec.filter_hz
+        oad, obd = filter_matrices(2.0 * math.pi * hz, spec.filter_damping, 1.0 / outer_hz)
+        extra[P_OUTER + P_A : P_OUTER + P_A + 4] = oad.ravel()
+        extra[P_OUTER + P_B : P_OUTER + P_B + 2] = obd
+    if spec.rotor_speeds == "measured":
+        first = rotor_speed_names(n)[0]
+        if first not in measurement:
+            raise ValueError(
+                'controller.rotor_speeds = "measured": the measurement has no rotor speeds; '
+                "set [sensors] rotor_speeds = true (its noise: rotor_speed_noise_rad_s)"
+            )
+        if vehicle.rotor_b_N_s2 is None:
+            raise ValueError(
+                'controller.rotor_speeds = "measured": needs vehicle.rotor_b_N_s2 (f = b Ω²)'
+            )
+        extra[P_OMEGA_AT] = measurement.index(first)
+        extra[P_THRUST_B] = vehicle.rotor_b_N_s2
     M = vehicle.M_layout  # rows: thrust, τx, τy, τz
     return np.concatenate([base, extra, M[1], M[2], M[3]])
 
 
 def initial_state(vehicle: Any, yaw: float = 0.0) -> FloatArray:
-    """Hovering at rest: SE(3)'s, filters at 0, f̂ and the last command the hover thrusts."""
+    """Hovering at rest: SE(3)'s, filters at 0, f̂ and the last command the hover thrusts,
+    the linear INDI's filters not started (they start at their inputs at the first tick)."""
     n = vehicle.n_rotors
     hover = pack_allocation(vehicle)[1 : 1 + n]
-    return np.concatenate([se3.initial_state(vehicle, yaw), np.zeros(12), hover, hover])
+    return np.concatenate(
+        [se3.initial_state(vehicle, yaw), np.zeros(12), hover, hover, np.zeros(N_LIN)]
+    )
 
 
 @controllers.register(
@@ -176,10 +274,13 @@ def build(spec: INDISpec, ctx: BuildContext) -> Block:
         **se3._plain(spec.resolved_gains()),
         "filter_hz": spec.filter_hz,
         "filter_damping": spec.filter_damping,
+        "rotor_speeds": spec.rotor_speeds,
+        "outer": spec.outer,
+        "outer_filter_hz": spec.outer_filter_hz,
     }
-    cp = pack_indi(spec, ctx.vehicle, ctx.rates.inner_hz)
+    cp = pack_indi(spec, ctx.vehicle, ctx.rates.inner_hz, ctx.measurement, ctx.rates.outer_hz)
     return Block(
-        kernels={"outer": se3.outer, "inner": inner},
+        kernels={"outer": outer if spec.outer == "indi" else se3.outer, "inner": inner},
         params=cp,
         state0=initial_state(ctx.vehicle, yaw0),
         logs=se3.LOGS,
@@ -187,4 +288,4 @@ def build(spec: INDISpec, ctx: BuildContext) -> Block:
     )
 
 
-__all__ = ["INDISpec", "filter_matrices", "inner", "pack_indi"]
+__all__ = ["INDISpec", "filter_matrices", "inner", "outer", "pack_indi"]

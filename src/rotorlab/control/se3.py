@@ -205,6 +205,18 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
 
 
 @kernel
+def rotation_of(y: FloatArray, R: FloatArray) -> None:
+    """R = Rz(yaw) Ry(pitch) Rx(roll) from the measured angles into R (9, row-major):
+    rotorlab's z-y'-x'', the rotation of rotorlab.math.rotations.rotmat_from_euler_k."""
+    sg, cg = math.sin(y[Y_RPY]), math.cos(y[Y_RPY])
+    sb, cb = math.sin(y[Y_RPY + 1]), math.cos(y[Y_RPY + 1])
+    sa, ca = math.sin(y[Y_RPY + 2]), math.cos(y[Y_RPY + 2])
+    R[0], R[1], R[2] = ca * cb, -sa * cg + ca * sb * sg, sa * sg + ca * sb * cg
+    R[3], R[4], R[5] = sa * cb, ca * cg + sa * sb * sg, -ca * sg + sa * sb * cg
+    R[6], R[7], R[8] = -sb, cb * sg, cb * cg
+
+
+@kernel
 def attitude_errors(
     y: FloatArray, cs: FloatArray, cp: FloatArray
 ) -> tuple[float, V3, V3, V3, float, V3]:
@@ -213,15 +225,8 @@ def attitude_errors(
     −J (Ω̂ Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d) = J a_ff; 0 in RotorPy's yaw-rate form, where
     e_Ω = Ω − Ω_d), Ψ and Ω (module text). Shared by :func:`inner` and the INDI inner loop
     (:mod:`rotorlab.control.indi`)."""
-    # R = Rz(yaw) Ry(pitch) Rx(roll) from the measured angles (rotorlab's z-y'-x'', the
-    # rotation of rotorlab.math.rotations.rotmat_from_euler_k), row-major
-    sg, cg = math.sin(y[Y_RPY]), math.cos(y[Y_RPY])
-    sb, cb = math.sin(y[Y_RPY + 1]), math.cos(y[Y_RPY + 1])
-    sa, ca = math.sin(y[Y_RPY + 2]), math.cos(y[Y_RPY + 2])
     R = scratch(9, 9)
-    R[0], R[1], R[2] = ca * cb, -sa * cg + ca * sb * sg, sa * sg + ca * sb * cg
-    R[3], R[4], R[5] = sa * cb, ca * cg + sa * sb * sg, -ca * sg + sa * sb * cg
-    R[6], R[7], R[8] = -sb, cb * sg, cb * cg
+    rotation_of(y, R)
     rd = CS_RD
     E = scratch(9, 9)  # R_dᵀ R
     for i in range(3):

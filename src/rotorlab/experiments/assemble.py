@@ -249,6 +249,8 @@ def build_blocks(
         return cache[key]
 
     for family, spec in _tables(scn, vehicle).items():
+        if family == "sensing":  # the plant's entries: where rotor speeds would follow
+            ctx = replace(ctx, measurement=blocks["plant"].measurement or MEASUREMENT)
         if family == "controller":
             r0 = reference_samples(
                 blocks["reference"].kernels["ref"], blocks["reference"].params, np.zeros(1)
@@ -272,6 +274,12 @@ def build_blocks(
             )
         else:
             blocks[family] = one(family, spec, ctx)
+    if blocks["sensing"].reads_speeds and not blocks["actuator"].speed_output:
+        raise ScenarioError(
+            f"sensors: {scn.sensors.kind!r} measures rotor speeds, but the actuator "
+            f"{vehicle.motor_model!r} gives none (a thrust model needs vehicle.rotor_b_N_s2 "
+            "for Ω = √(f/b))"
+        )
     return blocks
 
 
@@ -477,6 +485,7 @@ def build(
         measurement=len(plant.measurement or MEASUREMENT),
         measurement_ctrl=len(measurement_layout(blocks)),
         log_disturbance=blocks["disturbance"].moving_air,
+        sense_speeds=blocks["sensing"].reads_speeds,
     )
     return Setup(
         scenario=scn,

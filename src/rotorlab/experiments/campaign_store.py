@@ -79,8 +79,7 @@ class Store:
         import xarray as xr
 
         plan = self.plan
-        n_time = plan.scenario.n_steps // round(plan.scenario.rates.physics_hz / plan.spec.log_hz)
-        n_time += 1
+        n_time = self.n_time
         t = np.arange(n_time) / plan.spec.log_hz
         chunks = {"cell": 1, "run": plan.spec.chunk_runs, "time": n_time}
         for k, c in enumerate(plan.cells):
@@ -121,6 +120,16 @@ class Store:
             else:
                 ds.to_zarr(self.zarr, append_dim="cell", compute=False, consolidated=False)
 
+    @property
+    def n_time(self) -> int:
+        """Log samples of the longest cell (a case may set its own ``duration_s``; a shorter
+        cell's samples end in NaN after its end)."""
+        plan = self.plan
+        return max(
+            c.scenario.n_steps // round(c.scenario.rates.physics_hz / plan.spec.log_hz) + 1
+            for c in plan.cells
+        )
+
     # ---- chunks
     def chunk_path(self, cell: int, lo: int) -> Path:
         return self.chunk_dir / f"{self.plan.cells[cell].key}-{lo:07d}.csv"
@@ -133,10 +142,13 @@ class Store:
         is the chunk's 'done' mark, so a kill between the two only repeats the chunk)."""
         import xarray as xr
 
+        pad = self.n_time - res.position_error.shape[1]  # a shorter cell: NaN after its end
+        err = np.pad(res.position_error, ((0, 0), (0, pad)), constant_values=np.nan)
+        p_w = np.pad(res.p_W, ((0, 0), (0, pad), (0, 0)), constant_values=np.nan)
         ds = xr.Dataset(
             {
-                "position_error_m": (("cell", "run", "time"), res.position_error[None]),
-                "p_W_m": (("cell", "run", "time", "axis"), res.p_W[None]),
+                "position_error_m": (("cell", "run", "time"), err[None]),
+                "p_W_m": (("cell", "run", "time", "axis"), p_w[None]),
             }
         )
         path = self.chunk_path(res.cell, res.lo)

@@ -123,12 +123,13 @@ def _hover_thrusts(result: SimulationResult) -> FloatArray:
 
 
 def comparison_rows(scn: Scenario, records: list[RunRecord]) -> list[dict[str, Any]]:
-    """One row per run × window."""
-    windows = list(scn.report.windows_s) or [(0.0, scn.duration_s + 1e-9)]
+    """One row per run × window (no ``report.windows_s``: the whole of each run, its case's
+    own duration — a case may set another ``duration_s`` than the scenario's)."""
     rows = []
     for rec in records:
         hover = _hover_thrusts(rec.result)  # once per run (an LP for N ≥ 5), not per window
-        for t0, t1 in windows:
+        whole = [(0.0, float(rec.result.scenario["duration_s"]) + 1e-9)]
+        for t0, t1 in list(scn.report.windows_s) or whole:
             row = {
                 "case": rec.case_name,
                 "variant": rec.variant.name if rec.variant is not None else "run",

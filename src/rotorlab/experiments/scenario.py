@@ -584,8 +584,8 @@ class Scenario(StrictModel):
             parts = str(key).split(".")
             if len(parts) > 2 and parts[0] in ("vehicle", "design_vehicle"):
                 self._spread_vehicle_field(data, parts[0], parts[1])
-            try:
-                set_dotted(data, key, value)
+            try:  # a copy: a later dotted key must not change the caller's table
+                set_dotted(data, key, copy.deepcopy(value))
             except DottedKeyError as exc:
                 raise ScenarioError(f"{self.name}: {exc}") from None
         return scenario_from_dict(data, origin=self.name)

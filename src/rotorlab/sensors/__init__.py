@@ -20,11 +20,15 @@ Sensing kernel (runs at every physics step the engine marks as a sensing step)::
 * optional delays of whole sensor samples (delay lines of up to ``DMAX − 1`` samples; the
   filters use the delayed samples as they are, no delay compensation);
 * ``y_ctrl`` — what the controller reads: the truth (``use_estimate = 0``) or
-  ``[p̂, v̂, angles from the filter, latest (delayed) gyro sample]``.
+  ``[p̂, v̂, angles from the filter, latest (delayed) gyro sample]``, then the plant's own
+  entries after the 12 (the truth), then — with ``rotor_speeds = true`` — each rotor's speed
+  Ω_i [rad/s] at the gyro samples plus white noise (the loop hands the sensing the
+  actuator's speeds after the plant's entries of ``y_true``, :attr:`Block.reads_speeds`).
 
 Parameter vector ``ep``: ``[enabled, use_estimate, r_mocap, r_gyro, σ_p (3), σ_angle (3),
 σ_gyro (3), K_pos (3×2), K_angle (3×2), gyro bias (3), T_mocap, estimator kind, mocap delay, gyro
-delay, A_d (12×12), B_d (12×4), K (12×9), M_layout (4×N), u_eq (4)]``. State ``es``:
+delay, A_d (12×12), B_d (12×4), K (12×9), M_layout (4×N), u_eq (4), the plant's entries of y,
+rotor speeds measured (0/1), σ_speed]``. State ``es``:
 ``[per-axis filters (12), gyro (3), initialised, hover-KF state (12), ring indices (2), delay
 lines]``. With ``enabled = 0`` the block copies the truth and draws nothing.
 """
@@ -77,11 +81,24 @@ DMAX = 32
 """Longest supported sensor delay, in samples of that sensor."""
 ES_RING = 30
 ES_SIZE = ES_RING + 9 * DMAX
+MAX_ROTORS = 64
+"""The most rotors whose speeds are measured (the loop's own bound on N)."""
+N_NOISE = 9 + MAX_ROTORS  # a sensing tick's draws at most: gyro, mocap, rotor speeds
 
 
 def ep_size(n_rotors: int) -> int:
     """Length of the sensing parameter vector for an N-rotor vehicle."""
+    return ep_tail(n_rotors) + EP_TAIL_SIZE
+
+
+@helper
+def ep_tail(n_rotors: int) -> int:
+    """Where the record's tail starts: [the plant's entries of y, rotor speeds measured (0/1),
+    σ of the rotor-speed noise [rad/s]] (after the full filter's matrices)."""
     return EP_M + 4 * n_rotors + 4
+
+
+EP_TAIL_SIZE = 3
 
 
 @kernel
@@ -94,9 +111,10 @@ def sense_off(
     rng: NDArray[np.uint64],
     yc: FloatArray,
 ) -> None:
-    """No sensors: the controller reads the truth (bound when sensing is off, see
+    """No sensors: the controller reads the truth — every entry of y, the plant's own after
+    the 12 and the rotor speeds where they are measured (bound when sensing is off, see
     :func:`rotorlab.environment.wind.wind_no_turbulence` for why a separate kernel)."""
-    for i in range(12):
+    for i in range(y.shape[0]):
         yc[i] = y[i]
 
 
@@ -158,8 +176,12 @@ def sense_update(
     gyro = k % r_g == 0
     meas = k % r_m == 0 and not fresh  # the first sample is the (noise-free) initial state
     n_g = 3 if gyro else 0
-    w = scratch(9, 9)  # this tick's noise: gyro axes, then position and angle per axis
-    for j in range(n_g + (6 if meas else 0)):  # one inlined draw site (each costs compile time)
+    n_m = 6 if meas else 0
+    t = ep_tail(cmd.shape[0])
+    n_s = cmd.shape[0] if gyro and ep[t + 1] != 0.0 else 0  # rotor speeds, at gyro samples
+    # this tick's noise: gyro axes, position and angle per axis, then the rotor speeds
+    w = scratch(N_NOISE, N_NOISE)
+    for j in range(n_g + n_m + n_s):  # one inlined draw site (each costs compile time)
         w[j] = normal(rng)
     if gyro:
         # gyro sample into its delay line; the one d_g samples old is what the filter sees
@@ -190,13 +212,13 @@ def sense_update(
                 innov = es[old + a] - p
                 es[ES_POS + 2 * a] = p + ep[EP_K_POS + 2 * a] * innov
                 es[ES_POS + 2 * a + 1] = v + ep[EP_K_POS + 1 + 2 * a] * innov
-                q, w = es[ES_ANGLE + 2 * a], es[ES_ANGLE + 2 * a + 1]
-                q = q + T * w
+                q, qd = es[ES_ANGLE + 2 * a], es[ES_ANGLE + 2 * a + 1]
+                q = q + T * qd
                 innov = es[old + 3 + a] - q
                 if a == 2:
                     innov = wrap_pi(innov)
                 es[ES_ANGLE + 2 * a] = q + ep[EP_K_ANGLE + 2 * a] * innov
-                es[ES_ANGLE + 2 * a + 1] = w + ep[EP_K_ANGLE + 1 + 2 * a] * innov
+                es[ES_ANGLE + 2 * a + 1] = qd + ep[EP_K_ANGLE + 1 + 2 * a] * innov
         else:
             full_kf_update(cmd, es, ep, old)
     if ep[EP_USE_ESTIMATE] != 0.0:
@@ -209,6 +231,11 @@ def sense_update(
     else:
         for i in range(12):
             yc[i] = y[i]
+    n_y = int(ep[t])
+    for i in range(12, n_y):  # the plant's own entries pass through (no sensor model here)
+        yc[i] = y[i]
+    for i in range(n_s):  # the rotor speeds (after the plant's entries), with their noise
+        yc[n_y + i] = y[n_y + i] + ep[t + 2] * w[n_g + n_m + i]
 
 
 @cold
@@ -264,15 +291,23 @@ def pack_sensing(
     angular_accel_std_rad_s2: float,
     mocap_delay_samples: int = 0,
     gyro_delay_samples: int = 0,
+    plant_entries: int = 12,
+    rotor_speed_std_rad_s: float | None = None,
     full_model: tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """The sensing parameter vector (gains from :func:`rotorlab.estimation.point_mass_kf`).
 
-    ``full_model = (A_d, B_d, K, M_layout, u_eq)`` selects the full hover-model filter.
+    ``full_model = (A_d, B_d, K, M_layout, u_eq)`` selects the full hover-model filter;
+    ``rotor_speed_std_rad_s`` (not None) measures the rotor speeds at the gyro rate with that
+    noise, ``plant_entries`` the plant's entries of y (the speeds follow them).
     """
     ep = np.zeros(ep_size(n_rotors))
     if not enabled:
         return ep
+    t = ep_tail(n_rotors)
+    ep[t] = plant_entries
+    if rotor_speed_std_rad_s is not None:
+        ep[t + 1], ep[t + 2] = 1.0, rotor_speed_std_rad_s
     for name, dly in (("mocap", mocap_delay_samples), ("gyro", gyro_delay_samples)):
         if not 0 <= dly < DMAX:
             raise ValueError(f"{name} delay: {dly} samples outside [0, {DMAX - 1}]")
@@ -346,6 +381,14 @@ class SensorSpec(BlockSpec):
     """Gyro delay [s], a whole number of gyro periods (< 32 of them)."""
     kalman: KalmanSpec = Field(default_factory=KalmanSpec)
     """`[sensors.kalman]`: the filter's noise models."""
+    rotor_speeds: bool = False
+    """Measure each rotor's speed (an RPM sensor, or an ESC's telemetry): entries
+    ``rotor_speed_0`` … ``rotor_speed_<N−1>`` [rad/s] after the others, at the gyro rate with
+    ``rotor_speed_noise_rad_s`` (the truth at every sensing step when ``enabled = false``).
+    What INDI's ``rotor_speeds = "measured"`` reads. Needs rotor speeds from the actuator (a
+    ``rotor-speed`` motor, or a thrust model with ``vehicle.rotor_b_N_s2``: Ω = √(f/b))."""
+    rotor_speed_noise_rad_s: NonNeg = 0.0
+    """Std of the rotor-speed noise [rad/s] (white, per sample and rotor)."""
 
     def delay_samples(self, name: str) -> int:
         rate = self.mocap_hz if name == "mocap" else self.gyro_hz
@@ -429,6 +472,8 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
             accel_std_m_s2=spec.kalman.accel_noise_m_s2,
             gyro_bias_rad_s=tuple(math.radians(a) for a in spec.gyro_bias_deg_s),  # type: ignore[arg-type]
             angular_accel_std_rad_s2=spec.kalman.angular_accel_noise_rad_s2,
+            plant_entries=len(ctx.measurement),
+            rotor_speed_std_rad_s=spec.rotor_speed_noise_rad_s if spec.rotor_speeds else None,
         )
     except ValueError as exc:
         raise ValueError(f"sensors: {exc}") from None
@@ -437,6 +482,8 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
         params=ep,
         state0=np.zeros(ES_SIZE),
         sense_ticks=(r_sa, r_sb),
+        measurement=rotor_speed_names(vehicle.n_rotors) if spec.rotor_speeds else (),
+        reads_speeds=spec.rotor_speeds,
         dispersible=(
             Dispersible("sensors.position_noise_m", "m", 0.0, 1.0, description="mocap noise σ"),
             Dispersible("sensors.gyro_noise_deg_s", "deg/s", 0.0, 100.0, description="gyro σ"),
@@ -448,8 +495,20 @@ def build(spec: SensorSpec, ctx: BuildContext) -> Block:
                 description="gyro bias (constant, per axis)",
             ),
             Dispersible("sensors.angle_noise_deg", "deg", 0.0, 10.0, description="angle noise σ"),
+            Dispersible(
+                "sensors.rotor_speed_noise_rad_s",
+                "rad/s",
+                0.0,
+                1e4,
+                description="rotor-speed noise σ",
+            ),
         ),
     )
+
+
+def rotor_speed_names(n_rotors: int) -> tuple[str, ...]:
+    """The measurement entries of measured rotor speeds, ``rotor_speed_<i>`` [rad/s]."""
+    return tuple(f"rotor_speed_{i}" for i in range(n_rotors))
 
 
 __all__ = [
@@ -459,6 +518,7 @@ __all__ = [
     "SensorSpec",
     "ep_size",
     "pack_sensing",
+    "rotor_speed_names",
     "sense",
     "sense_off",
 ]

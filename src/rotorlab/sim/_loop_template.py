@@ -61,11 +61,15 @@ N_Y = N_MEAS  # entries of the plant's output y (the 12 of MEASUREMENT, then its
 N_YC = N_MEAS  # entries of what the controller reads (y's, then the sensing block's own)
 INTERACT = 0  # 1: the world's interactions (loop state iw) add to d at every physics step
 LOG_D = 0  # 1: d is logged at log ticks (air moves, or a world); 0 compiles it out
+SENSE_SPEEDS = 0  # 1: the sensing block reads the rotor speeds (after y's entries)
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
 # entries of f compiled in: thrusts, speeds, H, Ḣ (rotorlab.conventions.ROTOR_INPUT_EXTRA)
 N_F = 2 * N_ROTORS + 2 if N_ROTORS > 0 else 0
+# y's entries: the plant's, then the rotor speeds where the sensing block reads them
+N_YS = N_Y if not SENSE_SPEEDS else (N_Y + N_ROTORS if N_ROTORS > 0 else 0)
+N_SPD = N_ROTORS if SENSE_SPEEDS else 1  # the actuator's output for the sensing (unused: 1)
 # the measurement entries the loop reads, by name (numba folds module integers: the machine
 # code is that of literal indices)
 Y_X, Y_Y, Y_Z = (MEASUREMENT.index(n) for n in ("p_W_x", "p_W_y", "p_W_z"))
@@ -255,7 +259,8 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     # the loop's work arrays, on its stack where their sizes are compile-time constants
     # (rotorlab._jit.scratch): LLVM then knows that a store to one changes no other array
     # and keeps values in registers through the inlined kernels (measured +5 % on the loop)
-    y = scratch(N_Y, N_Y)
+    y = scratch(N_YS, N_Y + SENSE_SPEEDS * n_rotor)
+    spd = scratch(N_SPD, n_rotor if SENSE_SPEEDS else 1)
     yc = scratch(N_YC, N_YC)  # what the controller reads (truth or estimate, sensing block)
     r = scratch(REF_SIZE, REF_SIZE)  # the reference at this step's outer or metric tick
     d = scratch(N_DIST, N_DIST)
@@ -348,6 +353,10 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
                 if math.cos(y[Y_ROLL]) * math.cos(y[Y_PITCH]) < min_tilt_cos:
                     status = TUMBLED
                     break
+            if SENSE_SPEEDS:  # what a rotor-speed sensor reads: after the plant's entries
+                act_output(xf, nx, cmd_applied, vp, spd)
+                for i in range(n_rotor):
+                    y[N_Y + i] = spd[i]
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         paused = k == k_pause  # a pause: what the world observes is what was measured here
         if paused and not any_tick:

@@ -147,6 +147,10 @@ class Bindings:
     log_disturbance: bool = False
     """Log d at log ticks (``Logs.d``); off where no block moves air and no world adds to d
     (measured: the logging cost ~3 % of beuchat-step's batch rate), so d stays NaN there."""
+    sense_speeds: bool = False
+    """The sensing block reads the rotor speeds (:attr:`rotorlab.blocks.Block.reads_speeds`):
+    the actuator's output is written after the plant's entries of y before every sensing
+    call (compiled out otherwise)."""
     interact: Any = None
     """The world's interaction kernel (:func:`rotorlab.interactions.interact`) for a loop
     whose vehicles share a world (``run_worlds``), its output added to d at every step; None:
@@ -165,6 +169,7 @@ class Bindings:
             self.measurement,
             self.measurement_ctrl,
             self.log_disturbance,
+            self.sense_speeds,
             self.interact,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
@@ -275,7 +280,7 @@ def _source(b: Bindings) -> str:
             f"({b.measurement_ctrl}) ≤ 4096 must hold"
         )
     lines += [f"N_Y = {int(b.measurement)}", f"N_YC = {int(b.measurement_ctrl)}"]
-    lines += [f"INTERACT = {int(b.interact is not None)}"]
+    lines += [f"INTERACT = {int(b.interact is not None)}", f"SENSE_SPEEDS = {int(b.sense_speeds)}"]
     lines += [f"LOG_D = {int(b.log_disturbance or b.interact is not None)}"]
     for name, fn in sums:
         lines += _sum_source(name, fn)

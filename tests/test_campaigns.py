@@ -645,6 +645,7 @@ def test_cli_campaign_options_refused_where_they_do_not_apply(campaign_file: Pat
         "hexa-fault-campaign",  # one loop: in the default suite
         pytest.param("beuchat-robustness", marks=pytest.mark.slow),  # three loops of its own
         pytest.param("aboudonia-s2-campaign", marks=pytest.mark.slow),  # 100 s flights
+        pytest.param("modern-vs-classic", marks=pytest.mark.slow),  # 12 loops with aero
     ],
 )
 def test_builtin_campaigns_end_to_end_shortened(name: str, tmp_path: Path):

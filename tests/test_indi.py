@@ -191,3 +191,33 @@ def test_indi_vs_drag_the_linear_loop_cancels_rotor_drag_and_the_angular_one_doe
     assert rms["indi", "on"] < 0.4 * rms["se3", "on"], rms
     assert abs(rms["indi-angular", "on"] / rms["se3", "on"] - 1.0) < 0.03, rms
     assert rms["se3", "off"] < 0.01 < rms["indi", "off"], rms
+
+
+def test_indi_under_the_cascaded_pids_outer_loop_keeps_its_step_and_rejects_a_torque():
+    """``outer = "cascaded-pid"``: Beuchat's position, attitude and yaw loops (the course
+    gains of beuchat-step) with INDI in place of the body-rate PIDs (ν = k (ω_ref − ω), k the
+    PID's rate k_p / J_ii). The 1 m step is the cascaded PID's (RMS 0.2843 vs 0.2837 m,
+    measured: within 1 %); the torque step's roll and yaw peaks fall 3× and 20× (0.0034 vs
+    0.0100 rad, 0.0050 vs 0.101 rad, measured). SE(3)'s keys with it, and the PID's gains
+    without it, are refused naming the key."""
+    from rotorlab.experiments.scenario import ScenarioError
+
+    base = rl.load_scenario("beuchat-step")
+    gains = base.controller.gains.model_dump(mode="json", exclude_none=True)
+    pid = {"kind": "cascaded-pid", "gains": gains}
+    both = {"kind": "indi", "outer": "cascaded-pid", "gains": gains}
+    step = {}
+    for name, c in (("pid", pid), ("indi", both)):
+        res = rl.simulate(base.with_changes(controller=c))
+        assert res.statuses == (rl.Status.COMPLETE,)
+        step[name] = float(res.dataset.metric_rmse_position_m[0])
+    assert step["indi"] == pytest.approx(step["pid"], rel=0.01), step
+    peaks = {}
+    for name, c in (("pid", pid), ("indi", both)):
+        rpy = _hover(c, **TORQUE).rpy.values[0]
+        peaks[name] = (float(np.abs(rpy[:, 0]).max()), float(np.abs(rpy[:, 2]).max()))
+    assert peaks["indi"][0] < 0.5 * peaks["pid"][0] and peaks["indi"][1] < 0.1 * peaks["pid"][1]
+    with pytest.raises(ScenarioError, match="k_x: outer = 'cascaded-pid' flies the cascaded"):
+        _hover({**both, "k_x": [1.0, 1.0, 1.0]})
+    with pytest.raises(ScenarioError, match="gains: read only with outer = 'cascaded-pid'"):
+        _hover({"kind": "indi", "gains": gains})

@@ -101,6 +101,13 @@ def hold_demand(
 
 
 @helper
+def held_demand(cs: FloatArray) -> tuple[float, float, float, float]:
+    """The demand the outer loop holds for the inner one: total thrust [N] and the body-rate
+    references [rad/s] (for an inner loop that replaces this one's, e.g. INDI's)."""
+    return cs[CS_FT], cs[CS_WREF], cs[CS_WREF + 1], cs[CS_WREF + 2]
+
+
+@helper
 def attitude_demand(
     cs: FloatArray,
     cp: FloatArray,

@@ -39,7 +39,14 @@ accelerometer: rotorlab differentiates the measured velocity, stated). R_d is re
 and ψ_d. Equivalently F = m (a_c + g e₃) − D̂, D̂ = m (a_f + g e₃) − T̂_f the force the model does
 not explain. Both filters start at their inputs at the first outer tick. The papers' equation
 numbers are not quoted (neither is among rotorlab's source documents); the law is the one
-written here. **Not built yet:** the cascaded PID as the outer loop.
+written here.
+
+``outer = "cascaded-pid"``: Beuchat's cascaded PID (S2 §4.3, :mod:`rotorlab.control.cascaded_pid`)
+gives the total thrust and the body-rate references ω_ref from its position, attitude and yaw
+loops; INDI replaces its body-rate PIDs: ν = k (ω_ref − ω) (Smeur et al. 2016's rate loop
+ahead of the inversion), k = ``rate_gain_1_s`` (default the PID's rate k_p / J_ii), allocated
+as the cascaded PID does. Record: the PID's, then INDI's own (:func:`own_record`); state: the
+PID's, then INDI's own.
 
 Parameters (``[controller]`` of kind ``indi``, besides every key of ``se3``): ``filter_hz``
 (ω_f / 2π, default 20 Hz) and ``filter_damping`` ζ (default 0.707). The attitude gains must be
@@ -55,31 +62,39 @@ the moment filter (3 × 2), f̂ (N), the last command (N), and the linear INDI's
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Self
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel, scratch
-from rotorlab.actuators.allocation import allocate, pack_allocation
+from rotorlab.actuators.allocation import allocate, allocation_base, pack_allocation
 from rotorlab.blocks import Block, BuildContext, controllers
-from rotorlab.control import se3
+from rotorlab.control import cascaded_pid, se3
+from rotorlab.control.cascaded_pid import CascadedPIDGains
 from rotorlab.sensors import rotor_speed_names
 
 FloatArray = NDArray[np.float64]
 
-CS_WF = se3.N_CS  # gyro filter: (x, ẋ) per axis
-CS_MF = CS_WF + 6  # moment filter: (x, ẋ) per axis
-CS_FHAT = CS_MF + 6  # f̂ (N), then the last command (N)
-# parameters after SE(3)'s record and its allocation record (1 + 7 N entries)
+# INDI's own state, from an offset o in the controller state (after the outer loop's state:
+# SE(3)'s or the cascaded PID's): the gyro filter (x, ẋ per axis), the moment filter, f̂ (N),
+# then the last command (N)
+S_WF, S_MF, S_FHAT = 0, 6, 12
+CS_WF = se3.N_CS + S_WF  # under SE(3)'s outer loop
+CS_MF = se3.N_CS + S_MF
+CS_FHAT = se3.N_CS + S_FHAT
+# INDI's own parameter record, from an offset p (after the outer loop's record), then the
+# rotor geometry rows M_layout[1:] (3 × N)
 P_A, P_B, P_ALPHA = 0, 4, 6  # A_d (2 × 2, row-major), B_d (2), the actuator model's 1 − e^(−Δt/τ)
 P_OMEGA_AT, P_THRUST_B = 7, 8  # where y has rotor_speed_0 (−1: the actuator model), b [N s²]
 P_OUTER = 9  # the outer filter at the outer rate (A_d, B_d as at P_A, P_B from here: 6 entries)
-P_OUTER_MODE = 15  # 0: SE(3)'s outer loop, 1: INDI on the linear acceleration
-N_P = 16
-OUTERS = {"se3": 0, "indi": 1}
+P_OUTER_MODE = 15  # 0: SE(3)'s outer loop, 1: INDI on the linear acceleration, 2: the PID's
+P_J = 16  # J (9, row-major) of the nominal vehicle
+P_KRATE = 25  # the cascaded PID outer loop's rate gains k (3) [1/s]: ν = k (ω_ref − ω)
+N_P = 28
+OUTERS = {"se3": 0, "indi": 1, "cascaded-pid": 2}
 N_LIN = 13  # the linear INDI's state after f̂ and the last command: v filter, T̂ filter, started
 
 
@@ -94,47 +109,91 @@ def _filter(cs: FloatArray, o: int, u: float, cp: FloatArray, p: int) -> tuple[f
 
 
 @kernel
-def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
-    """The inner tick: ω̇_f, M̂_f, ν, M_c = M̂_f + J (ν − ω̇_f), allocated (module text)."""
-    n = cmd.shape[0]
-    p = se3.CP_ALLOC + 1 + 7 * n
-    o_last = CS_FHAT + n
+def thrust_estimate(y: FloatArray, cs: FloatArray, o: int, cp: FloatArray, p: int, n: int) -> None:
+    """f̂ (cs[o + S_FHAT:]) for this inner tick: the actuator model over the last inner period,
+    f̂ ← f̂ + α (u_last − f̂), or from the measured rotor speeds, f̂_i = b Ω_i²."""
+    fh = o + S_FHAT
     at = int(cp[p + P_OMEGA_AT])
-    if at < 0:  # the actuator model over the last inner period: f̂ ← f̂ + α (u_last − f̂)
+    if at < 0:
         alpha = cp[p + P_ALPHA]
         for i in range(n):
-            cs[CS_FHAT + i] += alpha * (cs[o_last + i] - cs[CS_FHAT + i])
-    else:  # the measured rotor speeds: f̂_i = b Ω_i² (S0 / S3's rotor model)
+            cs[fh + i] += alpha * (cs[fh + n + i] - cs[fh + i])
+    else:  # S0 / S3's rotor model
         b = cp[p + P_THRUST_B]
         for i in range(n):
             w_i = y[at + i]
-            cs[CS_FHAT + i] = b * w_i * w_i
-    # its moment M̂ = M_layout[1:] f̂ (the layout's rows, after the filter's parameters)
+            cs[fh + i] = b * w_i * w_i
+
+
+@kernel
+def increment(
+    cs: FloatArray, o: int, cp: FloatArray, p: int, n: int, w: se3.V3, nu: se3.V3
+) -> se3.V3:
+    """M_c = M̂_f + J (ν − ω̇_f) (module text): M̂ = M_layout[1:] f̂ and the gyro ``w`` through
+    H(s), ν the angular acceleration wanted."""
+    fh = o + S_FHAT
     mx = my = mz = 0.0
-    g = p + N_P
+    g = p + N_P  # the layout's rows, after the record
     for i in range(n):
-        fi = cs[CS_FHAT + i]
+        fi = cs[fh + i]
         mx += cp[g + i] * fi
         my += cp[g + n + i] * fi
         mz += cp[g + 2 * n + i] * fi
-    f, e_r, e_w, a_ff, psi, w = se3.attitude_errors(y, cs, cp)
-    nu = se3.attitude_feedback(cp, e_r, e_w)
     wdot = scratch(3, 3)
     mf = scratch(3, 3)
     for i in range(3):
-        _, wdot[i] = _filter(cs, CS_WF + 2 * i, w[i], cp, p)
-    mf[0], _ = _filter(cs, CS_MF, mx, cp, p)
-    mf[1], _ = _filter(cs, CS_MF + 2, my, cp, p)
-    mf[2], _ = _filter(cs, CS_MF + 4, mz, cp, p)
-    inc = se3.j_times(cp, (nu[0] + a_ff[0] - wdot[0], nu[1] + a_ff[1] - wdot[1],
-                           nu[2] + a_ff[2] - wdot[2]))  # fmt: skip
+        _, wdot[i] = _filter(cs, o + S_WF + 2 * i, w[i], cp, p)
+    mf[0], _ = _filter(cs, o + S_MF, mx, cp, p)
+    mf[1], _ = _filter(cs, o + S_MF + 2, my, cp, p)
+    mf[2], _ = _filter(cs, o + S_MF + 4, mz, cp, p)
+    inc = se3.j_at(cp, p + P_J, (nu[0] - wdot[0], nu[1] - wdot[1], nu[2] - wdot[2]))
+    return (mf[0] + inc[0], mf[1] + inc[1], mf[2] + inc[2])
+
+
+@kernel
+def remember(cs: FloatArray, o: int, n: int, cmd: FloatArray) -> None:
+    """The command sent, for the actuator model's next step."""
+    for i in range(n):
+        cs[o + S_FHAT + n + i] = cmd[i]
+
+
+@kernel
+def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
+    """The inner tick under SE(3)'s outer loop: ν = SE(3)'s attitude law + its feed-forward,
+    M_c = M̂_f + J (ν − ω̇_f), allocated (module text)."""
+    n = cmd.shape[0]
+    p = se3.CP_ALLOC + 1 + 7 * n
+    thrust_estimate(y, cs, se3.N_CS, cp, p, n)
+    f, e_r, e_w, a_ff, psi, w = se3.attitude_errors(y, cs, cp)
+    nu = se3.attitude_feedback(cp, e_r, e_w)
+    m = increment(cs, se3.N_CS, cp, p, n, w, (nu[0] + a_ff[0], nu[1] + a_ff[1], nu[2] + a_ff[2]))
     cs[se3.CS_F] = f
     for i in range(3):
-        cs[se3.CS_M + i] = mf[i] + inc[i]
+        cs[se3.CS_M + i] = m[i]
     cs[se3.CS_PSI] = psi
     nclip = allocate(f, cs[se3.CS_M], cs[se3.CS_M + 1], cs[se3.CS_M + 2], cp, se3.CP_ALLOC, cmd)
-    for i in range(n):
-        cs[o_last + i] = cmd[i]
+    remember(cs, se3.N_CS, n, cmd)
+    return nclip
+
+
+@kernel
+def pid_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArray) -> int:
+    """The inner tick under the cascaded PID's outer loop (its position, attitude and yaw loops
+    give f and ω_ref, :func:`rotorlab.control.cascaded_pid.outer`): ν = k (ω_ref − ω) in place of
+    its body-rate PIDs, M_c = M̂_f + J (ν − ω̇_f), allocated as the cascaded PID does (with its
+    re-allocation from a known fault's time)."""
+    n = cmd.shape[0]
+    p = cascaded_pid.params_end(cp)
+    o = cascaded_pid.CS_SIZE
+    thrust_estimate(y, cs, o, cp, p, n)
+    f, w0, w1, w2 = cascaded_pid.held_demand(cs)
+    k = p + P_KRATE
+    w = (y[se3.Y_W], y[se3.Y_W + 1], y[se3.Y_W + 2])
+    nu = (cp[k] * (w0 - w[0]), cp[k + 1] * (w1 - w[1]), cp[k + 2] * (w2 - w[2]))
+    m = increment(cs, o, cp, p, n, w, nu)
+    alloc = allocation_base(t, cp, cascaded_pid.CP_ALLOC)
+    nclip = allocate(f, m[0], m[1], m[2], cp, alloc, cmd)
+    remember(cs, o, n, cmd)
     return nclip
 
 
@@ -170,6 +229,9 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     return 0
 
 
+Rate = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
 class INDISpec(se3.SE3Spec):
     """``[controller] kind = "indi"``: INDI on the angular acceleration under SE(3)'s outer
     loop (module text); every key of ``se3`` plus the filter's."""
@@ -179,10 +241,18 @@ class INDISpec(se3.SE3Spec):
     """ω_f / 2π of the second-order filter on the gyro and on the estimated moment [Hz]."""
     filter_damping: Annotated[float, Field(gt=0, le=5, allow_inf_nan=False)] = 0.707
     """ζ of that filter."""
-    outer: Literal["se3", "indi"] = "se3"
+    outer: Literal["se3", "indi", "cascaded-pid"] = "se3"
     """The outer loop: ``se3`` — SE(3)'s force law F = m (a_c + g e₃); ``indi`` — INDI on the
     linear acceleration (Smeur, de Croon & Chu 2018; Tal & Karaman 2021): F = T̂_f + m (a_c −
-    a_f), the filtered thrust vector plus the acceleration still missing (module text)."""
+    a_f), the filtered thrust vector plus the acceleration still missing; ``cascaded-pid`` —
+    Beuchat's cascaded PID (its position, attitude and yaw loops, ``[controller.gains]``) with
+    INDI in place of its body-rate PIDs (module text)."""
+    gains: CascadedPIDGains | None = None
+    """``[controller.gains]``: the cascaded PID's gains (``outer = "cascaded-pid"`` only; its
+    body-rate gains set the default ``rate_gain_1_s``)."""
+    rate_gain_1_s: tuple[Rate, Rate, Rate] | None = None
+    """``outer = "cascaded-pid"``: k [1/s] per body axis of ν = k (ω_ref − ω), the angular
+    acceleration INDI tracks (default: the PID's rate k_p / J_ii, the same rate bandwidth)."""
     outer_filter_hz: Annotated[float, Field(gt=0, le=500, allow_inf_nan=False)] | None = None
     """ω_f / 2π of the outer loop's filter on the velocity and the thrust vector [Hz]
     (default: ``filter_hz``); discretised at the outer rate."""
@@ -190,6 +260,24 @@ class INDISpec(se3.SE3Spec):
     """Where the rotors' thrusts f̂ come from: ``model`` — the actuator model driven by the
     commands sent (Smeur et al. 2016 §II-C); ``measured`` — the measured rotor speeds,
     f̂_i = b Ω_i² (needs ``[sensors] rotor_speeds = true`` and ``vehicle.rotor_b_N_s2``)."""
+
+    @model_validator(mode="after")
+    def _outer_keys(self) -> Self:
+        pid = self.outer == "cascaded-pid"
+        se3_keys = ("preset", "k_x", "k_v", "k_R", "k_omega", "gains_per_mass",
+                    "gains_per_inertia", "feedforward", "outer_filter_hz")  # fmt: skip
+        if pid:
+            given = [k for k in se3_keys if getattr(self, k) is not None]
+            if given:
+                raise ValueError(
+                    f"{given[0]}: outer = 'cascaded-pid' flies the cascaded PID's loops "
+                    "([controller.gains]), not SE(3)'s; leave it out"
+                )
+        else:
+            for k in ("gains", "rate_gain_1_s"):
+                if getattr(self, k) is not None:
+                    raise ValueError(f"{k}: read only with outer = 'cascaded-pid'")
+        return self
 
 
 def filter_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, FloatArray]:
@@ -201,23 +289,18 @@ def filter_matrices(omega: float, zeta: float, dt: float) -> tuple[FloatArray, F
     return ad, bd
 
 
-def pack_indi(
+def own_record(
     spec: INDISpec,
     vehicle: Any,
     inner_hz: float,
     measurement: tuple[str, ...] = (),
     outer_hz: float | None = None,
+    rate_gains: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> FloatArray:
-    """SE(3)'s record, then the filter, the actuator model (or where the measured rotor
-    speeds are in ``measurement``, the controller's layout) and the rotor geometry rows."""
-    if not spec.resolved_gains()["gains_per_inertia"]:
-        raise ValueError(
-            "controller.gains_per_inertia: indi's attitude gains are angular accelerations "
-            "[1/s², 1/s] (gains_per_inertia = true, as the presets set)"
-        )
-    base = se3.pack_se3(spec, vehicle)
+    """INDI's own record (:data:`N_P` entries, then M_layout[1:], 3 × N): the filters, the
+    actuator model (or where the measured rotor speeds are in ``measurement``, the controller's
+    layout), the outer loop's mode, J and the rate gains of the cascaded PID outer loop."""
     n = vehicle.n_rotors
-    assert base.shape[0] == se3.CP_ALLOC + 1 + 7 * n
     dt = 1.0 / inner_hz
     ad, bd = filter_matrices(2.0 * math.pi * spec.filter_hz, spec.filter_damping, dt)
     tau = float(np.mean(vehicle.motor_tau_s))
@@ -228,6 +311,8 @@ def pack_indi(
     extra[P_ALPHA] = alpha
     extra[P_OMEGA_AT] = -1.0
     extra[P_OUTER_MODE] = OUTERS[spec.outer]
+    extra[P_J : P_J + 9] = np.asarray(vehicle.J, dtype=float).ravel()
+    extra[P_KRATE : P_KRATE + 3] = rate_gains
     if spec.outer == "indi":
         if outer_hz is None:
             raise ValueError("controller.outer = 'indi' needs the outer rate")
@@ -249,33 +334,86 @@ def pack_indi(
         extra[P_OMEGA_AT] = measurement.index(first)
         extra[P_THRUST_B] = vehicle.rotor_b_N_s2
     M = vehicle.M_layout  # rows: thrust, τx, τy, τz
-    return np.concatenate([base, extra, M[1], M[2], M[3]])
+    return np.concatenate([extra, M[1], M[2], M[3]])
+
+
+def pack_indi(
+    spec: INDISpec,
+    vehicle: Any,
+    inner_hz: float,
+    measurement: tuple[str, ...] = (),
+    outer_hz: float | None = None,
+) -> FloatArray:
+    """Under SE(3)'s outer loop: SE(3)'s record, then INDI's own (:func:`own_record`)."""
+    if not spec.resolved_gains()["gains_per_inertia"]:
+        raise ValueError(
+            "controller.gains_per_inertia: indi's attitude gains are angular accelerations "
+            "[1/s², 1/s] (gains_per_inertia = true, as the presets set)"
+        )
+    base = se3.pack_se3(spec, vehicle)
+    assert base.shape[0] == se3.CP_ALLOC + 1 + 7 * vehicle.n_rotors
+    return np.concatenate([base, own_record(spec, vehicle, inner_hz, measurement, outer_hz)])
+
+
+def own_state(vehicle: Any) -> FloatArray:
+    """INDI's own state at rest: filters at 0, f̂ and the last command the hover thrusts, the
+    linear INDI's filters not started (they start at their inputs at the first tick)."""
+    n = vehicle.n_rotors
+    hover = pack_allocation(vehicle)[1 : 1 + n]
+    return np.concatenate([np.zeros(12), hover, hover, np.zeros(N_LIN)])
 
 
 def initial_state(vehicle: Any, yaw: float = 0.0) -> FloatArray:
-    """Hovering at rest: SE(3)'s, filters at 0, f̂ and the last command the hover thrusts,
-    the linear INDI's filters not started (they start at their inputs at the first tick)."""
-    n = vehicle.n_rotors
-    hover = pack_allocation(vehicle)[1 : 1 + n]
-    return np.concatenate(
-        [se3.initial_state(vehicle, yaw), np.zeros(12), hover, hover, np.zeros(N_LIN)]
-    )
+    """Hovering at rest under SE(3)'s outer loop: SE(3)'s state, then INDI's own."""
+    return np.concatenate([se3.initial_state(vehicle, yaw), own_state(vehicle)])
+
+
+def pid_rate_gains(spec: INDISpec, g: Any, vehicle: Any) -> tuple[float, float, float]:
+    """k [1/s] of ν = k (ω_ref − ω): the spec's, else the cascaded PID's body-rate k_p over
+    the inertia's diagonal (the same proportional rate loop, in angular acceleration)."""
+    if spec.rate_gain_1_s is not None:
+        return spec.rate_gain_1_s
+    J = np.asarray(vehicle.J, dtype=float)
+    axes = (g.roll_rate, g.pitch_rate, g.yaw_rate)
+    return tuple(float(a.kp_N_m_s_rad / J[i, i]) for i, a in enumerate(axes))  # type: ignore[return-value]
 
 
 @controllers.register(
     "indi",
     spec=INDISpec,
-    description="INDI on the angular acceleration (Smeur et al. 2016) under SE(3)'s outer loop",
+    description="INDI on the angular (and linear) acceleration, SE(3)'s or the PID's outer loop",
 )
 def build(spec: INDISpec, ctx: BuildContext) -> Block:
-    yaw0 = se3.start_yaw(ctx, spec.kind)
-    resolved = {
-        "kind": spec.kind,
-        **se3._plain(spec.resolved_gains()),
+    common = {
         "filter_hz": spec.filter_hz,
         "filter_damping": spec.filter_damping,
         "rotor_speeds": spec.rotor_speeds,
         "outer": spec.outer,
+    }
+    if spec.outer == "cascaded-pid":
+        if ctx.plant == "malkow":
+            se3.start_yaw(ctx, spec.kind)  # the same refusal: INDI needs body rates
+        g, pid_cp = cascaded_pid.design(spec.gains or CascadedPIDGains(), ctx)
+        k = pid_rate_gains(spec, g, ctx.vehicle)
+        own = own_record(spec, ctx.vehicle, ctx.rates.inner_hz, ctx.measurement, None, k)
+        return Block(
+            kernels={"outer": cascaded_pid.outer, "inner": pid_inner},
+            params=np.concatenate([pid_cp, own]),
+            state0=np.concatenate(
+                [cascaded_pid.initial_state(ctx.vehicle), own_state(ctx.vehicle)]
+            ),
+            resolved={
+                "kind": spec.kind,
+                **common,
+                "gains": g.model_dump(mode="python"),
+                "rate_gain_1_s": list(k),
+            },
+        )
+    yaw0 = se3.start_yaw(ctx, spec.kind)
+    resolved = {
+        "kind": spec.kind,
+        **se3._plain(spec.resolved_gains()),
+        **common,
         "outer_filter_hz": spec.outer_filter_hz,
     }
     cp = pack_indi(spec, ctx.vehicle, ctx.rates.inner_hz, ctx.measurement, ctx.rates.outer_hz)
@@ -288,4 +426,4 @@ def build(spec: INDISpec, ctx: BuildContext) -> Block:
     )
 
 
-__all__ = ["INDISpec", "filter_matrices", "inner", "outer", "pack_indi"]
+__all__ = ["INDISpec", "filter_matrices", "inner", "outer", "own_record", "pack_indi", "pid_inner"]

@@ -253,12 +253,17 @@ def attitude_errors(
 
 
 @kernel
-def j_times(cp: FloatArray, v: V3) -> V3:
-    """J v with J the record's inertia (row-major at CP_J)."""
-    j = CP_J
+def j_at(cp: FloatArray, j: int, v: V3) -> V3:
+    """J v with J row-major at cp[j:j + 9]."""
     return (_dot((cp[j], cp[j + 1], cp[j + 2]), v),
             _dot((cp[j + 3], cp[j + 4], cp[j + 5]), v),
             _dot((cp[j + 6], cp[j + 7], cp[j + 8]), v))  # fmt: skip
+
+
+@kernel
+def j_times(cp: FloatArray, v: V3) -> V3:
+    """J v with J the record's inertia (row-major at CP_J)."""
+    return j_at(cp, CP_J, v)
 
 
 @kernel

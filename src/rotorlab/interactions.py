@@ -326,6 +326,10 @@ def ground_effect(height: float, rotor_r: float, weight: float) -> float:
     return weight * (1.0 / (1.0 - q * q) - 1.0)
 
 
+GATE = 1.0 + 1e-12
+"""A pair's squared-distance tests pass a little more than the exact ones (which follow on
+the square root): rounding in x² can then never hide a pair the exact test would take."""
+
 EXP_ZERO = -746.0
 """Below this, exp(x) is exactly 0.0 in binary64 (it underflows past half the smallest
 subnormal, 4.9e-324, at x ≈ −745.13): a wake's Gaussian there needs no call."""
@@ -420,23 +424,38 @@ def interact(
                     ys[j, Y_Z] - wp[W_GROUND], ip[j, I_ROTOR_R], ip[j, I_WEIGHT]
                 )
     collide, dw = wp[W_COLLIDE] != 0.0, int(wp[W_DOWNWASH])
+    dw_range = wp[W_DW_RANGE]
+    range2 = dw_range * dw_range * GATE
+    # the closest approach held in a local while the pairs run (written back below): a store
+    # into wr inside the loop made every pair reload it and the vehicles' positions
+    best = wr[R_MIN_SEP]
+    best2 = best * best * GATE
     for a in range(m):
         if not alive[a]:
             continue
+        xa, ya, za = ys[a, Y_X], ys[a, Y_Y], ys[a, Y_Z]
+        ra = ip[a, I_RADIUS]
         for b in range(a + 1, m):
             if not alive[b]:
                 continue
-            dx = ys[a, Y_X] - ys[b, Y_X]
-            dy = ys[a, Y_Y] - ys[b, Y_Y]
-            dz = ys[a, Y_Z] - ys[b, Y_Z]
-            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if dist < wr[R_MIN_SEP]:
-                wr[R_MIN_SEP] = dist
-                wr[R_MIN_T] = t
-                wr[R_MIN_I] = a
-                wr[R_MIN_J] = b
-            if collide:
-                reach = ip[a, I_RADIUS] + ip[b, I_RADIUS]
+            dx = xa - ys[b, Y_X]
+            dy = ya - ys[b, Y_Y]
+            dz = za - ys[b, Y_Z]
+            h2 = dx * dx + dy * dy
+            d2 = h2 + dz * dz
+            reach = ra + ip[b, I_RADIUS]
+            near = collide and d2 < reach * reach * GATE
+            if d2 < best2 or near:  # the square root only where it is used
+                dist = math.sqrt(d2)
+                if dist < best:
+                    best = dist
+                    best2 = d2 * GATE
+                    wr[R_MIN_SEP] = dist
+                    wr[R_MIN_T] = t
+                    wr[R_MIN_I] = a
+                    wr[R_MIN_J] = b
+            if near:
+                dist = math.sqrt(d2)
                 if dist < reach:
                     new = wr[N_WR_HEAD + a] == 0.0 or wr[N_WR_HEAD + b] == 0.0
                     if new:
@@ -468,11 +487,11 @@ def interact(
                             iw[b, D_FX] -= f * nx
                             iw[b, D_FY] -= f * ny
                             iw[b, D_FZ] -= f * nz
-            if dw != 0 and dz != 0.0:
+            if dw != 0 and dz != 0.0 and h2 < range2:
                 up, low = (a, b) if dz > 0.0 else (b, a)
                 h = abs(dz)
-                r = math.sqrt(dx * dx + dy * dy)
-                if r < wp[W_DW_RANGE]:
+                r = math.sqrt(h2)
+                if r < dw_range:
                     if dw == 1:
                         iw[low, D_FZ] += gpd_downwash(h, r, ip[up, I_ROTOR_R])
                     else:

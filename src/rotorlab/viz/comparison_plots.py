@@ -62,11 +62,19 @@ def _limits(ax: Any, series: list[np.ndarray]) -> None:
 
 
 def _legend(fig: Any, ax: Any, ncol: int = 3) -> None:
-    """The axes' legend below all axes, outside the data (constrained layout)."""
+    """The axes' legend below all axes, outside the data (constrained layout), in as many
+    columns as fit the figure's width (long variant labels in 3 columns ran off its edges)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
+        # an entry's width at 8 pt: ~0.6 em per character, plus the line handle and gaps
+        entry_pt = 0.6 * 8.0 * max(len(str(lab)) for lab in labels) + 40.0
+        fits = max(1, int(fig.get_figwidth() * 72.0 // entry_pt))
         fig.legend(
-            handles, labels, loc="outside lower center", fontsize=8, ncol=min(ncol, len(handles))
+            handles,
+            labels,
+            loc="outside lower center",
+            fontsize=8,
+            ncol=min(ncol, len(handles), fits),
         )
 
 

@@ -198,8 +198,9 @@ def test_indi_under_the_cascaded_pids_outer_loop_keeps_its_step_and_rejects_a_to
     gains of beuchat-step) with INDI in place of the body-rate PIDs (ν = k (ω_ref − ω), k the
     PID's rate k_p / J_ii). The 1 m step is the cascaded PID's (RMS 0.2843 vs 0.2837 m,
     measured: within 1 %); the torque step's roll and yaw peaks fall 3× and 20× (0.0034 vs
-    0.0100 rad, 0.0050 vs 0.101 rad, measured). SE(3)'s keys with it, and the PID's gains
-    without it, are refused naming the key."""
+    0.0100 rad, 0.0050 vs 0.101 rad, measured). SE(3)'s keys with it, and its rate gain
+    without it, are refused naming the key; a PID table switched to indi keeps its gains,
+    ignored with a warning."""
     from rotorlab.experiments.scenario import ScenarioError
 
     base = rl.load_scenario("beuchat-step")
@@ -219,5 +220,8 @@ def test_indi_under_the_cascaded_pids_outer_loop_keeps_its_step_and_rejects_a_to
     assert peaks["indi"][0] < 0.5 * peaks["pid"][0] and peaks["indi"][1] < 0.1 * peaks["pid"][1]
     with pytest.raises(ScenarioError, match="k_x: outer = 'cascaded-pid' flies the cascaded"):
         _hover({**both, "k_x": [1.0, 1.0, 1.0]})
-    with pytest.raises(ScenarioError, match="gains: read only with outer = 'cascaded-pid'"):
-        _hover({"kind": "indi", "gains": gains})
+    with pytest.raises(ScenarioError, match="rate_gain_1_s: read only with outer = 'cascaded"):
+        _hover({"kind": "indi", "rate_gain_1_s": [100.0, 100.0, 10.0]})
+    # a PID table switched to indi keeps its gains: said and ignored, not refused
+    switched = rl.simulate(base.with_changes(**{"controller.kind": "indi", "duration_s": 0.2}))
+    assert any("controller.gains: read only with outer" in w for w in switched.warnings)

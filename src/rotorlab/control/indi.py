@@ -248,8 +248,9 @@ class INDISpec(se3.SE3Spec):
     Beuchat's cascaded PID (its position, attitude and yaw loops, ``[controller.gains]``) with
     INDI in place of its body-rate PIDs (module text)."""
     gains: CascadedPIDGains | None = None
-    """``[controller.gains]``: the cascaded PID's gains (``outer = "cascaded-pid"`` only; its
-    body-rate gains set the default ``rate_gain_1_s``)."""
+    """``[controller.gains]``: the cascaded PID's gains (read with ``outer = "cascaded-pid"``;
+    its body-rate gains set the default ``rate_gain_1_s``). With another outer loop they are
+    ignored with a warning (a table switched from ``cascaded-pid`` keeps them)."""
     rate_gain_1_s: tuple[Rate, Rate, Rate] | None = None
     """``outer = "cascaded-pid"``: k [1/s] per body axis of ν = k (ω_ref − ω), the angular
     acceleration INDI tracks (default: the PID's rate k_p / J_ii, the same rate bandwidth)."""
@@ -273,10 +274,8 @@ class INDISpec(se3.SE3Spec):
                     f"{given[0]}: outer = 'cascaded-pid' flies the cascaded PID's loops "
                     "([controller.gains]), not SE(3)'s; leave it out"
                 )
-        else:
-            for k in ("gains", "rate_gain_1_s"):
-                if getattr(self, k) is not None:
-                    raise ValueError(f"{k}: read only with outer = 'cascaded-pid'")
+        elif self.rate_gain_1_s is not None:
+            raise ValueError("rate_gain_1_s: read only with outer = 'cascaded-pid'")
         return self
 
 
@@ -417,12 +416,21 @@ def build(spec: INDISpec, ctx: BuildContext) -> Block:
         "outer_filter_hz": spec.outer_filter_hz,
     }
     cp = pack_indi(spec, ctx.vehicle, ctx.rates.inner_hz, ctx.measurement, ctx.rates.outer_hz)
+    # [controller.gains] kept from a cascaded PID this table switched from (a variant's
+    # "controller.kind" = "indi", or extends): said, not refused
+    said = (
+        (f"controller.gains: read only with outer = 'cascaded-pid'; outer = '{spec.outer}' "
+         "flies SE(3)'s gains (ignored)",)
+        if spec.gains is not None
+        else ()
+    )  # fmt: skip
     return Block(
         kernels={"outer": outer if spec.outer == "indi" else se3.outer, "inner": inner},
         params=cp,
         state0=initial_state(ctx.vehicle, yaw0),
         logs=se3.LOGS,
         resolved=resolved,
+        warnings=said,
     )
 
 

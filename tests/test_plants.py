@@ -214,3 +214,34 @@ def test_derivative_without_drag_code_bound_only_without_drag(cf, step_scenario)
     assert dragged.bindings.kernel("plant", "deriv") is rb.deriv
     assert plain.structure == dragged.structure  # the same loop structure, other kernels
     assert plain.bindings.key() != dragged.bindings.key()
+
+
+def test_plants_that_declare_pv_state_copy_p_and_v_into_their_output():
+    """``pv_state``: the state starts with p_W, v_W and the output's first six entries are
+    those (a world's vehicle paused between ticks gives the interactions just them). Checked
+    at random states of every registered plant that declares it; the others are not asked."""
+    import rotorlab as rl
+    from rotorlab.blocks import BuildContext
+    from rotorlab.blocks import plants as registry
+    from rotorlab.conventions import MEASUREMENT
+    from rotorlab.experiments.scenario import Rates
+
+    vehicle = rl.load_scenario("beuchat-step").vehicle.resolve()
+    ctx = BuildContext(vehicle=vehicle, rates=Rates())
+    rng = np.random.default_rng(4)
+    declared = []
+    for kind in registry.kinds():
+        block = registry.build(None, ctx, kind=kind)
+        if not block.pv_state:
+            continue
+        declared.append(kind)
+        n = len(block.state_names)
+        for _ in range(20):
+            x = rng.normal(size=n)
+            if block.q_WB_slice is not None:
+                q = x[block.q_WB_slice[0] : block.q_WB_slice[1]]
+                q /= np.linalg.norm(q)
+            y = np.zeros(len(block.measurement or MEASUREMENT))
+            block.kernels["output"](x, y)
+            np.testing.assert_array_equal(y[:6], x[:6])
+    assert {"rigid-body", "euler", "aboudonia"} <= set(declared)

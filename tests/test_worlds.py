@@ -15,6 +15,7 @@ import rotorlab as rl
 from rotorlab import interactions as ia
 from rotorlab.experiments.scenario import ScenarioError
 from rotorlab.experiments.worlds import build_world, simulate_world, vehicle_scenarios
+from rotorlab.plants import rigid_body
 from rotorlab.status import Status
 
 VARS = ("p_W", "v_W", "x", "thrust", "thrust_cmd", "y_ctrl")
@@ -415,6 +416,17 @@ def test_the_steppable_world_flies_worlds_bit_for_bit():
         for a, b in zip(want.vehicles, got.vehicles, strict=True):
             _same(a.dataset, b.dataset)
         w.close()
+    # a pause between ticks (odd steps at 1 kHz: no 500 Hz tick) shows the full true output,
+    # though the world's intermediate steps write only p_W, v_W (PV_STATE): the angles too
+    w = World(scn, num=1, log=False)
+    for _ in range(5):
+        w.step(ticks=7)
+        o = w.observe()
+        full = np.zeros_like(o.y)
+        for row in range(w.m):
+            rigid_body.output(w.state.xf[row], full[row])
+        np.testing.assert_array_equal(o.y, full)
+    w.close()
     w = World(scn, num=2, seed=5, log=False)
     fresh = w.observe()
     w.step(ticks=300)

@@ -260,6 +260,10 @@ class Block:
     :data:`rotorlab.conventions.MEASUREMENT`, which every plant must give first, in order);
     sensing: names of the entries it adds after the plant's (e.g. ``("baro_z",)``), which its
     ``sense`` kernel writes into ``y_ctrl``."""
+    pv_state: bool = False
+    """Plants: whether their state starts with p_W (3) and v_W (3) and their ``output`` copies
+    those six entries into y[0:6] unchanged (a world's vehicle paused between ticks then gives
+    the interactions its position and velocity without the full output; tested per plant)."""
     q_WB_slice: tuple[int, int] | None = None
     """Plants: where in the state the attitude quaternion [w, x, y, z] is (the result's
     ``q_WB`` is taken from it; else from the measured Euler angles)."""

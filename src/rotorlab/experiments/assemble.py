@@ -486,6 +486,7 @@ def build(
         measurement_ctrl=len(measurement_layout(blocks)),
         log_disturbance=blocks["disturbance"].moving_air,
         sense_speeds=blocks["sensing"].reads_speeds,
+        pv_state=plant.pv_state,
     )
     return Setup(
         scenario=scn,

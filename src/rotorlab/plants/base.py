@@ -41,6 +41,8 @@ class PlantModel:
     :data:`rotorlab.conventions.MEASUREMENT` (those first; empty: just the 12)."""
     q_WB_slice: tuple[int, int] | None = None
     """Where the state holds the attitude quaternion (:attr:`rotorlab.blocks.Block.q_WB_slice`)."""
+    pv_state: bool = False
+    """The state starts with p_W, v_W and ``output`` copies them (:attr:`Block.pv_state`)."""
 
     @property
     def n_states(self) -> int:
@@ -107,6 +109,7 @@ def plant_block(model: PlantModel) -> Block:
         dispersible=VEHICLE_DISPERSIBLE,
         wind_acts=model.wind_acts,
         q_WB_slice=model.q_WB_slice,
+        pv_state=model.pv_state,
         measurement=model.measurement,
         info={"description": model.description},
     )

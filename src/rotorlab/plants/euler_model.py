@@ -137,6 +137,7 @@ EULER = register_plant(
         output=output,
         make_state=_euler_state,
         wind_acts=body_drag_acts,
+        pv_state=True,
         description="Beuchat S2 eq. (2.15): Euler angles z-y'-x'', stops at pitch ±90°",
     )
 )

@@ -238,6 +238,7 @@ ABOUDONIA = register_plant(
         output=aboudonia_output,
         make_state=_aboudonia_state,
         wind_acts=s3_drag_acts,
+        pv_state=True,
         description="Aboudonia S3 eq. (5), (7), (2), literal (its own XYZ/mirror conventions)",
     )
 )

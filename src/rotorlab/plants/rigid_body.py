@@ -429,6 +429,7 @@ RIGID_BODY = register_plant(
         wind_acts=_rigid_drag,
         specialise=specialise,
         q_WB_slice=(6, 10),
+        pv_state=True,
         description="quaternion rigid body with full inertia (the truth plant)",
     )
 )

@@ -62,6 +62,7 @@ N_YC = N_MEAS  # entries of what the controller reads (y's, then the sensing blo
 INTERACT = 0  # 1: the world's interactions (loop state iw) add to d at every physics step
 LOG_D = 0  # 1: d is logged at log ticks (air moves, or a world); 0 compiles it out
 SENSE_SPEEDS = 0  # 1: the sensing block reads the rotor speeds (after y's entries)
+PV_STATE = 0  # 1: the plant's state starts with p_W, v_W, which its output copies
 # --- END BINDINGS ---
 
 FloatArray = NDArray[np.float64]
@@ -206,7 +207,9 @@ def ls_offsets(n_rotor: int) -> tuple[int, int, int, int, int, int, int]:
 
 
 @kernel
-def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int) -> int:
+def run_vehicle(
+    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int, full: bool = True
+) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
 
     ``lg.stats`` (3) receives [time of stop or end [s], saturation time [s], steps done];
@@ -220,9 +223,11 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
     at the same speed. The Python driver runs its Python function.
 
     ``ticks`` (``c.ticks`` for a batch, 1 for the vehicles of a world) ≥ 0 pauses the run
-    that many physics steps after where it stands, after measuring there; the loop state
-    ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds what the loop keeps between ticks,
-    so the next call resumes exactly there (−1: to the end).
+    that many physics steps after where it stands, after measuring there (``full`` False: a
+    pause between ticks that only the world's interactions read — with ``PV_STATE`` the true
+    output's p_W, v_W alone, copied from the state, the rest of y as last measured); the loop
+    state ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds what the loop keeps between
+    ticks, so the next call resumes exactly there (−1: to the end).
     A run already stopped or finished returns its status at once.
 
     One function, in the tick order of :mod:`rotorlab.sim.engine` (1 measure and check,
@@ -359,8 +364,12 @@ def run_vehicle(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int
                     y[N_Y + i] = spd[i]
             sense_fn(k, y, cmd_applied, es, ep, rng_s, yc)
         paused = k == k_pause  # a pause: what the world observes is what was measured here
-        if paused and not any_tick:
-            plant_output(xf, y)  # the true output at the pause, for the world (y unused here)
+        if paused and not any_tick:  # the true output at the pause, for the world
+            if PV_STATE and not full:  # only the interactions read it: p_W, v_W suffice
+                for i in range(6):
+                    y[i] = xf[i]
+            else:
+                plant_output(xf, y)
         # 2. outer tick (the reference also at metric ticks and at a pause, for the world's
         # observation; one call site: each inlined copy costs compile time)
         if outer_tick or metric_tick or paused:
@@ -475,11 +484,13 @@ def run_rows(
     that second copy could round differently).
     """
     for b in range(start, stop):
-        status[b] = row_run(p, s, c, lim, lg, b, c.ticks)
+        status[b] = row_run(p, s, c, lim, lg, b, c.ticks, True)
 
 
 @helper
-def row_run(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks: int) -> int:
+def row_run(
+    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks: int, full: bool
+) -> int:
     """``run_vehicle`` on row b of the batch records for ``ticks`` steps (its rows borrowed,
     :func:`rotorlab._jit.borrow`: a world makes them for every vehicle at every step)."""
     return run_vehicle(
@@ -516,17 +527,26 @@ def row_run(p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks:
             borrow(lg.d, b),
         ),
         ticks,
+        full,
     )
 
 
 @helper
 def world_row(
-    p: Params, s: State, c: Clock, lim: Limits, hv: FloatArray, lg: Logs, b: int, ticks: int
+    p: Params,
+    s: State,
+    c: Clock,
+    lim: Limits,
+    hv: FloatArray,
+    lg: Logs,
+    b: int,
+    ticks: int,
+    full: bool,
 ) -> int:
     """:func:`row_run` with the row's own hover thrusts ``hv[b]`` (a world's vehicles may
     differ)."""
     own = Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, borrow(hv, b))
-    return row_run(p, s, c, own, lg, b, ticks)
+    return row_run(p, s, c, own, lg, b, ticks, full)
 
 
 @loop
@@ -570,7 +590,7 @@ def run_worlds(
         r0 = w * m
         if c.ticks == 0:
             for j in range(m):
-                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0)
+                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0, True)
             continue
         done = 0
         while c.ticks < 0 or done < c.ticks:
@@ -598,6 +618,7 @@ def run_worlds(
             if k < 0:  # every vehicle stopped or finished
                 break
             t = k * c.h
+            last = c.ticks >= 0 and done + n >= c.ticks  # the pause the caller observes
             interact_fn(t, k, ys, ycs, alive, ip[r0 : r0 + m], wp, iw, st, wr[w], p.rp[r0 : r0 + m])
             for j in range(m):
                 if not alive[j]:
@@ -611,5 +632,5 @@ def run_worlds(
                     lg.stats[r0 + j, 0] = t
                     lg.stats[r0 + j, 2] = k
                     continue
-                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, n)
-            done += n
+                status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, n, last)
+            done += n  # (the last call of a paused run observes the full output)

@@ -147,6 +147,10 @@ class Bindings:
     log_disturbance: bool = False
     """Log d at log ticks (``Logs.d``); off where no block moves air and no world adds to d
     (measured: the logging cost ~3 % of beuchat-step's batch rate), so d stays NaN there."""
+    pv_state: bool = False
+    """The plant's state starts with p_W, v_W and its output copies them
+    (:attr:`rotorlab.blocks.Block.pv_state`): a world's vehicle paused between ticks, at a
+    step the world does not observe, writes only those (compiled out otherwise)."""
     sense_speeds: bool = False
     """The sensing block reads the rotor speeds (:attr:`rotorlab.blocks.Block.reads_speeds`):
     the actuator's output is written after the plant's entries of y before every sensing
@@ -170,6 +174,7 @@ class Bindings:
             self.measurement_ctrl,
             self.log_disturbance,
             self.sense_speeds,
+            self.pv_state,
             self.interact,
             *(self.kernel(f, s) for f, s, _ in BINDING_NAMES),
         )
@@ -281,6 +286,7 @@ def _source(b: Bindings) -> str:
         )
     lines += [f"N_Y = {int(b.measurement)}", f"N_YC = {int(b.measurement_ctrl)}"]
     lines += [f"INTERACT = {int(b.interact is not None)}", f"SENSE_SPEEDS = {int(b.sense_speeds)}"]
+    lines += [f"PV_STATE = {int(b.pv_state)}"]
     lines += [f"LOG_D = {int(b.log_disturbance or b.interact is not None)}"]
     for name, fn in sums:
         lines += _sum_source(name, fn)

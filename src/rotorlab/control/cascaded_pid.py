@@ -83,6 +83,13 @@ def params_end(cp: FloatArray) -> int:
 
 
 @helper
+def allocation_of(t: float, cp: FloatArray) -> int:
+    """Where in ``cp`` the allocation record in force at ``t`` starts: the nominal one, or from
+    a known fault's time the re-allocation record (for an inner loop that replaces this one's)."""
+    return allocation_base(t, cp, CP_ALLOC)
+
+
+@helper
 def rotor_count(cp: FloatArray) -> int:
     """N of the vehicle model this record is packed for."""
     return int(cp[CP_ALLOC])
@@ -190,8 +197,7 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
         cs[CS_EPREV + a] = e
         cs[CS_U + 1 + a] = cp[base] * e + cp[base + 1] * integ + cp[base + 2] * de
     cs[CS_INIT] = 1.0
-    # the nominal allocation, or from a known fault's time the re-allocation record
-    alloc = allocation_base(t, cp, CP_ALLOC)
+    alloc = allocation_of(t, cp)
     return allocate(cs[CS_U], cs[CS_U + 1], cs[CS_U + 2], cs[CS_U + 3], cp, alloc, cmd)
 
 

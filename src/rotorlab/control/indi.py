@@ -70,7 +70,7 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from rotorlab._jit import kernel, scratch
-from rotorlab.actuators.allocation import allocate, allocation_base, pack_allocation
+from rotorlab.actuators.allocation import allocate, pack_allocation
 from rotorlab.blocks import Block, BuildContext, controllers
 from rotorlab.control import cascaded_pid, se3
 from rotorlab.control.cascaded_pid import CascadedPIDGains
@@ -162,7 +162,7 @@ def inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: FloatArr
     """The inner tick under SE(3)'s outer loop: ν = SE(3)'s attitude law + its feed-forward,
     M_c = M̂_f + J (ν − ω̇_f), allocated (module text)."""
     n = cmd.shape[0]
-    p = se3.CP_ALLOC + 1 + 7 * n
+    p = se3.params_end(n)
     thrust_estimate(y, cs, se3.N_CS, cp, p, n)
     f, e_r, e_w, a_ff, psi, w = se3.attitude_errors(y, cs, cp)
     nu = se3.attitude_feedback(cp, e_r, e_w)
@@ -191,7 +191,7 @@ def pid_inner(t: float, y: FloatArray, cs: FloatArray, cp: FloatArray, cmd: Floa
     w = (y[se3.Y_W], y[se3.Y_W + 1], y[se3.Y_W + 2])
     nu = (cp[k] * (w0 - w[0]), cp[k + 1] * (w1 - w[1]), cp[k + 2] * (w2 - w[2]))
     m = increment(cs, o, cp, p, n, w, nu)
-    alloc = allocation_base(t, cp, cascaded_pid.CP_ALLOC)
+    alloc = cascaded_pid.allocation_of(t, cp)
     nclip = allocate(f, m[0], m[1], m[2], cp, alloc, cmd)
     remember(cs, o, n, cmd)
     return nclip
@@ -203,7 +203,7 @@ def outer(t: float, y: FloatArray, r: FloatArray, cs: FloatArray, cp: FloatArray
     thrust-vector increment F = T̂_f + m (a_c − a_f) and R_d rebuilt from it (module text)."""
     se3.outer(t, y, r, cs, cp)
     n = int(cp[se3.CP_ALLOC])
-    p = se3.CP_ALLOC + 1 + 7 * n
+    p = se3.params_end(n)
     if cp[p + P_OUTER_MODE] == 0.0:
         return 0
     o = CS_FHAT + 2 * n
@@ -350,7 +350,7 @@ def pack_indi(
             "[1/s², 1/s] (gains_per_inertia = true, as the presets set)"
         )
     base = se3.pack_se3(spec, vehicle)
-    assert base.shape[0] == se3.CP_ALLOC + 1 + 7 * vehicle.n_rotors
+    assert base.shape[0] == se3.params_end(vehicle.n_rotors)
     return np.concatenate([base, own_record(spec, vehicle, inner_hz, measurement, outer_hz)])
 
 

@@ -123,6 +123,13 @@ def _normalised(v: V3, vd: V3, vdd: V3) -> tuple[V3, V3, V3, bool]:
 
 
 @kernel
+def params_end(n: int) -> int:
+    """Where this block's parameter record ends for N rotors (after its allocation record of
+    1 + 7 N entries): a composing block (INDI) appends its own after it."""
+    return CP_ALLOC + 1 + 7 * n
+
+
+@kernel
 def attitude_from(f: V3, yaw: float, rd: FloatArray, o: int) -> bool:
     """R_d = [b₁d b₂d b₃d] (row-major, at rd[o:o+9]) from the force wanted F and the heading
     ψ (module text); False (R_d left as it was) where F is zero or along b₁c."""

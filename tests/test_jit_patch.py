@@ -81,3 +81,42 @@ def test_the_inliners_copy_is_independent_of_the_original_ir():
     a1.body.clear()
     assert len(a.body) == 1 and len(a2.body) == 1  # the original and the other copy keep theirs
     assert c.copy is copy.copy and c.deepcopy(3, {}) == 3
+
+
+def test_compiled_exp_is_math_exp_bit_for_bit_through_the_c_librarys_current_symbol():
+    """rotorlab._jit.exp (the wakes' Gaussians) calls the C library's exp without glibc's
+    compatibility wrapper: the same bits as math.exp over the whole range, the specials
+    included; on Linux the compiled code calls the bound symbol, not numba's."""
+    import math
+
+    import numba
+    import numpy as np
+
+    from rotorlab import _jit
+
+    @numba.njit
+    def fill(x, out):  # type: ignore[no-untyped-def]
+        for i in range(x.size):
+            out[i] = _jit.exp(x[i])
+
+    def py_exp(v: float) -> float:
+        try:
+            return math.exp(v)
+        except OverflowError:
+            return math.inf
+
+    rng = np.random.default_rng(3)
+    x = np.concatenate(
+        [
+            rng.uniform(-760.0, 720.0, 200_000),  # under- and overflow, subnormal results
+            rng.uniform(-50.0, 1.0, 100_000),
+            [np.nan, np.inf, -np.inf, 0.0, -0.0, -745.13, -745.2, -708.4, 709.78, 709.8],
+        ]
+    )
+    out = np.empty_like(x)
+    fill(x, out)
+    want = np.array([py_exp(v) for v in x])
+    assert np.array_equal(out.view(np.int64), want.view(np.int64))
+    assert _jit.exp(-1.5) == math.exp(-1.5)  # Python: math.exp itself
+    if sys.platform.startswith("linux") and _jit._c_exp() is not None:
+        assert _jit._EXP_SYMBOL in fill.inspect_llvm(fill.signatures[0])

@@ -8,8 +8,12 @@ debugger.
 from __future__ import annotations
 
 import ast
+import ctypes
+import ctypes.util
 import hashlib
+import math
 import os
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -359,6 +363,115 @@ def _register_borrow() -> None:
 
 
 _register_borrow()
+
+
+def window(a: Any, start: int, n: int) -> Any:
+    """``a[start : start + n]`` of a 1-D array, borrowed as :func:`borrow` borrows a row (no
+    reference count; valid while ``a`` lives; the bounds not checked). In Python ``a[start :
+    start + n]``."""
+    return a[start : start + n]
+
+
+def _register_window() -> None:
+    """numba's typing and lowering of :func:`window`."""
+    from numba.core import types
+    from numba.core.imputils import impl_ret_untracked, lower_builtin
+    from numba.extending import type_callable
+    from numba.np.arrayobj import make_array, populate_array
+
+    @type_callable(window)
+    def _typer(context: Any) -> Any:
+        def typer(a: Any, start: Any, n: Any) -> Any:
+            ok = isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C"
+            if ok and isinstance(start, types.Integer) and isinstance(n, types.Integer):
+                return a
+            return None
+
+        return typer
+
+    @lower_builtin(window, types.Array, types.Integer, types.Integer)
+    def _lower(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        in_t = sig.args[0]
+        src = make_array(in_t)(context, builder, args[0])
+        start = context.cast(builder, args[1], sig.args[1], types.intp)
+        n = context.cast(builder, args[2], sig.args[2], types.intp)
+        out = make_array(in_t)(context, builder)
+        populate_array(
+            out,
+            data=builder.gep(src.data, [start]),
+            shape=[n],
+            strides=[src.itemsize],
+            itemsize=src.itemsize,
+            meminfo=None,
+        )
+        return impl_ret_untracked(context, builder, in_t, out._getvalue())
+
+
+_register_window()
+
+
+def exp(x: float) -> float:
+    """``math.exp(x)``; compiled, through the C library's current ``exp`` symbol (the same
+    bits).
+
+    numba binds the C math functions to the addresses its helper library was linked against;
+    built on an old glibc (manylinux), its ``exp`` is glibc's SVID-compatibility wrapper
+    (``exp@GLIBC_2.2.5``): a PLT jump and an error check around the one core. Here compiled
+    code calls the symbol a program linked today gets (``dlsym``: ``exp@GLIBC_2.29`` on
+    glibc ≥ 2.29), the same core without the wrapper, so the same bits
+    (``tests/test_jit_patch.py`` checks them against ``math.exp``). Measured +1.9 % on a
+    16-vehicle world, where the wakes' Gaussians are a fifth of the time
+    (``benchmarks/ab_loop.py --world 16``). Where the symbol cannot be found (no glibc),
+    numba's own ``math.exp``. In Python it is ``math.exp``.
+    """
+    return math.exp(x)
+
+
+_EXP_SYMBOL = "rotorlab_exp"
+
+
+def _c_exp() -> int | None:
+    """The address of the C library's ``exp`` as ``dlsym`` finds it (Linux), else None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libm = ctypes.CDLL(ctypes.util.find_library("m") or "libm.so.6")
+        return int(ctypes.cast(libm.exp, ctypes.c_void_p).value or 0) or None
+    except (OSError, AttributeError):
+        return None
+
+
+def _register_exp() -> None:
+    """numba's typing and lowering of :func:`exp`."""
+    import llvmlite.binding as ll
+    from llvmlite import ir
+    from numba.core import cgutils, types
+    from numba.core.imputils import impl_ret_untracked, lower_builtin
+    from numba.extending import type_callable
+
+    address = _c_exp()
+    if address is not None:
+        ll.add_symbol(_EXP_SYMBOL, address)
+
+    @type_callable(exp)
+    def _typer(context: Any) -> Any:
+        def typer(x: Any) -> Any:
+            return types.float64 if isinstance(x, (types.Float, types.Integer)) else None
+
+        return typer
+
+    @lower_builtin(exp, types.Number)
+    def _lower(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        x = context.cast(builder, args[0], sig.args[0], types.float64)
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()])
+        name = _EXP_SYMBOL if address is not None else "llvm.exp.f64"
+        fn = cgutils.get_or_insert_function(builder.module, fnty, name)
+        fn.attributes.add("nounwind")
+        fn.attributes.add("readnone")  # as LLVM's own llvm.exp: errno is not read back
+        return impl_ret_untracked(context, builder, sig.return_type, builder.call(fn, [x]))
+
+
+_register_exp()
 
 
 class _InlinerCopies:

@@ -71,7 +71,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from rotorlab._jit import kernel
+from rotorlab._jit import exp, kernel
 from rotorlab.conventions import MEASUREMENT
 from rotorlab.references import follow_write
 from rotorlab.status import COLLIDED, CRASHED
@@ -339,29 +339,46 @@ subnormal, 4.9e-324, at x ≈ −745.13): a wake's Gaussian there needs no call.
 def gauss(x: float) -> float:
     """exp(x) for x ≤ 0, without the call where it is exactly 0.0 (:data:`EXP_ZERO`): the
     same bits, and a sparse world's far pairs cost a comparison (the wakes' exp was a quarter
-    of a 16-vehicle world's time)."""
-    return 0.0 if x < EXP_ZERO else math.exp(x)
+    of a 16-vehicle world's time; the call itself skips glibc's compatibility wrapper,
+    :func:`rotorlab._jit.exp`)."""
+    return 0.0 if x < EXP_ZERO else exp(x)
+
+
+@kernel
+def gpd_terms(dz: float, r: float, rotor_r: float) -> tuple[float, float]:
+    """gym-pybullet-drones' downwash force at Δz > 0 below, r off axis, as (c, x): the force
+    [N] (≤ 0, along z) is c exp(x) (x = −inf: none)."""
+    a = GPD[0] * (rotor_r / (4.0 * dz)) ** 2
+    b = GPD[1] * dz + GPD[2]
+    if b == 0.0:
+        return -a, 0.0 if r == 0.0 else -math.inf
+    return -a, -0.5 * (r / b) ** 2
 
 
 @kernel
 def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
     """gym-pybullet-drones' downwash force [N] (≤ 0, along z) at Δz > 0 below, r off axis."""
-    a = GPD[0] * (rotor_r / (4.0 * dz)) ** 2
-    b = GPD[1] * dz + GPD[2]
-    if b == 0.0:
-        return -a if r == 0.0 else 0.0
-    return -a * gauss(-0.5 * (r / b) ** 2)
+    c, x = gpd_terms(dz, r, rotor_r)
+    return c * gauss(x)
 
 
 @kernel
-def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> float:
-    """The round jet's downward speed [m/s] (≥ 0) at Δz > 0 below its source, r off axis."""
+def jet_terms(dz: float, r: float, thrust: float, area: float, rho: float) -> tuple[float, float]:
+    """The round jet's downward speed at Δz > 0 below its source, r off axis, as (u_c, x):
+    the speed [m/s] (≥ 0) is u_c exp(x)."""
     uc = JET_B * math.sqrt(4.0 * thrust / (math.pi * rho)) / dz
     cap = 2.0 * math.sqrt(thrust / (2.0 * rho * area)) if area > 0.0 else math.inf
     if uc > cap:
         uc = cap
     half = JET_S * dz
-    return uc * gauss(-math.log(2.0) * (r / half) ** 2)
+    return uc, -math.log(2.0) * (r / half) ** 2
+
+
+@kernel
+def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> float:
+    """The round jet's downward speed [m/s] (≥ 0) at Δz > 0 below its source, r off axis."""
+    uc, x = jet_terms(dz, r, thrust, area, rho)
+    return uc * gauss(x)
 
 
 @kernel
@@ -377,13 +394,25 @@ def interact(
     st: NDArray[np.int64],
     wr: FloatArray,
     rps: FloatArray,
+    wk: FloatArray | None = None,
 ) -> None:
     """One world's interactions at step k, time t (module text): from the vehicles' true
     outputs ``ys`` (m, N_Y), their measurements ``ycs`` (m, N_YC) and which fly (``alive``),
     each vehicle's share of d into ``iw`` (m, 9), a stop it causes into ``st`` (0: none), the
     world's record ``wr`` updated, and at outer ticks each follower's reference in ``rps``
-    (m, ·: the vehicles' reference records) moved to its place by its leader."""
+    (m, ·: the vehicles' reference records) moved to its place by its leader. ``wk``: a
+    work array of at least (m (m − 1) / 2, 3) for the wakes (the world driver's, made once;
+    None: made here).
+
+    The wakes' exponentials are taken after the pair loop, in a loop of their own: called
+    inside it, each exp made LLVM save and restore the pair loop's registers around the call
+    (~25 loads and stores per pair in the machine code). The pairs' terms (c exp x) are
+    added in pair order, after the loop, as before; only a collision's contact response,
+    added in the loop, now precedes the wakes in a vehicle's sum.
+    """
     m = ys.shape[0]
+    if wk is None:
+        wk = np.zeros((max(1, m * (m - 1) // 2), 3))
     if k % int(wp[W_R_OUTER]) == 0:
         for j in range(m):
             if not alive[j]:
@@ -430,6 +459,7 @@ def interact(
     # into wr inside the loop made every pair reload it and the vehicles' positions
     best = wr[R_MIN_SEP]
     best2 = best * best * GATE
+    n_wake = 0  # wakes to add (wk)
     for a in range(m):
         if not alive[a]:
             continue
@@ -493,11 +523,27 @@ def interact(
                 r = math.sqrt(h2)
                 if r < dw_range:
                     if dw == 1:
-                        iw[low, D_FZ] += gpd_downwash(h, r, ip[up, I_ROTOR_R])
+                        c, x = gpd_terms(h, r, ip[up, I_ROTOR_R])
                     else:
-                        iw[low, D_WIND_Z] -= jet_speed(
-                            h, r, ip[up, I_WEIGHT], ip[up, I_AREA], wp[W_RHO]
-                        )
+                        c, x = jet_terms(h, r, ip[up, I_WEIGHT], ip[up, I_AREA], wp[W_RHO])
+                    if x >= EXP_ZERO:  # else exactly 0 (gauss)
+                        wk[n_wake, 0] = low
+                        wk[n_wake, 1] = c
+                        wk[n_wake, 2] = x
+                        n_wake += 1
+    for q in range(n_wake):  # the wakes' exponentials, in a loop of their own (docstring)
+        wk[q, 2] = exp(wk[q, 2])
+    # added in pair order and rounded as when each pair added its own: gym-pybullet-drones'
+    # force (c e^x, rounded) added to the vehicle's force; the jet's speed taken from the
+    # vehicle's wind in one fused multiply-add
+    if dw == 1:
+        for q in range(n_wake):
+            wk[q, 2] = wk[q, 1] * wk[q, 2]
+        for q in range(n_wake):
+            iw[int(wk[q, 0]), D_FZ] += wk[q, 2]
+    else:
+        for q in range(n_wake):
+            iw[int(wk[q, 0]), D_WIND_Z] -= wk[q, 1] * wk[q, 2]
     for j in range(m):  # contact flags: 2 this step → 1; 1 (not renewed) → 0
         f = wr[N_WR_HEAD + j]
         wr[N_WR_HEAD + j] = 1.0 if f == 2.0 else 0.0

@@ -38,6 +38,7 @@ from rotorlab.blocks import (
 from rotorlab.conventions import MEASUREMENT, REFERENCE
 from rotorlab.experiments.metrics import Totals
 from rotorlab.experiments.scenario import BLOCK_TABLES, Scenario, ScenarioError
+from rotorlab.math.rotations import clear_angle
 from rotorlab.sim.engine import Bindings
 from rotorlab.sim.records import Clock, Limits, Logs, LoopState, Params, State
 from rotorlab.vehicles.kernel import pack_vehicle
@@ -488,6 +489,8 @@ def build(
         sense_speeds=blocks["sensing"].reads_speeds,
         pv_state=plant.pv_state,
     )
+    tilt = scn.limits.tumble_tilt_deg
+    min_tilt_cos = -2.0 if tilt >= 180.0 else math.cos(math.radians(tilt))
     return Setup(
         scenario=scn,
         vehicle=vehicle,
@@ -509,11 +512,10 @@ def build(
         limits=Limits(
             max_distance=scn.limits.max_distance_m,
             max_rate=math.radians(scn.limits.max_body_rate_deg_s),
-            min_tilt_cos=-2.0
-            if scn.limits.tumble_tilt_deg >= 180.0
-            else math.cos(math.radians(scn.limits.tumble_tilt_deg)),
+            min_tilt_cos=min_tilt_cos,
             ground_z=-math.inf if scn.world.ground_z_m is None else scn.world.ground_z_m,
             hover=np.asarray(hover.thrusts_N, dtype=float),
+            tilt_clear=clear_angle(min_tilt_cos),
         ),
     )
 

@@ -18,9 +18,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rotorlab._jit import borrow, helper, kernel, loop, scratch
+from rotorlab._jit import borrow, helper, kernel, loop, scratch, window
 from rotorlab.conventions import MEASUREMENT, N_DIST, N_MEAS
-from rotorlab.math.rotations import clear_angle
 from rotorlab.references import REF_SIZE
 from rotorlab.sim.accumulate import accumulate
 from rotorlab.sim.records import Clock, Limits, LoopState, Logs, Params, State
@@ -79,6 +78,8 @@ Y_WX, Y_WY, Y_WZ = (MEASUREMENT.index(n) for n in ("w_B_x", "w_B_y", "w_B_z"))
 # the loop state's fixed entries (rotorlab.sim.records.LoopState), by name
 LS_K, LS_J, LS_STATUS, LS_PHASE = LoopState.K, LoopState.J, LoopState.STATUS, LoopState.PHASE
 LS_DONE, LS_SAT, LS_CLIP, LS_HEAD = LoopState.DONE, LoopState.SAT, LoopState.CLIP, LoopState.HEAD
+LS_N_OUTER, LS_N_INNER, LS_N_LOG = LoopState.N_OUTER, LoopState.N_INNER, LoopState.N_LOG
+LS_N_SA, LS_N_SB, LS_N_METRIC = LoopState.N_SA, LoopState.N_SB, LoopState.N_METRIC
 
 
 @helper
@@ -208,7 +209,14 @@ def ls_offsets(n_rotor: int) -> tuple[int, int, int, int, int, int, int]:
 
 @kernel
 def run_vehicle(
-    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, ticks: int, full: bool = True
+    p: Params,
+    s: State,
+    c: Clock,
+    lim: Limits,
+    lg: Logs,
+    ticks: int,
+    full: bool = True,
+    in_place: bool = False,
 ) -> int:
     """Run one vehicle in place (records of :mod:`rotorlab.sim.records`); returns the status.
 
@@ -228,7 +236,12 @@ def run_vehicle(
     output's p_W, v_W alone, copied from the state, the rest of y as last measured); the loop
     state ``s.ls`` (:class:`rotorlab.sim.records.LoopState`) holds what the loop keeps between
     ticks, so the next call resumes exactly there (−1: to the end).
-    A run already stopped or finished returns its status at once.
+    A run already stopped or finished returns its status at once. ``in_place`` (a world's
+    vehicle, which resumes at every physics step): the measurement y and the three rotor
+    records (cmd, cmd_applied, λ) are worked on where the loop state keeps them, not copied
+    to the stack and back at every call (measured +5 % on a 16-vehicle world, the same bits;
+    the batch keeps its stack copies, whose freedom from aliasing LLVM uses over a whole
+    run). Not with measured rotor speeds (``SENSE_SPEEDS``: y is longer than its record).
 
     One function, in the tick order of :mod:`rotorlab.sim.engine` (1 measure and check,
     2 outer, 3 inner, 4 log, 5 disturbance and step): split into four inlined helpers
@@ -264,15 +277,27 @@ def run_vehicle(
     # the loop's work arrays, on its stack where their sizes are compile-time constants
     # (rotorlab._jit.scratch): LLVM then knows that a store to one changes no other array
     # and keeps values in registers through the inlined kernels (measured +5 % on the loop)
-    y = scratch(N_YS, N_Y + SENSE_SPEEDS * n_rotor)
-    spd = scratch(N_SPD, n_rotor if SENSE_SPEEDS else 1)
+    o_cmd, o_app, o_eff, o_y, o_yc, o_r, o_iw = ls_offsets(n_rotor)
+    # a world's vehicle, resumed at every step, measures and commands where its loop state
+    # holds y and the rotor records (docstring; a compile-time constant at each call site);
+    # y_ctrl stays a stack copy: on the heap, LLVM fused the controller's arithmetic
+    # differently and a one-vehicle world left the batch's bits
+    in_ls = in_place and not SENSE_SPEEDS
+    if in_ls:
+        y = window(ls, o_y, N_Y)
+        cmd = window(ls, o_cmd, n_rotor)
+        cmd_applied = window(ls, o_app, n_rotor)
+        eff = window(ls, o_eff, n_rotor)
+    else:
+        y = scratch(N_YS, N_Y + SENSE_SPEEDS * n_rotor)
+        cmd = scratch(N_ROTORS, n_rotor)  # the controller's demand
+        cmd_applied = scratch(N_ROTORS, n_rotor)  # what the rotors are asked for, after faults
+        eff = scratch(N_ROTORS, n_rotor)  # rotor effectiveness λ (fault block)
     yc = scratch(N_YC, N_YC)  # what the controller reads (truth or estimate, sensing block)
+    spd = scratch(N_SPD, n_rotor if SENSE_SPEEDS else 1)
     r = scratch(REF_SIZE, REF_SIZE)  # the reference at this step's outer or metric tick
     d = scratch(N_DIST, N_DIST)
-    cmd = scratch(N_ROTORS, n_rotor)  # the controller's demand
     cmd_lim = scratch(N_ROTORS, n_rotor)  # within the actuators' limits
-    cmd_applied = scratch(N_ROTORS, n_rotor)  # what the rotors are asked for, after faults
-    eff = scratch(N_ROTORS, n_rotor)  # rotor effectiveness λ (fault block)
     fbuf = scratch(N_F, 2 * n_rotor + 2)  # thrusts, speeds, momentum and its rate (motor)
     k1 = scratch(N_STATES, nxf)
     k2 = scratch(N_STATES, nxf)
@@ -281,10 +306,9 @@ def run_vehicle(
     xt = scratch(N_STATES, nxf)
     fstage = scratch(N_F, 2 * n_rotor + 2)
     dt_inner = h * r_inner
-    tilt_clear = clear_angle(min_tilt_cos)  # |γ| + |β| below it: no cosine needed
+    tilt_clear = lim.tilt_clear  # |γ| + |β| below it: no cosine needed (an acos, made once)
     # the loop state (rotorlab.sim.records.LoopState): a fresh run, or one resumed where an
     # earlier call paused it (everything the loop holds from one tick to the next)
-    o_cmd, o_app, o_eff, o_y, o_yc, o_r, o_iw = ls_offsets(n_rotor)
     k0 = int(ls[LS_K])
     measured = ls[LS_PHASE] != 0.0  # step k0's measurement is taken: the controller is next
     if k0 == 0 and not measured:
@@ -305,24 +329,28 @@ def run_vehicle(
         sat_time = ls[LS_SAT]
         last_clip = ls[LS_CLIP]
         j = int(ls[LS_J])
-        for i in range(n_rotor):
-            cmd[i] = ls[o_cmd + i]
-            cmd_applied[i] = ls[o_app + i]
-            eff[i] = ls[o_eff + i]
-        for i in range(N_Y):
-            y[i] = ls[o_y + i]
+        if not in_ls:
+            for i in range(n_rotor):
+                cmd[i] = ls[o_cmd + i]
+                cmd_applied[i] = ls[o_app + i]
+                eff[i] = ls[o_eff + i]
+            for i in range(N_Y):
+                y[i] = ls[o_y + i]
         for i in range(N_YC):
             yc[i] = ls[o_yc + i]
     # where this call pauses: after measuring step k_pause (never, for a whole run)
     k_pause = n_steps + 1 if ticks < 0 else k0 + ticks
     # the ticks come from one counter per rate (n_x = k mod r_x, j = k // r_log): five integer
-    # divisions per step by rates known only at run time were measured at 3-4 % of the loop
-    n_outer = k0 % r_outer
-    n_inner = k0 % r_inner
-    n_log = k0 % r_log
-    n_sa = k0 % r_sa
-    n_sb = k0 % r_sb
-    n_metric = k0 % r_metric
+    # divisions per step by rates known only at run time were measured at 3-4 % of the loop;
+    # the counters are kept in the loop state (k0 mod r_x at every call of a world's vehicle,
+    # which resumes at every step, was 1.2 % of a 16-vehicle world) and advance after the
+    # step, so a pause, which breaks before it, stores those of the step it resumes at
+    n_outer = int(ls[LS_N_OUTER])
+    n_inner = int(ls[LS_N_INNER])
+    n_log = int(ls[LS_N_LOG])
+    n_sa = int(ls[LS_N_SA])
+    n_sb = int(ls[LS_N_SB])
+    n_metric = int(ls[LS_N_METRIC])
     status = 0
     paused = False
     k = k0
@@ -334,12 +362,6 @@ def run_vehicle(
         sense_tick = n_sa == 0 or n_sb == 0
         metric_tick = n_metric == 0
         any_tick = outer_tick or inner_tick or log_tick or sense_tick or metric_tick
-        n_outer = 0 if n_outer + 1 == r_outer else n_outer + 1
-        n_inner = 0 if n_inner + 1 == r_inner else n_inner + 1
-        n_log = 0 if n_log + 1 == r_log else n_log + 1
-        n_sa = 0 if n_sa + 1 == r_sa else n_sa + 1
-        n_sb = 0 if n_sb + 1 == r_sb else n_sb + 1
-        n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
         if measured:  # resumed after this step's measurement (taken by the previous call)
             measured = False
         elif any_tick:  # 1. measure
@@ -370,9 +392,10 @@ def run_vehicle(
                     y[i] = xf[i]
             else:
                 plant_output(xf, y)
-        # 2. outer tick (the reference also at metric ticks and at a pause, for the world's
-        # observation; one call site: each inlined copy costs compile time)
-        if outer_tick or metric_tick or paused:
+        # 2. outer tick (the reference also at metric ticks and at a pause the caller
+        # observes, not at one only the interactions read; one call site: each inlined copy
+        # costs compile time)
+        if outer_tick or metric_tick or (paused and full):
             ref_fn(t, rp, r)
         if paused:
             break
@@ -426,6 +449,12 @@ def run_vehicle(
                 log_d[j - 1, i] = d[i]
         step(t, h, xf, cmd_applied, eff, d, vp, nx, k1, k2, k3, k4, xt, fstage)
         plant_project(xf)
+        n_outer = 0 if n_outer + 1 == r_outer else n_outer + 1
+        n_inner = 0 if n_inner + 1 == r_inner else n_inner + 1
+        n_log = 0 if n_log + 1 == r_log else n_log + 1
+        n_sa = 0 if n_sa + 1 == r_sa else n_sa + 1
+        n_sb = 0 if n_sb + 1 == r_sb else n_sb + 1
+        n_metric = 0 if n_metric + 1 == r_metric else n_metric + 1
         finite = True
         for i in range(nxf):
             if not math.isfinite(xf[i]):
@@ -449,15 +478,22 @@ def run_vehicle(
     ls[LS_PHASE] = 1.0 if paused else 0.0
     ls[LS_SAT] = sat_time
     ls[LS_CLIP] = last_clip
-    for i in range(n_rotor):
-        ls[o_cmd + i] = cmd[i]
-        ls[o_app + i] = cmd_applied[i]
-        ls[o_eff + i] = eff[i]
-    for i in range(N_Y):
-        ls[o_y + i] = y[i]
+    ls[LS_N_OUTER] = n_outer
+    ls[LS_N_INNER] = n_inner
+    ls[LS_N_LOG] = n_log
+    ls[LS_N_SA] = n_sa
+    ls[LS_N_SB] = n_sb
+    ls[LS_N_METRIC] = n_metric
+    if not in_ls:
+        for i in range(n_rotor):
+            ls[o_cmd + i] = cmd[i]
+            ls[o_app + i] = cmd_applied[i]
+            ls[o_eff + i] = eff[i]
+        for i in range(N_Y):
+            ls[o_y + i] = y[i]
     for i in range(N_YC):
         ls[o_yc + i] = yc[i]
-    if paused:  # the reference at the pause's time, for the world's observation
+    if paused and full:  # the reference at the pause's time, for the world's observation
         for i in range(REF_SIZE):
             ls[o_r + i] = r[i]
     return status
@@ -489,7 +525,15 @@ def run_rows(
 
 @helper
 def row_run(
-    p: Params, s: State, c: Clock, lim: Limits, lg: Logs, b: int, ticks: int, full: bool
+    p: Params,
+    s: State,
+    c: Clock,
+    lim: Limits,
+    lg: Logs,
+    b: int,
+    ticks: int,
+    full: bool,
+    in_place: bool = False,
 ) -> int:
     """``run_vehicle`` on row b of the batch records for ``ticks`` steps (its rows borrowed,
     :func:`rotorlab._jit.borrow`: a world makes them for every vehicle at every step)."""
@@ -528,6 +572,7 @@ def row_run(
         ),
         ticks,
         full,
+        in_place,
     )
 
 
@@ -545,8 +590,15 @@ def world_row(
 ) -> int:
     """:func:`row_run` with the row's own hover thrusts ``hv[b]`` (a world's vehicles may
     differ)."""
-    own = Limits(lim.max_distance, lim.max_rate, lim.min_tilt_cos, lim.ground_z, borrow(hv, b))
-    return row_run(p, s, c, own, lg, b, ticks, full)
+    own = Limits(
+        lim.max_distance,
+        lim.max_rate,
+        lim.min_tilt_cos,
+        lim.ground_z,
+        borrow(hv, b),
+        lim.tilt_clear,
+    )
+    return row_run(p, s, c, own, lg, b, ticks, full, True)
 
 
 @loop
@@ -572,18 +624,18 @@ def run_worlds(
     one's world adds to its disturbance input (loop state ``iw``) and any stop it causes
     (collided, crashed at touchdown), then every vehicle flies that one step (its own loop,
     paused after measuring) — or ``every`` steps with the interactions held (a slower
-    interaction rate, ``[interactions] rate_hz``). ``c.ticks`` as for :func:`run_rows`
+    interaction rate, ``[interactions] rate_hz``). The interactions read the outputs and
+    write the shares where the vehicles' loop states hold them (views of ``s.ls``: no copy
+    per vehicle and step). ``c.ticks`` as for :func:`run_rows`
     (−1: to the end); 0 only measures. ``wp`` the world's interaction parameters, ``ip``
     (rows, ·) each vehicle's, ``wr`` (worlds, ·) each world's record
     (:mod:`rotorlab.interactions`), ``hv`` (rows, N) each vehicle's hover thrusts (the effort
     metric's zero)."""
     n_rotor = N_ROTORS if N_ROTORS > 0 else lg.cmd.shape[2]
     _, _, _, o_y, o_yc, _, o_iw = ls_offsets(n_rotor)
-    ys = np.zeros((m, N_Y))
-    ycs = np.zeros((m, N_YC))
-    iw = np.zeros((m, N_DIST))
     st = np.zeros(m, dtype=np.int64)
     alive = np.zeros(m, dtype=np.bool_)
+    wk = np.zeros((max(1, m * (m - 1) // 2), 3))  # the interactions' work array (the wakes)
     yrow = np.zeros(N_Y)
     lsw = s.ls  # 2-D indexing below: a row view per vehicle and step costs refcounts
     for w in range(start, stop):
@@ -592,6 +644,11 @@ def run_worlds(
             for j in range(m):
                 status[r0 + j] = world_row(p, s, c, lim, hv, lg, r0 + j, 0, True)
             continue
+        ipw, wrw, rpw = ip[r0 : r0 + m], wr[w], p.rp[r0 : r0 + m]
+        # the vehicles' outputs and shares read and written in their loop states (no copies)
+        ys = lsw[r0 : r0 + m, o_y : o_y + N_Y]
+        ycs = lsw[r0 : r0 + m, o_yc : o_yc + N_YC]
+        iw = lsw[r0 : r0 + m, o_iw : o_iw + N_DIST]
         done = 0
         while c.ticks < 0 or done < c.ticks:
             n = every if c.ticks < 0 else min(every, c.ticks - done)
@@ -603,13 +660,7 @@ def run_worlds(
                     k = int(lsw[b, LS_K])
                     # paused after measuring, the loop state holds the step's true output
                     # (run_vehicle) and measurement; else (not yet flown) the truth stands in
-                    measured = lsw[b, LS_PHASE] != 0.0
-                    if measured:
-                        for i in range(N_Y):
-                            ys[j, i] = lsw[b, o_y + i]
-                        for i in range(N_YC):
-                            ycs[j, i] = lsw[b, o_yc + i]
-                    else:
+                    if lsw[b, LS_PHASE] == 0.0:  # not yet flown (the loop restores neither)
                         plant_output(borrow(s.xf, b), yrow)
                         for i in range(N_Y):
                             ys[j, i] = yrow[i]
@@ -619,13 +670,11 @@ def run_worlds(
                 break
             t = k * c.h
             last = c.ticks >= 0 and done + n >= c.ticks  # the pause the caller observes
-            interact_fn(t, k, ys, ycs, alive, ip[r0 : r0 + m], wp, iw, st, wr[w], p.rp[r0 : r0 + m])
+            interact_fn(t, k, ys, ycs, alive, ipw, wp, iw, st, wrw, rpw, wk)
             for j in range(m):
                 if not alive[j]:
                     continue
                 b = r0 + j
-                for i in range(N_DIST):
-                    lsw[b, o_iw + i] = iw[j, i]
                 if st[j] != 0:  # stopped by its world: the time is the step's start
                     lsw[b, LS_STATUS] = st[j]
                     status[r0 + j] = st[j]

@@ -71,7 +71,9 @@ class Limits(NamedTuple):
 
     Diverged: position norm > ``max_distance`` [m] or body-rate norm > ``max_rate`` [rad/s];
     tumbled: cos(roll) cos(pitch) (the body z axis's vertical component) < ``min_tilt_cos``;
-    crashed: p_z < ``ground_z`` [m] (−inf: no ground). ``hover`` (N,) [N].
+    crashed: p_z < ``ground_z`` [m] (−inf: no ground). ``hover`` (N,) [N]. ``tilt_clear``
+    [rad]: :func:`rotorlab.math.rotations.clear_angle` of ``min_tilt_cos``, made once (a
+    world's vehicles resume at every step: an acos per call was 1.7 % of a 16-vehicle world).
     """
 
     max_distance: float
@@ -79,6 +81,7 @@ class Limits(NamedTuple):
     min_tilt_cos: float
     ground_z: float
     hover: FloatArray
+    tilt_clear: float
 
 
 class Logs(NamedTuple):
@@ -107,18 +110,21 @@ class LoopState:
     name, never by offset outside this class): what ``run_vehicle`` holds between ticks,
     stored when a call pauses or ends and restored when the next call resumes.
 
-    ``[k, log row j, status, phase, done, saturation time [s], last clipped count,
-    cmd (N) [N], cmd_applied (N) [N], λ (N), y (N_Y), y_ctrl (N_YC), r (18), iw (9)]``: k the
-    next physics step, phase 1 when step k's measurement is taken (a pause: the controller
-    ticks next), done 1 once the run's last step is logged, status the stop status (0 while
-    flying), r the reference at the pause's time, iw what the vehicle's world adds to its
-    disturbance input d at the next step (:data:`rotorlab.conventions.DISTURBANCE` layout:
-    wind, force, torque; written by the world driver from the other vehicles and the ground,
-    :mod:`rotorlab.interactions`; read only by loops compiled with interactions).
+    ``[k, log row j, status, phase, done, saturation time [s], last clipped count, the six
+    rate counters (outer, inner, log, sensing a, sensing b, metrics: k mod each rate's
+    ratio), cmd (N) [N], cmd_applied (N) [N], λ (N), y (N_Y), y_ctrl (N_YC), r (18),
+    iw (9)]``: k the next physics step, phase 1 when step k's measurement is taken (a pause:
+    the controller ticks next), done 1 once the run's last step is logged, status the stop
+    status (0 while flying), r the reference at a pause the caller observes, iw what the
+    vehicle's world adds to its disturbance input d at the next step
+    (:data:`rotorlab.conventions.DISTURBANCE` layout: wind, force, torque; written by the
+    world's interactions from the other vehicles and the ground, :mod:`rotorlab.interactions`;
+    read only by loops compiled with interactions). A world's vehicle works on its y,
+    y_ctrl and rotor records here in place (``run_vehicle``'s ``in_place``).
     """
 
-    K, J, STATUS, PHASE, DONE, SAT, CLIP = range(7)
-    HEAD = 7
+    K, J, STATUS, PHASE, DONE, SAT, CLIP, N_OUTER, N_INNER, N_LOG, N_SA, N_SB, N_METRIC = range(13)
+    HEAD = 13
 
     def __init__(self, n_rotors: int, n_y: int, n_yc: int, n_ref: int) -> None:
         self.n_rotors, self.n_y, self.n_yc, self.n_ref = n_rotors, n_y, n_yc, n_ref

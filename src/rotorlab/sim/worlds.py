@@ -27,6 +27,7 @@ def no_interaction(
     st: NDArray[np.int64],
     wr: FloatArray,
     rps: FloatArray,
+    wk: FloatArray | None = None,
 ) -> None:
     """No world: nothing is added (the interaction kernel's signature,
     :func:`rotorlab.interactions.interact`)."""

@@ -130,6 +130,26 @@ def test_variant_set_with_a_bad_index_names_the_run(tmp_path):
     one_line_error(res, "run a", "reference.2.period_s", "no entry 2")
 
 
+@pytest.mark.parametrize(
+    ("controller", "needles"),
+    [
+        ({"kind": "indi", "rotor_speeds": "measured"},
+         ['rotor_speeds = "measured"', "[sensors] rotor_speeds"]),
+        ({"kind": "indi", "rate_gain_1_s": [100.0, 100.0, 10.0]},
+         ["rate_gain_1_s: read only with outer = 'cascaded"]),
+        ({"kind": "indi", "outer": "cascaded-pid", "k_x": [1.0, 1.0, 1.0]},
+         ["k_x: outer = 'cascaded-pid' flies the cascaded"]),
+    ],
+)  # fmt: skip
+def test_indis_keys_out_of_place_are_one_line_from_the_cli(tmp_path, controller, needles):
+    """INDI's measured rotor speeds without a sensor, its PID outer loop's rate gain without
+    that loop, SE(3)'s gains under the PID's outer loop: exit 2, one line naming the key."""
+    data = {"extends": "beuchat-step", "duration_s": 0.5, "controller": controller}
+    res = invoke("run", write(tmp_path / "i.toml", data), "--out", tmp_path / "o")
+    one_line_error(res, *needles)
+    assert not (tmp_path / "o").exists()
+
+
 # ------------------------------------------------------------------ 2. tuning storage
 def _tuning_file(tmp_path):
     data = {

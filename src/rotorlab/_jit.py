@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import ast
 import ctypes
-import ctypes.util
 import hashlib
 import math
 import os
@@ -431,11 +430,13 @@ _EXP_SYMBOL = "rotorlab_exp"
 
 
 def _c_exp() -> int | None:
-    """The address of the C library's ``exp`` as ``dlsym`` finds it (Linux), else None."""
+    """The address of the C library's ``exp`` as ``dlsym`` finds it (Linux: glibc's soname,
+    opened directly — ``ctypes.util.find_library`` would run ``ldconfig`` at every import),
+    else None."""
     if not sys.platform.startswith("linux"):
         return None
     try:
-        libm = ctypes.CDLL(ctypes.util.find_library("m") or "libm.so.6")
+        libm = ctypes.CDLL("libm.so.6")
         return int(ctypes.cast(libm.exp, ctypes.c_void_p).value or 0) or None
     except (OSError, AttributeError):
         return None

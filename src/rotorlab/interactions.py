@@ -356,13 +356,6 @@ def gpd_terms(dz: float, r: float, rotor_r: float) -> tuple[float, float]:
 
 
 @kernel
-def gpd_downwash(dz: float, r: float, rotor_r: float) -> float:
-    """gym-pybullet-drones' downwash force [N] (≤ 0, along z) at Δz > 0 below, r off axis."""
-    c, x = gpd_terms(dz, r, rotor_r)
-    return c * gauss(x)
-
-
-@kernel
 def jet_terms(dz: float, r: float, thrust: float, area: float, rho: float) -> tuple[float, float]:
     """The round jet's downward speed at Δz > 0 below its source, r off axis, as (u_c, x):
     the speed [m/s] (≥ 0) is u_c exp(x)."""
@@ -372,13 +365,6 @@ def jet_terms(dz: float, r: float, thrust: float, area: float, rho: float) -> tu
         uc = cap
     half = JET_S * dz
     return uc, -math.log(2.0) * (r / half) ** 2
-
-
-@kernel
-def jet_speed(dz: float, r: float, thrust: float, area: float, rho: float) -> float:
-    """The round jet's downward speed [m/s] (≥ 0) at Δz > 0 below its source, r off axis."""
-    uc, x = jet_terms(dz, r, thrust, area, rho)
-    return uc * gauss(x)
 
 
 @kernel
@@ -534,8 +520,9 @@ def interact(
     for q in range(n_wake):  # the wakes' exponentials, in a loop of their own (docstring)
         wk[q, 2] = exp(wk[q, 2])
     # added in pair order and rounded as when each pair added its own: gym-pybullet-drones'
-    # force (c e^x, rounded) added to the vehicle's force; the jet's speed taken from the
-    # vehicle's wind in one fused multiply-add
+    # force c e^x rounded, then added to the vehicle's force (its own loop: in one statement
+    # LLVM fuses the product into the sum); the jet's speed taken from the vehicle's wind in
+    # one fused multiply-add
     if dw == 1:
         for q in range(n_wake):
             wk[q, 2] = wk[q, 1] * wk[q, 2]
